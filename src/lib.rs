@@ -1,0 +1,9 @@
+//! flapstack: Monte Carlo tolerance stack-up and jam-risk engine for aircraft
+//! control-surface mechanisms (Fowler flaps on rollers and tracks).
+//!
+//! See `ARCHITECTURE.md` for the data flow and the map of modules.
+
+pub mod geometry;
+pub mod plot;
+pub mod rare;
+pub mod stats;
