@@ -4,6 +4,10 @@
 //! See `ARCHITECTURE.md` for the data flow and the map of modules.
 
 pub mod geometry;
+pub mod input;
+pub mod mechanism;
 pub mod plot;
 pub mod rare;
+pub mod report;
 pub mod stats;
+pub mod units;

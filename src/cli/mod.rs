@@ -1,0 +1,84 @@
+//! Argument parsing (clap) and dispatch to the subcommands.
+
+/// `writeln!` into a `String` buffer (printing happens once, in [`emit`]).
+macro_rules! outln {
+    ($o:expr) => {
+        $o.push('\n')
+    };
+    ($o:expr, $($t:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($o, $($t)*);
+    }};
+}
+
+mod args;
+mod solve;
+mod sweep;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+/// Monte Carlo tolerance stack-up and jam-risk engine for flap mechanisms.
+#[derive(Debug, Parser)]
+#[command(name = "flapstack", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Solve the panel forces for one track state: condensed forces, actuator force history
+    /// along the stroke and the jam verdict.
+    Solve(solve::SolveArgs),
+    /// Design procedure (paper Fig. 6): max actuator force over misalignment x stiffness, with
+    /// the exact feasibility boundary per actuator limit; writes sweep.svg and sweep.csv.
+    Sweep(sweep::SweepArgs),
+}
+
+/// Run the command line; the exit code is non-zero on any failure.
+pub fn run() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Solve(a) => solve::run(a),
+        Command::Sweep(a) => sweep::run(a),
+    }
+}
+
+/// Load and validate an assembly file, printing its warnings on stderr.
+pub(crate) fn load(path: &Path) -> Result<flapstack::input::AssemblyFile> {
+    let file = flapstack::input::load(path).map_err(anyhow::Error::new)?;
+    for w in &file.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(file)
+}
+
+/// The report folder of an assembly: `<out>/<assembly name>/`.
+pub(crate) fn report_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| PathBuf::from("reports"))
+        .join(name)
+}
+
+/// Write rendered files atomically, reporting the paths.
+pub(crate) fn write_files(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
+    flapstack::report::fs::write_all_atomic(files).context("writing the report")?;
+    for (p, _) in files {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Print a buffer on stdout; a closed pipe (`flapstack ... | head`) is not an error.
+pub(crate) fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to stdout"),
+    }
+}

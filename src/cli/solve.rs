@@ -1,0 +1,190 @@
+//! `flapstack solve`: one deterministic force solve with its history.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, anyhow};
+use clap::Args;
+use serde_json::json;
+
+use super::args;
+
+#[derive(Debug, Args)]
+pub(crate) struct SolveArgs {
+    /// Assembly file with a [mechanism] section.
+    file: PathBuf,
+    /// Track misalignment at a roller, e.g. `1=45deg` (repeatable; rollers 1..4).
+    #[arg(long, value_parser = args::roller_angle)]
+    misalign: Vec<(usize, f64)>,
+    /// Track normal offset at a roller, e.g. `4=0.5mm` (repeatable).
+    #[arg(long, value_parser = args::roller_length)]
+    offset: Vec<(usize, f64)>,
+    /// Roller/track clearance for all rollers, e.g. `0.27mm` (negative: interference).
+    #[arg(long, value_parser = args::length, allow_hyphen_values = true)]
+    clearance: Option<f64>,
+    /// Full actuator stroke, e.g. `0.4m` (default: the file's).
+    #[arg(long, value_parser = args::length)]
+    stroke: Option<f64>,
+    /// Panel stiffness scale factor (default: the file's).
+    #[arg(long)]
+    stiffness_scale: Option<f64>,
+    /// Print one JSON object on stdout instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
+    let file = super::load(&a.file)?;
+    let mech = file.mechanism.as_ref().ok_or_else(|| {
+        anyhow!(
+            "{}: the file has no [mechanism] section to solve",
+            a.file.display()
+        )
+    })?;
+    let mech = match a.stroke {
+        Some(s) => mech.with_stroke(s).map_err(|e| anyhow!("--stroke: {e}"))?,
+        None => mech.clone(),
+    };
+    let mut x = mech.nominal();
+    for (r, v) in &a.misalign {
+        x.misalign_rad[*r] = *v;
+    }
+    for (r, v) in &a.offset {
+        x.offset_m[*r] = *v;
+    }
+    if let Some(c) = a.clearance {
+        x.clearance_m = [c; 4];
+    }
+    if let Some(k) = a.stiffness_scale {
+        if !(k > 0.0 && k.is_finite()) {
+            return Err(anyhow!(
+                "--stiffness-scale must be a positive number, got {k}"
+            ));
+        }
+        x.stiffness_scale = k;
+    }
+    // Re-validate the overridden state through the same checks as the file.
+    let mut spec = mech.spec().clone();
+    spec.nominal = x;
+    let mech =
+        flapstack::mechanism::Mechanism::new(spec).map_err(|e| anyhow!("{}: {e}", e.field))?;
+    let solver = mech.solver();
+    let (hist, sum) = solver.history(&x);
+    let limit = mech.actuator_limit_n();
+    let names = mech.spec().stiffness.names().clone();
+    let last = hist.last().ok_or_else(|| anyhow!("no stroke steps"))?;
+    let prescribed: Vec<(String, f64, f64)> = (0..4)
+        .map(|i| {
+            (
+                names[4 + i].clone(),
+                last.roller_position_m[i],
+                last.roller_normal_n[i],
+            )
+        })
+        .chain((0..2).map(|k| (names[8 + k].clone(), last.stroke_m, last.actuator_n[k])))
+        .collect();
+    let jam = sum.jams(limit);
+    if a.json {
+        let forces: serde_json::Map<String, serde_json::Value> = prescribed
+            .iter()
+            .map(|(n, _, f)| (n.clone(), json!(f)))
+            .collect();
+        let disp: serde_json::Map<String, serde_json::Value> = prescribed
+            .iter()
+            .map(|(n, d, _)| (n.clone(), json!(d)))
+            .collect();
+        let out = json!({
+            "assembly": file.name,
+            "tool_version": env!("CARGO_PKG_VERSION"),
+            "inputs": {
+                "misalign_rad": x.misalign_rad,
+                "offset_m": x.offset_m,
+                "clearance_m": x.clearance_m,
+                "stiffness_scale": x.stiffness_scale,
+                "stroke_m": mech.spec().stroke_m,
+                "contact": mech.spec().contact,
+                "aero_load_N": mech.spec().aero_load_n,
+            },
+            "forces_N": forces,
+            "displacements_m": disp,
+            "max_actuator_force_N": sum.max_actuator_force_n,
+            "max_actuator": names[8 + sum.max_actuator],
+            "max_at_stroke_m": sum.max_stroke_m,
+            "actuator_limit_N": limit,
+            "jam": jam,
+            "history": hist,
+            "warnings": file.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+        });
+        super::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let s = mech.spec();
+    let mut out = String::new();
+    outln!(out, "{} ({})", file.name, file.description);
+    outln!(
+        out,
+        "contact {}, aero load {:.3} kN at {:.1} deg, friction {}, stiffness scale {}",
+        s.contact.name(),
+        s.aero_load_n / 1e3,
+        s.deflection_full_rad.to_degrees(),
+        s.friction,
+        x.stiffness_scale
+    );
+    outln!(out, "track   misalign [deg]   offset [mm]   clearance [mm]");
+    for i in 0..4 {
+        outln!(
+            out,
+            "  {}     {:>12.4}   {:>11.4}   {:>14.4}",
+            i + 1,
+            x.misalign_rad[i].to_degrees(),
+            x.offset_m[i] * 1e3,
+            x.clearance_m[i] * 1e3
+        );
+    }
+    outln!(
+        out,
+        "\ncondensed forces at full stroke {:.4} m:",
+        last.stroke_m
+    );
+    outln!(out, "  DOF   displacement [m]   force [kN]");
+    for (n, d, f) in &prescribed {
+        outln!(out, "  {n:<5} {d:>16.6}   {:>10.3}", f / 1e3);
+    }
+    outln!(out, "\nforce history along the stroke:");
+    outln!(
+        out,
+        "  step  stroke [mm]  defl [deg]  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}   (kN)",
+        names[8],
+        names[9],
+        names[4],
+        names[5],
+        names[6],
+        names[7]
+    );
+    for h in &hist {
+        outln!(
+            out,
+            "  {:>4}  {:>11.1}  {:>10.2}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}",
+            h.step,
+            h.stroke_m * 1e3,
+            h.deflection_rad.to_degrees(),
+            h.actuator_n[0] / 1e3,
+            h.actuator_n[1] / 1e3,
+            h.roller_normal_n[0] / 1e3,
+            h.roller_normal_n[1] / 1e3,
+            h.roller_normal_n[2] / 1e3,
+            h.roller_normal_n[3] / 1e3
+        );
+    }
+    outln!(
+        out,
+        "\nmax |actuator force| {:.4} kN on {} at {:.1} mm; limit {:.3} kN per actuator: {}",
+        sum.max_actuator_force_n / 1e3,
+        names[8 + sum.max_actuator],
+        sum.max_stroke_m * 1e3,
+        limit / 1e3,
+        if jam { "JAMS" } else { "operates" }
+    );
+    super::emit(&out)?;
+    Ok(ExitCode::SUCCESS)
+}

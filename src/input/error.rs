@@ -1,0 +1,178 @@
+//! Input errors and warnings that point into the file: path, line, column, field.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// A position in an input file (1-based line and column).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Location {
+    /// The file.
+    pub file: PathBuf,
+    /// Line, 1-based (0 when unknown).
+    pub line: usize,
+    /// Column, 1-based (0 when unknown).
+    pub column: usize,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line == 0 {
+            write!(f, "{}", self.file.display())
+        } else {
+            write!(f, "{}:{}:{}", self.file.display(), self.line, self.column)
+        }
+    }
+}
+
+/// Bad input: where it is, which field, and what would be valid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{location}: {field}: {message}")]
+pub struct InputError {
+    /// Where in which file.
+    pub location: Location,
+    /// Dotted field path, e.g. `mechanism.stroke`.
+    pub field: String,
+    /// What is wrong and what is valid.
+    pub message: String,
+}
+
+/// A suspicious but usable input, with the figure that makes it suspicious.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct InputWarning {
+    /// Where (file:line:col).
+    pub location: String,
+    /// Dotted field path.
+    pub field: String,
+    /// What is suspicious, with the figure.
+    pub message: String,
+}
+
+impl fmt::Display for InputWarning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}: {}", self.location, self.field, self.message)
+    }
+}
+
+/// One source text and its name, to turn byte spans into line and column.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// File path as given.
+    pub file: PathBuf,
+    /// Its text.
+    pub text: String,
+}
+
+impl Source {
+    /// A source from a path and its text.
+    pub fn new(file: &Path, text: String) -> Source {
+        Source {
+            file: file.to_path_buf(),
+            text,
+        }
+    }
+
+    /// Location of a byte offset.
+    pub fn location(&self, offset: usize) -> Location {
+        let offset = offset.min(self.text.len());
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
+        let column = before[line_start..].chars().count() + 1;
+        Location {
+            file: self.file.clone(),
+            line,
+            column,
+        }
+    }
+
+    /// Location of the start of a span.
+    pub fn at(&self, span: &Range<usize>) -> Location {
+        self.location(span.start)
+    }
+
+    /// Location of a 1-based line (column 1).
+    pub fn line(&self, line: usize) -> Location {
+        Location {
+            file: self.file.clone(),
+            line,
+            column: 1,
+        }
+    }
+
+    /// An error at a span.
+    pub fn error(
+        &self,
+        span: &Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> InputError {
+        InputError {
+            location: self.at(span),
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+
+    /// A warning at a span.
+    pub fn warning(
+        &self,
+        span: &Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> InputWarning {
+        InputWarning {
+            location: self.at(span).to_string(),
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The closest of `candidates` to `name` by edit distance, if reasonably close.
+pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let mut best: Option<(&str, usize)> = None;
+    for c in candidates {
+        let d = edit_distance(name, c);
+        if best.is_none_or(|(_, bd)| d < bd) {
+            best = Some((c, d));
+        }
+    }
+    best.filter(|(c, d)| *d <= (c.len().max(name.len()) / 2).max(2))
+        .map(|(c, _)| c)
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        let mut cur = vec![i; b.len() + 1];
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column() {
+        let s = Source::new(Path::new("a.toml"), "ab\ncde\nf".to_string());
+        assert_eq!(s.location(0).line, 1);
+        assert_eq!(s.location(4).line, 2);
+        assert_eq!(s.location(4).column, 2);
+        assert_eq!(s.location(7).to_string(), "a.toml:3:1");
+    }
+
+    #[test]
+    fn nearest_name() {
+        assert_eq!(nearest("strok", ["stroke", "steps"]), Some("stroke"));
+        assert_eq!(nearest("zzzzzz", ["stroke", "steps"]), None);
+    }
+}

@@ -1,0 +1,544 @@
+//! `[mechanism]` and `[sweep]`: raw values to a validated [`Mechanism`] and [`SweepSettings`].
+
+use std::path::Path;
+
+use super::error::{InputError, InputWarning, Source};
+use super::quantity::{per_roller, quantity};
+use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
+use crate::mechanism::stiffness::{Matrix10, N_DOF, StiffnessError};
+use crate::mechanism::sweep::SweepSettings;
+use crate::mechanism::{ContactLaw, Mechanism, MechanismSpec, PanelStiffness, SampleInputs};
+use crate::units::{Dim, unit_factor};
+
+/// Where each matrix entry was written, to point errors at it.
+struct MatrixSource {
+    /// The source holding the matrix (the assembly file or the CSV file).
+    src: Source,
+    /// Byte span of each entry in file order (row, column).
+    spans: Vec<Vec<std::ops::Range<usize>>>,
+}
+
+/// The matrix as written: DOF names in file order and values in SI (N/m).
+struct FileMatrix {
+    names: Vec<(String, std::ops::Range<usize>)>,
+    values: Vec<Vec<f64>>,
+    at: MatrixSource,
+}
+
+fn read_csv(
+    src: &Source,
+    csv_path: &Path,
+    span: &std::ops::Range<usize>,
+    factor: f64,
+) -> Result<FileMatrix, InputError> {
+    let text = std::fs::read_to_string(csv_path).map_err(|e| {
+        src.error(
+            span,
+            "mechanism.stiffness.csv",
+            format!("cannot read `{}`: {e}", csv_path.display()),
+        )
+    })?;
+    let csv = Source::new(csv_path, text);
+    let mut names = Vec::new();
+    let mut values = Vec::new();
+    let mut spans = Vec::new();
+    let mut offset = 0usize;
+    let mut header_seen = false;
+    for (lineno, line) in csv.text.split('\n').enumerate() {
+        let line_start = offset;
+        offset += line.len() + 1;
+        let trimmed = line.trim_end_matches('\r');
+        if trimmed.trim().is_empty() || trimmed.trim_start().starts_with('#') {
+            continue;
+        }
+        let mut cells = Vec::new();
+        let mut pos = line_start;
+        for cell in trimmed.split(',') {
+            cells.push((cell.trim().to_string(), pos..pos + cell.len()));
+            pos += cell.len() + 1;
+        }
+        if !header_seen {
+            header_seen = true;
+            // header: corner cell, then DOF names
+            for (name, sp) in cells.into_iter().skip(1) {
+                names.push((name, sp));
+            }
+            continue;
+        }
+        let row_name = &cells[0];
+        let expect = names.get(values.len()).map(|n| n.0.clone());
+        if expect.as_deref() != Some(row_name.0.as_str()) {
+            return Err(csv.error(
+                &row_name.1,
+                "mechanism.stiffness.csv",
+                format!(
+                    "row {} is labelled `{}` but the header's DOF {} is `{}`: rows must follow the \
+                     header's DOF order",
+                    values.len() + 1,
+                    row_name.0,
+                    values.len() + 1,
+                    expect.unwrap_or_else(|| "(none: too many rows)".to_string())
+                ),
+            ));
+        }
+        if cells.len() != names.len() + 1 {
+            return Err(csv.error(
+                &row_name.1,
+                "mechanism.stiffness.csv",
+                format!(
+                    "line {} has {} values, the header names {} DOFs",
+                    lineno + 1,
+                    cells.len() - 1,
+                    names.len()
+                ),
+            ));
+        }
+        let mut row = Vec::new();
+        let mut row_spans = Vec::new();
+        for (cell, sp) in cells.iter().skip(1) {
+            let v: f64 = cell.parse().map_err(|_| {
+                csv.error(
+                    sp,
+                    "mechanism.stiffness.csv",
+                    format!("`{cell}` is not a number"),
+                )
+            })?;
+            row.push(v * factor);
+            row_spans.push(sp.clone());
+        }
+        values.push(row);
+        spans.push(row_spans);
+    }
+    if values.len() != names.len() {
+        return Err(csv.error(
+            &(csv.text.len()..csv.text.len()),
+            "mechanism.stiffness.csv",
+            format!(
+                "the header names {} DOFs but there are {} rows: the matrix must be square",
+                names.len(),
+                values.len()
+            ),
+        ));
+    }
+    Ok(FileMatrix {
+        names,
+        values,
+        at: MatrixSource { src: csv, spans },
+    })
+}
+
+fn read_inline(
+    src: &Source,
+    raw: &RawStiffness,
+    span: &std::ops::Range<usize>,
+    factor: f64,
+) -> Result<FileMatrix, InputError> {
+    let (Some(dofs), Some(rows)) = (&raw.dofs, &raw.rows) else {
+        return Err(src.error(
+            span,
+            "mechanism.stiffness",
+            "give either `csv = \"file.csv\"` or both `dofs = [...]` and `rows = [[...], ...]`",
+        ));
+    };
+    let names: Vec<_> = dofs
+        .get_ref()
+        .iter()
+        .map(|n| (n.get_ref().clone(), n.span()))
+        .collect();
+    if rows.get_ref().len() != names.len() {
+        return Err(src.error(
+            &rows.span(),
+            "mechanism.stiffness.rows",
+            format!(
+                "{} rows for {} DOFs: the matrix must be square",
+                rows.get_ref().len(),
+                names.len()
+            ),
+        ));
+    }
+    let mut values = Vec::new();
+    let mut spans = Vec::new();
+    for (r, row) in rows.get_ref().iter().enumerate() {
+        if row.get_ref().len() != names.len() {
+            return Err(src.error(
+                &row.span(),
+                &format!("mechanism.stiffness.rows[{r}]"),
+                format!(
+                    "row {} (`{}`) has {} values for {} DOFs",
+                    r + 1,
+                    names[r].0,
+                    row.get_ref().len(),
+                    names.len()
+                ),
+            ));
+        }
+        values.push(row.get_ref().iter().map(|v| v.get_ref() * factor).collect());
+        spans.push(row.get_ref().iter().map(|v| v.span()).collect());
+    }
+    Ok(FileMatrix {
+        names,
+        values,
+        at: MatrixSource {
+            src: src.clone(),
+            spans,
+        },
+    })
+}
+
+fn role_list(
+    src: &Source,
+    list: &Option<toml::Spanned<Vec<toml::Spanned<String>>>>,
+    field: &str,
+    default: &[&str],
+    span: &std::ops::Range<usize>,
+) -> Result<Vec<(String, std::ops::Range<usize>)>, InputError> {
+    let out: Vec<_> = match list {
+        Some(l) => l
+            .get_ref()
+            .iter()
+            .map(|n| (n.get_ref().clone(), n.span()))
+            .collect(),
+        None => default
+            .iter()
+            .map(|s| (s.to_string(), span.clone()))
+            .collect(),
+    };
+    if out.len() != default.len() {
+        let sp = list.as_ref().map(|l| l.span()).unwrap_or(span.clone());
+        return Err(src.error(
+            &sp,
+            field,
+            format!(
+                "flapstack models a panel on 4 rollers with 2 actuators: `{field}` must name \
+                 exactly {} DOFs, found {}",
+                default.len(),
+                out.len()
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// Read and validate the panel stiffness with its DOF roles.
+fn stiffness(
+    src: &Source,
+    raw: &RawMechanism,
+    base_dir: &Path,
+    warnings: &mut Vec<InputWarning>,
+) -> Result<PanelStiffness, InputError> {
+    let rs = raw.stiffness.get_ref();
+    let sspan = raw.stiffness.span();
+    let factor = unit_factor(rs.unit.get_ref(), Dim::STIFFNESS)
+        .map_err(|e| src.error(&rs.unit.span(), "mechanism.stiffness.unit", e.to_string()))?;
+    let fm = match &rs.csv {
+        Some(csv) => {
+            if rs.dofs.is_some() || rs.rows.is_some() {
+                return Err(src.error(
+                    &sspan,
+                    "mechanism.stiffness",
+                    "give either `csv` or inline `dofs`/`rows`, not both",
+                ));
+            }
+            read_csv(src, &base_dir.join(csv.get_ref()), &csv.span(), factor)?
+        }
+        None => read_inline(src, rs, &sspan, factor)?,
+    };
+    // Names unique.
+    for (i, (n, sp)) in fm.names.iter().enumerate() {
+        if let Some(j) = fm.names[..i].iter().position(|(m, _)| m == n) {
+            return Err(fm.at.src.error(
+                sp,
+                "mechanism.stiffness.dofs",
+                format!(
+                    "DOF `{n}` is named twice (positions {} and {})",
+                    j + 1,
+                    i + 1
+                ),
+            ));
+        }
+    }
+    if fm.names.len() != N_DOF {
+        return Err(fm.at.src.error(
+            &fm.names.first().map(|n| n.1.clone()).unwrap_or(0..0),
+            "mechanism.stiffness.dofs",
+            format!(
+                "the matrix has {} DOFs; flapstack needs 10: 4 roller along-track, 4 roller \
+                 normal, 2 actuator",
+                fm.names.len()
+            ),
+        ));
+    }
+    let mspan = raw.stiffness.span();
+    let along = role_list(
+        src,
+        &raw.roller_along,
+        "mechanism.roller_along",
+        &["v1", "v2", "v3", "v4"],
+        &mspan,
+    )?;
+    let normal = role_list(
+        src,
+        &raw.roller_normal,
+        "mechanism.roller_normal",
+        &["w1", "w2", "w3", "w4"],
+        &mspan,
+    )?;
+    let act = role_list(
+        src,
+        &raw.actuators,
+        "mechanism.actuators",
+        &["v7", "v8"],
+        &mspan,
+    )?;
+    let mut order = Vec::with_capacity(N_DOF);
+    let mut field_of = Vec::new();
+    for (list, field) in [
+        (&along, "mechanism.roller_along"),
+        (&normal, "mechanism.roller_normal"),
+        (&act, "mechanism.actuators"),
+    ] {
+        for (name, sp) in list {
+            let Some(idx) = fm.names.iter().position(|(n, _)| n == name) else {
+                let suggestion = super::error::nearest(name, fm.names.iter().map(|n| n.0.as_str()))
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(src.error(
+                    sp,
+                    field,
+                    format!(
+                        "unknown DOF `{name}`{suggestion}; the matrix DOFs are: {}",
+                        fm.names
+                            .iter()
+                            .map(|n| n.0.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            };
+            if order.contains(&idx) {
+                return Err(src.error(
+                    sp,
+                    field,
+                    format!("DOF `{name}` is given two roles; each DOF has exactly one"),
+                ));
+            }
+            order.push(idx);
+            field_of.push(field);
+        }
+    }
+    let k = Matrix10::from_fn(|r, c| fm.values[order[r]][order[c]]);
+    let names: [String; N_DOF] = std::array::from_fn(|i| fm.names[order[i]].0.clone());
+    let entry_err = |r: usize, c: usize, msg: String| {
+        let (fr, fc) = (order[r], order[c]);
+        fm.at.src.error(
+            &fm.at.spans[fr][fc],
+            "mechanism.stiffness",
+            format!("entry ({}, {}): {msg}", fm.names[fr].0, fm.names[fc].0),
+        )
+    };
+    let (stiff, warns) = PanelStiffness::new(k, names).map_err(|e| match &e {
+        StiffnessError::NotFinite { row, col } => entry_err(*row, *col, e.to_string()),
+        StiffnessError::NotSymmetric { row, col, .. } => entry_err(*row, *col, e.to_string()),
+        _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
+    })?;
+    for w in warns {
+        warnings.push(src.warning(&sspan, "mechanism.stiffness", w.message));
+    }
+    Ok(stiff)
+}
+
+fn contact(
+    src: &Source,
+    raw: &Option<toml::Spanned<RawContact>>,
+) -> Result<ContactLaw, InputError> {
+    let Some(c) = raw else {
+        return Ok(ContactLaw::Rigid);
+    };
+    let rc = c.get_ref();
+    let model = rc.model.get_ref().as_str();
+    fn need_in<'a>(
+        src: &Source,
+        c: &toml::Spanned<RawContact>,
+        v: &'a Option<super::raw::SValue>,
+        model: &str,
+        name: &str,
+    ) -> Result<&'a super::raw::SValue, InputError> {
+        v.as_ref().ok_or_else(|| {
+            src.error(
+                &c.span(),
+                &format!("mechanism.contact.{name}"),
+                format!("contact model `{model}` needs `{name}`"),
+            )
+        })
+    }
+    let need = |v, name| need_in(src, c, v, model, name);
+    match model {
+        "rigid" => Ok(ContactLaw::Rigid),
+        "linear" => Ok(ContactLaw::Linear {
+            stiffness_n_per_m: quantity(
+                src,
+                need(&rc.stiffness, "stiffness")?,
+                "mechanism.contact.stiffness",
+                Dim::STIFFNESS,
+            )?,
+        }),
+        "hertz" => {
+            let exponent = rc.exponent.as_ref().map(|e| *e.get_ref()).unwrap_or(1.5);
+            Ok(ContactLaw::PowerLaw {
+                coefficient: quantity(
+                    src,
+                    need(&rc.coefficient, "coefficient")?,
+                    "mechanism.contact.coefficient",
+                    Dim::power_law_stiffness(exponent),
+                )?,
+                exponent,
+            })
+        }
+        other => {
+            let hint = super::error::nearest(other, ["rigid", "linear", "hertz"])
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            Err(src.error(
+                &rc.model.span(),
+                "mechanism.contact.model",
+                format!("unknown contact model `{other}`{hint}; valid: rigid, linear, hertz"),
+            ))
+        }
+    }
+}
+
+/// Build the validated mechanism of `[mechanism]`.
+pub(crate) fn mechanism(
+    src: &Source,
+    raw: &toml::Spanned<RawMechanism>,
+    base_dir: &Path,
+    warnings: &mut Vec<InputWarning>,
+) -> Result<Mechanism, InputError> {
+    let m = raw.get_ref();
+    let stiffness = stiffness(src, m, base_dir, warnings)?;
+    let opt = |v: &Option<super::raw::SValue>,
+               field: &str,
+               dim: Dim,
+               default: f64|
+     -> Result<f64, InputError> {
+        match v {
+            Some(v) => quantity(src, v, field, dim),
+            None => Ok(default),
+        }
+    };
+    let opt4 =
+        |v: &Option<super::raw::SValue>, field: &str, dim: Dim| -> Result<[f64; 4], InputError> {
+            match v {
+                Some(v) => per_roller(src, v, field, dim),
+                None => Ok([0.0; 4]),
+            }
+        };
+    let steps = *m.steps.get_ref();
+    let spec = MechanismSpec {
+        stiffness,
+        stroke_m: quantity(src, &m.stroke, "mechanism.stroke", Dim::LENGTH)?,
+        steps: usize::try_from(steps).unwrap_or(0),
+        deflection_full_rad: opt(
+            &m.deflection_at_full_stroke,
+            "mechanism.deflection_at_full_stroke",
+            Dim::ANGLE,
+            0.0,
+        )?,
+        aero_load_n: opt(&m.aero_load, "mechanism.aero_load", Dim::FORCE, 0.0)?,
+        contact: contact(src, &m.contact)?,
+        friction: opt(&m.friction, "mechanism.friction", Dim::NONE, 0.0)?,
+        actuator_limit_n: quantity(
+            src,
+            &m.actuator_limit,
+            "mechanism.actuator_limit",
+            Dim::FORCE,
+        )?,
+        nominal: SampleInputs {
+            misalign_rad: opt4(&m.misalign, "mechanism.misalign", Dim::ANGLE)?,
+            offset_m: opt4(&m.offset, "mechanism.offset", Dim::LENGTH)?,
+            clearance_m: opt4(&m.clearance, "mechanism.clearance", Dim::LENGTH)?,
+            stiffness_scale: opt(
+                &m.stiffness_scale,
+                "mechanism.stiffness_scale",
+                Dim::NONE,
+                1.0,
+            )?,
+        },
+    };
+    Mechanism::new(spec).map_err(|e| {
+        let span = match e.field {
+            "stroke" => m.stroke.span(),
+            "steps" => m.steps.span(),
+            "deflection_at_full_stroke" => m
+                .deflection_at_full_stroke
+                .as_ref()
+                .map(|v| v.span())
+                .unwrap_or(raw.span()),
+            "aero_load" => m.aero_load.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "friction" => m.friction.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "actuator_limit" => m.actuator_limit.span(),
+            "stiffness_scale" => m
+                .stiffness_scale
+                .as_ref()
+                .map(|v| v.span())
+                .unwrap_or(raw.span()),
+            "misalign" => m.misalign.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "offset" => m.offset.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "clearance" => m.clearance.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            f if f.starts_with("contact") => {
+                m.contact.as_ref().map(|v| v.span()).unwrap_or(raw.span())
+            }
+            _ => raw.span(),
+        };
+        let field = match e.index {
+            Some(i) => format!("mechanism.{}[{i}]", e.field),
+            None => format!("mechanism.{}", e.field),
+        };
+        src.error(&span, &field, e.message)
+    })
+}
+
+/// Build the sweep settings of `[sweep]`, with defaults taken from the mechanism.
+pub(crate) fn sweep(
+    src: &Source,
+    raw: Option<&toml::Spanned<RawSweep>>,
+    mech: &Mechanism,
+) -> Result<SweepSettings, InputError> {
+    let mut s = SweepSettings::defaults(mech);
+    let Some(raw) = raw else { return Ok(s) };
+    let r = raw.get_ref();
+    if let Some(roller) = &r.roller {
+        let v = *roller.get_ref();
+        if !(1..=4).contains(&v) {
+            return Err(src.error(&roller.span(), "sweep.roller", format!("roller must be 1, 2, 3 or 4 (1 left-front, 2 right-front, 3 right-aft, 4 left-aft), got {v}")));
+        }
+        s.roller = (v - 1) as usize;
+    }
+    if let Some(v) = &r.misalign_max {
+        s.misalign_max_rad = quantity(src, v, "sweep.misalign_max", Dim::ANGLE)?;
+    }
+    if let Some(v) = &r.stiffness_range {
+        let vals = v.get_ref();
+        if vals.len() != 2 {
+            return Err(src.error(
+                &v.span(),
+                "sweep.stiffness_range",
+                "give [low, high] stiffness scale factors",
+            ));
+        }
+        s.stiffness_range = (*vals[0].get_ref(), *vals[1].get_ref());
+    }
+    if let Some(v) = &r.grid {
+        s.grid = usize::try_from(*v.get_ref()).unwrap_or(0);
+    }
+    if let Some(v) = &r.limits {
+        s.limits_n = v
+            .get_ref()
+            .iter()
+            .map(|l| quantity(src, l, "sweep.limits", Dim::FORCE))
+            .collect::<Result<_, _>>()?;
+    }
+    s.validate()
+        .map_err(|msg| src.error(&raw.span(), "sweep", msg))?;
+    Ok(s)
+}

@@ -1,0 +1,107 @@
+//! Reading quantities out of raw TOML values, with file positions in every error.
+
+use super::error::{InputError, Source};
+use super::raw::SValue;
+use crate::units::{Dim, parse_quantity};
+
+/// A quantity field: a string with a unit (`"0.4 m"`), or a plain number where `dim` is none.
+pub(crate) fn quantity(src: &Source, v: &SValue, field: &str, dim: Dim) -> Result<f64, InputError> {
+    scalar(src, v.get_ref(), &v.span(), field, dim)
+}
+
+fn scalar(
+    src: &Source,
+    v: &toml::Value,
+    span: &std::ops::Range<usize>,
+    field: &str,
+    dim: Dim,
+) -> Result<f64, InputError> {
+    match v {
+        toml::Value::String(s) => {
+            parse_quantity(s, dim).map_err(|e| src.error(span, field, e.to_string()))
+        }
+        toml::Value::Float(x) if dim == Dim::NONE => finite(src, *x, span, field),
+        toml::Value::Integer(i) if dim == Dim::NONE => Ok(*i as f64),
+        toml::Value::Float(_) | toml::Value::Integer(_) => Err(src.error(
+            span,
+            field,
+            format!(
+                "a bare number has no unit; write it as a string with its unit, e.g. \"{} {}\" \
+                 (this field takes {})",
+                v,
+                example_unit(dim),
+                dim.describe()
+            ),
+        )),
+        other => Err(src.error(
+            span,
+            field,
+            format!(
+                "expected {} written as a string such as \"1.0 {}\", found a {}",
+                dim.describe(),
+                example_unit(dim),
+                other.type_str()
+            ),
+        )),
+    }
+}
+
+fn finite(
+    src: &Source,
+    x: f64,
+    span: &std::ops::Range<usize>,
+    field: &str,
+) -> Result<f64, InputError> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(src.error(span, field, format!("{x} is not a finite number")))
+    }
+}
+
+fn example_unit(dim: Dim) -> &'static str {
+    if dim == Dim::LENGTH {
+        "mm"
+    } else if dim == Dim::ANGLE {
+        "deg"
+    } else if dim == Dim::FORCE {
+        "kN"
+    } else if dim == Dim::STIFFNESS {
+        "kN/m"
+    } else {
+        ""
+    }
+}
+
+/// A per-roller field: one quantity for all four rollers, or an array of four.
+pub(crate) fn per_roller(
+    src: &Source,
+    v: &SValue,
+    field: &str,
+    dim: Dim,
+) -> Result<[f64; 4], InputError> {
+    match v.get_ref() {
+        toml::Value::Array(items) => {
+            if items.len() != 4 {
+                return Err(src.error(
+                    &v.span(),
+                    field,
+                    format!(
+                        "give one value for all rollers or an array of exactly 4 (rollers 1..4), \
+                         found {} values",
+                        items.len()
+                    ),
+                ));
+            }
+            let mut out = [0.0; 4];
+            for (i, item) in items.iter().enumerate() {
+                out[i] = scalar(src, item, &v.span(), &format!("{field}[{i}]"), dim)?;
+            }
+            Ok(out)
+        }
+        _ => {
+            let x = quantity(src, v, field, dim)?;
+            Ok([x; 4])
+        }
+    }
+}

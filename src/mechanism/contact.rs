@@ -1,0 +1,562 @@
+//! Roller/track normal contact: the clearance dead band and the contact compliance, and the small
+//! nonlinear problem it makes at every stroke step.
+//!
+//! Each roller runs in a two-sided track (a slot). With total clearance `c` (slot width minus
+//! roller diameter) the roller's normal position `w` is free inside the band
+//! `[d - c/2, d + c/2]` around the track centre line `d`; outside it one face pushes back with the
+//! contact law. A negative clearance (interference) makes both faces press: the roller is
+//! squeezed, which stiffens the contact but adds no net force (net preload comes from a position
+//! misfit `d`, see `SampleInputs::offset_m`).
+//!
+//! Given the condensed normal stiffness `S_ww` of the panel (4 x 4, positive semi-definite: only
+//! the panel twist stores energy) and the load vector `b`, the roller positions minimise
+//! `E(w) = 1/2 w'S w + b'w + sum_i Phi_i(w_i)` with `Phi_i` the contact energy. The track reaction
+//! on the panel is `r = S w + b`. Rigid contact turns this into a box-constrained QP, solved by a
+//! primal-dual active set iteration warm-started from the previous stroke step, with exhaustive
+//! enumeration of the 3^4 contact states as a fallback; linear contact is piecewise linear and
+//! solved the same way; the power law (Hertz-like) is solved by Newton's method with an energy line
+//! search. A tiny spring `eps` to the track centre (1e-9 of the twist stiffness) makes the free
+//! rigid-body modes of a floating panel well-posed without changing any force by more than
+//! micro-newtons.
+
+/// Contact compliance between a roller and a track face.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum ContactLaw {
+    /// No penetration: the face is a hard stop.
+    Rigid,
+    /// Force = stiffness * penetration.
+    Linear {
+        /// Contact stiffness, N/m.
+        stiffness_n_per_m: f64,
+    },
+    /// Force = coefficient * penetration^exponent (Hertz-like, exponent 1.5 for a point contact).
+    PowerLaw {
+        /// Coefficient, N/m^exponent.
+        coefficient: f64,
+        /// Exponent, > 1.
+        exponent: f64,
+    },
+}
+
+impl ContactLaw {
+    /// Short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ContactLaw::Rigid => "rigid",
+            ContactLaw::Linear { .. } => "linear",
+            ContactLaw::PowerLaw { .. } => "hertz",
+        }
+    }
+
+    /// Face force for a penetration `p >= 0`, N.
+    #[inline]
+    fn force(&self, p: f64) -> f64 {
+        match *self {
+            ContactLaw::Rigid => 0.0,
+            ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m * p,
+            ContactLaw::PowerLaw {
+                coefficient,
+                exponent,
+            } => coefficient * p.powf(exponent),
+        }
+    }
+
+    /// Face stiffness dF/dp at penetration `p >= 0`, N/m.
+    #[inline]
+    fn slope(&self, p: f64) -> f64 {
+        match *self {
+            ContactLaw::Rigid => 0.0,
+            ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
+            ContactLaw::PowerLaw {
+                coefficient,
+                exponent,
+            } => coefficient * exponent * p.powf(exponent - 1.0),
+        }
+    }
+
+    /// Face energy at penetration `p >= 0`, J.
+    #[inline]
+    fn energy(&self, p: f64) -> f64 {
+        match *self {
+            ContactLaw::Rigid => 0.0,
+            ContactLaw::Linear { stiffness_n_per_m } => 0.5 * stiffness_n_per_m * p * p,
+            ContactLaw::PowerLaw {
+                coefficient,
+                exponent,
+            } => coefficient * p.powf(exponent + 1.0) / (exponent + 1.0),
+        }
+    }
+}
+
+/// Per-roller contact state: free, on the lower face, on the upper face, or held (both faces /
+/// zero clearance).
+const FREE: u8 = 0;
+const LOWER: u8 = 1;
+const UPPER: u8 = 2;
+const BOTH: u8 = 3;
+
+/// LU factors of a 4 x 4 matrix with partial pivoting.
+#[derive(Debug, Clone, Copy)]
+struct Lu4 {
+    lu: [[f64; 4]; 4],
+    piv: [usize; 4],
+}
+
+impl Lu4 {
+    fn factor(mut a: [[f64; 4]; 4]) -> Option<Lu4> {
+        let mut piv = [0, 1, 2, 3];
+        for k in 0..4 {
+            let mut p = k;
+            for i in (k + 1)..4 {
+                if a[i][k].abs() > a[p][k].abs() {
+                    p = i;
+                }
+            }
+            if a[p][k] == 0.0 || !a[p][k].is_finite() {
+                return None;
+            }
+            a.swap(k, p);
+            piv.swap(k, p);
+            for i in (k + 1)..4 {
+                let f = a[i][k] / a[k][k];
+                a[i][k] = f;
+                for j in (k + 1)..4 {
+                    a[i][j] -= f * a[k][j];
+                }
+            }
+        }
+        Some(Lu4 { lu: a, piv })
+    }
+
+    fn solve(&self, b: &[f64; 4]) -> [f64; 4] {
+        let mut y = [0.0; 4];
+        for i in 0..4 {
+            let mut s = b[self.piv[i]];
+            for (j, yj) in y.iter().enumerate().take(i) {
+                s -= self.lu[i][j] * yj;
+            }
+            y[i] = s;
+        }
+        let mut x = [0.0; 4];
+        for i in (0..4).rev() {
+            let mut s = y[i];
+            for j in (i + 1)..4 {
+                s -= self.lu[i][j] * x[j];
+            }
+            x[i] = s / self.lu[i][i];
+        }
+        x
+    }
+}
+
+/// The normal-contact problem of one sample: condensed normal stiffness and the bands.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContactProblem {
+    /// `S_ww`, N/m.
+    pub s: [[f64; 4]; 4],
+    /// Regularising spring to the track centre, N/m.
+    pub eps: f64,
+    /// Lower face position per roller, m.
+    pub lo: [f64; 4],
+    /// Upper face position per roller, m.
+    pub hi: [f64; 4],
+    /// Track centre per roller, m.
+    pub mid: [f64; 4],
+    /// Contact law.
+    pub law: ContactLaw,
+}
+
+/// Warm-start state carried from one stroke step to the next within a sample.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContactWarm {
+    state: [u8; 4],
+    /// Roller normal positions of the last step, m.
+    pub w: [f64; 4],
+    cached: Option<([u8; 4], Lu4)>,
+    /// Whether `w` is a converged solution of an earlier step (power-law warm start).
+    started: bool,
+}
+
+/// Result of one contact solve.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContactSolution {
+    /// Roller normal positions, m.
+    pub w: [f64; 4],
+    /// Net track reaction on the panel per roller, N (positive along +w).
+    pub r: [f64; 4],
+    /// Sum of the face force magnitudes per roller, N (what rolling friction sees).
+    pub face_load: [f64; 4],
+    /// False if the iteration needed the exhaustive fallback.
+    pub fallback: bool,
+}
+
+impl ContactProblem {
+    /// A warm start with every roller centred in its band.
+    pub fn cold(&self) -> ContactWarm {
+        let mut state = [FREE; 4];
+        for i in 0..4 {
+            if self.fixed(i) {
+                state[i] = BOTH;
+            }
+        }
+        ContactWarm {
+            state,
+            w: self.mid,
+            cached: None,
+            started: false,
+        }
+    }
+
+    #[inline]
+    fn fixed(&self, i: usize) -> bool {
+        self.hi[i] <= self.lo[i] && matches!(self.law, ContactLaw::Rigid)
+    }
+
+    /// `S w + eps (w - mid) + b`: the track reaction the panel needs at positions `w`.
+    #[inline]
+    fn panel_force(&self, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+        let mut f = [0.0; 4];
+        for i in 0..4 {
+            let mut s = b[i] + self.eps * (w[i] - self.mid[i]);
+            for j in 0..4 {
+                s += self.s[i][j] * w[j];
+            }
+            f[i] = s;
+        }
+        f
+    }
+
+    /// Matrix of the linear system for a contact state (rigid: held rows are identity rows;
+    /// compliant: the face stiffness is added on the diagonal).
+    fn system(&self, state: &[u8; 4]) -> [[f64; 4]; 4] {
+        let mut m = self.s;
+        for i in 0..4 {
+            m[i][i] += self.eps;
+        }
+        match self.law {
+            ContactLaw::Rigid => {
+                for i in 0..4 {
+                    if state[i] != FREE {
+                        m[i] = [0.0; 4];
+                        m[i][i] = 1.0;
+                    }
+                }
+            }
+            ContactLaw::Linear { stiffness_n_per_m } => {
+                for i in 0..4 {
+                    let n = (state[i] & LOWER) + ((state[i] & UPPER) >> 1);
+                    m[i][i] += stiffness_n_per_m * f64::from(n);
+                }
+            }
+            ContactLaw::PowerLaw { .. } => {}
+        }
+        m
+    }
+
+    fn rhs(&self, state: &[u8; 4], b: &[f64; 4]) -> [f64; 4] {
+        let mut r = [0.0; 4];
+        for i in 0..4 {
+            r[i] = -b[i] + self.eps * self.mid[i];
+            match self.law {
+                ContactLaw::Rigid => match state[i] {
+                    LOWER => r[i] = self.lo[i],
+                    UPPER => r[i] = self.hi[i],
+                    BOTH => r[i] = self.mid[i],
+                    _ => {}
+                },
+                ContactLaw::Linear {
+                    stiffness_n_per_m: k,
+                } => {
+                    if state[i] & LOWER != 0 {
+                        r[i] += k * self.lo[i];
+                    }
+                    if state[i] & UPPER != 0 {
+                        r[i] += k * self.hi[i];
+                    }
+                }
+                ContactLaw::PowerLaw { .. } => {}
+            }
+        }
+        r
+    }
+
+    fn solve_state(
+        &self,
+        warm: &mut ContactWarm,
+        state: [u8; 4],
+        b: &[f64; 4],
+    ) -> Option<[f64; 4]> {
+        let lu = match warm.cached {
+            Some((s, lu)) if s == state => lu,
+            _ => {
+                let lu = Lu4::factor(self.system(&state))?;
+                warm.cached = Some((state, lu));
+                lu
+            }
+        };
+        Some(lu.solve(&self.rhs(&state, b)))
+    }
+
+    /// The state implied by positions `w` and panel forces `f` (one active-set update).
+    fn next_state(
+        &self,
+        state: &[u8; 4],
+        w: &[f64; 4],
+        f: &[f64; 4],
+        tol_w: f64,
+        tol_f: f64,
+    ) -> [u8; 4] {
+        let mut next = *state;
+        for i in 0..4 {
+            match self.law {
+                ContactLaw::Rigid => {
+                    next[i] = match state[i] {
+                        BOTH => BOTH,
+                        FREE if w[i] > self.hi[i] + tol_w => UPPER,
+                        FREE if w[i] < self.lo[i] - tol_w => LOWER,
+                        LOWER if f[i] < -tol_f => FREE,
+                        UPPER if f[i] > tol_f => FREE,
+                        s => s,
+                    }
+                }
+                _ => {
+                    let mut s = FREE;
+                    if w[i] < self.lo[i] {
+                        s |= LOWER;
+                    }
+                    if w[i] > self.hi[i] {
+                        s |= UPPER;
+                    }
+                    next[i] = s;
+                }
+            }
+        }
+        next
+    }
+
+    /// Whether positions `w` with panel forces `f` satisfy the contact conditions of `state`.
+    fn consistent(
+        &self,
+        state: &[u8; 4],
+        w: &[f64; 4],
+        f: &[f64; 4],
+        tol_w: f64,
+        tol_f: f64,
+    ) -> bool {
+        (0..4).all(|i| match self.law {
+            ContactLaw::Rigid => match state[i] {
+                FREE => w[i] >= self.lo[i] - tol_w && w[i] <= self.hi[i] + tol_w,
+                LOWER => f[i] >= -tol_f,
+                UPPER => f[i] <= tol_f,
+                _ => true,
+            },
+            _ => {
+                let lo_ok = if state[i] & LOWER != 0 {
+                    w[i] <= self.lo[i] + tol_w
+                } else {
+                    w[i] >= self.lo[i] - tol_w
+                };
+                let hi_ok = if state[i] & UPPER != 0 {
+                    w[i] >= self.hi[i] - tol_w
+                } else {
+                    w[i] <= self.hi[i] + tol_w
+                };
+                lo_ok && hi_ok
+            }
+        })
+    }
+
+    fn finish(&self, w: [f64; 4], b: &[f64; 4], fallback: bool) -> ContactSolution {
+        let f = self.panel_force(&w, b);
+        let mut face_load = [0.0; 4];
+        for i in 0..4 {
+            face_load[i] = match self.law {
+                ContactLaw::Rigid => f[i].abs(),
+                law => {
+                    law.force((self.lo[i] - w[i]).max(0.0))
+                        + law.force((w[i] - self.hi[i]).max(0.0))
+                }
+            };
+        }
+        ContactSolution {
+            w,
+            r: f,
+            face_load,
+            fallback,
+        }
+    }
+
+    /// Solve for the roller positions under panel load `b`, warm-started.
+    pub fn solve(&self, warm: &mut ContactWarm, b: &[f64; 4]) -> ContactSolution {
+        let scale_b = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        let tol_f = 1e-9 * scale_b;
+        let band = (0..4).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
+        let tol_w = 1e-12 * band.max(self.mid.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+        if let ContactLaw::PowerLaw { .. } = self.law {
+            let mut fallback = false;
+            let start = if warm.started {
+                warm.w
+            } else {
+                self.rigid_start(b)
+            };
+            let (mut w, mut ok) = self.newton(start, b, tol_f);
+            if !ok && warm.started {
+                (w, ok) = self.newton(self.rigid_start(b), b, tol_f);
+                fallback = true;
+            }
+            warm.w = w;
+            warm.started = ok;
+            return self.finish(w, b, fallback || !ok);
+        }
+        if warm.state.iter().all(|s| *s == BOTH) {
+            warm.w = self.mid;
+            return self.finish(self.mid, b, false);
+        }
+        let mut state = warm.state;
+        for _ in 0..24 {
+            let Some(w) = self.solve_state(warm, state, b) else {
+                break;
+            };
+            let f = self.panel_force(&w, b);
+            let next = self.next_state(&state, &w, &f, tol_w, tol_f);
+            if next == state && self.consistent(&state, &w, &f, tol_w, tol_f) {
+                warm.state = state;
+                warm.w = w;
+                return self.finish(w, b, false);
+            }
+            state = next;
+        }
+        // Exhaustive fallback over all contact states (3 per roller that can move).
+        let mut best: Option<([u8; 4], [f64; 4])> = None;
+        let options = |i: usize| -> &'static [u8] {
+            if self.fixed(i) {
+                &[BOTH]
+            } else if matches!(self.law, ContactLaw::Rigid) {
+                &[FREE, LOWER, UPPER]
+            } else {
+                &[FREE, LOWER, UPPER, BOTH]
+            }
+        };
+        'outer: for &s0 in options(0) {
+            for &s1 in options(1) {
+                for &s2 in options(2) {
+                    for &s3 in options(3) {
+                        let st = [s0, s1, s2, s3];
+                        warm.cached = None;
+                        if let Some(w) = self.solve_state(warm, st, b) {
+                            let f = self.panel_force(&w, b);
+                            if self.consistent(&st, &w, &f, tol_w * 1e3, tol_f * 1e3) {
+                                best = Some((st, w));
+                                break 'outer;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let (st, w) = best.unwrap_or((warm.state, warm.w));
+        warm.state = st;
+        warm.w = w;
+        self.finish(w, b, true)
+    }
+
+    fn energy(&self, w: &[f64; 4], b: &[f64; 4]) -> f64 {
+        let mut e = 0.0;
+        for i in 0..4 {
+            let mut sw = 0.0;
+            for j in 0..4 {
+                sw += self.s[i][j] * w[j];
+            }
+            let dm = w[i] - self.mid[i];
+            e += 0.5 * w[i] * sw + 0.5 * self.eps * dm * dm + b[i] * w[i];
+            e += self.law.energy((self.lo[i] - w[i]).max(0.0));
+            e += self.law.energy((w[i] - self.hi[i]).max(0.0));
+        }
+        e
+    }
+
+    fn residual(&self, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+        let mut f = self.panel_force(w, b);
+        for i in 0..4 {
+            f[i] -= self.law.force((self.lo[i] - w[i]).max(0.0));
+            f[i] += self.law.force((w[i] - self.hi[i]).max(0.0));
+        }
+        f
+    }
+
+    /// A starting point for Newton: the rigid-contact solution, with each contacting roller
+    /// pushed into its face by the penetration its rigid reaction would need.
+    fn rigid_start(&self, b: &[f64; 4]) -> [f64; 4] {
+        let rigid = ContactProblem {
+            law: ContactLaw::Rigid,
+            ..*self
+        };
+        let mut warm = rigid.cold();
+        let sol = rigid.solve(&mut warm, b);
+        let mut w = sol.w;
+        for i in 0..4 {
+            let r = sol.r[i];
+            if r == 0.0 || rigid.fixed(i) {
+                continue;
+            }
+            let p = match self.law {
+                ContactLaw::PowerLaw {
+                    coefficient,
+                    exponent,
+                } => (r.abs() / coefficient).powf(1.0 / exponent),
+                _ => 0.0,
+            };
+            if r > 0.0 && w[i] <= self.lo[i] {
+                w[i] -= p;
+            } else if r < 0.0 && w[i] >= self.hi[i] {
+                w[i] += p;
+            }
+        }
+        w
+    }
+
+    /// Damped Newton on the convex contact energy (power-law contact); returns the positions
+    /// and whether the residual met the tolerance.
+    fn newton(&self, mut w: [f64; 4], b: &[f64; 4], tol_f: f64) -> ([f64; 4], bool) {
+        let mut e = self.energy(&w, b);
+        for _ in 0..60 {
+            let g = self.residual(&w, b);
+            if g.iter().all(|x| x.abs() <= tol_f) {
+                return (w, true);
+            }
+            let mut j = self.s;
+            for i in 0..4 {
+                j[i][i] += self.eps
+                    + self.law.slope((self.lo[i] - w[i]).max(0.0))
+                    + self.law.slope((w[i] - self.hi[i]).max(0.0));
+            }
+            let Some(lu) = Lu4::factor(j) else { break };
+            let dx = lu.solve(&g);
+            let slope: f64 = (0..4).map(|i| -g[i] * dx[i]).sum();
+            let mut t = 1.0;
+            let mut accepted = false;
+            for _ in 0..40 {
+                let trial = [
+                    w[0] - t * dx[0],
+                    w[1] - t * dx[1],
+                    w[2] - t * dx[2],
+                    w[3] - t * dx[3],
+                ];
+                let et = self.energy(&trial, b);
+                if et <= e + 1e-4 * t * slope || t < 1e-12 {
+                    w = trial;
+                    e = et;
+                    accepted = true;
+                    break;
+                }
+                t *= 0.5;
+            }
+            if !accepted || dx.iter().all(|d| d.abs() < 1e-18) {
+                break;
+            }
+        }
+        let g = self.residual(&w, b);
+        (w, g.iter().all(|x| x.abs() <= tol_f * 1e3))
+    }
+}

@@ -1,0 +1,235 @@
+//! The validated mechanism of an assembly: everything the force solver needs, in SI units.
+//!
+//! Built by the input layer from the file's `[mechanism]` section; its constructor is the one
+//! place where mechanism values are checked, and each error names the field it is about so the
+//! input layer can point at the file position.
+
+use super::contact::ContactLaw;
+use super::solver::{PanelSolver, SampleInputs, stroke_steps};
+use super::stiffness::{N_ROLLERS, PanelStiffness};
+
+/// Everything about the mechanism, as written in the file but in SI units, before checks.
+#[derive(Debug, Clone)]
+pub struct MechanismSpec {
+    /// Validated panel stiffness (canonical order, N/m).
+    pub stiffness: PanelStiffness,
+    /// Actuator stroke at full deployment, m.
+    pub stroke_m: f64,
+    /// Number of stroke steps from retracted to full stroke, both included.
+    pub steps: usize,
+    /// Flap deflection at full stroke, rad.
+    pub deflection_full_rad: f64,
+    /// Total aerodynamic load at full deflection, N, normal to the panel, in four equal points.
+    pub aero_load_n: f64,
+    /// Roller/track contact law.
+    pub contact: ContactLaw,
+    /// Rolling friction coefficient (along-track resistance per unit normal load).
+    pub friction: f64,
+    /// Actuator force limit per actuator, N.
+    pub actuator_limit_n: f64,
+    /// Nominal track state, clearances and stiffness scale.
+    pub nominal: SampleInputs,
+}
+
+/// A mechanism field that fails its check.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct FieldError {
+    /// Field name within `[mechanism]` (e.g. `stroke`, `clearance`, `contact.stiffness`).
+    pub field: &'static str,
+    /// Index within an array field (roller 0..3), if any.
+    pub index: Option<usize>,
+    /// What is wrong and what is valid.
+    pub message: String,
+}
+
+fn err(field: &'static str, index: Option<usize>, message: String) -> FieldError {
+    FieldError {
+        field,
+        index,
+        message,
+    }
+}
+
+/// A validated mechanism.
+#[derive(Debug, Clone)]
+pub struct Mechanism {
+    spec: MechanismSpec,
+}
+
+impl Mechanism {
+    /// Check every value; the first failure is returned with its field.
+    pub fn new(spec: MechanismSpec) -> Result<Mechanism, FieldError> {
+        let s = &spec;
+        if !(s.stroke_m > 0.0 && s.stroke_m.is_finite()) {
+            return Err(err(
+                "stroke",
+                None,
+                format!("stroke must be a positive length, got {} m", s.stroke_m),
+            ));
+        }
+        if !(2..=100_000).contains(&s.steps) {
+            return Err(err(
+                "steps",
+                None,
+                format!(
+                    "steps must be between 2 and 100000 (retracted and full stroke included), got {}",
+                    s.steps
+                ),
+            ));
+        }
+        if !(0.0..std::f64::consts::FRAC_PI_2).contains(&s.deflection_full_rad) {
+            return Err(err(
+                "deflection_at_full_stroke",
+                None,
+                format!(
+                    "deflection must be at least 0 deg and below 90 deg, got {:.4} deg",
+                    s.deflection_full_rad.to_degrees()
+                ),
+            ));
+        }
+        if !(s.aero_load_n >= 0.0 && s.aero_load_n.is_finite()) {
+            return Err(err(
+                "aero_load",
+                None,
+                format!("aero_load must be a force >= 0, got {} N", s.aero_load_n),
+            ));
+        }
+        if !(0.0..1.0).contains(&s.friction) {
+            return Err(err(
+                "friction",
+                None,
+                format!(
+                    "friction is a rolling friction coefficient in [0, 1), got {}",
+                    s.friction
+                ),
+            ));
+        }
+        if !(s.actuator_limit_n > 0.0 && s.actuator_limit_n.is_finite()) {
+            return Err(err(
+                "actuator_limit",
+                None,
+                format!(
+                    "actuator_limit must be a positive force, got {} N",
+                    s.actuator_limit_n
+                ),
+            ));
+        }
+        if !(s.nominal.stiffness_scale > 0.0 && s.nominal.stiffness_scale.is_finite()) {
+            return Err(err(
+                "stiffness_scale",
+                None,
+                format!(
+                    "stiffness_scale multiplies the panel stiffness and must be > 0, got {}",
+                    s.nominal.stiffness_scale
+                ),
+            ));
+        }
+        match s.contact {
+            ContactLaw::Rigid => {}
+            ContactLaw::Linear { stiffness_n_per_m } => {
+                if !(stiffness_n_per_m > 0.0 && stiffness_n_per_m.is_finite()) {
+                    return Err(err(
+                        "contact.stiffness",
+                        None,
+                        format!("contact stiffness must be > 0, got {stiffness_n_per_m} N/m"),
+                    ));
+                }
+            }
+            ContactLaw::PowerLaw {
+                coefficient,
+                exponent,
+            } => {
+                if !(coefficient > 0.0 && coefficient.is_finite()) {
+                    return Err(err(
+                        "contact.coefficient",
+                        None,
+                        format!("contact coefficient must be > 0, got {coefficient}"),
+                    ));
+                }
+                if !(exponent > 1.0 && exponent <= 3.0) {
+                    return Err(err(
+                        "contact.exponent",
+                        None,
+                        format!(
+                            "contact exponent must be in (1, 3] (1.5 for Hertz point contact; use \
+                             model = \"linear\" for 1), got {exponent}"
+                        ),
+                    ));
+                }
+            }
+        }
+        for i in 0..N_ROLLERS {
+            let th = s.nominal.misalign_rad[i];
+            if !(th.is_finite() && th.abs() < std::f64::consts::FRAC_PI_2) {
+                return Err(err(
+                    "misalign",
+                    Some(i),
+                    format!("track misalignment must be finite and within +/-90 deg, got {th} rad"),
+                ));
+            }
+            if !s.nominal.offset_m[i].is_finite() {
+                return Err(err(
+                    "offset",
+                    Some(i),
+                    "track offset must be finite".to_string(),
+                ));
+            }
+            let c = s.nominal.clearance_m[i];
+            if !c.is_finite() {
+                return Err(err(
+                    "clearance",
+                    Some(i),
+                    "clearance must be finite".to_string(),
+                ));
+            }
+            if c < 0.0 && matches!(s.contact, ContactLaw::Rigid) {
+                return Err(err(
+                    "clearance",
+                    Some(i),
+                    format!(
+                        "a negative clearance ({:.4} mm) is an interference, which a rigid contact \
+                         cannot take up; use contact model \"linear\" or \"hertz\", or model the \
+                         misfit as a track offset",
+                        c * 1e3
+                    ),
+                ));
+            }
+        }
+        Ok(Mechanism { spec })
+    }
+
+    /// The validated values.
+    pub fn spec(&self) -> &MechanismSpec {
+        &self.spec
+    }
+
+    /// The nominal sample inputs (tracks, clearances, stiffness scale from the file).
+    pub fn nominal(&self) -> SampleInputs {
+        self.spec.nominal
+    }
+
+    /// Actuator force limit per actuator, N.
+    pub fn actuator_limit_n(&self) -> f64 {
+        self.spec.actuator_limit_n
+    }
+
+    /// A copy with another full stroke (the deflection and aero load still reach their full
+    /// values at the new full stroke).
+    pub fn with_stroke(&self, stroke_m: f64) -> Result<Mechanism, FieldError> {
+        let mut spec = self.spec.clone();
+        spec.stroke_m = stroke_m;
+        Mechanism::new(spec)
+    }
+
+    /// A solver prepared for this mechanism.
+    pub fn solver(&self) -> PanelSolver {
+        let s = &self.spec;
+        PanelSolver::new(
+            s.stiffness.matrix(),
+            stroke_steps(s.stroke_m, s.steps, s.deflection_full_rad, s.aero_load_n),
+            s.contact,
+            s.friction,
+        )
+    }
+}

@@ -1,0 +1,664 @@
+//! The panel force solver (paper section 2, eq. 3-6), extended with what the multibody model of
+//! section 3 adds: clearance, contact compliance, aerodynamic load and rolling friction.
+//!
+//! Per sample: rotate each track in its (v, w) plane, `K' = T^t K T` (eq. 3), applied as four
+//! 2 x 2 rotations on rows and columns; scale by the panel stiffness scale (modulus of
+//! elasticity); condense out the free along-track roller DOFs, `S = Kpp - Kpu Kuu^-1 Kup`
+//! (eq. 5-6), with a hand-written 4 x 4 Cholesky. Per stroke step: the actuators are displaced
+//! together by `s`, the aerodynamic load is applied at the four rollers (its along-track part on
+//! the free DOFs, carried to the actuators through `G = Kpu Kuu^-1`; its normal part on the
+//! roller normal DOFs), the roller normal positions follow from the contact problem
+//! (`contact.rs`), and the actuator forces and roller reactions follow from
+//! `r_p = S a_p + G f_u - f_p`.
+//!
+//! Sign conventions: `v` positive in the deployment direction, so a positive actuator force pushes
+//! the flap out; `w` positive along the panel normal on the side the aerodynamic load pushes
+//! towards; the along-track component of the aerodynamic load opposes deployment. The solver is
+//! pure: no I/O, and no allocation in [`PanelSolver::solve`].
+
+use super::contact::{ContactLaw, ContactProblem, ContactWarm};
+use super::stiffness::{N_ACTUATORS, N_DOF, N_ROLLERS};
+
+/// The aerodynamic and kinematic state at one stroke step.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StepLoad {
+    /// Actuator displacement from retracted, m.
+    pub stroke_m: f64,
+    /// Flap deflection angle, rad.
+    pub deflection_rad: f64,
+    /// Total aerodynamic load component along the tracks, opposing deployment, N.
+    pub aero_along_n: f64,
+    /// Total aerodynamic load component normal to the panel, along +w, N.
+    pub aero_normal_n: f64,
+}
+
+/// What varies from one Monte Carlo sample to the next.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SampleInputs {
+    /// Rotation of each track in its (v, w) plane, rad (roller order 1..4).
+    pub misalign_rad: [f64; N_ROLLERS],
+    /// Normal position of each track centre line relative to the roller's nominal position, m.
+    /// A twist pattern in these offsets is a position misfit that the panel must be forced into:
+    /// the assembly pretension of the paper's section 4.
+    pub offset_m: [f64; N_ROLLERS],
+    /// Total roller/track clearance (slot width minus roller diameter) per roller, m; negative is
+    /// an interference (the roller is squeezed by both faces).
+    pub clearance_m: [f64; N_ROLLERS],
+    /// Multiplier on the panel stiffness matrix (ratio of moduli of elasticity), > 0.
+    pub stiffness_scale: f64,
+}
+
+impl SampleInputs {
+    /// Aligned tracks, no offset, no clearance, nominal stiffness.
+    pub fn aligned() -> SampleInputs {
+        SampleInputs {
+            misalign_rad: [0.0; N_ROLLERS],
+            offset_m: [0.0; N_ROLLERS],
+            clearance_m: [0.0; N_ROLLERS],
+            stiffness_scale: 1.0,
+        }
+    }
+}
+
+/// Forces at one stroke step.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StepResult {
+    /// Step index, 0 = retracted.
+    pub step: usize,
+    /// Actuator displacement, m.
+    pub stroke_m: f64,
+    /// Flap deflection angle, rad.
+    pub deflection_rad: f64,
+    /// Force each actuator applies to the panel, N (positive pushes towards deployment).
+    pub actuator_n: [f64; N_ACTUATORS],
+    /// Net normal reaction of each track on its roller's panel attachment, N.
+    pub roller_normal_n: [f64; N_ROLLERS],
+    /// Normal position of each roller (panel attachment), m.
+    pub roller_position_m: [f64; N_ROLLERS],
+}
+
+/// Peak figures of one sample over the stroke.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SolveSummary {
+    /// Largest |actuator force| over the stroke and both actuators, N.
+    pub max_actuator_force_n: f64,
+    /// Actuator (0-based) where it occurs.
+    pub max_actuator: usize,
+    /// Stroke step where it occurs.
+    pub max_step: usize,
+    /// Stroke position where it occurs, m.
+    pub max_stroke_m: f64,
+    /// Largest |force| per actuator over the stroke, N.
+    pub per_actuator_max_n: [f64; N_ACTUATORS],
+    /// Largest |normal reaction| per roller over the stroke, N.
+    pub per_roller_max_n: [f64; N_ROLLERS],
+    /// Number of steps whose contact solve needed the exhaustive fallback.
+    pub fallback_steps: u32,
+}
+
+impl SolveSummary {
+    /// Whether the flap jams for an actuator force limit (N): max |force| above the limit.
+    pub fn jams(&self, limit_n: f64) -> bool {
+        self.max_actuator_force_n > limit_n
+    }
+}
+
+/// The per-sample condensed panel.
+#[derive(Debug, Clone, Copy)]
+struct Condensed {
+    /// Condensed stiffness over (w1..w4, a1, a2), N/m.
+    s: [[f64; 6]; 6],
+    /// Load transfer `Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs.
+    g: [[f64; 4]; 6],
+}
+
+/// A mechanism prepared for fast repeated solves.
+#[derive(Debug, Clone)]
+pub struct PanelSolver {
+    k: [[f64; N_DOF]; N_DOF],
+    steps: Vec<StepLoad>,
+    contact: ContactLaw,
+    friction: f64,
+}
+
+/// Relative size of the regularising spring (of the twist stiffness).
+const EPS_REL: f64 = 1e-9;
+
+impl PanelSolver {
+    /// A solver for a stiffness matrix (canonical order, N/m), the stroke steps, a contact law
+    /// and a rolling friction coefficient (along-track resistance per unit normal load).
+    pub fn new(
+        k: &super::stiffness::Matrix10,
+        steps: Vec<StepLoad>,
+        contact: ContactLaw,
+        friction: f64,
+    ) -> PanelSolver {
+        let mut a = [[0.0; N_DOF]; N_DOF];
+        for (r, row) in a.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = k[(r, c)];
+            }
+        }
+        PanelSolver {
+            k: a,
+            steps,
+            contact,
+            friction,
+        }
+    }
+
+    /// The stroke steps.
+    pub fn steps(&self) -> &[StepLoad] {
+        &self.steps
+    }
+
+    /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled.
+    fn condense(&self, x: &SampleInputs) -> Condensed {
+        let mut k = self.k;
+        for i in 0..N_ROLLERS {
+            let th = x.misalign_rad[i];
+            if th == 0.0 {
+                continue;
+            }
+            let (s, c) = th.sin_cos();
+            let (vi, wi) = (i, N_ROLLERS + i);
+            // K T: columns vi, wi.
+            for row in k.iter_mut() {
+                let kv = row[vi];
+                let kw = row[wi];
+                row[vi] = c * kv - s * kw;
+                row[wi] = s * kv + c * kw;
+            }
+            // T^t (K T): rows vi, wi.
+            let rv = k[vi];
+            let rw = k[wi];
+            for col in 0..N_DOF {
+                k[vi][col] = c * rv[col] - s * rw[col];
+                k[wi][col] = s * rv[col] + c * rw[col];
+            }
+        }
+        let sc = x.stiffness_scale;
+        // Cholesky of Kuu (4 x 4), positive definite by validation.
+        let mut l = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..=i {
+                let mut sum = k[i][j];
+                for p in 0..j {
+                    sum -= l[i][p] * l[j][p];
+                }
+                if i == j {
+                    l[i][i] = sum.max(f64::MIN_POSITIVE).sqrt();
+                } else {
+                    l[i][j] = sum / l[j][j];
+                }
+            }
+        }
+        // X = Kuu^-1 Kup (4 x 6), column by column.
+        let mut xm = [[0.0; 6]; 4];
+        for c in 0..6 {
+            let mut y = [0.0; 4];
+            for i in 0..4 {
+                let mut sum = k[i][4 + c];
+                for p in 0..i {
+                    sum -= l[i][p] * y[p];
+                }
+                y[i] = sum / l[i][i];
+            }
+            for i in (0..4).rev() {
+                let mut sum = y[i];
+                for p in (i + 1)..4 {
+                    sum -= l[p][i] * xm[p][c];
+                }
+                xm[i][c] = sum / l[i][i];
+            }
+        }
+        let mut s = [[0.0; 6]; 6];
+        let mut g = [[0.0; 4]; 6];
+        for r in 0..6 {
+            for c in 0..6 {
+                let mut sum = k[4 + r][4 + c];
+                for p in 0..4 {
+                    sum -= k[4 + r][p] * xm[p][c];
+                }
+                s[r][c] = sum * sc;
+            }
+            for p in 0..4 {
+                // G = Kpu Kuu^-1 = X^t (Kuu symmetric); independent of the stiffness scale.
+                g[r][p] = xm[p][r];
+            }
+        }
+        Condensed { s, g }
+    }
+
+    /// Solve the force history of one sample, calling `observe` at every step; returns the peaks.
+    /// Allocation-free.
+    pub fn solve_observed(
+        &self,
+        x: &SampleInputs,
+        mut observe: impl FnMut(&StepResult),
+    ) -> SolveSummary {
+        let cd = self.condense(x);
+        let mut sww = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                sww[i][j] = cd.s[i][j];
+            }
+        }
+        let trace = (0..4).map(|i| sww[i][i].abs()).sum::<f64>();
+        let mut lo = [0.0; 4];
+        let mut hi = [0.0; 4];
+        for i in 0..4 {
+            lo[i] = x.offset_m[i] - 0.5 * x.clearance_m[i];
+            hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
+        }
+        let problem = ContactProblem {
+            s: sww,
+            eps: EPS_REL * trace.max(1e-300) / 4.0,
+            lo,
+            hi,
+            mid: x.offset_m,
+            law: self.contact,
+        };
+        let mut warm: ContactWarm = problem.cold();
+        // Row sums used per step: actuator displacement (both actuators move by s) and uniform
+        // along-track load transfer.
+        let mut sw_s = [0.0; 4];
+        for (i, v) in sw_s.iter_mut().enumerate() {
+            *v = cd.s[i][4] + cd.s[i][5];
+        }
+        let mut summary = SolveSummary {
+            max_actuator_force_n: 0.0,
+            max_actuator: 0,
+            max_step: 0,
+            max_stroke_m: 0.0,
+            per_actuator_max_n: [0.0; N_ACTUATORS],
+            per_roller_max_n: [0.0; N_ROLLERS],
+            fallback_steps: 0,
+        };
+        for (step, load) in self.steps.iter().enumerate() {
+            let s = load.stroke_m;
+            let mut fu = [-0.25 * load.aero_along_n; 4];
+            let fw = 0.25 * load.aero_normal_n;
+            let build_b = |fu: &[f64; 4]| {
+                let mut b = [0.0; 4];
+                for i in 0..4 {
+                    let mut v = sw_s[i] * s - fw;
+                    for j in 0..4 {
+                        v += cd.g[i][j] * fu[j];
+                    }
+                    b[i] = v;
+                }
+                b
+            };
+            let mut sol = problem.solve(&mut warm, &build_b(&fu));
+            if self.friction > 0.0 {
+                for j in 0..4 {
+                    fu[j] = -0.25 * load.aero_along_n - self.friction * sol.face_load[j];
+                }
+                let fb = sol.fallback;
+                sol = problem.solve(&mut warm, &build_b(&fu));
+                sol.fallback |= fb;
+            }
+            let mut act = [0.0; N_ACTUATORS];
+            for (a, f) in act.iter_mut().enumerate() {
+                let r = 4 + a;
+                let mut v = (cd.s[r][4] + cd.s[r][5]) * s;
+                for i in 0..4 {
+                    v += cd.s[r][i] * sol.w[i] + cd.g[r][i] * fu[i];
+                }
+                *f = v;
+            }
+            if sol.fallback {
+                summary.fallback_steps += 1;
+            }
+            for (a, f) in act.iter().enumerate() {
+                let m = f.abs();
+                if m > summary.per_actuator_max_n[a] {
+                    summary.per_actuator_max_n[a] = m;
+                }
+                if m > summary.max_actuator_force_n {
+                    summary.max_actuator_force_n = m;
+                    summary.max_actuator = a;
+                    summary.max_step = step;
+                    summary.max_stroke_m = s;
+                }
+            }
+            for i in 0..4 {
+                summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(sol.r[i].abs());
+            }
+            observe(&StepResult {
+                step,
+                stroke_m: s,
+                deflection_rad: load.deflection_rad,
+                actuator_n: act,
+                roller_normal_n: sol.r,
+                roller_position_m: sol.w,
+            });
+        }
+        summary
+    }
+
+    /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
+    pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
+        self.solve_observed(x, |_| {})
+    }
+
+    /// The whole force history of one sample (allocates one `Vec`).
+    pub fn history(&self, x: &SampleInputs) -> (Vec<StepResult>, SolveSummary) {
+        let mut v = Vec::with_capacity(self.steps.len());
+        let s = self.solve_observed(x, |r| v.push(*r));
+        (v, s)
+    }
+}
+
+/// Stroke steps from retracted to full stroke: deflection proportional to stroke, aerodynamic
+/// load proportional to deflection (paper section 3.2: "proportional to the flap deployment angle,
+/// maximum at maximum deployment"), normal to the panel, resolved along and normal to the tracks
+/// as on an inclined plane at the deflection angle (paper section 5).
+pub fn stroke_steps(
+    stroke_m: f64,
+    steps: usize,
+    deflection_full_rad: f64,
+    aero_total_full_n: f64,
+) -> Vec<StepLoad> {
+    let n = steps.max(1);
+    (0..n)
+        .map(|k| {
+            let frac = if n == 1 {
+                1.0
+            } else {
+                k as f64 / (n - 1) as f64
+            };
+            let d = deflection_full_rad * frac;
+            let load = aero_total_full_n * frac;
+            StepLoad {
+                stroke_m: stroke_m * frac,
+                deflection_rad: d,
+                aero_along_n: load * d.sin(),
+                aero_normal_n: load * d.cos(),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::stiffness::tests::table1;
+    use super::*;
+
+    fn rigid_solver(stroke: f64, steps: usize) -> PanelSolver {
+        PanelSolver::new(
+            &table1(),
+            stroke_steps(stroke, steps, 0.0, 0.0),
+            ContactLaw::Rigid,
+            0.0,
+        )
+    }
+
+    fn at_roller1(theta: f64) -> SampleInputs {
+        let mut x = SampleInputs::aligned();
+        x.misalign_rad[0] = theta;
+        x
+    }
+
+    #[test]
+    fn table2_is_reproduced() {
+        // Paper Table 2: theta = 45 deg at roller 1, a_p = (0,0,0,0,0.4,0.4) m.
+        let solver = rigid_solver(0.4, 2);
+        let (h, sum) = solver.history(&at_roller1(std::f64::consts::FRAC_PI_4));
+        let last = h.last().unwrap();
+        let expect_w = [-166.5e3, 117.7e3, -117.7e3, 117.7e3];
+        for i in 0..4 {
+            assert!(
+                (last.roller_normal_n[i] - expect_w[i]).abs() < 50.0,
+                "w{}: {}",
+                i + 1,
+                last.roller_normal_n[i]
+            );
+        }
+        assert!((last.actuator_n[0] - 147.8e3).abs() < 50.0, "{:?}", last);
+        assert!((last.actuator_n[1] + 30.1e3).abs() < 50.0, "{:?}", last);
+        assert!((sum.max_actuator_force_n - 147.8e3).abs() < 50.0);
+        assert_eq!(sum.max_actuator, 0);
+    }
+
+    /// The shipped flap's mechanism: paper Table 1, 0.4 m stroke, 22 deg, 20 kN aero load.
+    fn flap_solver(contact: ContactLaw, friction: f64) -> PanelSolver {
+        PanelSolver::new(
+            &table1(),
+            stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
+            contact,
+            friction,
+        )
+    }
+
+    fn with(theta_deg: f64, clearance: f64) -> SampleInputs {
+        let mut x = at_roller1(theta_deg.to_radians());
+        x.clearance_m = [clearance; 4];
+        x
+    }
+
+    #[test]
+    fn general_case_matches_an_independent_numpy_condensation() {
+        // numpy: T per eq. 3 for all four tracks, S = Kpp - Kpu Kuu^-1 Kup, times 1.3, times
+        // a_p = (0, 0, 0, 0, 0.25, 0.25) m.
+        let expect_kn = [
+            -1.85433552,
+            1.85482999,
+            -1.85383843,
+            1.85641663,
+            -0.12888275,
+            0.13191148,
+        ];
+        let solver = rigid_solver(0.25, 2);
+        let mut x = SampleInputs::aligned();
+        x.misalign_rad = [1.5f64, -2.0, 0.7, 3.1].map(f64::to_radians);
+        x.stiffness_scale = 1.3;
+        let (h, _) = solver.history(&x);
+        let last = h.last().unwrap();
+        for i in 0..4 {
+            assert!((last.roller_normal_n[i] - expect_kn[i] * 1e3).abs() < 1e-4);
+        }
+        assert!((last.actuator_n[0] - expect_kn[4] * 1e3).abs() < 1e-4);
+        assert!((last.actuator_n[1] - expect_kn[5] * 1e3).abs() < 1e-4);
+    }
+
+    #[test]
+    fn force_grows_with_the_square_of_misalignment_and_linearly_with_stiffness() {
+        let solver = rigid_solver(0.4, 21);
+        let f = |deg: f64, k: f64| {
+            let mut x = at_roller1(deg.to_radians());
+            x.stiffness_scale = k;
+            solver.solve(&x).max_actuator_force_n
+        };
+        // DESIGN.md: about 0.36 kN at 3 deg and 0.4 m (numpy condensation: 354.76 N).
+        assert!((f(3.0, 1.0) - 354.76).abs() < 0.05, "{}", f(3.0, 1.0));
+        // Quadratic in small misalignment: the even part of the signed left-actuator force
+        // (Table 1's small v-w coupling adds an odd part, its rounding an aligned residual)
+        // quadruples when theta doubles: sin^2(2 deg) / sin^2(1 deg) = 3.9988.
+        let v7 = |deg: f64| {
+            solver
+                .history(&at_roller1(deg.to_radians()))
+                .0
+                .last()
+                .unwrap()
+                .actuator_n[0]
+        };
+        let even = |deg: f64| 0.5 * (v7(deg) + v7(-deg)) - v7(0.0);
+        let r = even(2.0) / even(1.0);
+        assert!((r - 3.9988).abs() < 0.005, "{r}");
+        let mut last = v7(0.0);
+        for d in [0.5, 1.0, 2.0, 3.0, 4.0, 5.0] {
+            let v = v7(d);
+            assert!(v > last, "not increasing at {d} deg");
+            last = v;
+        }
+        // Exactly linear in the stiffness scale (rigid contact, no clearance, no aero load).
+        for k in [0.25, 0.5, 2.0, 3.7] {
+            let ratio = f(3.0, k) / f(3.0, 1.0);
+            assert!((ratio - k).abs() < 1e-12 * k, "{k}: {ratio}");
+        }
+    }
+
+    #[test]
+    fn aligned_tracks_clearance_does_not_change_the_force() {
+        // Paper section 3.3, Fig. 4: with aligned tracks the clearance does not affect the force.
+        let solver = flap_solver(
+            ContactLaw::Linear {
+                stiffness_n_per_m: 2e8,
+            },
+            0.0,
+        );
+        let f0 = solver.solve(&with(0.0, 0.0));
+        let fc = solver.solve(&with(0.0, 0.27e-3));
+        assert!(
+            (f0.max_actuator_force_n - fc.max_actuator_force_n).abs()
+                < 1e-4 * f0.max_actuator_force_n,
+            "{} vs {}",
+            f0.max_actuator_force_n,
+            fc.max_actuator_force_n
+        );
+        // And the actuators carry the along-track part of the aero load: 20 kN sin 22 deg =
+        // 7492.1 N in total, less the Table 1 rounding residual (about 50 N at 0.4 m).
+        let (h, _) = solver.history(&with(0.0, 0.27e-3));
+        let last = h.last().unwrap();
+        let total = last.actuator_n[0] + last.actuator_n[1];
+        assert!(
+            (total - 20e3 * 22f64.to_radians().sin()).abs() < 60.0,
+            "{total}"
+        );
+    }
+
+    #[test]
+    fn misaligned_tracks_clearance_acts_as_a_smaller_misalignment() {
+        // Paper section 3.3, Fig. 5: at 3 deg, a 0.27 mm clearance lowers the force, like a
+        // smaller misalignment. Independent estimate: the four rollers can each take up c/2 of
+        // the twist pattern w1 - w2 + w3 - w4, so the twist the panel must carry at full stroke
+        // shrinks from s sin(theta) to s sin(theta) - 2c.
+        let mut drops = Vec::new();
+        for aero in [0.0, 20e3] {
+            let solver = PanelSolver::new(
+                &table1(),
+                stroke_steps(0.4, 21, 22f64.to_radians(), aero),
+                ContactLaw::Rigid,
+                0.0,
+            );
+            let c = 0.27e-3;
+            let f0 = solver.solve(&with(3.0, 0.0)).max_actuator_force_n;
+            let fc = solver.solve(&with(3.0, c)).max_actuator_force_n;
+            assert!(fc < f0, "aero {aero}: {fc} !< {f0}");
+            // Solve the equivalent misalignment with zero clearance.
+            let f = |t: f64| solver.solve(&with(t, 0.0)).max_actuator_force_n;
+            let (mut a, mut b) = (0.0, 3.0);
+            for _ in 0..80 {
+                let m = 0.5 * (a + b);
+                if f(m) < fc { a = m } else { b = m }
+            }
+            let theta_eq = 0.5 * (a + b);
+            assert!((f(theta_eq) - fc).abs() < 1e-6 * fc);
+            assert!(theta_eq < 3.0);
+            drops.push(f0 - fc);
+            if aero == 0.0 {
+                // The twist reaction is proportional to s sin(theta) - 2c and reaches the
+                // actuator through the track angle, F ~ sin(theta) (s sin(theta) - 2c), so the
+                // equivalent misalignment has sin^2(theta_eq) = sin(theta) (sin(theta) - 2c/s).
+                let st = 3f64.to_radians().sin();
+                let predicted = (st * (st - 2.0 * c / 0.4)).sqrt().asin().to_degrees();
+                assert!(
+                    (theta_eq - predicted).abs() < 0.002,
+                    "equivalent {theta_eq} deg, predicted {predicted} deg"
+                );
+            }
+        }
+        // The clearance relieves the twist, which does not depend on the aerodynamic load.
+        assert!((drops[0] - drops[1]).abs() < 0.05 * drops[0], "{drops:?}");
+    }
+
+    #[test]
+    fn preload_raises_or_lowers_the_force_with_its_sign() {
+        // A position misfit of roller 1 (track offset d, no clearance) twists the panel before it
+        // moves: the preload adds to or subtracts from the misalignment's own twist.
+        let solver = rigid_solver(0.4, 21);
+        let f = |deg: f64, d: f64| {
+            let mut x = at_roller1(deg.to_radians());
+            x.offset_m[0] = d;
+            solver.solve(&x).max_actuator_force_n
+        };
+        let base = f(3.0, 0.0);
+        let d = 2e-3;
+        let (plus, minus) = (f(3.0, d), f(3.0, -d));
+        // Which sign helps depends on the misalignment's sign: mirror it. (Mirroring is exact
+        // but for Table 1's small v-w coupling terms, hence 5 %.)
+        let base_m = f(-3.0, 0.0);
+        let (plus_m, minus_m) = (f(-3.0, d), f(-3.0, -d));
+        assert!(
+            (plus - base) * (minus - base) < 0.0,
+            "{plus} {base} {minus}"
+        );
+        assert!(plus < base, "{plus} {base}");
+        assert!(((plus - base) - (minus_m - base_m)).abs() < 0.05 * (plus - base).abs());
+        assert!(((minus - base) - (plus_m - base_m)).abs() < 0.05 * (minus - base).abs());
+        // Linear in the misfit: +d and -d move the force by the same amount.
+        assert!(((plus - base) + (minus - base)).abs() < 1e-6 * base);
+        assert!((plus - base).abs() > 0.05 * base);
+    }
+
+    #[test]
+    fn stiff_compliant_contact_converges_to_rigid() {
+        let rigid = flap_solver(ContactLaw::Rigid, 0.0)
+            .solve(&with(3.0, 0.27e-3))
+            .max_actuator_force_n;
+        let mut last_err = f64::INFINITY;
+        for k in [1e7, 1e8, 1e9, 1e10, 1e11] {
+            let lin = flap_solver(
+                ContactLaw::Linear {
+                    stiffness_n_per_m: k,
+                },
+                0.0,
+            )
+            .solve(&with(3.0, 0.27e-3))
+            .max_actuator_force_n;
+            let err = (lin - rigid).abs() / rigid;
+            assert!(err < last_err, "k = {k}: {err} not below {last_err}");
+            last_err = err;
+        }
+        assert!(last_err < 1e-5, "{last_err}");
+        let hertz = flap_solver(
+            ContactLaw::PowerLaw {
+                coefficient: 1e14,
+                exponent: 1.5,
+            },
+            0.0,
+        )
+        .solve(&with(3.0, 0.27e-3))
+        .max_actuator_force_n;
+        assert!((hertz - rigid).abs() / rigid < 1e-3, "{hertz} vs {rigid}");
+    }
+
+    #[test]
+    fn rolling_friction_adds_resistance() {
+        let no = flap_solver(ContactLaw::Rigid, 0.0)
+            .solve(&with(3.0, 0.27e-3))
+            .max_actuator_force_n;
+        let mu = 0.01;
+        let yes = flap_solver(ContactLaw::Rigid, mu)
+            .solve(&with(3.0, 0.27e-3))
+            .max_actuator_force_n;
+        assert!(yes > no);
+        // The added resistance is at most mu times the sum of normal reactions at full stroke.
+        let (h, _) = flap_solver(ContactLaw::Rigid, 0.0).history(&with(3.0, 0.27e-3));
+        let normal: f64 = h
+            .last()
+            .unwrap()
+            .roller_normal_n
+            .iter()
+            .map(|r| r.abs())
+            .sum();
+        assert!(
+            yes - no <= mu * normal * 1.01,
+            "{} vs {}",
+            yes - no,
+            mu * normal
+        );
+    }
+}

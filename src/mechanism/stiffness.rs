@@ -1,0 +1,400 @@
+//! The panel stiffness matrix condensed to the attachment degrees of freedom (paper section 2,
+//! Table 1), validated once at load time.
+//!
+//! Canonical DOF order inside flapstack: the four roller along-track DOFs `v1..v4`, the four roller
+//! normal DOFs `w1..w4`, then the two actuator DOFs (`v7`, `v8` in the paper). Values are N/m.
+//! Rollers are numbered as in the paper: 1 left-front, 2 right-front, 3 right-aft, 4 left-aft;
+//! actuator 1 (paper `v7`) sits on the left side with rollers 1 and 4.
+
+use nalgebra::{SMatrix, SymmetricEigen};
+
+/// Number of rollers (and tracks) of the panel.
+pub const N_ROLLERS: usize = 4;
+/// Number of actuators.
+pub const N_ACTUATORS: usize = 2;
+/// Number of attachment DOFs: along-track and normal per roller, one per actuator.
+pub const N_DOF: usize = 2 * N_ROLLERS + N_ACTUATORS;
+
+/// A 10 x 10 matrix in canonical DOF order.
+pub type Matrix10 = SMatrix<f64, N_DOF, N_DOF>;
+
+/// Relative asymmetry (of the largest entry) above which a matrix is rejected.
+pub const SYMMETRY_TOLERANCE: f64 = 1e-6;
+/// Relative negative eigenvalue (of the largest) above which a matrix is rejected.
+pub const NEGATIVE_EIGEN_TOLERANCE: f64 = 1e-6;
+/// Condition number of the free (along-track) block above which a warning is given.
+pub const KUU_CONDITION_WARNING: f64 = 1e8;
+
+/// Why a stiffness matrix is not usable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StiffnessError {
+    /// An entry is NaN or infinite.
+    #[error("entry ({row}, {col}) is not a finite number")]
+    NotFinite {
+        /// Row (canonical index).
+        row: usize,
+        /// Column (canonical index).
+        col: usize,
+    },
+    /// `K[row][col]` and `K[col][row]` differ by more than the tolerance.
+    #[error(
+        "matrix is not symmetric: entry ({row}, {col}) is {a} N/m but ({col}, {row}) is {b} N/m; \
+         the difference is {rel:.3e} of the largest entry (tolerance {tol:.0e})"
+    )]
+    NotSymmetric {
+        /// Row (canonical index).
+        row: usize,
+        /// Column (canonical index).
+        col: usize,
+        /// K[row][col], N/m.
+        a: f64,
+        /// K[col][row], N/m.
+        b: f64,
+        /// Difference relative to the largest entry.
+        rel: f64,
+        /// Tolerance used.
+        tol: f64,
+    },
+    /// The matrix is all zeros.
+    #[error("matrix is zero")]
+    Zero,
+    /// The matrix has a clearly negative eigenvalue: it would create energy.
+    #[error(
+        "matrix is not positive semi-definite: eigenvalue {value:.4e} N/m is {rel:.3e} of the \
+         largest (tolerance {tol:.0e}); a stiffness matrix stores energy, it never releases it"
+    )]
+    Indefinite {
+        /// The most negative eigenvalue, N/m.
+        value: f64,
+        /// Its size relative to the largest eigenvalue.
+        rel: f64,
+        /// Tolerance used.
+        tol: f64,
+    },
+    /// The along-track block (the DOFs condensed out) is singular.
+    #[error(
+        "the along-track block Kuu (v1..v4) is singular or not positive definite (smallest \
+         eigenvalue {min_eig:.4e} N/m): the rollers' along-track motion must be restrained by the \
+         panel through the actuators"
+    )]
+    SingularKuu {
+        /// Smallest eigenvalue of Kuu, N/m.
+        min_eig: f64,
+    },
+}
+
+/// Figures about a stiffness matrix that an engineer should see (reported, not hidden).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StiffnessDiagnostics {
+    /// Largest absolute entry, N/m.
+    pub max_abs_entry_n_per_m: f64,
+    /// Largest |K_ij - K_ji|, N/m (the matrix is symmetrised after the check).
+    pub symmetry_error_n_per_m: f64,
+    /// Largest |K r| for r = a unit rigid translation along the tracks (all v DOFs = 1 m), N/m
+    /// times 1 m = N. Zero for an exact stiffness matrix; non-zero from rounding of a table.
+    pub along_track_residual_n: f64,
+    /// Canonical index of the DOF where the along-track residual is largest.
+    pub along_track_residual_dof: usize,
+    /// Largest |K r| for r = a unit rigid translation normal to the panel (all w DOFs = 1 m), N.
+    pub normal_residual_n: f64,
+    /// Smallest eigenvalue of K, N/m (slightly negative for a rounded table).
+    pub min_eigenvalue_n_per_m: f64,
+    /// Largest eigenvalue of K, N/m.
+    pub max_eigenvalue_n_per_m: f64,
+    /// Condition number of the along-track block Kuu that static condensation inverts.
+    pub kuu_condition: f64,
+    /// Numerical rank of the roller-normal block Kww (1 for a panel whose only normal energy is
+    /// twist, as the paper's Table 1).
+    pub kww_rank: usize,
+}
+
+/// A validated panel stiffness matrix in canonical DOF order, N/m, symmetric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PanelStiffness {
+    k: Matrix10,
+    names: [String; N_DOF],
+    diagnostics: StiffnessDiagnostics,
+}
+
+/// A figure that is suspicious but not fatal, e.g. the rounding residual of a published table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StiffnessWarning {
+    /// What the warning is about, in words, with the figure.
+    pub message: String,
+}
+
+impl PanelStiffness {
+    /// Validate a matrix in canonical order (N/m) with the DOF names as written in the file.
+    pub fn new(
+        k: Matrix10,
+        names: [String; N_DOF],
+    ) -> Result<(PanelStiffness, Vec<StiffnessWarning>), StiffnessError> {
+        for r in 0..N_DOF {
+            for c in 0..N_DOF {
+                if !k[(r, c)].is_finite() {
+                    return Err(StiffnessError::NotFinite { row: r, col: c });
+                }
+            }
+        }
+        let max_abs = k.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if max_abs == 0.0 {
+            return Err(StiffnessError::Zero);
+        }
+        let mut sym_err = 0.0f64;
+        for r in 0..N_DOF {
+            for c in (r + 1)..N_DOF {
+                let d = (k[(r, c)] - k[(c, r)]).abs();
+                if d > SYMMETRY_TOLERANCE * max_abs {
+                    return Err(StiffnessError::NotSymmetric {
+                        row: r,
+                        col: c,
+                        a: k[(r, c)],
+                        b: k[(c, r)],
+                        rel: d / max_abs,
+                        tol: SYMMETRY_TOLERANCE,
+                    });
+                }
+                sym_err = sym_err.max(d);
+            }
+        }
+        let k = (k + k.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(k).eigenvalues;
+        let min_eig = eig.iter().cloned().fold(f64::INFINITY, f64::min);
+        let max_eig = eig.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        if min_eig < -NEGATIVE_EIGEN_TOLERANCE * max_eig {
+            return Err(StiffnessError::Indefinite {
+                value: min_eig,
+                rel: -min_eig / max_eig,
+                tol: NEGATIVE_EIGEN_TOLERANCE,
+            });
+        }
+        let kuu = k.fixed_view::<N_ROLLERS, N_ROLLERS>(0, 0).into_owned();
+        let kuu_eig = SymmetricEigen::new(kuu).eigenvalues;
+        let kuu_min = kuu_eig.iter().cloned().fold(f64::INFINITY, f64::min);
+        let kuu_max = kuu_eig.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        if kuu_min <= 1e-12 * max_eig {
+            return Err(StiffnessError::SingularKuu { min_eig: kuu_min });
+        }
+        let kww = k
+            .fixed_view::<N_ROLLERS, N_ROLLERS>(N_ROLLERS, N_ROLLERS)
+            .into_owned();
+        let kww_eig = SymmetricEigen::new(kww).eigenvalues;
+        let kww_max = kww_eig.iter().cloned().fold(0.0f64, f64::max);
+        let kww_rank = kww_eig.iter().filter(|e| **e > 1e-9 * kww_max).count();
+
+        let mut along = nalgebra::SVector::<f64, N_DOF>::zeros();
+        let mut normal = nalgebra::SVector::<f64, N_DOF>::zeros();
+        for i in 0..N_ROLLERS {
+            along[i] = 1.0;
+            normal[N_ROLLERS + i] = 1.0;
+        }
+        for a in 0..N_ACTUATORS {
+            along[2 * N_ROLLERS + a] = 1.0;
+        }
+        let ra = k * along;
+        let rn = k * normal;
+        let (along_dof, along_res) = ra.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, v)| {
+            if v.abs() > bv { (i, v.abs()) } else { (bi, bv) }
+        });
+        let normal_res = rn.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diagnostics = StiffnessDiagnostics {
+            max_abs_entry_n_per_m: max_abs,
+            symmetry_error_n_per_m: sym_err,
+            along_track_residual_n: along_res,
+            along_track_residual_dof: along_dof,
+            normal_residual_n: normal_res,
+            min_eigenvalue_n_per_m: min_eig,
+            max_eigenvalue_n_per_m: max_eig,
+            kuu_condition: kuu_max / kuu_min,
+            kww_rank,
+        };
+        let mut warnings = Vec::new();
+        if sym_err > 0.0 {
+            warnings.push(StiffnessWarning {
+                message: format!(
+                    "matrix is symmetric only to {:.3e} N/m ({:.2e} of the largest entry); it was \
+                     symmetrised",
+                    sym_err,
+                    sym_err / max_abs
+                ),
+            });
+        }
+        if along_res > 1e-9 * max_abs {
+            warnings.push(StiffnessWarning {
+                message: format!(
+                    "rigid-body residual: K times a 1 m rigid along-track translation leaves {:.4} N \
+                     on {} ({:.2e} of the largest entry); exact stiffness rows sum to zero, so this \
+                     is rounding in the table and shows as a small force with aligned tracks",
+                    along_res,
+                    names[along_dof],
+                    along_res / max_abs
+                ),
+            });
+        }
+        if normal_res > 1e-9 * max_abs {
+            warnings.push(StiffnessWarning {
+                message: format!(
+                    "rigid-body residual: K times a 1 m rigid normal translation leaves {normal_res:.4} N"
+                ),
+            });
+        }
+        if min_eig < 0.0 {
+            warnings.push(StiffnessWarning {
+                message: format!(
+                    "smallest eigenvalue is {:.4e} N/m ({:.2e} of the largest): slightly \
+                     indefinite, within the rounding of a published table",
+                    min_eig,
+                    -min_eig / max_eig
+                ),
+            });
+        }
+        if kuu_max / kuu_min > KUU_CONDITION_WARNING {
+            warnings.push(StiffnessWarning {
+                message: format!(
+                    "the along-track block Kuu is ill-conditioned (condition number {:.3e})",
+                    kuu_max / kuu_min
+                ),
+            });
+        }
+        Ok((
+            PanelStiffness {
+                k,
+                names,
+                diagnostics,
+            },
+            warnings,
+        ))
+    }
+
+    /// The symmetric matrix in canonical order, N/m.
+    pub fn matrix(&self) -> &Matrix10 {
+        &self.k
+    }
+
+    /// DOF names as written in the file, in canonical order.
+    pub fn names(&self) -> &[String; N_DOF] {
+        &self.names
+    }
+
+    /// The load-time figures of this matrix.
+    pub fn diagnostics(&self) -> &StiffnessDiagnostics {
+        &self.diagnostics
+    }
+}
+
+/// Canonical index of roller `i`'s along-track DOF (0-based roller index).
+pub const fn along(i: usize) -> usize {
+    i
+}
+
+/// Canonical index of roller `i`'s normal DOF (0-based roller index).
+pub const fn normal(i: usize) -> usize {
+    N_ROLLERS + i
+}
+
+/// Canonical index of actuator `a`'s DOF (0-based).
+pub const fn actuator(a: usize) -> usize {
+    2 * N_ROLLERS + a
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// The paper's Table 1 in kN/m, rows/columns v1 v2 v3 v4 w1 w2 w3 w4 v7 v8.
+    pub(crate) const TABLE1_KN_PER_M: [[f64; 10]; 10] = [
+        [
+            62925.2, 599.5, 616.3, -47041.4, 0.7, -0.7, 0.7, -0.7, -20152.3, 3052.6,
+        ],
+        [
+            599.5, 62923.7, -47043.5, 616.4, 0.2, -0.2, 0.2, -0.2, 3050.3, -20146.4,
+        ],
+        [
+            616.3, -47043.5, 60353.1, 559.3, 0.5, -0.5, 0.5, -0.5, 1310.1, -15795.3,
+        ],
+        [
+            -47041.4, 616.4, 559.3, 60349.9, 0.3, -0.3, 0.3, -0.3, -15793.0, 1308.8,
+        ],
+        [0.7, 0.2, 0.5, 0.3, 297.6, -297.6, 297.6, -297.6, -0.8, -0.9],
+        [
+            -0.7, -0.2, -0.5, -0.3, -297.6, 297.6, -297.6, 297.6, 0.8, 0.9,
+        ],
+        [0.7, 0.2, 0.5, 0.3, 297.6, -297.6, 297.6, -297.6, -0.8, -0.9],
+        [
+            -0.7, -0.2, -0.5, -0.3, -297.6, 297.6, -297.6, 297.6, 0.8, 0.9,
+        ],
+        [
+            -20152.3, 3050.3, 1310.1, -15793.0, -0.8, 0.8, -0.8, 0.8, 54160.2, -22575.3,
+        ],
+        [
+            3052.6, -20146.4, -15795.3, 1308.8, -0.9, 0.9, -0.9, 0.9, -22575.3, 54155.6,
+        ],
+    ];
+
+    pub(crate) fn table1() -> Matrix10 {
+        Matrix10::from_fn(|r, c| TABLE1_KN_PER_M[r][c] * 1e3)
+    }
+
+    pub(crate) fn names() -> [String; N_DOF] {
+        ["v1", "v2", "v3", "v4", "w1", "w2", "w3", "w4", "v7", "v8"].map(String::from)
+    }
+
+    #[test]
+    fn table1_is_accepted_with_its_rounding_reported() {
+        let (k, warnings) = PanelStiffness::new(table1(), names()).unwrap();
+        let d = k.diagnostics();
+        // Row v1 of Table 1 sums to -0.1 kN/m (its along-track translation residual).
+        assert!((d.along_track_residual_n - 100.0).abs() < 1e-6, "{d:?}");
+        assert_eq!(d.along_track_residual_dof, 0);
+        assert_eq!(d.symmetry_error_n_per_m, 0.0);
+        assert_eq!(d.kww_rank, 1);
+        // numpy.linalg.eigvalsh(Table 1): smallest -1.6667e-2 kN/m, largest 1.09632e5 kN/m.
+        assert!((d.min_eigenvalue_n_per_m + 16.667).abs() < 0.01, "{d:?}");
+        assert!((d.max_eigenvalue_n_per_m - 1.09632e8).abs() < 1e4, "{d:?}");
+        // numpy.linalg.cond(Kuu) = 8.1248
+        assert!((d.kuu_condition - 8.1248).abs() < 1e-3, "{d:?}");
+        assert!(
+            warnings
+                .iter()
+                .any(|w| w.message.contains("rigid-body residual"))
+        );
+        assert!(warnings.iter().any(|w| w.message.contains("indefinite")));
+    }
+
+    #[test]
+    fn bad_matrices_are_rejected_each_with_its_own_error() {
+        let mut k = table1();
+        k[(0, 9)] += 1.0e3;
+        assert!(matches!(
+            PanelStiffness::new(k, names()),
+            Err(StiffnessError::NotSymmetric { row: 0, col: 9, .. })
+        ));
+        let mut k = table1();
+        k[(3, 3)] = f64::NAN;
+        assert!(matches!(
+            PanelStiffness::new(k, names()),
+            Err(StiffnessError::NotFinite { row: 3, col: 3 })
+        ));
+        let mut k = table1();
+        k[(4, 4)] = -297.6e3;
+        assert!(matches!(
+            PanelStiffness::new(k, names()),
+            Err(StiffnessError::Indefinite { .. })
+        ));
+        let mut k = table1();
+        for i in 0..4 {
+            for j in 0..10 {
+                k[(i, j)] = 0.0;
+                k[(j, i)] = 0.0;
+            }
+        }
+        assert!(matches!(
+            PanelStiffness::new(k, names()),
+            Err(StiffnessError::SingularKuu { .. })
+        ));
+        assert!(matches!(
+            PanelStiffness::new(Matrix10::zeros(), names()),
+            Err(StiffnessError::Zero)
+        ));
+    }
+}

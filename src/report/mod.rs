@@ -1,0 +1,5 @@
+//! Reports: pure renderers from result data to bytes (CSV, JSON, SVG, HTML), and `fs`, the one
+//! module that writes files (atomically).
+
+pub mod fs;
+pub mod sweep;
