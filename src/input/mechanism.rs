@@ -234,7 +234,7 @@ fn stiffness(
         Some(csv) => {
             if rs.dofs.is_some() || rs.rows.is_some() {
                 return Err(src.error(
-                    &sspan,
+                    &csv.span(),
                     "mechanism.stiffness",
                     "give either `csv` or inline `dofs`/`rows`, not both",
                 ));

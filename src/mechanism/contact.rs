@@ -89,6 +89,38 @@ impl ContactLaw {
     }
 }
 
+/// A contact state's solution as an affine function of three load coefficients.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Affine {
+    state: [u8; 4],
+    w0: [f64; 4],
+    wb: [[f64; 4]; 3],
+    f0: [f64; 4],
+    fb: [[f64; 4]; 3],
+}
+
+impl Affine {
+    #[inline]
+    fn eval_into(&self, c: [f64; 3], w: &mut [f64; 4], f: &mut [f64; 4]) {
+        for i in 0..4 {
+            w[i] = self.w0[i] + c[0] * self.wb[0][i] + c[1] * self.wb[1][i] + c[2] * self.wb[2][i];
+            f[i] = self.f0[i] + c[0] * self.fb[0][i] + c[1] * self.fb[1][i] + c[2] * self.fb[2][i];
+        }
+    }
+}
+
+/// `sum_j c_j basis_j`.
+#[inline]
+fn combine(basis: &[[f64; 4]; 3], c: [f64; 3]) -> [f64; 4] {
+    let mut b = [0.0; 4];
+    for j in 0..3 {
+        for i in 0..4 {
+            b[i] += c[j] * basis[j][i];
+        }
+    }
+    b
+}
+
 /// Per-roller contact state: free, on the lower face, on the upper face, or held (both faces /
 /// zero clearance).
 const FREE: u8 = 0;
@@ -185,10 +217,10 @@ pub(crate) struct ContactSolution {
     pub w: [f64; 4],
     /// Net track reaction on the panel per roller, N (positive along +w).
     pub r: [f64; 4],
-    /// Sum of the face force magnitudes per roller, N (what rolling friction sees).
-    pub face_load: [f64; 4],
-    /// False if the iteration needed the exhaustive fallback.
+    /// True if the iteration needed the exhaustive fallback.
     pub fallback: bool,
+    /// Linear solves (active-set iterations or Newton steps) used.
+    pub iterations: u32,
 }
 
 impl ContactProblem {
@@ -299,6 +331,7 @@ impl ContactProblem {
     }
 
     /// The state implied by positions `w` and panel forces `f` (one active-set update).
+    #[inline]
     fn next_state(
         &self,
         state: &[u8; 4],
@@ -369,9 +402,20 @@ impl ContactProblem {
 
     fn finish(&self, w: [f64; 4], b: &[f64; 4], fallback: bool) -> ContactSolution {
         let f = self.panel_force(&w, b);
-        let mut face_load = [0.0; 4];
+        ContactSolution {
+            w,
+            r: f,
+            fallback,
+            iterations: 0,
+        }
+    }
+
+    /// Sum of the face force magnitudes per roller (what rolling friction sees), N.
+    #[inline]
+    pub fn face_loads(&self, w: &[f64; 4], f: &[f64; 4]) -> [f64; 4] {
+        let mut out = [0.0; 4];
         for i in 0..4 {
-            face_load[i] = match self.law {
+            out[i] = match self.law {
                 ContactLaw::Rigid => f[i].abs(),
                 law => {
                     law.force((self.lo[i] - w[i]).max(0.0))
@@ -379,12 +423,7 @@ impl ContactProblem {
                 }
             };
         }
-        ContactSolution {
-            w,
-            r: f,
-            face_load,
-            fallback,
-        }
+        out
     }
 
     /// Solve for the roller positions under panel load `b`, warm-started.
@@ -414,16 +453,20 @@ impl ContactProblem {
             return self.finish(self.mid, b, false);
         }
         let mut state = warm.state;
-        for _ in 0..24 {
+        for it in 0..24 {
             let Some(w) = self.solve_state(warm, state, b) else {
                 break;
             };
             let f = self.panel_force(&w, b);
+            // `next_state` applies exactly the contact conditions, so an unchanged state is a
+            // consistent one.
             let next = self.next_state(&state, &w, &f, tol_w, tol_f);
-            if next == state && self.consistent(&state, &w, &f, tol_w, tol_f) {
+            if next == state {
                 warm.state = state;
                 warm.w = w;
-                return self.finish(w, b, false);
+                let mut sol = self.finish(w, b, false);
+                sol.iterations = it + 1;
+                return sol;
             }
             state = next;
         }
@@ -459,6 +502,109 @@ impl ContactProblem {
         warm.state = st;
         warm.w = w;
         self.finish(w, b, true)
+    }
+
+    /// The solution of a contact state as an affine function of the load coefficients:
+    /// with `b = sum_j c_j basis_j`, `w = w0 + sum_j c_j w_j` and `f = f0 + sum_j c_j f_j`.
+    /// Within one state (rigid or linear contact) the problem is linear, so one factorisation
+    /// serves every stroke step until the state changes.
+    pub fn affine(
+        &self,
+        warm: &mut ContactWarm,
+        state: [u8; 4],
+        basis: &[[f64; 4]; 3],
+    ) -> Option<Affine> {
+        let lu = match warm.cached {
+            Some((s, lu)) if s == state => lu,
+            _ => {
+                let lu = Lu4::factor(self.system(&state))?;
+                warm.cached = Some((state, lu));
+                lu
+            }
+        };
+        let zero = [0.0; 4];
+        let r0 = self.rhs(&state, &zero);
+        let w0 = lu.solve(&r0);
+        // f = (S + eps) w - eps mid + b
+        let f0 = self.panel_force(&w0, &zero);
+        let mut wb = [[0.0; 4]; 3];
+        let mut fb = [[0.0; 4]; 3];
+        for j in 0..3 {
+            let rj = self.rhs(&state, &basis[j]);
+            let mut lin = [0.0; 4];
+            for i in 0..4 {
+                lin[i] = rj[i] - r0[i];
+            }
+            wb[j] = lu.solve(&lin);
+            for i in 0..4 {
+                let mut v = basis[j][i] + self.eps * wb[j][i];
+                for k in 0..4 {
+                    v += self.s[i][k] * wb[j][k];
+                }
+                fb[j][i] = v;
+            }
+        }
+        if !w0.iter().chain(f0.iter()).all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(Affine {
+            state,
+            w0,
+            wb,
+            f0,
+            fb,
+        })
+    }
+
+    /// Tolerances for state decisions given the largest load magnitude, (position m, force N).
+    pub fn tolerances(&self, load_scale: f64) -> (f64, f64) {
+        let tol_f = 1e-9 * load_scale.max(1.0);
+        let band = (0..4).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
+        let tol_w = 1e-12 * band.max(self.mid.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+        (tol_w, tol_f)
+    }
+
+    /// One stroke step with load coefficients `c` (see [`ContactProblem::affine`]), updating
+    /// the contact state as needed; writes the roller positions and track reactions into `w`
+    /// and `f`. Falls back to the general solve if the state iteration does not settle. Returns
+    /// (used the exhaustive fallback, state iterations).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn step(
+        &self,
+        warm: &mut ContactWarm,
+        aff: &mut Option<Affine>,
+        basis: &[[f64; 4]; 3],
+        c: [f64; 3],
+        (tol_w, tol_f): (f64, f64),
+        w: &mut [f64; 4],
+        f: &mut [f64; 4],
+    ) -> (bool, u32) {
+        if let ContactLaw::PowerLaw { .. } = self.law {
+            let sol = self.solve(warm, &combine(basis, c));
+            *w = sol.w;
+            *f = sol.r;
+            return (sol.fallback, sol.iterations);
+        }
+        let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
+        for it in 0..24u32 {
+            if aff.as_ref().is_none_or(|a| a.state != state) {
+                *aff = self.affine(warm, state, basis);
+            }
+            let Some(a) = aff.as_ref() else { break };
+            a.eval_into(c, w, f);
+            let next = self.next_state(&state, w, f, tol_w, tol_f);
+            if next == state {
+                warm.state = state;
+                return (false, it);
+            }
+            state = next;
+        }
+        *aff = None;
+        let sol = self.solve(warm, &combine(basis, c));
+        *w = sol.w;
+        *f = sol.r;
+        (true, sol.iterations)
     }
 
     fn energy(&self, w: &[f64; 4], b: &[f64; 4]) -> f64 {

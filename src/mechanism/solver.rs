@@ -94,6 +94,8 @@ pub struct SolveSummary {
     pub per_roller_max_n: [f64; N_ROLLERS],
     /// Number of steps whose contact solve needed the exhaustive fallback.
     pub fallback_steps: u32,
+    /// Contact iterations (active-set updates) over the stroke.
+    pub contact_iterations: u32,
 }
 
 impl SolveSummary {
@@ -260,12 +262,36 @@ impl PanelSolver {
             law: self.contact,
         };
         let mut warm: ContactWarm = problem.cold();
-        // Row sums used per step: actuator displacement (both actuators move by s) and uniform
-        // along-track load transfer.
-        let mut sw_s = [0.0; 4];
-        for (i, v) in sw_s.iter_mut().enumerate() {
-            *v = cd.s[i][4] + cd.s[i][5];
+        // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
+        // stroke s, total along-track aero load A and total normal aero load N:
+        // beta_s = S_wa 1 (both actuators move by s), beta_a = -G_w 1 / 4 (the along-track load,
+        // a quarter at each roller, opposing deployment), beta_n = -1/4 (the normal load).
+        let mut basis = [[0.0; 4]; 3];
+        for i in 0..4 {
+            basis[0][i] = cd.s[i][4] + cd.s[i][5];
+            basis[1][i] = -0.25 * (cd.g[i][0] + cd.g[i][1] + cd.g[i][2] + cd.g[i][3]);
+            basis[2][i] = -0.25;
         }
+        let load_scale = self.steps.iter().fold(0.0f64, |m, l| {
+            let mut v = 0.0f64;
+            for i in 0..4 {
+                v = v.max(
+                    (basis[0][i] * l.stroke_m).abs()
+                        + (basis[1][i] * l.aero_along_n).abs()
+                        + (basis[2][i] * l.aero_normal_n).abs(),
+                );
+            }
+            m.max(v)
+        });
+        let tols = problem.tolerances(load_scale);
+        let mut aff = None;
+        let mut w = [0.0; 4];
+        let mut rw = [0.0; 4];
+        let sa_s = [cd.s[4][4] + cd.s[4][5], cd.s[5][4] + cd.s[5][5]];
+        let ga_1 = [
+            cd.g[4][0] + cd.g[4][1] + cd.g[4][2] + cd.g[4][3],
+            cd.g[5][0] + cd.g[5][1] + cd.g[5][2] + cd.g[5][3],
+        ];
         let mut summary = SolveSummary {
             max_actuator_force_n: 0.0,
             max_actuator: 0,
@@ -274,43 +300,50 @@ impl PanelSolver {
             per_actuator_max_n: [0.0; N_ACTUATORS],
             per_roller_max_n: [0.0; N_ROLLERS],
             fallback_steps: 0,
+            contact_iterations: 0,
         };
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
-            let mut fu = [-0.25 * load.aero_along_n; 4];
-            let fw = 0.25 * load.aero_normal_n;
-            let build_b = |fu: &[f64; 4]| {
-                let mut b = [0.0; 4];
-                for i in 0..4 {
-                    let mut v = sw_s[i] * s - fw;
-                    for j in 0..4 {
-                        v += cd.g[i][j] * fu[j];
-                    }
-                    b[i] = v;
-                }
-                b
-            };
-            let mut sol = problem.solve(&mut warm, &build_b(&fu));
-            if self.friction > 0.0 {
-                for j in 0..4 {
-                    fu[j] = -0.25 * load.aero_along_n - self.friction * sol.face_load[j];
-                }
-                let fb = sol.fallback;
-                sol = problem.solve(&mut warm, &build_b(&fu));
-                sol.fallback |= fb;
-            }
+            let c = [s, load.aero_along_n, load.aero_normal_n];
+            let (fallback, iterations) =
+                problem.step(&mut warm, &mut aff, &basis, c, tols, &mut w, &mut rw);
+            // Actuator forces: r_a = S_aw w + S_aa (s, s) + G_a f_u, with f_u = -A/4 per roller
+            // plus rolling friction below.
             let mut act = [0.0; N_ACTUATORS];
             for (a, f) in act.iter_mut().enumerate() {
                 let r = 4 + a;
-                let mut v = (cd.s[r][4] + cd.s[r][5]) * s;
+                let mut v = sa_s[a] * s - 0.25 * ga_1[a] * load.aero_along_n;
                 for i in 0..4 {
-                    v += cd.s[r][i] * sol.w[i] + cd.g[r][i] * fu[i];
+                    v += cd.s[r][i] * w[i];
                 }
                 *f = v;
             }
-            if sol.fallback {
+            if self.friction > 0.0 {
+                // Rolling friction from the frictionless face loads, one explicit pass: the extra
+                // along-track load reaches the actuators through G_a and changes the normal
+                // reactions through G_w (Table 1's tiny v-w coupling); its effect on the roller
+                // positions is second order and neglected.
+                let face = problem.face_loads(&w, &rw);
+                let mut df = [0.0; 4];
+                for j in 0..4 {
+                    df[j] = -self.friction * face[j];
+                }
+                for (r, row) in cd.g.iter().enumerate() {
+                    let mut v = 0.0;
+                    for j in 0..4 {
+                        v += row[j] * df[j];
+                    }
+                    if r < 4 {
+                        rw[r] += v;
+                    } else {
+                        act[r - 4] += v;
+                    }
+                }
+            }
+            if fallback {
                 summary.fallback_steps += 1;
             }
+            summary.contact_iterations += iterations;
             for (a, f) in act.iter().enumerate() {
                 let m = f.abs();
                 if m > summary.per_actuator_max_n[a] {
@@ -324,15 +357,15 @@ impl PanelSolver {
                 }
             }
             for i in 0..4 {
-                summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(sol.r[i].abs());
+                summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(rw[i].abs());
             }
             observe(&StepResult {
                 step,
                 stroke_m: s,
                 deflection_rad: load.deflection_rad,
                 actuator_n: act,
-                roller_normal_n: sol.r,
-                roller_position_m: sol.w,
+                roller_normal_n: rw,
+                roller_position_m: w,
             });
         }
         summary
