@@ -1,0 +1,512 @@
+//! Streaming central moments (count, mean, M2, M3, M4, min, max) and the pooled within-subgroup
+//! standard deviation.
+//!
+//! Every Monte Carlo batch pushes its samples into its own [`Moments`]; batch partials are then
+//! merged in batch order with Pébay's pairwise formulas, so memory is constant and the result does
+//! not depend on the number of threads. [`PooledWithin`] pools the batch variances into the
+//! within-subgroup sigma used by Cp/Cpk.
+//!
+//! References:
+//! - P. Pébay, "Formulas for robust, one-pass parallel computation of covariances and
+//!   arbitrary-order statistical moments", Sandia report SAND2008-6212 (2008), eq. 2.1-2.3 (merge)
+//!   and the single-sample update derived from them (also in T. Terriberry, "Computing higher-order
+//!   moments online", 2008).
+//! - D. N. Joanes, C. A. Gill, "Comparing measures of sample skewness and kurtosis", The
+//!   Statistician 47 (1998) 183-189: definitions of g1 and g2.
+
+use serde::{Deserialize, Serialize};
+
+use super::exact;
+
+/// Streaming count, mean, central moment sums M2..M4, min and max of finite samples.
+///
+/// Non-finite samples are counted in [`Moments::non_finite`] and otherwise ignored. Getters for
+/// undefined quantities return documented neutral values rather than NaN: mean 0 when empty,
+/// variance 0 for n < 2, skewness and excess kurtosis 0 when the variance is zero or n < 2;
+/// [`Moments::min`] / [`Moments::max`] return `None` when empty.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Moments {
+    /// Number of finite samples.
+    n: u64,
+    /// Number of non-finite samples seen (and ignored).
+    non_finite: u64,
+    /// Shift subtracted from every sample: the first sample pushed. Working on x - shift keeps
+    /// the deviations' relative precision when the values sit far from zero (0.1234 m ± 10 µm).
+    #[serde(with = "exact")]
+    shift: f64,
+    /// Running mean of x - shift.
+    #[serde(with = "exact")]
+    mean: f64,
+    /// Sum of squared deviations from the mean.
+    #[serde(with = "exact")]
+    m2: f64,
+    /// Sum of cubed deviations from the mean.
+    #[serde(with = "exact")]
+    m3: f64,
+    /// Sum of fourth powers of deviations from the mean.
+    #[serde(with = "exact")]
+    m4: f64,
+    /// Smallest finite sample; `f64::MAX` when empty.
+    #[serde(with = "exact")]
+    min: f64,
+    /// Largest finite sample; `f64::MIN` when empty.
+    #[serde(with = "exact")]
+    max: f64,
+}
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Moments {
+    /// An empty accumulator.
+    pub fn new() -> Self {
+        Self {
+            n: 0,
+            non_finite: 0,
+            shift: 0.0,
+            mean: 0.0,
+            m2: 0.0,
+            m3: 0.0,
+            m4: 0.0,
+            min: f64::MAX,
+            max: f64::MIN,
+        }
+    }
+
+    /// Adds one sample (one division, no allocation); a non-finite `x` is only counted.
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        if !x.is_finite() {
+            self.non_finite += 1;
+            return;
+        }
+        if self.n == 0 {
+            self.shift = x;
+        }
+        let n1 = self.n as f64;
+        self.n += 1;
+        let n = self.n as f64;
+        let delta = (x - self.shift) - self.mean;
+        let delta_n = delta / n;
+        let delta_n2 = delta_n * delta_n;
+        let term1 = delta * delta_n * n1;
+        self.mean += delta_n;
+        self.m4 += term1 * delta_n2 * (n * n - 3.0 * n + 3.0) + 6.0 * delta_n2 * self.m2
+            - 4.0 * delta_n * self.m3;
+        self.m3 += term1 * delta_n * (n - 2.0) - 3.0 * delta_n * self.m2;
+        self.m2 += term1;
+        // Strict comparisons keep the first of equal values (±0), so merging in batch order
+        // reproduces a single run's bits.
+        if x < self.min {
+            self.min = x;
+        }
+        if x > self.max {
+            self.max = x;
+        }
+    }
+
+    /// Merges `other` into `self` (Pébay 2008, eq. 2.1-2.3). Floating-point results depend on the
+    /// merge order; merge batch partials in batch order for reproducible bits.
+    pub fn merge(&mut self, other: &Moments) {
+        self.non_finite += other.non_finite;
+        if other.n == 0 {
+            return;
+        }
+        if self.n == 0 {
+            let non_finite = self.non_finite;
+            *self = other.clone();
+            self.non_finite = non_finite;
+            return;
+        }
+        let na = self.n as f64;
+        let nb = other.n as f64;
+        let n = na + nb;
+        // Difference of the two means, each kept relative to its own shift.
+        let delta = (other.shift - self.shift) + (other.mean - self.mean);
+        let delta2 = delta * delta;
+        let delta3 = delta2 * delta;
+        let delta4 = delta2 * delta2;
+        let nab = na * nb;
+
+        let m2 = self.m2 + other.m2 + delta2 * nab / n;
+        let m3 = self.m3
+            + other.m3
+            + delta3 * nab * (na - nb) / (n * n)
+            + 3.0 * delta * (na * other.m2 - nb * self.m2) / n;
+        let m4 = self.m4
+            + other.m4
+            + delta4 * nab * (na * na - nab + nb * nb) / (n * n * n)
+            + 6.0 * delta2 * (na * na * other.m2 + nb * nb * self.m2) / (n * n)
+            + 4.0 * delta * (na * other.m3 - nb * self.m3) / n;
+
+        self.mean += delta * nb / n;
+        self.m2 = m2;
+        self.m3 = m3;
+        self.m4 = m4;
+        self.n += other.n;
+        if other.min < self.min {
+            self.min = other.min;
+        }
+        if other.max > self.max {
+            self.max = other.max;
+        }
+    }
+
+    /// Number of finite samples.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
+    /// Number of non-finite samples pushed (excluded from every statistic).
+    pub fn non_finite(&self) -> u64 {
+        self.non_finite
+    }
+
+    /// Arithmetic mean (0 when empty), in the samples' unit.
+    pub fn mean(&self) -> f64 {
+        self.shift + self.mean
+    }
+
+    /// Sum of squared deviations from the mean, M2 = Σ(x - mean)², in the samples' unit squared.
+    pub fn m2(&self) -> f64 {
+        self.m2
+    }
+
+    /// Unbiased sample variance M2 / (n - 1); 0 for n < 2.
+    pub fn variance(&self) -> f64 {
+        if self.n < 2 {
+            0.0
+        } else {
+            (self.m2 / (self.n - 1) as f64).max(0.0)
+        }
+    }
+
+    /// Sample standard deviation sqrt(variance) (n - 1 denominator); 0 for n < 2.
+    pub fn std_dev(&self) -> f64 {
+        self.variance().sqrt()
+    }
+
+    /// Sample skewness g1 = m3 / m2^1.5 with m_k = M_k / n (Joanes & Gill 1998); 0 when n < 2 or
+    /// the variance is zero.
+    pub fn skewness(&self) -> f64 {
+        if self.n < 2 || self.m2 <= 0.0 {
+            return 0.0;
+        }
+        let n = self.n as f64;
+        n.sqrt() * self.m3 / self.m2.powf(1.5)
+    }
+
+    /// Sample excess kurtosis g2 = m4 / m2² - 3 with m_k = M_k / n (Joanes & Gill 1998); 0 when
+    /// n < 2 or the variance is zero.
+    pub fn excess_kurtosis(&self) -> f64 {
+        if self.n < 2 || self.m2 <= 0.0 {
+            return 0.0;
+        }
+        let n = self.n as f64;
+        n * self.m4 / (self.m2 * self.m2) - 3.0
+    }
+
+    /// Smallest finite sample, `None` when empty.
+    pub fn min(&self) -> Option<f64> {
+        (self.n > 0).then_some(self.min)
+    }
+
+    /// Largest finite sample, `None` when empty.
+    pub fn max(&self) -> Option<f64> {
+        (self.n > 0).then_some(self.max)
+    }
+}
+
+/// Pools subgroup variances into the within-subgroup standard deviation
+/// sigma_within = sqrt(Σ(n_b - 1) s_b² / Σ(n_b - 1)) = sqrt(Σ M2_b / Σ(n_b - 1)).
+///
+/// In the Monte Carlo engine each batch is one subgroup: push each batch's [`Moments`] once.
+/// Merging two accumulators adds their sums, so shards pool exactly like batches.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PooledWithin {
+    /// Σ M2_b over subgroups, in the samples' unit squared.
+    #[serde(with = "exact")]
+    sum_m2: f64,
+    /// Σ (n_b - 1) over non-empty subgroups: the degrees of freedom of sigma_within.
+    dof: u64,
+    /// Number of non-empty subgroups pooled.
+    subgroups: u64,
+}
+
+impl PooledWithin {
+    /// An empty accumulator.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds one subgroup; an empty subgroup is ignored.
+    pub fn push_subgroup(&mut self, subgroup: &Moments) {
+        if subgroup.count() == 0 {
+            return;
+        }
+        self.sum_m2 += subgroup.m2();
+        self.dof += subgroup.count() - 1;
+        self.subgroups += 1;
+    }
+
+    /// Adds the subgroups pooled in `other`.
+    pub fn merge(&mut self, other: &PooledWithin) {
+        self.sum_m2 += other.sum_m2;
+        self.dof += other.dof;
+        self.subgroups += other.subgroups;
+    }
+
+    /// Degrees of freedom Σ(n_b - 1).
+    pub fn dof(&self) -> u64 {
+        self.dof
+    }
+
+    /// Number of non-empty subgroups pooled.
+    pub fn subgroups(&self) -> u64 {
+        self.subgroups
+    }
+
+    /// Pooled within-subgroup standard deviation, `None` with zero degrees of freedom.
+    pub fn sigma(&self) -> Option<f64> {
+        (self.dof > 0).then(|| (self.sum_m2 / self.dof as f64).max(0.0).sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Exp1, StandardNormal};
+
+    /// Two-pass central moments: an independent reference for the streaming update.
+    fn two_pass(xs: &[f64]) -> (f64, f64, f64, f64) {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let m = |k: i32| xs.iter().map(|x| (x - mean).powi(k)).sum::<f64>() / n;
+        let (m2, m3, m4) = (m(2), m(3), m(4));
+        (
+            mean,
+            m2 * n / (n - 1.0),
+            m3 / m2.powf(1.5),
+            m4 / (m2 * m2) - 3.0,
+        )
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs().max(1e-300)
+    }
+
+    /// Plug-in standard errors of g1 and g2 from their influence functions (delta method):
+    /// IF_g1 = [(d³ - μ3 - 3μ2 d)]/μ2^1.5 - 1.5 μ3 (d² - μ2)/μ2^2.5,
+    /// IF_b2 = [d⁴ - μ4 - 4μ3 d]/μ2² - 2μ4 (d² - μ2)/μ2³, with d = x - mean.
+    fn shape_standard_errors(xs: &[f64]) -> (f64, f64) {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let m = |k: i32| xs.iter().map(|x| (x - mean).powi(k)).sum::<f64>() / n;
+        let (m2, m3, m4) = (m(2), m(3), m(4));
+        let (mut v1, mut v2) = (0.0, 0.0);
+        for x in xs {
+            let d = x - mean;
+            let if1 = (d.powi(3) - m3 - 3.0 * m2 * d) / m2.powf(1.5)
+                - 1.5 * m3 * (d * d - m2) / m2.powf(2.5);
+            let if2 =
+                (d.powi(4) - m4 - 4.0 * m3 * d) / (m2 * m2) - 2.0 * m4 * (d * d - m2) / m2.powi(3);
+            v1 += if1 * if1;
+            v2 += if2 * if2;
+        }
+        ((v1 / n / n).sqrt(), (v2 / n / n).sqrt())
+    }
+
+    #[test]
+    fn small_known_sample() {
+        // Textbook data set 2,4,4,4,5,5,7,9: mean 5, population variance 4, so the n-1 variance is
+        // 32/7. Skewness and kurtosis against the two-pass definitions.
+        let xs = [2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0];
+        let mut m = Moments::new();
+        xs.iter().for_each(|&x| m.push(x));
+        let (_, _, g1, g2) = two_pass(&xs);
+        assert_eq!(m.count(), 8);
+        assert_eq!(m.mean(), 5.0);
+        assert!(rel(m.variance(), 32.0 / 7.0) < 1e-15);
+        // m3 = 42/8 and m2 = 4: g1 = 5.25 / 8 = 0.65625 (hand computation).
+        assert!(rel(m.skewness(), 0.65625) < 1e-14);
+        assert!(rel(m.skewness(), g1) < 1e-14);
+        // M4 = 81+1+1+1+0+0+16+256 = 356, m4 = 44.5: g2 = 44.5 / 16 - 3 = -0.21875.
+        assert!(rel(m.excess_kurtosis(), -0.21875) < 1e-14);
+        assert!(rel(m.excess_kurtosis(), g2) < 1e-14);
+        assert_eq!(m.min(), Some(2.0));
+        assert_eq!(m.max(), Some(9.0));
+    }
+
+    #[test]
+    fn degenerate_cases_are_nan_free() {
+        let empty = Moments::new();
+        assert_eq!(
+            (
+                empty.count(),
+                empty.mean(),
+                empty.variance(),
+                empty.skewness()
+            ),
+            (0, 0.0, 0.0, 0.0)
+        );
+        assert_eq!(
+            (empty.excess_kurtosis(), empty.min(), empty.max()),
+            (0.0, None, None)
+        );
+
+        let mut one = Moments::new();
+        one.push(0.1234);
+        assert_eq!(
+            (one.mean(), one.variance(), one.std_dev()),
+            (0.1234, 0.0, 0.0)
+        );
+        assert_eq!((one.skewness(), one.excess_kurtosis()), (0.0, 0.0));
+        assert_eq!((one.min(), one.max()), (Some(0.1234), Some(0.1234)));
+
+        let mut constant = Moments::new();
+        (0..10).for_each(|_| constant.push(3.5));
+        assert_eq!((constant.variance(), constant.skewness()), (0.0, 0.0));
+        assert_eq!(constant.excess_kurtosis(), 0.0);
+
+        let mut with_nan = Moments::new();
+        [1.0, f64::NAN, 3.0, f64::INFINITY]
+            .iter()
+            .for_each(|&x| with_nan.push(x));
+        assert_eq!((with_nan.count(), with_nan.non_finite()), (2, 2));
+        assert_eq!((with_nan.mean(), with_nan.variance()), (2.0, 2.0));
+
+        // Merging empties changes nothing but the non-finite count.
+        let mut a = one.clone();
+        a.merge(&Moments::new());
+        assert_eq!(a, one);
+        let mut b = Moments::new();
+        b.merge(&with_nan);
+        assert_eq!(b, with_nan);
+    }
+
+    #[test]
+    fn merged_batches_equal_the_whole() {
+        // Reference far from zero with a small spread, like a track position in metres.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let xs: Vec<f64> = (0..100_000)
+            .map(|_| 0.1234 + 1e-5 * rng.sample::<f64, _>(Exp1))
+            .collect();
+        let mut whole = Moments::new();
+        xs.iter().for_each(|&x| whole.push(x));
+
+        for batch in [1usize, 7, 1000, 4096, 33_333] {
+            let mut merged = Moments::new();
+            for chunk in xs.chunks(batch) {
+                let mut part = Moments::new();
+                chunk.iter().for_each(|&x| part.push(x));
+                merged.merge(&part);
+            }
+            assert_eq!(merged.count(), whole.count());
+            assert!(rel(merged.mean(), whole.mean()) < 1e-12);
+            assert!(
+                rel(merged.variance(), whole.variance()) < 1e-12,
+                "batch {batch}"
+            );
+            assert!(
+                rel(merged.skewness(), whole.skewness()) < 1e-12,
+                "batch {batch}"
+            );
+            assert!(rel(merged.excess_kurtosis(), whole.excess_kurtosis()) < 1e-12);
+            assert_eq!((merged.min(), merged.max()), (whole.min(), whole.max()));
+        }
+
+        // And both agree with the two-pass definitions.
+        let (mean, var, g1, g2) = two_pass(&xs);
+        assert!(rel(whole.mean(), mean) < 1e-14);
+        assert!(rel(whole.variance(), var) < 1e-10);
+        assert!(rel(whole.skewness(), g1) < 1e-9);
+        assert!(rel(whole.excess_kurtosis(), g2) < 1e-9);
+    }
+
+    #[test]
+    fn shape_of_uniform_and_exponential() {
+        // Uniform: skewness 0, excess kurtosis -6/5. Exponential: skewness 2, excess kurtosis 6
+        // (e.g. Johnson, Kotz & Balakrishnan, Continuous Univariate Distributions vol. 1, ch. 19
+        // and 26). Tolerance: 4 plug-in standard errors.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let n = 200_000;
+        let uni: Vec<f64> = (0..n).map(|_| 5.0 + rng.random::<f64>()).collect();
+        let exp: Vec<f64> = (0..n).map(|_| rng.sample::<f64, _>(Exp1)).collect();
+        for (xs, g1_true, g2_true) in [(uni, 0.0, -1.2), (exp, 2.0, 6.0)] {
+            let mut m = Moments::new();
+            xs.iter().for_each(|&x| m.push(x));
+            let (se1, se2) = shape_standard_errors(&xs);
+            assert!(
+                (m.skewness() - g1_true).abs() < 4.0 * se1,
+                "g1 {} vs {g1_true} (se {se1})",
+                m.skewness()
+            );
+            assert!(
+                (m.excess_kurtosis() - g2_true).abs() < 4.0 * se2,
+                "g2 {} vs {g2_true} (se {se2})",
+                m.excess_kurtosis()
+            );
+            // The MC error is small enough for the test to mean something.
+            assert!(se1 < 0.03 && se2 < 0.3, "se {se1} {se2}");
+        }
+    }
+
+    #[test]
+    fn pooled_within_matches_definition() {
+        // Three subgroups with known variances: {1,2,3} s²=1, {10,14} s²=8, {5} (no dof),
+        // pooled s² = (2·1 + 1·8) / 3 = 10/3.
+        let groups: [&[f64]; 3] = [&[1.0, 2.0, 3.0], &[10.0, 14.0], &[5.0]];
+        let mut pooled = PooledWithin::new();
+        for g in groups {
+            let mut m = Moments::new();
+            g.iter().for_each(|&x| m.push(x));
+            pooled.push_subgroup(&m);
+        }
+        pooled.push_subgroup(&Moments::new());
+        assert_eq!((pooled.dof(), pooled.subgroups()), (3, 3));
+        assert!(rel(pooled.sigma().unwrap(), (10.0f64 / 3.0).sqrt()) < 1e-15);
+        assert_eq!(PooledWithin::new().sigma(), None);
+
+        let mut a = PooledWithin::new();
+        let mut b = PooledWithin::new();
+        let mut m = Moments::new();
+        [1.0, 2.0, 3.0].iter().for_each(|&x| m.push(x));
+        a.push_subgroup(&m);
+        b.push_subgroup(&m);
+        a.merge(&b);
+        assert_eq!(a.dof(), 4);
+        assert!(rel(a.sigma().unwrap(), 1.0) < 1e-15);
+    }
+
+    #[test]
+    fn serde_round_trip_is_exact() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut m = Moments::new();
+        for _ in 0..1000 {
+            m.push(0.1234 + 1e-5 * rng.sample::<f64, _>(StandardNormal));
+        }
+        m.push(f64::NAN);
+        let mut p = PooledWithin::new();
+        p.push_subgroup(&m);
+        for (m, p) in [(m, p), (Moments::new(), PooledWithin::new())] {
+            let back: Moments = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+            assert_eq!(back, m);
+            // Field-by-field bit equality, not only ==.
+            assert_eq!(back.mean().to_bits(), m.mean().to_bits());
+            assert_eq!(back.m2().to_bits(), m.m2().to_bits());
+            assert_eq!(back.skewness().to_bits(), m.skewness().to_bits());
+            assert_eq!(
+                back.excess_kurtosis().to_bits(),
+                m.excess_kurtosis().to_bits()
+            );
+            let back: PooledWithin =
+                serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+            assert_eq!(back, p);
+        }
+    }
+}

@@ -1,0 +1,736 @@
+//! A deterministic, exactly mergeable quantile sketch for streaming Monte Carlo samples.
+//!
+//! Capability indices need tail quantiles (0.135 % and 99.865 %) of millions of samples without
+//! storing them, and sharded runs must merge to the same bits as a single run. The sketch is a
+//! histogram of the deviation d = x - reference (the reference is the measure's nominal value, so
+//! resolution is relative to the deviation, not to the absolute value) in log-linear buckets read
+//! straight from the f64 bit pattern: for |d| the bucket index is `bits(|d|) >> (52 - K)`, i.e.
+//! the exponent and the top K mantissa bits, so each binade [2^e, 2^(e+1)) is cut into 2^K
+//! buckets of width 2^(e-K). Positive and negative deviations have their own buckets; |d| below
+//! 2^-100 (about 7.9e-31) falls in a zero bucket and |d| at or above 2^100 (about 1.3e30) is
+//! clamped into the top bucket. Counts are u64, so merging is integer addition: commutative,
+//! associative, exact whatever the partition of the samples into batches, threads or shards.
+//!
+//! # Accuracy bound
+//!
+//! [`QuantileSketch::quantile`] uses the same rank rule as the common "type 7" sample quantile
+//! (Hyndman & Fan 1996): h = p (n - 1), q = x_(⌊h⌋) + (h - ⌊h⌋)(x_(⌊h⌋+1) - x_(⌊h⌋)) over the
+//! 0-based order statistics x_(j). Each order statistic is estimated inside the bucket that holds
+//! it, by linear interpolation in rank, and the smallest and largest are known exactly. Any point
+//! of a bucket is within 2^(e-K) of any other, and every value in it has |d| ≥ 2^e, so each
+//! estimated order statistic has |x̂_(j) - x_(j)| ≤ 2^-K |d_(j)|. Hence, for every p:
+//!
+//! |q̂(p) - q(p)| ≤ 2^-K · max(|d_(⌊h⌋)|, |d_(⌊h⌋+1)|) + 2^-100 + (rounding of reference + d)
+//!
+//! which is a relative error of the deviation of at most 2^-K (0.39 % for K = 8) whenever the two
+//! neighbouring order statistics lie on the same side of the reference. Deviations beyond the
+//! top clamp (2^100) have no relative bound, only the final clamp to [min, max].
+//!
+//! # Cost
+//!
+//! `push` is a subtraction, a few bit operations, one bounds check and one increment; counters
+//! live in one dense `Vec<u64>` per side spanning exactly the buckets touched so far (it grows
+//! only when a new extreme bucket appears, about ln n times). A normal sample of 1e5 centred on
+//! the reference touches about 20 binades per side: about 80 KB with K = 8. The worst case,
+//! deviations from 2^-100 to 2^100 on both sides, is bounded at 2 · 200 · 2^K counters (820 KB for
+//! K = 8). Serialization is sparse: runs of non-zero counters only.
+
+use serde::{Deserialize, Serialize};
+
+use super::{StatsError, exact};
+
+/// Default number of mantissa bits per bucket: relative bucket width 2^-8 (0.39 %).
+pub const DEFAULT_SUB_BUCKET_BITS: u32 = 8;
+/// Smallest supported number of sub-bucket bits.
+const MIN_SUB_BUCKET_BITS: u32 = 1;
+/// Largest supported number of sub-bucket bits (memory bound 2 · 200 · 2^10 · 8 B = 3.3 MB).
+const MAX_SUB_BUCKET_BITS: u32 = 10;
+/// log2 of the zero-bucket floor: |d| < 2^-100 counts as zero deviation.
+const FLOOR_EXP: i32 = -100;
+/// Number of binades between the floor 2^-100 and the top clamp 2^100.
+const BINADES: u64 = 200;
+/// Bit pattern of the floor 2^-100.
+const FLOOR_BITS: u64 = ((1023 + FLOOR_EXP) as u64) << 52;
+/// Mask clearing the sign bit.
+const ABS_MASK: u64 = !(1u64 << 63);
+/// Zero counters tolerated inside one serialized run before a new run starts.
+const MAX_RUN_GAP: usize = 4;
+
+/// Dense counters for one side (positive or negative deviations), spanning exactly the
+/// bucket range touched so far, so that equal histories give equal representations.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Side {
+    /// Bucket number (0 = just above the floor) of `counts[0]`.
+    lo: u32,
+    /// Count per bucket from `lo` upwards; first and last entries are non-zero when not empty.
+    counts: Vec<u64>,
+}
+
+impl Side {
+    #[inline]
+    fn increment(&mut self, bucket: u32) {
+        let i = bucket.wrapping_sub(self.lo) as usize;
+        match self.counts.get_mut(i) {
+            Some(c) => *c += 1,
+            None => self.add_outside(bucket),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn add_outside(&mut self, bucket: u32) {
+        self.cover(bucket, bucket);
+        let i = (bucket - self.lo) as usize;
+        self.counts[i] += 1;
+    }
+
+    /// Grows the dense range to include buckets `lo..=hi`.
+    fn cover(&mut self, lo: u32, hi: u32) {
+        if self.counts.is_empty() {
+            self.lo = lo;
+            self.counts = vec![0; (hi - lo) as usize + 1];
+            return;
+        }
+        let cur_hi = self.lo + self.counts.len() as u32 - 1;
+        if hi > cur_hi {
+            self.counts
+                .resize(self.counts.len() + (hi - cur_hi) as usize, 0);
+        }
+        if lo < self.lo {
+            let extra = (self.lo - lo) as usize;
+            self.counts.splice(0..0, std::iter::repeat_n(0, extra));
+            self.lo = lo;
+        }
+    }
+
+    fn merge(&mut self, other: &Side) {
+        if other.counts.is_empty() {
+            return;
+        }
+        let other_hi = other.lo + other.counts.len() as u32 - 1;
+        self.cover(other.lo, other_hi);
+        let start = (other.lo - self.lo) as usize;
+        for (a, b) in self.counts[start..].iter_mut().zip(&other.counts) {
+            *a += b;
+        }
+    }
+
+    fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// Runs of non-zero counters (tolerating short zero gaps) for sparse serialization.
+    fn runs(&self) -> Vec<(u32, Vec<u64>)> {
+        let mut runs: Vec<(u32, Vec<u64>)> = Vec::new();
+        let mut gap = usize::MAX;
+        for (i, &c) in self.counts.iter().enumerate() {
+            if c == 0 {
+                gap = gap.saturating_add(1);
+                continue;
+            }
+            let bucket = self.lo + i as u32;
+            match runs.last_mut() {
+                Some((_, run)) if gap <= MAX_RUN_GAP => {
+                    run.extend(std::iter::repeat_n(0, gap));
+                    run.push(c);
+                }
+                _ => runs.push((bucket, vec![c])),
+            }
+            gap = 0;
+        }
+        runs
+    }
+
+    /// Rebuilds a side from runs, checking order and range; trims zero ends.
+    fn from_runs(runs: &[(u32, Vec<u64>)], buckets: u64) -> Result<Side, StatsError> {
+        let mut side = Side::default();
+        let mut next_free = 0u64;
+        for (start, counts) in runs {
+            let start = u64::from(*start);
+            let end = start + counts.len() as u64;
+            if start < next_free || end > buckets {
+                return Err(StatsError::InvalidSketchData(format!(
+                    "bucket run starting at {start} with {} counters overlaps the previous run or \
+                     leaves the range 0..{buckets}; runs must be ascending and disjoint",
+                    counts.len()
+                )));
+            }
+            next_free = end;
+            for (k, &c) in counts.iter().enumerate() {
+                if c > 0 {
+                    let bucket = (start + k as u64) as u32;
+                    side.cover(bucket, bucket);
+                    side.counts[(bucket - side.lo) as usize] += c;
+                }
+            }
+        }
+        Ok(side)
+    }
+}
+
+/// Streaming, exactly mergeable histogram of x - reference in log-linear buckets (see the module
+/// documentation for the layout and the accuracy bound).
+///
+/// Non-finite samples (and samples whose deviation overflows) are counted in
+/// [`QuantileSketch::non_finite`] and otherwise ignored.
+#[derive(Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SketchRepr", into = "SketchRepr")]
+pub struct QuantileSketch {
+    /// Value subtracted before bucketing (the measure's nominal), in the samples' unit.
+    reference: f64,
+    /// K: mantissa bits per bucket index.
+    bits: u32,
+    /// Samples with |x - reference| < 2^-100.
+    zero: u64,
+    /// Non-finite samples ignored.
+    non_finite: u64,
+    /// Smallest sample pushed; `f64::MAX` while empty.
+    min: f64,
+    /// Largest sample pushed; `f64::MIN` while empty.
+    max: f64,
+    /// Counters for positive (index 0) and negative (index 1) deviations, by sign bit.
+    sides: [Side; 2],
+}
+
+impl QuantileSketch {
+    /// A sketch around `reference` (the measure's nominal value, in its unit) with the default
+    /// resolution 2^-8.
+    pub fn new(reference: f64) -> Result<Self, StatsError> {
+        Self::with_sub_bucket_bits(reference, DEFAULT_SUB_BUCKET_BITS)
+    }
+
+    /// A sketch with `bits` mantissa bits per bucket (1..=10): relative resolution 2^-bits,
+    /// memory bound 2 · 200 · 2^bits counters of 8 bytes.
+    pub fn with_sub_bucket_bits(reference: f64, bits: u32) -> Result<Self, StatsError> {
+        if !reference.is_finite() {
+            return Err(StatsError::NonFiniteReference(reference));
+        }
+        if !(MIN_SUB_BUCKET_BITS..=MAX_SUB_BUCKET_BITS).contains(&bits) {
+            return Err(StatsError::SubBucketBits {
+                got: bits,
+                min: MIN_SUB_BUCKET_BITS,
+                max: MAX_SUB_BUCKET_BITS,
+            });
+        }
+        Ok(Self {
+            reference,
+            bits,
+            zero: 0,
+            non_finite: 0,
+            min: f64::MAX,
+            max: f64::MIN,
+            sides: [Side::default(), Side::default()],
+        })
+    }
+
+    #[inline]
+    fn shift(&self) -> u32 {
+        52 - self.bits
+    }
+
+    /// Absolute bucket index of the floor 2^-100.
+    #[inline]
+    fn floor_index(&self) -> u64 {
+        FLOOR_BITS >> self.shift()
+    }
+
+    /// Buckets per side between the floor and the top clamp.
+    #[inline]
+    fn buckets(&self) -> u64 {
+        BINADES << self.bits
+    }
+
+    /// Adds one sample: bit operations and one increment, no allocation once the bucket range
+    /// has been touched.
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        let d = x - self.reference;
+        if !d.is_finite() {
+            self.non_finite += 1;
+            return;
+        }
+        // Strict comparisons keep the first of equal values (±0), so merging in batch order
+        // reproduces a single run's bits.
+        if x < self.min {
+            self.min = x;
+        }
+        if x > self.max {
+            self.max = x;
+        }
+        let bits = d.to_bits();
+        let mag = bits & ABS_MASK;
+        if mag < FLOOR_BITS {
+            self.zero += 1;
+            return;
+        }
+        let bucket = ((mag >> self.shift()) - self.floor_index()).min(self.buckets() - 1);
+        // bucket < 200 · 2^10, so it fits in u32.
+        self.sides[(bits >> 63) as usize].increment(bucket as u32);
+    }
+
+    /// Adds the counts of `other` (exact integer addition). Both sketches must share the same
+    /// reference and resolution.
+    pub fn merge(&mut self, other: &QuantileSketch) -> Result<(), StatsError> {
+        if self.reference != other.reference || self.bits != other.bits {
+            return Err(StatsError::SketchMismatch {
+                a_ref: self.reference,
+                a_bits: self.bits,
+                b_ref: other.reference,
+                b_bits: other.bits,
+            });
+        }
+        self.zero += other.zero;
+        self.non_finite += other.non_finite;
+        if other.min < self.min {
+            self.min = other.min;
+        }
+        if other.max > self.max {
+            self.max = other.max;
+        }
+        for (a, b) in self.sides.iter_mut().zip(&other.sides) {
+            a.merge(b);
+        }
+        Ok(())
+    }
+
+    /// The reference (nominal) value subtracted before bucketing, in the samples' unit.
+    pub fn reference(&self) -> f64 {
+        self.reference
+    }
+
+    /// K, the mantissa bits per bucket.
+    pub fn sub_bucket_bits(&self) -> u32 {
+        self.bits
+    }
+
+    /// Relative resolution 2^-K of the deviation (the accuracy bound of the quantiles).
+    pub fn relative_resolution(&self) -> f64 {
+        (-(self.bits as f64)).exp2()
+    }
+
+    /// Number of finite samples pushed.
+    pub fn count(&self) -> u64 {
+        self.zero + self.sides[0].total() + self.sides[1].total()
+    }
+
+    /// Number of non-finite samples pushed (ignored otherwise).
+    pub fn non_finite(&self) -> u64 {
+        self.non_finite
+    }
+
+    /// Exact smallest sample, `None` when empty.
+    pub fn min(&self) -> Option<f64> {
+        (self.min <= self.max).then_some(self.min)
+    }
+
+    /// Exact largest sample, `None` when empty.
+    pub fn max(&self) -> Option<f64> {
+        (self.min <= self.max).then_some(self.max)
+    }
+
+    /// Number of u64 counters held in memory (8 bytes each).
+    pub fn counters(&self) -> usize {
+        self.sides[0].counts.len() + self.sides[1].counts.len()
+    }
+
+    /// Lower and upper |d| edges of side bucket `bucket`.
+    fn edges(&self, bucket: u64) -> (f64, f64) {
+        let idx = bucket + self.floor_index();
+        (
+            f64::from_bits(idx << self.shift()),
+            f64::from_bits((idx + 1) << self.shift()),
+        )
+    }
+
+    /// Estimate of the 0-based order statistic `j` (< count), in the samples' unit.
+    fn order_statistic(&self, j: u64, n: u64, negatives: u64) -> f64 {
+        if j == 0 {
+            return self.min;
+        }
+        if j + 1 == n {
+            return self.max;
+        }
+        // Negative side: most negative first, i.e. from the highest bucket down.
+        if j < negatives {
+            let side = &self.sides[1];
+            let mut below = 0u64;
+            for (i, &c) in side.counts.iter().enumerate().rev() {
+                if j < below + c {
+                    let t = ((j - below) as f64 + 0.5) / c as f64;
+                    let (lo, hi) = self.edges(u64::from(side.lo) + i as u64);
+                    return self.reference - (hi - t * (hi - lo));
+                }
+                below += c;
+            }
+        }
+        let j = j - negatives;
+        if j < self.zero {
+            return self.reference;
+        }
+        let j = j - self.zero;
+        let side = &self.sides[0];
+        let mut below = 0u64;
+        for (i, &c) in side.counts.iter().enumerate() {
+            if j < below + c {
+                let t = ((j - below) as f64 + 0.5) / c as f64;
+                let (lo, hi) = self.edges(u64::from(side.lo) + i as u64);
+                return self.reference + (lo + t * (hi - lo));
+            }
+            below += c;
+        }
+        // Unreachable while j < n; the largest sample is the safe answer.
+        self.max
+    }
+
+    /// Quantile at probability `p` in [0, 1], in the samples' unit (reference added back), with
+    /// the accuracy bound of the module documentation; `None` when empty or `p` is outside [0, 1].
+    /// p = 0 and p = 1 give the exact min and max.
+    pub fn quantile(&self, p: f64) -> Option<f64> {
+        let n = self.count();
+        if n == 0 || !(0.0..=1.0).contains(&p) {
+            return None;
+        }
+        let negatives = self.sides[1].total();
+        let h = p * (n - 1) as f64;
+        let j0 = (h.floor() as u64).min(n - 1);
+        let frac = h - j0 as f64;
+        let x0 = self.order_statistic(j0, n, negatives);
+        let q = if frac > 0.0 && j0 + 1 < n {
+            let x1 = self.order_statistic(j0 + 1, n, negatives);
+            x0 + frac * (x1 - x0)
+        } else {
+            x0
+        };
+        // n > 0, so min <= max (also checked on deserialization): clamp cannot panic.
+        Some(q.clamp(self.min, self.max))
+    }
+}
+
+impl std::fmt::Debug for QuantileSketch {
+    /// A summary: the counters themselves would fill a screen.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let side = |s: &Side| (s.lo, s.counts.len(), s.total());
+        f.debug_struct("QuantileSketch")
+            .field("reference", &self.reference)
+            .field("bits", &self.bits)
+            .field("count", &self.count())
+            .field("zero", &self.zero)
+            .field("non_finite", &self.non_finite)
+            .field("min", &self.min)
+            .field("max", &self.max)
+            .field("positive (lo, len, total)", &side(&self.sides[0]))
+            .field("negative (lo, len, total)", &side(&self.sides[1]))
+            .finish()
+    }
+}
+
+/// Serialized form of [`QuantileSketch`]: sparse runs of non-zero counters.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SketchRepr {
+    /// Reference value subtracted before bucketing.
+    #[serde(with = "exact")]
+    reference: f64,
+    /// Mantissa bits per bucket.
+    sub_bucket_bits: u32,
+    /// Exact minimum, absent when empty.
+    #[serde(with = "exact::option")]
+    min: Option<f64>,
+    /// Exact maximum, absent when empty.
+    #[serde(with = "exact::option")]
+    max: Option<f64>,
+    /// Samples in the zero bucket.
+    zero: u64,
+    /// Non-finite samples ignored.
+    non_finite: u64,
+    /// Runs `[first bucket, [counts...]]` of positive deviations.
+    positive: Vec<(u32, Vec<u64>)>,
+    /// Runs `[first bucket, [counts...]]` of negative deviations (bucket grows with |d|).
+    negative: Vec<(u32, Vec<u64>)>,
+}
+
+impl From<QuantileSketch> for SketchRepr {
+    fn from(s: QuantileSketch) -> Self {
+        SketchRepr {
+            reference: s.reference,
+            sub_bucket_bits: s.bits,
+            min: s.min(),
+            max: s.max(),
+            zero: s.zero,
+            non_finite: s.non_finite,
+            positive: s.sides[0].runs(),
+            negative: s.sides[1].runs(),
+        }
+    }
+}
+
+impl TryFrom<SketchRepr> for QuantileSketch {
+    type Error = StatsError;
+
+    fn try_from(r: SketchRepr) -> Result<Self, StatsError> {
+        let mut s = QuantileSketch::with_sub_bucket_bits(r.reference, r.sub_bucket_bits)?;
+        let buckets = s.buckets();
+        s.sides = [
+            Side::from_runs(&r.positive, buckets)?,
+            Side::from_runs(&r.negative, buckets)?,
+        ];
+        s.zero = r.zero;
+        s.non_finite = r.non_finite;
+        let n = s.count();
+        match (r.min, r.max) {
+            (Some(min), Some(max)) if n > 0 && min.is_finite() && max.is_finite() && min <= max => {
+                s.min = min;
+                s.max = max;
+            }
+            (None, None) if n == 0 => {}
+            _ => {
+                return Err(StatsError::InvalidSketchData(format!(
+                    "min {:?} and max {:?} must both be finite with min <= max when the sketch \
+                     holds samples ({n} here), and both absent when it holds none",
+                    r.min, r.max
+                )));
+            }
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::StandardNormal;
+
+    const PS: [f64; 15] = [
+        0.0, 0.00135, 0.001, 0.01, 0.05, 0.25, 0.4, 0.5, 0.6, 0.75, 0.95, 0.99, 0.999, 0.99865, 1.0,
+    ];
+
+    fn sketch_of(xs: &[f64], reference: f64, bits: u32) -> QuantileSketch {
+        let mut s = QuantileSketch::with_sub_bucket_bits(reference, bits).unwrap();
+        xs.iter().for_each(|&x| s.push(x));
+        s
+    }
+
+    /// Checks the documented bound against exact type-7 quantiles of the sorted sample
+    /// (Hyndman & Fan 1996, definition 7). Returns the largest error relative to the deviation.
+    fn check_bound(xs: &[f64], reference: f64, bits: u32) -> f64 {
+        let s = sketch_of(xs, reference, bits);
+        let mut sorted = xs.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        let res = (-(bits as f64)).exp2();
+        let mut worst: f64 = 0.0;
+        for p in PS {
+            let h = p * (n - 1) as f64;
+            let j0 = h.floor() as usize;
+            let j1 = (j0 + 1).min(n - 1);
+            let exact = sorted[j0] + (h - j0 as f64) * (sorted[j1] - sorted[j0]);
+            let dev = (sorted[j0] - reference)
+                .abs()
+                .max((sorted[j1] - reference).abs());
+            let rounding = 4.0 * f64::EPSILON * exact.abs().max(reference.abs());
+            let got = s.quantile(p).unwrap();
+            let err = (got - exact).abs();
+            assert!(
+                err <= res * dev + 2f64.powi(FLOOR_EXP) + rounding,
+                "p {p}: sketch {got} exact {exact} err {err} bound {}",
+                res * dev
+            );
+            if dev > 0.0 {
+                worst = worst.max(err / dev);
+            }
+        }
+        assert_eq!(s.quantile(0.0), Some(sorted[0]));
+        assert_eq!(s.quantile(1.0), Some(sorted[n - 1]));
+        worst
+    }
+
+    #[test]
+    fn quantiles_within_documented_bound() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        let n = 100_000;
+        let r = 0.1234; // metres, a realistic nominal far from zero
+        let sigma = 1e-5;
+        let mut normal = |mu: f64, sd: f64| -> Vec<f64> {
+            (0..n)
+                .map(|_| mu + sd * rng.sample::<f64, _>(StandardNormal))
+                .collect()
+        };
+        let mixed = normal(r, sigma);
+        let positive = normal(r + 1e-4, sigma); // 10 sigma above the reference: all d > 0
+        let negative = normal(r - 1e-4, sigma);
+        let unit = normal(0.0, 1.0);
+        let mut uniform = |a: f64, b: f64| -> Vec<f64> {
+            (0..n).map(|_| a + (b - a) * rng.random::<f64>()).collect()
+        };
+        let uni_mixed = uniform(r - 1e-5, r + 2e-5);
+        let uni_positive = uniform(r + 1e-5, r + 3e-5);
+        let uni_negative = uniform(r - 3e-5, r - 1e-5);
+        for (xs, reference) in [
+            (&mixed, r),
+            (&positive, r),
+            (&negative, r),
+            (&unit, 0.0),
+            (&uni_mixed, r),
+            (&uni_positive, r),
+            (&uni_negative, r),
+        ] {
+            let worst = check_bound(xs, reference, DEFAULT_SUB_BUCKET_BITS);
+            assert!(worst <= 2f64.powi(-8), "worst relative error {worst}");
+            let coarse = check_bound(xs, reference, 4);
+            assert!(coarse <= 2f64.powi(-4), "worst relative error {coarse}");
+        }
+        // The headline numbers: for the mixed normal sample the 0.135 % quantile sits near
+        // r - 3 sigma, and the sketch places it to within 2^-8 of its 3-sigma deviation.
+        let s = sketch_of(&mixed, r, 8);
+        let q = s.quantile(0.00135).unwrap();
+        assert!((q - (r - 3.0 * sigma)).abs() < 0.1 * sigma, "q00135 {q}");
+    }
+
+    #[test]
+    fn merge_is_exact_for_any_partition() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let xs: Vec<f64> = (0..50_000)
+            .map(|_| 0.1234 + 1e-5 * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let whole = sketch_of(&xs, 0.1234, 8);
+        for batch in [1usize, 13, 1000, 4096, 25_000] {
+            let parts: Vec<QuantileSketch> =
+                xs.chunks(batch).map(|c| sketch_of(c, 0.1234, 8)).collect();
+            let mut forward = QuantileSketch::new(0.1234).unwrap();
+            parts.iter().for_each(|p| forward.merge(p).unwrap());
+            assert_eq!(forward, whole, "batch {batch}");
+            // Counts are integers: merging in any order gives the same histogram.
+            let mut backward = QuantileSketch::new(0.1234).unwrap();
+            parts.iter().rev().for_each(|p| backward.merge(p).unwrap());
+            assert_eq!(backward, whole);
+        }
+        // A ∪ B == merge(A, B), with shards passed through JSON.
+        let (a, b) = xs.split_at(17_001);
+        let mut sa = sketch_of(a, 0.1234, 8);
+        let sb: QuantileSketch =
+            serde_json::from_str(&serde_json::to_string(&sketch_of(b, 0.1234, 8)).unwrap())
+                .unwrap();
+        sa.merge(&sb).unwrap();
+        assert_eq!(sa, whole);
+        for p in PS {
+            assert_eq!(
+                sa.quantile(p).unwrap().to_bits(),
+                whole.quantile(p).unwrap().to_bits()
+            );
+        }
+        // Different references or resolutions are refused.
+        let mut other = QuantileSketch::new(0.0).unwrap();
+        assert!(matches!(
+            other.merge(&whole),
+            Err(StatsError::SketchMismatch { .. })
+        ));
+        let mut other = QuantileSketch::with_sub_bucket_bits(0.1234, 6).unwrap();
+        assert!(other.merge(&whole).is_err());
+    }
+
+    #[test]
+    fn serde_is_exact_and_compact() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let xs: Vec<f64> = (0..100_000)
+            .map(|_| 0.1234 + 1e-5 * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let mut s = sketch_of(&xs, 0.1234, 8);
+        s.push(f64::NAN);
+        s.push(0.1234); // zero bucket
+        let json = serde_json::to_string(&s).unwrap();
+        let back: QuantileSketch = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        assert_eq!(back.min().unwrap().to_bits(), s.min().unwrap().to_bits());
+        assert_eq!((back.count(), back.non_finite()), (100_001, 1));
+        // Dense memory for 1e5 normal samples centred on the reference: about 20 binades a side.
+        assert!(s.counters() * 8 < 100_000, "{} counters", s.counters());
+        // Sparse JSON: well under the dense size and far from 1e5 samples' 2 MB of text.
+        assert!(json.len() < 60_000, "json {} bytes", json.len());
+
+        let empty = QuantileSketch::new(-2.5).unwrap();
+        let json = serde_json::to_string(&empty).unwrap();
+        assert_eq!(
+            serde_json::from_str::<QuantileSketch>(&json).unwrap(),
+            empty
+        );
+    }
+
+    #[test]
+    fn invalid_input_is_reported() {
+        assert!(matches!(
+            QuantileSketch::new(f64::NAN),
+            Err(StatsError::NonFiniteReference(_))
+        ));
+        assert!(matches!(
+            QuantileSketch::with_sub_bucket_bits(0.0, 11),
+            Err(StatsError::SubBucketBits { got: 11, .. })
+        ));
+        assert!(QuantileSketch::with_sub_bucket_bits(0.0, 0).is_err());
+        let bad = [
+            // overlapping runs
+            r#"{"reference":0.0,"sub_bucket_bits":8,"min":1.0,"max":2.0,"zero":0,"non_finite":0,
+                "positive":[[10,[1,1]],[11,[1]]],"negative":[]}"#,
+            // run beyond the top bucket
+            r#"{"reference":0.0,"sub_bucket_bits":8,"min":1.0,"max":2.0,"zero":0,"non_finite":0,
+                "positive":[[51199,[1,1]]],"negative":[]}"#,
+            // samples but no min
+            r#"{"reference":0.0,"sub_bucket_bits":8,"min":null,"max":2.0,"zero":3,"non_finite":0,
+                "positive":[],"negative":[]}"#,
+            // resolution out of range
+            r#"{"reference":0.0,"sub_bucket_bits":30,"min":null,"max":null,"zero":0,
+                "non_finite":0,"positive":[],"negative":[]}"#,
+        ];
+        for json in bad {
+            assert!(
+                serde_json::from_str::<QuantileSketch>(json).is_err(),
+                "{json}"
+            );
+        }
+        let empty = QuantileSketch::new(1.0).unwrap();
+        assert_eq!(empty.quantile(0.5), None);
+        assert_eq!((empty.min(), empty.max(), empty.count()), (None, None, 0));
+        let one = sketch_of(&[3.0], 1.0, 8);
+        assert_eq!(one.quantile(0.5), Some(3.0));
+        assert_eq!(one.quantile(f64::NAN), None);
+        assert_eq!(one.quantile(1.5), None);
+    }
+
+    #[test]
+    fn extreme_values_stay_bounded() {
+        let xs = [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e-20,
+            -3e-25,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN,
+        ];
+        let mut s = sketch_of(&xs, 0.0, 8);
+        s.push(f64::NAN);
+        s.push(f64::INFINITY);
+        assert_eq!((s.count(), s.non_finite()), (10, 2));
+        assert_eq!((s.min(), s.max()), (Some(f64::MIN), Some(f64::MAX)));
+        // Bounded by 2 sides · 200 binades · 2^8 buckets, whatever the data.
+        assert!(s.counters() <= 2 * 200 * 256);
+        // Tiny deviations fall in the zero bucket (reported as the reference), huge ones are
+        // clamped into the top bucket; the extremes stay exact.
+        assert_eq!(s.quantile(0.0), Some(f64::MIN));
+        assert_eq!(s.quantile(1.0), Some(f64::MAX));
+        assert_eq!(s.quantile(0.5), Some(0.0));
+        // Order statistic 2 of 10 (h = 9p = 2): -3e-25, a negative deviation above the floor.
+        let p_small = 2.0 / 9.0;
+        let q = s.quantile(p_small).unwrap();
+        assert!((q + 3e-25).abs() <= 3e-25 * 2f64.powi(-8), "{q}");
+        // The sketch survives a JSON round trip of extreme values.
+        let back: QuantileSketch =
+            serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+    }
+}
