@@ -9,8 +9,8 @@
 //! at the current pose is `[((y_k - c) x m_k) / L, m_k]` for the unknowns `(L w, t)`, with L the
 //! RMS contact radius. Scaling by L makes the Jacobian dimensionless, so its condition number and
 //! pivots mean the same thing for a 10 mm bracket and a 3 m flap. From a nominal start with
-//! micrometre offsets and milliradian tilts Newton converges quadratically in two or
-//! three linear solves.
+//! micrometre offsets and milliradian tilts of the targets Newton converges quadratically in two
+//! linear solves (1e-5 m residual, then 1e-10 m, then the 1e-16 m rounding floor).
 //!
 //! Checking the conditioning by SVD costs more than the whole solve, so it is done once on the
 //! nominal datum geometry by [`Datums321::new`]; the per-sample [`locate_321`] only guards its
@@ -143,7 +143,8 @@ pub fn condition_number_321(
     if l == 0.0 {
         return Ok(f64::INFINITY);
     }
-    let j = Matrix6::from_fn(|k, col| jacobian_entry(&points[k], normals[k], &c, l, col));
+    let rows: [[f64; 6]; 6] = std::array::from_fn(|k| jacobian_row(&points[k], normals[k], &c, l));
+    let j = Matrix6::from_fn(|k, col| rows[k][col]);
     let svd =
         j.try_svd(false, false, f64::EPSILON, 1000)
             .ok_or(GeometryError::DecompositionFailed {
@@ -204,10 +205,7 @@ pub fn locate_321(
         let (c, l) = centroid_and_radius(&y);
         let mut a = [[0.0; 7]; 6];
         for k in 0..6 {
-            let m = targets[k].normal();
-            for (col, entry) in a[k].iter_mut().take(6).enumerate() {
-                *entry = jacobian_entry(&y[k], *m, &c, l, col);
-            }
+            a[k][..6].copy_from_slice(&jacobian_row(&y[k], *targets[k].normal(), &c, l));
             a[k][6] = -r[k];
         }
         let d = solve6(&mut a).map_err(|pivot_ratio| GeometryError::Singular {
@@ -233,19 +231,10 @@ pub fn residuals_321(pose: &Pose, points: &[Vector3<f64>; 6], targets: &[Plane; 
     std::array::from_fn(|k| targets[k].signed_distance(&pose.transform_point(&points[k])))
 }
 
-/// Entry `col` of the scaled Jacobian row for contact `y` with target normal `m`.
-fn jacobian_entry(
-    y: &Vector3<f64>,
-    m: Unit<Vector3<f64>>,
-    c: &Vector3<f64>,
-    l: f64,
-    col: usize,
-) -> f64 {
-    if col < 3 {
-        (y - c).cross(&m)[col] / l
-    } else {
-        m[col - 3]
-    }
+/// Scaled Jacobian row `[((y - c) x m) / L, m]` for contact `y` with target normal `m`.
+fn jacobian_row(y: &Vector3<f64>, m: Unit<Vector3<f64>>, c: &Vector3<f64>, l: f64) -> [f64; 6] {
+    let lever = (y - c).cross(&m) / l;
+    [lever.x, lever.y, lever.z, m.x, m.y, m.z]
 }
 
 /// Centroid of the six points and their RMS distance from it (m).
