@@ -1,1 +1,317 @@
-//! (being written)
+//! Rare-event probability estimators: how likely is a jam that plain Monte Carlo
+//! would need 10^7 runs to see even once?
+//!
+//! The model is handed over in *standard normal space*: a [`LimitState`] maps a
+//! vector `u` of independent standard-normal inputs to a margin (for example the
+//! actuator force limit minus the largest actuator force over the stroke, in N);
+//! failure means `margin <= 0`. The caller maps `u` to physical tolerance
+//! deviations through inverse CDFs, so this module knows nothing about flaps.
+//!
+//! Three tools, one result type ([`RareEventResult`]):
+//!
+//! * [`form()`] (in `form.rs`): first-order reliability method, improved HL-RF
+//!   with a merit-function line search and central finite-difference gradients,
+//!   multi-started to find several design points (the most probable failure
+//!   points), because a misalignment whose force grows with its square fails in
+//!   both directions.
+//! * [`importance_sampling()`] (in `importance.rs`): a mixture of unit-covariance
+//!   normals centred on the FORM design points.
+//! * [`subset_simulation()`] (in `subset.rs`): Au & Beck (2001) subset
+//!   simulation with modified Metropolis chains; needs no design point and finds
+//!   disjoint failure regions by itself.
+//!
+//! Determinism: every random number comes from a ChaCha8 stream keyed by
+//! (seed, purpose, level, batch-or-chain index) (see [`stream_rng`]); work is
+//! split into fixed batches or chains evaluated in parallel with rayon, and every
+//! sum is formed per batch and merged in batch order, so a result is
+//! bit-identical for any rayon thread count.
+//!
+//! Never here: printing, files, panics on bad input (options are checked and a
+//! [`RareError`] returned).
+
+mod form;
+mod importance;
+mod subset;
+
+pub use form::{DesignPoint, FormOptions, FormResult, FormRun, FormStatus, form};
+pub use importance::{
+    ImportanceOptions, MixtureWeights, importance_sampling, importance_sampling_at,
+};
+pub use subset::{SubsetLevel, SubsetOptions, subset_simulation};
+
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A reliability model in standard normal space.
+pub trait LimitState: Sync {
+    /// Number of independent standard-normal inputs.
+    fn dim(&self) -> usize;
+    /// Margin at the standard-normal point u: failure iff margin <= 0.
+    ///
+    /// `+inf` and `-inf` are allowed ("certainly safe" / "certainly failed");
+    /// NaN makes the estimators stop with [`RareError::NanMargin`].
+    fn margin(&self, u: &[f64]) -> f64;
+}
+
+/// A [`LimitState`] made from a closure and a dimension, for quick models and tests.
+#[derive(Clone, Copy, Debug)]
+pub struct FnLimitState<F> {
+    dim: usize,
+    f: F,
+}
+
+impl<F: Fn(&[f64]) -> f64 + Sync> FnLimitState<F> {
+    /// Wraps `f` (margin of a `dim`-dimensional standard-normal point).
+    pub fn new(dim: usize, f: F) -> Self {
+        Self { dim, f }
+    }
+}
+
+impl<F: Fn(&[f64]) -> f64 + Sync> LimitState for FnLimitState<F> {
+    fn dim(&self) -> usize {
+        self.dim
+    }
+    fn margin(&self, u: &[f64]) -> f64 {
+        (self.f)(u)
+    }
+}
+
+/// What can go wrong before or while estimating a rare-event probability.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RareError {
+    /// The limit state has no inputs.
+    #[error("the limit state has dimension 0; it needs at least one standard-normal input")]
+    ZeroDimension,
+    /// An option is out of its valid range.
+    #[error("option `{name}` = {value} is invalid; valid: {valid}")]
+    InvalidOption {
+        /// Field name in the options struct.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The valid range, in words.
+        valid: &'static str,
+    },
+    /// A user-supplied design point does not have the limit state's dimension.
+    #[error(
+        "design point {index} has {got} coordinates but the limit state has dimension {expected}"
+    )]
+    DimensionMismatch {
+        /// Position of the design point in the slice given.
+        index: usize,
+        /// Its length.
+        got: usize,
+        /// `LimitState::dim()`.
+        expected: usize,
+    },
+    /// The model returned NaN.
+    #[error(
+        "the limit state returned NaN at u = {u:?}; margins must be numbers \
+         (use +inf for certainly safe, -inf for certainly failed)"
+    )]
+    NanMargin {
+        /// The standard-normal point where it happened.
+        u: Vec<f64>,
+    },
+}
+
+/// Which estimator produced a [`RareEventResult`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Importance sampling around FORM design points.
+    ImportanceSampling,
+    /// Subset simulation (Au & Beck 2001).
+    SubsetSimulation,
+}
+
+/// How an estimate ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimateStatus {
+    /// The estimator ran to completion; `probability`, `cov` and the CI are meaningful.
+    Converged,
+    /// FORM found no point with margin <= 0 (within `beta_max`): `probability` is 0
+    /// and the interval is uninformative; see `notes` for why.
+    NoFailureFound,
+    /// Subset simulation used `max_levels` levels without reaching margin <= 0:
+    /// `ci_high` is the probability of the last intermediate event, an upper estimate.
+    MaxLevelsReached,
+    /// The next step would exceed `max_evaluations`; the estimate is partial.
+    BudgetExhausted,
+    /// Subset simulation could not lower the threshold (a plateau of the margin
+    /// holds all samples); the estimate is partial.
+    Stalled,
+}
+
+/// Result of a rare-event estimate, common to all methods (plain data).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RareEventResult {
+    /// Estimator used.
+    pub method: Method,
+    /// Estimated failure probability P(margin <= 0), in [0, 1].
+    pub probability: f64,
+    /// Estimated coefficient of variation of `probability` (std / mean); `None`
+    /// when no failure was observed (the spread is then unknown).
+    pub cov: Option<f64>,
+    /// Lower end of the confidence interval on the probability.
+    pub ci_low: f64,
+    /// Upper end of the confidence interval on the probability.
+    pub ci_high: f64,
+    /// Two-sided confidence level of `[ci_low, ci_high]`, e.g. 0.95.
+    pub confidence: f64,
+    /// Model evaluations used in total (for importance sampling FORM's included).
+    pub evaluations: u64,
+    /// Seed all random streams were derived from.
+    pub seed: u64,
+    /// How the run ended.
+    pub status: EstimateStatus,
+    /// Subset simulation: one entry per level (empty for importance sampling).
+    pub levels: Vec<SubsetLevel>,
+    /// Importance sampling: the mixture centres with their betas and weights
+    /// (empty for subset simulation).
+    pub design_points: Vec<DesignPoint>,
+    /// Mixture weight of each entry of `design_points` (sums to 1; empty for subset).
+    pub mixture_weights: Vec<f64>,
+    /// Human-readable remarks: how the CI was formed, anything unusual.
+    pub notes: Vec<String>,
+}
+
+/// Purpose tag of a random stream, so that streams of different estimators never coincide.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum StreamPurpose {
+    /// Importance-sampling batches.
+    Importance = 1,
+    /// Subset simulation: level-0 batches and Markov chains of later levels.
+    Subset = 2,
+}
+
+/// The RNG for one batch or chain: ChaCha8 seeded from `seed`, on stream
+/// `purpose << 56 | level << 40 | index` (level < 2^16, index < 2^40, both masked).
+pub(crate) fn stream_rng(seed: u64, purpose: StreamPurpose, level: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let stream = ((purpose as u64) << 56) | ((level & 0xFFFF) << 40) | (index & ((1 << 40) - 1));
+    rng.set_stream(stream);
+    rng
+}
+
+/// Evaluates the margin, turning NaN into an error.
+pub(crate) fn eval_margin<L: LimitState + ?Sized>(ls: &L, u: &[f64]) -> Result<f64, RareError> {
+    let g = ls.margin(u);
+    if g.is_nan() {
+        Err(RareError::NanMargin { u: u.to_vec() })
+    } else {
+        Ok(g)
+    }
+}
+
+/// Standard normal CDF Φ(x).
+pub(crate) fn normal_cdf(x: f64) -> f64 {
+    0.5 * statrs::function::erf::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// ln Φ(-beta), accurate far into the tail (asymptotic series beyond beta = 30,
+/// where Φ(-beta) < 5e-198 would lose precision or underflow).
+pub(crate) fn ln_normal_tail(beta: f64) -> f64 {
+    if beta < 30.0 {
+        normal_cdf(-beta).ln()
+    } else {
+        // Mills ratio: Φ(-b) = φ(b)/b (1 - 1/b² + 3/b⁴ - ...), Abramowitz & Stegun 26.2.12.
+        let b2 = beta * beta;
+        -0.5 * b2 - (beta * (2.0 * std::f64::consts::PI).sqrt()).ln()
+            + (1.0 - 1.0 / b2 + 3.0 / (b2 * b2)).ln()
+    }
+}
+
+/// Two-sided standard-normal quantile z with P(|Z| <= z) = confidence.
+pub(crate) fn z_two_sided(confidence: f64) -> f64 {
+    // Φ^{-1}(q) = -√2 erfc^{-1}(2q), with q = (1 + confidence)/2.
+    let q = 0.5 * (1.0 + confidence);
+    -std::f64::consts::SQRT_2 * statrs::function::erf::erfc_inv(2.0 * q)
+}
+
+/// Log-normal confidence interval: ln p̂ taken normal with variance
+/// σ² = ln(1 + cov²), giving [p̂ e^{-zσ}, p̂ e^{zσ}], the upper end clipped to 1.
+pub(crate) fn lognormal_ci(p: f64, cov: f64, confidence: f64) -> (f64, f64) {
+    let s = (1.0 + cov * cov).ln().sqrt();
+    let z = z_two_sided(confidence);
+    ((p * (-z * s).exp()).max(0.0), (p * (z * s).exp()).min(1.0))
+}
+
+/// Checks a confidence level is in (0, 1).
+pub(crate) fn check_confidence(confidence: f64) -> Result<(), RareError> {
+    if confidence > 0.0 && confidence < 1.0 {
+        Ok(())
+    } else {
+        Err(RareError::InvalidOption {
+            name: "confidence",
+            value: confidence,
+            valid: "a two-sided confidence level strictly between 0 and 1, e.g. 0.95",
+        })
+    }
+}
+
+/// Note attached to every sampled result about the interval.
+pub(crate) const CI_NOTE: &str = "confidence interval is log-normal: ln(p) taken normal with \
+     variance ln(1 + cov^2), i.e. [p exp(-z s), p exp(z s)], s = sqrt(ln(1 + cov^2)), upper end clipped to 1";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn tail_and_quantile_helpers_match_tables() {
+        // Φ(-3) = 1.349898031630e-3, Φ(-4.75) = 1.0170832426e-6 (Abramowitz & Stegun table 26.1; mpmath).
+        // statrs' erfc is good to ~1e-10 relative, far more than any estimate here needs.
+        assert_relative_eq!(
+            normal_cdf(-3.0),
+            1.349_898_031_630_095e-3,
+            max_relative = 1e-9
+        );
+        assert_relative_eq!(
+            ln_normal_tail(4.75).exp(),
+            1.017_083_242_568_7e-6,
+            max_relative = 1e-9
+        );
+        // Continuity of the asymptotic branch at beta = 30: ln Φ(-30) = -454.3212439563 (mpmath, 30 digits).
+        assert_relative_eq!(
+            ln_normal_tail(29.999_999),
+            ln_normal_tail(30.0),
+            max_relative = 1e-7
+        );
+        assert_relative_eq!(
+            ln_normal_tail(30.0),
+            -454.321_243_956_3,
+            max_relative = 1e-10
+        );
+        // z for 95 % two-sided = 1.959963984540.
+        assert_relative_eq!(
+            z_two_sided(0.95),
+            1.959_963_984_540_054,
+            max_relative = 1e-12
+        );
+    }
+
+    #[test]
+    fn streams_differ_and_repeat() {
+        use rand::Rng;
+        let a = stream_rng(7, StreamPurpose::Subset, 1, 3).next_u64();
+        let b = stream_rng(7, StreamPurpose::Subset, 1, 3).next_u64();
+        let c = stream_rng(7, StreamPurpose::Subset, 1, 4).next_u64();
+        let d = stream_rng(7, StreamPurpose::Importance, 1, 3).next_u64();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert_ne!(a, d);
+    }
+
+    #[test]
+    fn nan_margin_is_an_error() {
+        let ls = FnLimitState::new(2, |_u: &[f64]| f64::NAN);
+        assert_eq!(
+            eval_margin(&ls, &[1.0, 2.0]),
+            Err(RareError::NanMargin { u: vec![1.0, 2.0] })
+        );
+    }
+}

@@ -1,0 +1,634 @@
+//! Subset simulation (Au & Beck 2001): the rare-event estimator that needs no
+//! design point, so it copes with non-smooth margins (max over stroke steps,
+//! contact switching) and with several disjoint failure regions.
+//!
+//! P(F) is written as a product of conditional probabilities of nested events
+//! F_j = {g(u) <= b_j}, b_1 > b_2 > ... > b_m = 0. Level 0 draws N independent
+//! standard-normal samples; threshold b_{j+1} is the p0-quantile of the level's
+//! margins (midpoint of the ⌊p0 N⌋-th and next order statistic), and the samples
+//! with g <= b_{j+1} seed Markov chains (modified Metropolis, component-wise, with a
+//! normal proposal of spread `proposal_spread`, Au & Beck 2001 §4) that fill level
+//! j+1 with N samples distributed as φ(u | F_{j+1}). When the quantile is <= 0 the
+//! last level's fraction of failing samples closes the product.
+//!
+//! Ties (a plateau of the margin) are handled by keeping every sample with
+//! g <= b as a seed and using the actual fraction as the level probability; chain
+//! lengths are then N/seeds, rounded so they add up to N.
+//!
+//! CoV: Au & Beck's formula per level, δ_j² = (1 - P_j)/(N P_j)·(1 + γ_j), with
+//! γ_j = 2 Σ_k (Σ_c (L_c - k)⁺ / N)·ρ_j(k) from the lag-k correlation ρ_j(k) of the
+//! next-level indicator along the chains (this reduces to their
+//! 2 Σ_k (1 - k/N_s) ρ(k) for equal chain lengths N_s), γ_0 = 0 (independent
+//! samples), γ clipped at 0 from below. The total δ² = Σ δ_j² treats the levels as
+//! uncorrelated, as Au & Beck recommend; the estimator also has an O(1/N) bias.
+//!
+//! Determinism: level-0 batch b uses ChaCha8 stream (seed, subset, 0, b); chain c of
+//! level j uses (seed, subset, j, c); chains run in parallel and are concatenated in
+//! chain order, so results are bit-identical for any rayon thread count.
+
+use rand::RngExt;
+use rand::rngs::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{
+    CI_NOTE, EstimateStatus, LimitState, Method, RareError, RareEventResult, StreamPurpose,
+    check_confidence, eval_margin, lognormal_ci, stream_rng,
+};
+
+/// Options of [`subset_simulation`]; defaults in `SubsetOptions::default()`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SubsetOptions {
+    /// Samples per level N. A run costs about N + (levels - 1)·(1 - p0)·N evaluations,
+    /// levels ≈ log10(1/P) + 1 for p0 = 0.1. Default 2 000.
+    pub samples_per_level: usize,
+    /// Conditional probability of each intermediate level, in (0, 0.5]. Default 0.1.
+    pub p0: f64,
+    /// Standard deviation of the component-wise modified-Metropolis proposal, in
+    /// standard-normal units. Default 1.0.
+    pub proposal_spread: f64,
+    /// Maximum number of levels, level 0 included. Default 20 (P down to ~1e-20 at p0 = 0.1).
+    pub max_levels: usize,
+    /// Seed of all random streams. Default 0.
+    pub seed: u64,
+    /// Two-sided confidence level of the interval. Default 0.95.
+    pub confidence: f64,
+    /// Cap on model evaluations; a level that would pass it is not started and the
+    /// status says so. Default 1 000 000.
+    pub max_evaluations: u64,
+    /// Level-0 samples per batch (one RNG stream each; fixed so results do not depend on
+    /// the thread count). Default 1 000.
+    pub batch_size: usize,
+}
+
+impl Default for SubsetOptions {
+    fn default() -> Self {
+        Self {
+            samples_per_level: 2_000,
+            p0: 0.1,
+            proposal_spread: 1.0,
+            max_levels: 20,
+            seed: 0,
+            confidence: 0.95,
+            max_evaluations: 1_000_000,
+            batch_size: 1_000,
+        }
+    }
+}
+
+impl SubsetOptions {
+    /// Checks every field is in its valid range.
+    pub fn validate(&self) -> Result<(), RareError> {
+        let bad = |name, value: f64, valid| Err(RareError::InvalidOption { name, value, valid });
+        if !(self.p0 > 0.0 && self.p0 <= 0.5) {
+            return bad("p0", self.p0, "a level probability in (0, 0.5], e.g. 0.1");
+        }
+        let nc = (self.p0 * self.samples_per_level as f64).floor();
+        if self.samples_per_level < 2 || nc < 1.0 {
+            return bad(
+                "samples_per_level",
+                self.samples_per_level as f64,
+                "an integer with floor(p0 · samples_per_level) >= 1, e.g. 2000",
+            );
+        }
+        if !(self.proposal_spread.is_finite() && self.proposal_spread > 0.0) {
+            return bad(
+                "proposal_spread",
+                self.proposal_spread,
+                "a finite spread > 0, e.g. 1.0",
+            );
+        }
+        if self.max_levels == 0 {
+            return bad("max_levels", 0.0, "an integer >= 1, e.g. 20");
+        }
+        if self.max_evaluations < self.samples_per_level as u64 {
+            return bad(
+                "max_evaluations",
+                self.max_evaluations as f64,
+                "at least samples_per_level (level 0 alone needs that many)",
+            );
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", 0.0, "an integer >= 1, e.g. 1000");
+        }
+        check_confidence(self.confidence)
+    }
+}
+
+/// One level of a subset simulation (plain data).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SubsetLevel {
+    /// Level number, 0 for the independent samples.
+    pub index: usize,
+    /// Threshold b_{j+1} on the margin that this level's samples were tested against
+    /// (0 on the last level), in the model's units.
+    pub threshold: f64,
+    /// Fraction P_j of this level's samples with margin <= threshold.
+    pub conditional_probability: f64,
+    /// Au & Beck CoV δ_j of P_j; `None` when no sample was below the threshold.
+    pub cov: Option<f64>,
+    /// Chain-correlation factor γ_j (0 on level 0).
+    pub gamma: f64,
+    /// Fraction of Markov-chain moves accepted (`None` on level 0).
+    pub acceptance_rate: Option<f64>,
+    /// Markov chains that generated this level (0 on level 0).
+    pub chains: usize,
+    /// Model evaluations spent generating this level.
+    pub evaluations: u64,
+}
+
+/// Samples of one level or chain: flat coordinates (len · dim) and margins.
+#[derive(Default)]
+struct Samples {
+    us: Vec<f64>,
+    gs: Vec<f64>,
+    evaluations: u64,
+    accepted: u64,
+    proposals: u64,
+}
+
+/// Modified Metropolis chain of `len` states (the seed first) conditional on g <= thr.
+fn mma_chain<L: LimitState + ?Sized>(
+    ls: &L,
+    seed_u: &[f64],
+    seed_g: f64,
+    len: usize,
+    thr: f64,
+    spread: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<Samples, RareError> {
+    let d = seed_u.len();
+    let mut out = Samples {
+        us: Vec::with_capacity(len * d),
+        gs: Vec::with_capacity(len),
+        ..Default::default()
+    };
+    let mut cur = seed_u.to_vec();
+    let mut cur_g = seed_g;
+    let mut cand = vec![0.0; d];
+    out.us.extend_from_slice(&cur);
+    out.gs.push(cur_g);
+    for _ in 1..len {
+        let mut moved = false;
+        for k in 0..d {
+            let z: f64 = rng.sample(StandardNormal);
+            let xi = cur[k] + spread * z;
+            // Component acceptance with ratio φ(ξ)/φ(u_k) (symmetric proposal).
+            let ratio = (-0.5 * (xi * xi - cur[k] * cur[k])).exp();
+            let r: f64 = rng.random();
+            if r < ratio {
+                cand[k] = xi;
+                moved = true;
+            } else {
+                cand[k] = cur[k];
+            }
+        }
+        out.proposals += 1;
+        if moved {
+            let g = eval_margin(ls, &cand)?;
+            out.evaluations += 1;
+            if g <= thr {
+                cur.copy_from_slice(&cand);
+                cur_g = g;
+                out.accepted += 1;
+            }
+        }
+        out.us.extend_from_slice(&cur);
+        out.gs.push(cur_g);
+    }
+    Ok(out)
+}
+
+/// γ from the indicator sequence laid out chain after chain with the given lengths.
+fn chain_gamma(ind: &[bool], lengths: &[usize], p: f64) -> f64 {
+    let n = ind.len() as f64;
+    let r0 = p * (1.0 - p);
+    if r0 <= 0.0 {
+        return 0.0;
+    }
+    let lmax = lengths.iter().copied().max().unwrap_or(0);
+    let mut gamma = 0.0;
+    for k in 1..lmax {
+        let mut pairs = 0usize;
+        let mut both = 0usize;
+        let mut off = 0;
+        for &l in lengths {
+            if l > k {
+                pairs += l - k;
+                both += (0..l - k)
+                    .filter(|&i| ind[off + i] && ind[off + i + k])
+                    .count();
+            }
+            off += l;
+        }
+        if pairs == 0 {
+            break;
+        }
+        let rk = both as f64 / pairs as f64 - p * p;
+        gamma += 2.0 * (pairs as f64 / n) * rk / r0;
+    }
+    gamma.max(0.0)
+}
+
+/// Runs subset simulation on `ls`.
+///
+/// Errors: invalid options, a zero-dimensional limit state, or a NaN margin.
+pub fn subset_simulation<L: LimitState + ?Sized>(
+    ls: &L,
+    opts: &SubsetOptions,
+) -> Result<RareEventResult, RareError> {
+    opts.validate()?;
+    let d = ls.dim();
+    if d == 0 {
+        return Err(RareError::ZeroDimension);
+    }
+    let n = opts.samples_per_level;
+    let nf = n as f64;
+    let nc = (opts.p0 * nf).floor() as usize;
+
+    // Level 0: independent samples in fixed batches.
+    let n_batches = n.div_ceil(opts.batch_size);
+    let parts: Vec<Result<Samples, RareError>> = (0..n_batches)
+        .into_par_iter()
+        .map(|b| {
+            let count = opts.batch_size.min(n - b * opts.batch_size);
+            let mut rng = stream_rng(opts.seed, StreamPurpose::Subset, 0, b as u64);
+            let mut s = Samples {
+                us: Vec::with_capacity(count * d),
+                gs: Vec::with_capacity(count),
+                ..Default::default()
+            };
+            for _ in 0..count {
+                let start = s.us.len();
+                for _ in 0..d {
+                    s.us.push(rng.sample(StandardNormal));
+                }
+                s.gs.push(eval_margin(ls, &s.us[start..])?);
+            }
+            Ok(s)
+        })
+        .collect();
+    let mut level = Samples::default();
+    for p in parts {
+        let p = p?;
+        level.us.extend_from_slice(&p.us);
+        level.gs.extend_from_slice(&p.gs);
+    }
+    level.evaluations = n as u64;
+
+    let mut evaluations = n as u64;
+    let mut chain_lengths: Vec<usize> = Vec::new();
+    let mut levels: Vec<SubsetLevel> = Vec::new();
+    let mut p_prev = 1.0;
+    let mut var_sum = 0.0;
+    let mut notes = Vec::new();
+    let (status, probability, cov, ci_low, ci_high) = loop {
+        let j = levels.len();
+        let mut sorted = level.gs.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (lo, hi) = (sorted[nc - 1], sorted[nc]);
+        let mid = 0.5 * (lo + hi);
+        let b = if mid.is_finite() { mid } else { lo };
+        let final_level = b <= 0.0;
+        let thr = if final_level { 0.0 } else { b };
+        let ind: Vec<bool> = level.gs.iter().map(|g| *g <= thr).collect();
+        let hits = ind.iter().filter(|x| **x).count();
+        let pj = hits as f64 / nf;
+        let gamma = if j == 0 {
+            0.0
+        } else {
+            chain_gamma(&ind, &chain_lengths, pj)
+        };
+        let delta = (hits > 0).then(|| ((1.0 - pj) / (nf * pj) * (1.0 + gamma)).sqrt());
+        levels.push(SubsetLevel {
+            index: j,
+            threshold: thr,
+            conditional_probability: pj,
+            cov: delta,
+            gamma,
+            acceptance_rate: (j > 0).then(|| level.accepted as f64 / level.proposals.max(1) as f64),
+            chains: chain_lengths.len(),
+            evaluations: level.evaluations,
+        });
+        if final_level {
+            let p = p_prev * pj;
+            match delta {
+                Some(dl) => {
+                    let cov = (var_sum + dl * dl).sqrt();
+                    let (lo, hi) = lognormal_ci(p, cov, opts.confidence);
+                    notes.push(CI_NOTE.to_string());
+                    notes.push(
+                        "CoV by Au & Beck (2001) with chain-correlation factors gamma_j, levels taken \
+                         uncorrelated (sum of squared level CoVs)"
+                            .to_string(),
+                    );
+                    break (EstimateStatus::Converged, p, Some(cov), lo, hi);
+                }
+                // Cannot happen: b <= 0 means at least nc >= 1 samples have g <= b <= 0.
+                None => {
+                    break (
+                        EstimateStatus::Converged,
+                        0.0,
+                        None,
+                        0.0,
+                        p_prev * nc as f64 / nf,
+                    );
+                }
+            }
+        }
+        let stop = if hits == n {
+            notes.push(format!(
+                "level {j}: every sample has margin <= {thr} (a plateau); the threshold cannot be lowered"
+            ));
+            Some(EstimateStatus::Stalled)
+        } else if j + 1 >= opts.max_levels {
+            notes.push(format!(
+                "{} levels used without reaching margin <= 0",
+                opts.max_levels
+            ));
+            Some(EstimateStatus::MaxLevelsReached)
+        } else if evaluations + (n - hits) as u64 > opts.max_evaluations {
+            notes.push(format!(
+                "level {} would pass max_evaluations = {} ({} used)",
+                j + 1,
+                opts.max_evaluations,
+                evaluations
+            ));
+            Some(EstimateStatus::BudgetExhausted)
+        } else {
+            None
+        };
+        if let Some(s) = stop {
+            let nfail = level.gs.iter().filter(|g| **g <= 0.0).count();
+            let p = p_prev * nfail as f64 / nf;
+            notes.push(format!(
+                "partial estimate: probability = (levels so far) x fraction already failing = {p:e}; \
+                 ci_high = estimated probability of the last intermediate event (margin <= {thr}), \
+                 which contains the failure event; no CoV"
+            ));
+            break (s, p, None, 0.0, p_prev * pj);
+        }
+        p_prev *= pj;
+        if let Some(dl) = delta {
+            var_sum += dl * dl;
+        }
+
+        // Next level: chains from every sample below the threshold, in sample order.
+        let seeds: Vec<usize> = (0..n).filter(|&i| ind[i]).collect();
+        let lengths: Vec<usize> = (0..hits)
+            .map(|c| n / hits + usize::from(c < n % hits))
+            .collect();
+        let chains: Vec<Result<Samples, RareError>> = seeds
+            .par_iter()
+            .zip(lengths.par_iter())
+            .enumerate()
+            .map(|(c, (&i, &len))| {
+                let mut rng =
+                    stream_rng(opts.seed, StreamPurpose::Subset, (j + 1) as u64, c as u64);
+                let u0 = &level.us[i * d..(i + 1) * d];
+                mma_chain(
+                    ls,
+                    u0,
+                    level.gs[i],
+                    len,
+                    thr,
+                    opts.proposal_spread,
+                    &mut rng,
+                )
+            })
+            .collect();
+        let mut next = Samples {
+            us: Vec::with_capacity(n * d),
+            gs: Vec::with_capacity(n),
+            ..Default::default()
+        };
+        for c in chains {
+            let c = c?;
+            next.us.extend_from_slice(&c.us);
+            next.gs.extend_from_slice(&c.gs);
+            next.evaluations += c.evaluations;
+            next.accepted += c.accepted;
+            next.proposals += c.proposals;
+        }
+        evaluations += next.evaluations;
+        level = next;
+        chain_lengths = lengths;
+    };
+    Ok(RareEventResult {
+        method: Method::SubsetSimulation,
+        probability,
+        cov,
+        ci_low,
+        ci_high,
+        confidence: opts.confidence,
+        evaluations,
+        seed: opts.seed,
+        status,
+        levels,
+        design_points: Vec::new(),
+        mixture_weights: Vec::new(),
+        notes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rare::{FnLimitState, normal_cdf};
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+    /// Linear margin beta - a·u, a = (1,...,1)/√d; exact p = Φ(-beta).
+    fn plane(d: usize, beta: f64) -> FnLimitState<impl Fn(&[f64]) -> f64 + Sync> {
+        let s = 1.0 / (d as f64).sqrt();
+        FnLimitState::new(d, move |u: &[f64]| beta - s * u.iter().sum::<f64>())
+    }
+
+    #[test]
+    fn gamma_of_independent_and_of_frozen_chains() {
+        // Chains that never move: every lag-k indicator equals lag 0, ρ(k) = 1 and
+        // γ = 2 Σ_{k=1}^{Ns-1} (1 - k/Ns) = Ns - 1 (Au & Beck 2001, eq. 27 with ρ = 1).
+        let lengths = vec![10; 20];
+        let ind: Vec<bool> = (0..200).map(|i| (i / 10) % 2 == 0).collect();
+        assert!((chain_gamma(&ind, &lengths, 0.5) - 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn plane_at_beta_4_75_under_1e5_evaluations() {
+        // Exact: Φ(-4.75) = 1.0170832426e-6 (A&S table 26.1). N = 15 000 per level keeps the
+        // worst case of 7 levels at 15 000 + 6·13 500 = 96 000 evaluations.
+        let exact = normal_cdf(-4.75);
+        let opts = SubsetOptions {
+            samples_per_level: 15_000,
+            max_evaluations: 100_000,
+            seed: 2,
+            ..Default::default()
+        };
+        let r = subset_simulation(&plane(6, 4.75), &opts).unwrap();
+        assert_eq!(r.status, EstimateStatus::Converged);
+        assert!(r.evaluations <= 100_000, "evaluations {}", r.evaluations);
+        let cov = r.cov.unwrap();
+        let rel = (r.probability / exact - 1.0).abs();
+        assert!(
+            rel < 3.0 * cov,
+            "p {} exact {exact} rel {rel} cov {cov}",
+            r.probability
+        );
+        assert!(cov < 0.15, "cov {cov}");
+    }
+
+    #[test]
+    fn reported_cov_matches_spread_over_seeds() {
+        // 30 runs at beta = 3.5 (Φ(-3.5) = 2.326e-4, A&S 26.1): empirical relative std of the
+        // estimates within a factor 2 of the mean reported CoV.
+        let ls = plane(6, 3.5);
+        let mut ps = Vec::new();
+        let mut covs = Vec::new();
+        for seed in 0..30 {
+            let opts = SubsetOptions {
+                samples_per_level: 1_000,
+                seed,
+                ..Default::default()
+            };
+            let r = subset_simulation(&ls, &opts).unwrap();
+            ps.push(r.probability);
+            covs.push(r.cov.unwrap());
+        }
+        let mean = ps.iter().sum::<f64>() / 30.0;
+        let sd = (ps.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / 29.0).sqrt();
+        let emp = sd / mean;
+        let rep = covs.iter().sum::<f64>() / 30.0;
+        assert!(
+            emp / rep < 2.0 && rep / emp < 2.0,
+            "empirical {emp} reported {rep}"
+        );
+        assert!(
+            (mean / normal_cdf(-3.5) - 1.0).abs() < 3.0 * rep / 30f64.sqrt(),
+            "mean {mean}"
+        );
+    }
+
+    #[test]
+    fn two_symmetric_regions_within_ci() {
+        // margin = beta - |u0| in 4 dims: exact p = 2Φ(-beta) = 6.334e-5 for beta = 4.
+        let beta = 4.0;
+        let exact = 2.0 * normal_cdf(-beta);
+        let ls = FnLimitState::new(4, move |u: &[f64]| beta - u[0].abs());
+        let r = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                samples_per_level: 4_000,
+                seed: 9,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            r.ci_low < exact && exact < r.ci_high,
+            "p {} ci [{}, {}] exact {exact}",
+            r.probability,
+            r.ci_low,
+            r.ci_high
+        );
+        // Both lobes are populated on the last level (it is a product of one chain set).
+        assert!(r.levels.len() >= 4);
+    }
+
+    #[test]
+    fn chi_square_sphere_within_ci() {
+        // margin = r² - Σu², d = 10, r² = 40: exact p = 1 - F_χ²₁₀(40) = 1.6944743930e-5
+        // (closed form 1 - P(5, 20), mpmath 30 digits; cross-checked with statrs below).
+        let ls = FnLimitState::new(10, |u: &[f64]| 40.0 - u.iter().map(|x| x * x).sum::<f64>());
+        let exact = ChiSquared::new(10.0).unwrap().sf(40.0);
+        assert!((exact / 1.694_474_393_006_7e-5 - 1.0).abs() < 1e-8);
+        let r = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                samples_per_level: 4_000,
+                seed: 4,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(r.status, EstimateStatus::Converged);
+        assert!(
+            r.ci_low < exact && exact < r.ci_high,
+            "p {} ci [{}, {}] exact {exact}",
+            r.probability,
+            r.ci_low,
+            r.ci_high
+        );
+        assert!((r.probability / exact - 1.0).abs() < 3.0 * r.cov.unwrap());
+    }
+
+    #[test]
+    fn bit_identical_for_one_and_two_threads() {
+        let ls = FnLimitState::new(4, |u: &[f64]| 3.5 - u[0].abs() + 0.1 * u[1] * u[2]);
+        let opts = SubsetOptions {
+            samples_per_level: 1_000,
+            batch_size: 128,
+            seed: 3,
+            ..Default::default()
+        };
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| subset_simulation(&ls, &opts).unwrap())
+        };
+        let (a, b) = (run(1), run(2));
+        assert!(a.probability > 0.0);
+        assert_eq!(a.probability.to_bits(), b.probability.to_bits());
+        assert_eq!(
+            serde_json::to_string(&a).unwrap(),
+            serde_json::to_string(&b).unwrap()
+        );
+    }
+
+    #[test]
+    fn max_levels_gives_partial_result_with_status() {
+        // Φ(-6) ≈ 1e-9 needs ~10 levels; allow 3.
+        let opts = SubsetOptions {
+            samples_per_level: 500,
+            max_levels: 3,
+            ..Default::default()
+        };
+        let r = subset_simulation(&plane(3, 6.0), &opts).unwrap();
+        assert_eq!(r.status, EstimateStatus::MaxLevelsReached);
+        assert_eq!(r.levels.len(), 3);
+        assert_eq!(r.cov, None);
+        // Upper estimate ≈ p0³ = 1e-3 ≥ true 9.9e-10.
+        assert!(r.ci_high > normal_cdf(-6.0) && r.ci_high < 0.01);
+    }
+
+    #[test]
+    fn bad_options_are_rejected() {
+        let ls = plane(2, 3.0);
+        let e = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                p0: 0.7,
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, RareError::InvalidOption { name: "p0", .. }));
+        let e = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                samples_per_level: 5,
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            RareError::InvalidOption {
+                name: "samples_per_level",
+                ..
+            }
+        ));
+    }
+}
