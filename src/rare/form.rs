@@ -17,8 +17,12 @@
 //! at the origin, then at the mirror image -u* of every design point it finds, and
 //! (with `axis_starts`) at ±r·e_i on every axis (r = the first beta found, or 1),
 //! skipping starts that point (within `distinct_angle_deg`) at a design point
-//! already known. Converged end points are kept when the angle between them and
-//! every point kept so far exceeds `distinct_angle_deg`.
+//! already known, and stopping a search as soon as an iterate does. Converged end
+//! points are kept when the angle between them and every point kept so far exceeds
+//! `distinct_angle_deg`. Cost: a search that rejoins a known point takes about
+//! 2·dim + 2 evaluations, so the axis starts cost about 4·dim² (10 700 in 50
+//! dimensions, capped by `max_evaluations`); switch them off when the failure
+//! modes are known to be mirror images.
 
 use std::collections::VecDeque;
 
@@ -143,6 +147,9 @@ pub enum FormStatus {
     Diverged,
     /// The evaluation budget ran out during the search.
     BudgetExhausted,
+    /// An iterate came within `distinct_angle_deg` of a design point already found;
+    /// the search was stopped there to save evaluations.
+    JoinedKnown,
 }
 
 /// A design point: a stationary point of |u| on the surface margin(u) = 0.
@@ -166,8 +173,9 @@ pub struct FormRun {
     pub start: Vec<f64>,
     /// Last iterate.
     pub end: Vec<f64>,
-    /// Margin at `end`, in the model's units.
-    pub margin: f64,
+    /// Margin at `end`, in the model's units (`None` when the budget ran out before
+    /// the start point was evaluated).
+    pub margin: Option<f64>,
     /// How the search ended.
     pub status: FormStatus,
     /// HL-RF iterations taken.
@@ -237,18 +245,21 @@ struct Search<'a, L: ?Sized> {
 
 impl<L: LimitState + ?Sized> Search<'_, L> {
     /// One improved HL-RF search from `start` (margin there `g_start` if known), using
-    /// at most `budget` evaluations. Returns the record and, if converged, the design point.
+    /// at most `budget` evaluations; it stops early once an iterate points (within
+    /// `distinct_angle_deg`) at one of the `known` design points. Returns the record
+    /// and, if converged, the design point.
     fn run(
         &self,
         start: Vec<f64>,
         g_start: Option<f64>,
         budget: u64,
+        known: &[DesignPoint],
     ) -> Result<(FormRun, Option<DesignPoint>), RareError> {
         let d = start.len() as u64;
         let opts = self.opts;
         let mut evals = 0u64;
         let mut u = start.clone();
-        let finish = |u: Vec<f64>, g: f64, status, iterations, evaluations| FormRun {
+        let finish = |u: Vec<f64>, g: Option<f64>, status, iterations, evaluations| FormRun {
             start: start.clone(),
             end: u,
             margin: g,
@@ -260,14 +271,17 @@ impl<L: LimitState + ?Sized> Search<'_, L> {
             Some(g) => g,
             None => {
                 if budget < 1 {
-                    return Ok((finish(u, f64::NAN, FormStatus::BudgetExhausted, 0, 0), None));
+                    return Ok((finish(u, None, FormStatus::BudgetExhausted, 0, 0), None));
                 }
                 evals += 1;
                 eval_margin(self.ls, &u)?
             }
         };
         if evals + 2 * d > budget {
-            return Ok((finish(u, g, FormStatus::BudgetExhausted, 0, evals), None));
+            return Ok((
+                finish(u, Some(g), FormStatus::BudgetExhausted, 0, evals),
+                None,
+            ));
         }
         let mut grad = gradient(self.ls, &u, opts.fd_step)?;
         evals += 2 * d;
@@ -338,6 +352,13 @@ impl<L: LimitState + ?Sized> Search<'_, L> {
                 status = FormStatus::Diverged;
                 break;
             }
+            if known
+                .iter()
+                .any(|p| angle_deg(&p.u, &u) < opts.distinct_angle_deg)
+            {
+                status = FormStatus::JoinedKnown;
+                break;
+            }
             if evals + 2 * d > budget {
                 status = FormStatus::BudgetExhausted;
                 break;
@@ -359,7 +380,7 @@ impl<L: LimitState + ?Sized> Search<'_, L> {
                 margin: g,
             }
         });
-        Ok((finish(u, g, status, iterations, evals), point))
+        Ok((finish(u, Some(g), status, iterations, evals), point))
     }
 }
 
@@ -416,7 +437,7 @@ pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormRe
             ));
             break;
         }
-        let (run, point) = search.run(start, g_start, opts.max_evaluations - evals)?;
+        let (run, point) = search.run(start, g_start, opts.max_evaluations - evals, &points)?;
         evals += run.evaluations;
         runs.push(run);
         if let Some(p) = point {

@@ -113,17 +113,18 @@ struct BatchSums {
     s2: f64,
 }
 
-/// The p = 0 result when there is nothing to centre on.
-fn no_failure(
+/// Note for a run without design points.
+const NO_DESIGN_POINT: &str = "no design point: FORM found no point with margin <= 0 within \
+     |u| <= beta_max; probability reported as 0, interval [0, 1] is uninformative (the failure \
+     region, if any, was not found)";
+
+/// A result with probability 0 and an uninformative interval: nothing was sampled.
+fn unsampled(
     evaluations: u64,
     opts: &ImportanceOptions,
-    mut notes: Vec<String>,
+    status: EstimateStatus,
+    notes: Vec<String>,
 ) -> RareEventResult {
-    notes.push(
-        "no design point: FORM found no point with margin <= 0 within |u| <= beta_max; probability \
-         reported as 0, interval [0, 1] is uninformative (the failure region, if any, was not found)"
-            .to_string(),
-    );
     RareEventResult {
         method: Method::ImportanceSampling,
         probability: 0.0,
@@ -133,7 +134,7 @@ fn no_failure(
         confidence: opts.confidence,
         evaluations,
         seed: opts.seed,
-        status: EstimateStatus::NoFailureFound,
+        status,
         levels: Vec::new(),
         design_points: Vec::new(),
         mixture_weights: Vec::new(),
@@ -150,7 +151,11 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
     opts: &ImportanceOptions,
 ) -> Result<RareEventResult, RareError> {
     opts.validate()?;
-    let fr = form(ls, &opts.form)?;
+    let form_opts = FormOptions {
+        max_evaluations: opts.form.max_evaluations.min(opts.max_evaluations),
+        ..opts.form.clone()
+    };
+    let fr = form(ls, &form_opts)?;
     let mut notes: Vec<String> = fr.notes.iter().map(|n| format!("FORM: {n}")).collect();
     let converged = fr
         .runs
@@ -164,7 +169,9 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
         fr.evaluations
     ));
     if fr.design_points.is_empty() {
-        return Ok(no_failure(fr.evaluations, opts, notes));
+        notes.push(NO_DESIGN_POINT.to_string());
+        let status = EstimateStatus::NoFailureFound;
+        return Ok(unsampled(fr.evaluations, opts, status, notes));
     }
     let mut r = importance_sampling_at(ls, &fr.design_points, fr.evaluations, opts)?;
     notes.append(&mut r.notes);
@@ -194,7 +201,9 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
     }
     let mut notes = Vec::new();
     if centres.is_empty() {
-        return Ok(no_failure(prior_evaluations, opts, notes));
+        notes.push(NO_DESIGN_POINT.to_string());
+        let status = EstimateStatus::NoFailureFound;
+        return Ok(unsampled(prior_evaluations, opts, status, notes));
     }
     // Mixture weights, in log space.
     let ln_pi: Vec<f64> = match opts.weights {
@@ -228,12 +237,9 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         ));
     }
     if n < 2 {
-        let mut r = no_failure(prior_evaluations, opts, notes);
-        r.status = EstimateStatus::BudgetExhausted;
-        r.notes.pop();
-        r.notes
-            .push("evaluation budget used up before sampling; nothing estimated".to_string());
-        return Ok(r);
+        notes.push("evaluation budget used up before sampling; nothing estimated".to_string());
+        let status = EstimateStatus::BudgetExhausted;
+        return Ok(unsampled(prior_evaluations, opts, status, notes));
     }
     let n_batches = n.div_ceil(opts.batch_size);
     let partials: Vec<Result<BatchSums, RareError>> = (0..n_batches)

@@ -17,17 +17,27 @@
 //! * [`importance_sampling()`] (in `importance.rs`): a mixture of unit-covariance
 //!   normals centred on the FORM design points.
 //! * [`subset_simulation()`] (in `subset.rs`): Au & Beck (2001) subset
-//!   simulation with modified Metropolis chains; needs no design point and finds
-//!   disjoint failure regions by itself.
+//!   simulation with adaptive conditional sampling chains (Papaioannou et al. 2015;
+//!   modified Metropolis as an option); needs no design point and finds disjoint
+//!   failure regions by itself.
 //!
 //! Determinism: every random number comes from a ChaCha8 stream keyed by
-//! (seed, purpose, level, batch-or-chain index) (see [`stream_rng`]); work is
+//! (seed, purpose, level, batch-or-chain index) (see `stream_rng`); work is
 //! split into fixed batches or chains evaluated in parallel with rayon, and every
 //! sum is formed per batch and merged in batch order, so a result is
 //! bit-identical for any rayon thread count.
 //!
 //! Never here: printing, files, panics on bad input (options are checked and a
 //! [`RareError`] returned).
+//!
+//! ```
+//! use flapstack::rare::{FnLimitState, ImportanceOptions, importance_sampling};
+//! // A misalignment failing at |u_0| >= 4: two design points, P = 2Φ(-4) = 6.334e-5.
+//! let ls = FnLimitState::new(3, |u: &[f64]| 4.0 - u[0].abs());
+//! let r = importance_sampling(&ls, &ImportanceOptions::default()).unwrap();
+//! assert_eq!(r.design_points.len(), 2);
+//! assert!((r.probability / 6.334e-5 - 1.0).abs() < 4.0 * r.cov.unwrap());
+//! ```
 
 mod form;
 mod importance;
@@ -37,7 +47,7 @@ pub use form::{DesignPoint, FormOptions, FormResult, FormRun, FormStatus, form};
 pub use importance::{
     ImportanceOptions, MixtureWeights, importance_sampling, importance_sampling_at,
 };
-pub use subset::{SubsetLevel, SubsetOptions, subset_simulation};
+pub use subset::{McmcSampler, SubsetLevel, SubsetOptions, subset_simulation};
 
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
@@ -304,6 +314,54 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
+    }
+
+    #[test]
+    fn result_round_trips_through_json() {
+        // Plain data: serialise and read back. serde_json's default float parser may
+        // differ from the written value in the last bit (its `float_roundtrip` feature
+        // is off), so floats are compared to 1e-15 relative and the rest exactly.
+        let ls = FnLimitState::new(2, |u: &[f64]| 3.0 - u[0].abs());
+        let is = importance_sampling(
+            &ls,
+            &ImportanceOptions {
+                samples: 200,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let ss = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                samples_per_level: 200,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for r in [is, ss] {
+            let json = serde_json::to_string(&r).unwrap();
+            let back: RareEventResult = serde_json::from_str(&json).unwrap();
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * a.abs().max(b.abs());
+            assert!(close(back.probability, r.probability));
+            assert!(close(back.cov.unwrap(), r.cov.unwrap()));
+            assert!(close(back.ci_low, r.ci_low) && close(back.ci_high, r.ci_high));
+            assert_eq!(
+                (back.method, back.status, back.evaluations, back.seed),
+                (r.method, r.status, r.evaluations, r.seed)
+            );
+            assert_eq!(back.levels.len(), r.levels.len());
+            assert_eq!(back.design_points.len(), r.design_points.len());
+            assert_eq!(back.notes, r.notes);
+        }
+        // Options read from a partial document fill the rest with defaults.
+        let o: SubsetOptions = serde_json::from_str("{\"p0\": 0.2}").unwrap();
+        assert_eq!(o.p0, 0.2);
+        assert_eq!(
+            o.samples_per_level,
+            SubsetOptions::default().samples_per_level
+        );
+        let m: ImportanceOptions = serde_json::from_str("{\"weights\": \"equal\"}").unwrap();
+        assert_eq!(m.weights, MixtureWeights::Equal);
     }
 
     #[test]
