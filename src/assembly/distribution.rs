@@ -69,7 +69,12 @@ pub enum DistError {
 
 impl Dist {
     /// A distribution of half-width `h >= 0` (SI units of the quantity).
-    pub fn new(shape: Shape, half_width: f64, sigma_level: f64, mean_shift: f64) -> Result<Dist, DistError> {
+    pub fn new(
+        shape: Shape,
+        half_width: f64,
+        sigma_level: f64,
+        mean_shift: f64,
+    ) -> Result<Dist, DistError> {
         if !(half_width >= 0.0 && half_width.is_finite()) {
             return Err(DistError::BadHalfWidth(half_width));
         }
@@ -133,7 +138,10 @@ impl Dist {
 
     /// Worst-case bounds (mean shift included): the normal's is `+/- h`, as the drawing says.
     pub fn worst_case(&self) -> (f64, f64) {
-        (self.mean_shift - self.half_width, self.mean_shift + self.half_width)
+        (
+            self.mean_shift - self.half_width,
+            self.mean_shift + self.half_width,
+        )
     }
 
     /// Draw one value.
@@ -175,7 +183,7 @@ impl Dist {
             Shape::TruncatedNormal => {
                 let lo = self.trunc_lo;
                 let p = lo + (1.0 - 2.0 * lo) * n.cdf(u);
-                n.inverse_cdf(p) * h / self.sigma_level
+                (n.inverse_cdf(p) * h / self.sigma_level).clamp(-h, h)
             }
         };
         v + self.mean_shift
@@ -216,11 +224,21 @@ mod tests {
         ];
         for (shape, level, sigma) in cases {
             let d = Dist::new(shape, h, level, 0.01e-3).unwrap();
-            assert!((d.sigma() - sigma).abs() < 1e-6 * sigma, "{shape:?}: {} vs {sigma}", d.sigma());
+            assert!(
+                (d.sigma() - sigma).abs() < 1e-6 * sigma,
+                "{shape:?}: {} vs {sigma}",
+                d.sigma()
+            );
             let (m, s) = moments(&d, n);
             // MC error of the mean sigma/sqrt(n) = 0.0022 sigma; of sigma about 0.0016 sigma.
-            assert!((m - 0.01e-3).abs() < 5.0 * sigma / (n as f64).sqrt(), "{shape:?} mean {m}");
-            assert!((s - sigma).abs() < 0.01 * sigma, "{shape:?} sigma {s} vs {sigma}");
+            assert!(
+                (m - 0.01e-3).abs() < 5.0 * sigma / (n as f64).sqrt(),
+                "{shape:?} mean {m}"
+            );
+            assert!(
+                (s - sigma).abs() < 0.01 * sigma,
+                "{shape:?} sigma {s} vs {sigma}"
+            );
         }
     }
 
@@ -228,7 +246,12 @@ mod tests {
     fn inverse_cdf_maps_quantiles() {
         let h = 1.0;
         // u = 0 is the median of every symmetric shape.
-        for shape in [Shape::Normal, Shape::Uniform, Shape::Triangular, Shape::TruncatedNormal] {
+        for shape in [
+            Shape::Normal,
+            Shape::Uniform,
+            Shape::Triangular,
+            Shape::TruncatedNormal,
+        ] {
             let d = Dist::new(shape, h, 3.0, 0.0).unwrap();
             assert!(d.from_standard_normal(0.0).abs() < 1e-12, "{shape:?}");
         }
@@ -248,6 +271,10 @@ mod tests {
         assert!(Dist::new(Shape::Normal, -1.0, 3.0, 0.0).is_err());
         assert!(Dist::new(Shape::Normal, 1.0, 0.0, 0.0).is_err());
         assert!(Dist::new(Shape::Normal, f64::NAN, 3.0, 0.0).is_err());
-        assert!(Shape::parse("gaussian").unwrap_err().contains("valid: normal"));
+        assert!(
+            Shape::parse("gaussian")
+                .unwrap_err()
+                .contains("valid: normal")
+        );
     }
 }

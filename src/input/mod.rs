@@ -2,6 +2,7 @@
 //! domain types (`mechanism`, ...). Every error names the file, line, column and field, and says
 //! what would be valid. This is the only module that reads input files.
 
+mod assembly;
 pub mod error;
 mod mechanism;
 mod quantity;
@@ -23,6 +24,8 @@ pub struct AssemblyFile {
     pub description: String,
     /// SHA-256-free content fingerprint of the file text (FNV-1a 64, hex), for reports.
     pub fingerprint: String,
+    /// The tolerance model (parts, moves, measures), if the file has parts.
+    pub assembly: Option<crate::assembly::Assembly>,
     /// The mechanism section, if present.
     pub mechanism: Option<Mechanism>,
     /// Sweep settings (defaults filled in), present with a mechanism.
@@ -79,6 +82,7 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
             ),
         ));
     }
+    let asm = assembly::assembly(&src, &raw, &mut warnings)?;
     let (mech, sweep) = match &raw.mechanism {
         Some(m) => {
             let mech = mechanism::mechanism(&src, m, base_dir, &mut warnings)?;
@@ -100,6 +104,7 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
         name,
         description: header.description.clone().unwrap_or_default(),
         fingerprint: fnv1a(&src.text),
+        assembly: asm,
         mechanism: mech,
         sweep,
         warnings,

@@ -1,0 +1,9 @@
+//! The tolerance model: parts, features, GD&T tolerances and variation sources, assembly steps
+//! (locating, best fit, drilling through tools), measures and pretension, compiled into a flat
+//! plan evaluated exactly per Monte Carlo sample (paper section 4).
+
+pub mod distribution;
+pub mod model;
+
+pub use distribution::{Dist, Shape};
+pub use model::{Assembly, EvalError, Scratch};
