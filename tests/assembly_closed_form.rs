@@ -86,3 +86,27 @@ fn two_pin_float_matches_its_closed_form() {
     let sr = ((0.04e-3f64).powi(2) / 3.0 + (0.05e-3f64).powi(2) / 4.0).sqrt() / 0.2;
     assert!((r[1].1 - sr).abs() < 0.01 * sr, "{} vs {sr}", r[1].1);
 }
+
+#[test]
+fn tooling_reduces_the_track_misalignment() {
+    let with = load("fowler_flap.toml");
+    let without = load("fowler_flap_no_tooling.toml");
+    let idx = |a: &Assembly, n: &str| a.measures.iter().position(|m| m.name == n).unwrap();
+    let n = 20_000;
+    let rw = sample(&with, n, 3);
+    let ro = sample(&without, n, 3);
+    for name in [
+        "track4_misalignment",
+        "track4_offset_full_stroke",
+        "roller1_misfit",
+        "roller1.interference",
+    ] {
+        let (a, b) = (rw[idx(&with, name)], ro[idx(&without, name)]);
+        eprintln!(
+            "{name}: with tooling sigma {:.4e}, without {:.4e}",
+            a.1, b.1
+        );
+    }
+    let m = idx(&with, "track4_misalignment");
+    assert!(rw[m].1 < 0.5 * ro[idx(&without, "track4_misalignment")].1);
+}

@@ -587,6 +587,10 @@ impl Assembly {
         for (i, v) in self.variations.iter().enumerate() {
             s.variation[i] = v.nominal();
         }
+        // A part not yet placed sits at its drawn position (its jig).
+        for p in s.part.iter_mut() {
+            *p = Pose::identity();
+        }
         // Sizes and variations first (position bonus reads sizes).
         for (input, &x) in self.inputs.iter().zip(&s.values) {
             match input.effect {

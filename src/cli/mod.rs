@@ -12,6 +12,7 @@ macro_rules! outln {
 }
 
 mod args;
+mod check;
 mod solve;
 mod sweep;
 
@@ -31,6 +32,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Validate an assembly file and print a summary (parts, moves, tools, tolerances, measures).
+    Check(check::CheckArgs),
     /// Solve the panel forces for one track state: condensed forces, actuator force history
     /// along the stroke and the jam verdict.
     Solve(solve::SolveArgs),
@@ -43,6 +46,7 @@ enum Command {
 pub fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Check(a) => check::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Sweep(a) => sweep::run(a),
     }

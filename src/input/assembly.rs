@@ -948,7 +948,16 @@ fn build_move(
                     first_slot: first,
                 });
             }
-            let needs_parts: Vec<usize> = targets.iter().map(|&t| ctx.features[t].part).collect();
+            // `jig = true`: the targets' part is still in its jig (a sub-assembly, e.g. the
+            // false wing on the panel before the panel is hung on the wing), so its drawn
+            // position is used and its later placement is not waited for.
+            let needs_parts: Vec<usize> = if m.jig.unwrap_or(false) {
+                Vec::new()
+            } else {
+                targets.iter().map(|&t| ctx.features[t].part).collect()
+            };
+            let mut needs_features = targets.clone();
+            needs_features.extend(datums.iter().copied());
             let _ = warnings;
             let mut d3 = [None; 3];
             let mut t3 = [None; 3];
@@ -967,7 +976,7 @@ fn build_move(
                 places: Some(part),
                 drills: None,
                 needs_parts,
-                needs_features: targets,
+                needs_features,
             })
         }
         "best_fit" => {
@@ -1026,7 +1035,7 @@ fn build_move(
                 ));
             }
             let needs_parts = pairs.iter().map(|(_, t)| ctx.features[*t].part).collect();
-            let needs_features = pairs.iter().map(|(_, t)| *t).collect();
+            let needs_features = pairs.iter().flat_map(|(a, t)| [*a, *t]).collect();
             Ok(StepInfo {
                 step: Step::BestFit { part, pairs },
                 span,
@@ -1096,7 +1105,7 @@ fn build_move(
                 span,
                 places: None,
                 drills: Some(feature),
-                needs_parts: vec![ctx.features[feature].part, ctx.features[through].part],
+                needs_parts: vec![ctx.features[through].part],
                 needs_features: vec![],
             })
         }

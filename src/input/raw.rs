@@ -94,6 +94,7 @@ pub(crate) struct RawMove {
     pub datums: Option<SNames>,
     pub onto: Option<SNames>,
     pub fastener: Option<SValue>,
+    pub jig: Option<bool>,
     pub pairs: Option<Spanned<Vec<SNames>>>,
     pub feature: Option<Spanned<String>>,
     pub through: Option<Spanned<String>>,

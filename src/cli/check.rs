@@ -1,0 +1,106 @@
+//! `flapstack check`: validate an assembly file and print what it contains.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Args;
+use flapstack::assembly::model::Step;
+
+#[derive(Debug, Args)]
+pub(crate) struct CheckArgs {
+    /// Assembly file.
+    file: PathBuf,
+}
+
+pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
+    let file = super::load(&a.file)?;
+    let mut out = String::new();
+    outln!(out, "{}: valid ({})", file.name, file.description);
+    if let Some(asm) = &file.assembly {
+        let tools = asm.parts.iter().filter(|p| p.tool).count();
+        outln!(
+            out,
+            "parts: {} ({} tools), features: {}, random inputs: {}, variation sources: {}",
+            asm.parts.len() - tools,
+            tools,
+            asm.features.len(),
+            asm.inputs.len(),
+            asm.variations.len()
+        );
+        outln!(out, "\nassembly sequence ({} steps):", asm.steps.len());
+        for (i, s) in asm.steps.iter().enumerate() {
+            let text = match s {
+                Step::Fixed { part } => format!("fix {}", asm.parts[*part].name),
+                Step::Locate { part, targets, .. } => format!(
+                    "locate {} onto {}",
+                    asm.parts[*part].name,
+                    targets
+                        .iter()
+                        .flatten()
+                        .map(|t| asm.features[*t].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                Step::BestFit { part, pairs } => format!(
+                    "best-fit {} on {} point pairs",
+                    asm.parts[*part].name,
+                    pairs.len()
+                ),
+                Step::Drill {
+                    feature, through, ..
+                } => format!(
+                    "pass {} from {}",
+                    asm.features[*feature].name, asm.features[*through].name
+                ),
+            };
+            outln!(out, "  {:>3}. {text}", i + 1);
+        }
+        outln!(out, "\nmeasures:");
+        outln!(
+            out,
+            "  {:<32} {:>14} {:>12} {:>12}",
+            "name",
+            "nominal",
+            "LSL",
+            "USL"
+        );
+        for m in &asm.measures {
+            let f = |v: Option<f64>| {
+                v.map(|x| format!("{:.5}", x * m.unit_factor))
+                    .unwrap_or_else(|| "-".into())
+            };
+            outln!(
+                out,
+                "  {:<32} {:>10.5} {:<3} {:>12} {:>12}",
+                m.name,
+                m.nominal * m.unit_factor,
+                m.unit,
+                f(m.lsl),
+                f(m.usl)
+            );
+        }
+        outln!(
+            out,
+            "\nstudy: {} samples, seed {}, confidence {}",
+            asm.study.samples,
+            asm.study.seed,
+            asm.study.confidence
+        );
+    }
+    if let Some(m) = &file.mechanism {
+        let s = m.spec();
+        outln!(
+            out,
+            "mechanism: stroke {:.1} mm in {} steps, deflection {:.1} deg, aero load {:.2} kN, contact {}, actuator limit {:.2} kN",
+            s.stroke_m * 1e3,
+            s.steps,
+            s.deflection_full_rad.to_degrees(),
+            s.aero_load_n / 1e3,
+            s.contact.name(),
+            s.actuator_limit_n / 1e3
+        );
+    }
+    super::emit(&out)?;
+    Ok(ExitCode::SUCCESS)
+}
