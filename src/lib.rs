@@ -11,4 +11,5 @@ pub mod plot;
 pub mod rare;
 pub mod report;
 pub mod stats;
+pub mod study;
 pub mod units;

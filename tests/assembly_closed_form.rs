@@ -110,3 +110,45 @@ fn tooling_reduces_the_track_misalignment() {
     let m = idx(&with, "track4_misalignment");
     assert!(rw[m].1 < 0.5 * ro[idx(&without, "track4_misalignment")].1);
 }
+
+#[test]
+#[ignore]
+fn probe_coupled_forces() {
+    for name in ["fowler_flap.toml", "fowler_flap_no_tooling.toml"] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assemblies")
+            .join(name);
+        let file = flapstack::input::load(&p).unwrap();
+        let asm = file.assembly.as_ref().unwrap();
+        let c = file.coupling.as_ref().unwrap();
+        let nominal: Vec<f64> = asm.measures.iter().map(|m| m.nominal).collect();
+        let model = flapstack::study::StudyModel {
+            assembly: asm,
+            coupling: Some(c),
+            nominal: &nominal,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut s = asm.scratch();
+        let mut out = vec![0.0; model.output_count()];
+        let m = asm.measures.len();
+        let mut f: Vec<f64> = Vec::new();
+        let t = std::time::Instant::now();
+        for _ in 0..20000 {
+            asm.draw(&mut rng, &mut s);
+            model.evaluate(&mut s, &mut out);
+            f.push(out[m]);
+        }
+        let dt = t.elapsed();
+        f.sort_by(|a, b| a.total_cmp(b));
+        eprintln!(
+            "{name}: {:?} per sample; max force quantiles 0 {:.1} 1% {:.1} 50% {:.1} 99% {:.1} 99.9% {:.1} max {:.1}",
+            dt / 20000,
+            f[0],
+            f[200],
+            f[10000],
+            f[19800],
+            f[19980],
+            f[19999]
+        );
+    }
+}

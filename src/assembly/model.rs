@@ -171,12 +171,18 @@ pub enum Variation {
         /// Nominal rate, rad/m.
         nominal: f64,
     },
-    /// A plain scalar (e.g. panel stiffness scale from the modulus of elasticity).
+    /// A plain scalar (e.g. panel stiffness scale from the modulus of elasticity, or an
+    /// in-flight misalignment load case).
     Scalar {
         /// Name.
         name: String,
-        /// Nominal value.
+        /// Nominal value, SI.
         nominal: f64,
+        /// Display unit as written (`deg`), empty for a pure number.
+        unit: String,
+        /// Dimension.
+        #[serde(skip)]
+        dim: crate::units::Dim,
     },
 }
 
@@ -415,6 +421,18 @@ pub struct Assembly {
     pub pretension: Vec<Pretension>,
     /// Study settings.
     pub study: Study,
+    /// Derived look-ups for the evaluation (see [`Assembly::prepare`]).
+    #[serde(skip)]
+    pub derived: Derived,
+}
+
+/// Look-ups derived from the plan once, so the per-sample evaluation does no searching.
+#[derive(Debug, Clone, Default)]
+pub struct Derived {
+    /// Per twist variation: (feature, nominal station along the twist axis, m).
+    twist_members: Vec<(usize, Vec<(usize, f64)>)>,
+    /// Features whose frame a drill step overwrites (their own deviations are not needed).
+    drilled: Vec<bool>,
 }
 
 /// Per-batch working memory of the evaluation.
@@ -512,11 +530,42 @@ fn drf(
     }
     let x = x / n;
     let y = z.cross(&x);
+    // x, y, z are orthonormal by construction.
     let rot = Matrix3::from_columns(&[x, y, z.into_owned()]);
-    Pose::try_from_matrix(rot, origin).map_err(|e| EvalError(e.to_string()))
+    Ok(Pose::from_matrix_unchecked(rot, origin))
 }
 
 impl Assembly {
+    /// Compute the derived look-ups; call once after building or changing the plan.
+    pub fn prepare(&mut self) {
+        let mut twist = Vec::new();
+        for (vi, v) in self.variations.iter().enumerate() {
+            if let Variation::Twist {
+                part, origin, axis, ..
+            } = v
+            {
+                let members = self
+                    .features
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, f)| f.part == *part)
+                    .map(|(i, f)| (i, (f.frame.trans() - origin).dot(axis)))
+                    .collect();
+                twist.push((vi, members));
+            }
+        }
+        let mut drilled = vec![false; self.features.len()];
+        for s in &self.steps {
+            if let Step::Drill { feature, .. } = s {
+                drilled[*feature] = true;
+            }
+        }
+        self.derived = Derived {
+            twist_members: twist,
+            drilled,
+        };
+    }
+
     /// Working memory for one batch.
     pub fn scratch(&self) -> Scratch {
         let nf = self.features.len();
@@ -625,7 +674,7 @@ impl Assembly {
             }
         }
         for (i, f) in self.features.iter().enumerate() {
-            s.frame[i] = if s.deviated[i] {
+            s.frame[i] = if s.deviated[i] && !self.derived.drilled[i] {
                 let d = s.dev[i];
                 let local = Pose::from_rotation_vector(
                     &Vector3::new(d[0], d[1], d[2]),
@@ -636,26 +685,20 @@ impl Assembly {
                 f.frame
             };
         }
-        for (vi, v) in self.variations.iter().enumerate() {
-            if let Variation::Twist {
-                part, origin, axis, ..
-            } = v
-            {
-                let rate = s.variation[vi];
-                if rate == 0.0 {
-                    continue;
-                }
-                for (i, f) in self.features.iter().enumerate() {
-                    if f.part != *part {
-                        continue;
-                    }
-                    let p = s.frame[i].trans();
-                    let angle = rate * (p - origin).dot(axis);
-                    let r = Pose::from_rotation_vector(&(axis * angle), Vector3::zeros());
-                    let about =
-                        Pose::from_translation(*origin) * r * Pose::from_translation(-origin);
-                    s.frame[i] = about * s.frame[i];
-                }
+        // Twist: a feature at nominal station y along the axis turns by rate * y about the axis.
+        for (vi, members) in &self.derived.twist_members {
+            let Variation::Twist { origin, axis, .. } = &self.variations[*vi] else {
+                continue;
+            };
+            let rate = s.variation[*vi];
+            if rate == 0.0 {
+                continue;
+            }
+            for &(i, station) in members {
+                let r = crate::geometry::exp_so3(&(axis * (rate * station)));
+                let f = &s.frame[i];
+                let trans = origin + r * (f.trans() - origin);
+                s.frame[i] = Pose::from_matrix_unchecked(r * f.rot(), trans);
             }
         }
         for step in &self.steps {

@@ -702,15 +702,43 @@ impl<'a> Ctx<'a> {
                 )
             }
             "scalar" => {
+                let (unit, dim) = match &v.unit {
+                    None => (String::new(), Dim::NONE),
+                    Some(u) => {
+                        let dims = [
+                            Dim::ANGLE,
+                            Dim::LENGTH,
+                            Dim::FORCE,
+                            Dim::STIFFNESS,
+                            Dim::ANGLE_PER_LENGTH,
+                        ];
+                        let d = dims
+                            .into_iter()
+                            .find(|d| crate::units::unit_factor(u.get_ref(), *d).is_ok())
+                            .ok_or_else(|| {
+                                self.src.error(
+                                    &u.span(),
+                                    &format!("{field}.unit"),
+                                    format!(
+                                        "unknown unit `{}`; e.g. deg, mm, kN, kN/m",
+                                        u.get_ref()
+                                    ),
+                                )
+                            })?;
+                        (u.get_ref().clone(), d)
+                    }
+                };
                 let nominal = match &v.nominal {
-                    Some(n) => quantity(self.src, n, &format!("{field}.nominal"), Dim::NONE)?,
+                    Some(n) => quantity(self.src, n, &format!("{field}.nominal"), dim)?,
                     None => 0.0,
                 };
                 (
-                    Dim::NONE,
+                    dim,
                     Variation::Scalar {
                         name: name.clone(),
                         nominal,
+                        unit,
+                        dim,
                     },
                 )
             }
@@ -1436,10 +1464,11 @@ fn build_measure(
         }
     };
     let mut dim = measure_dim(m.kind.get_ref(), output.or(Some("angle")));
-    if let MeasureKind::Variation { variation } = kind
-        && matches!(ctx.variations[variation], Variation::Twist { .. })
-    {
-        dim = Dim::ANGLE_PER_LENGTH;
+    if let MeasureKind::Variation { variation } = kind {
+        dim = match &ctx.variations[variation] {
+            Variation::Twist { .. } => Dim::ANGLE_PER_LENGTH,
+            Variation::Scalar { dim, .. } => *dim,
+        };
     }
     let (unit, factor) = report_unit(ctx, m, dim, &field)?;
     let lim = |v: &Option<SValue>, what: &str| -> Result<Option<f64>, InputError> {
@@ -1750,7 +1779,9 @@ pub(crate) fn assembly(
         measures,
         pretension,
         study,
+        derived: Default::default(),
     };
+    asm.prepare();
     warnings.append(&mut ctx.warnings);
     // Nominal evaluation: every mating must reproduce the nominal geometry (identity poses).
     let mut scratch = asm.scratch();

@@ -28,6 +28,8 @@ pub struct AssemblyFile {
     pub assembly: Option<crate::assembly::Assembly>,
     /// The mechanism section, if present.
     pub mechanism: Option<Mechanism>,
+    /// The mechanism coupled to the tolerance model (`[mechanism.inputs]`), if declared.
+    pub coupling: Option<crate::study::Coupling>,
     /// Sweep settings (defaults filled in), present with a mechanism.
     pub sweep: Option<SweepSettings>,
     /// Suspicious but accepted inputs.
@@ -100,7 +102,20 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
             (None, None)
         }
     };
+    let coupling = match (&raw.mechanism, &asm, &mech) {
+        (Some(rm), a, Some(m)) => match &rm.get_ref().inputs {
+            Some(ri) => {
+                let Some(a) = a else {
+                    return Err(src.error(&ri.span(), "mechanism.inputs", "coupling needs a tolerance model: add [[part]], [[move]] and [[measure]] sections"));
+                };
+                Some(coupling(&src, ri, a, m)?)
+            }
+            None => None,
+        },
+        _ => None,
+    };
     Ok(AssemblyFile {
+        coupling,
         name,
         description: header.description.clone().unwrap_or_default(),
         fingerprint: fnv1a(&src.text),
@@ -108,5 +123,124 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
         mechanism: mech,
         sweep,
         warnings,
+    })
+}
+
+fn coupling(
+    src: &Source,
+    raw: &toml::Spanned<raw::RawCoupling>,
+    asm: &crate::assembly::Assembly,
+    mech: &Mechanism,
+) -> Result<crate::study::Coupling, InputError> {
+    let r = raw.get_ref();
+    let find = |n: &toml::Spanned<String>, field: &str| -> Result<usize, InputError> {
+        asm.measures
+            .iter()
+            .position(|m| &m.name == n.get_ref())
+            .ok_or_else(|| {
+                let hint =
+                    error::nearest(n.get_ref(), asm.measures.iter().map(|m| m.name.as_str()))
+                        .map(|s| format!(" (did you mean `{s}`?)"))
+                        .unwrap_or_default();
+                src.error(
+                    &n.span(),
+                    field,
+                    format!("unknown measure `{}`{hint}", n.get_ref()),
+                )
+            })
+    };
+    let four = |v: &Option<raw::SNames>,
+                field: &str,
+                unit: &str|
+     -> Result<[Option<usize>; 4], InputError> {
+        let mut out = [None; 4];
+        if let Some(list) = v {
+            if list.get_ref().len() != 4 {
+                return Err(src.error(&list.span(), field, "name four measures, rollers 1..4"));
+            }
+            for (i, n) in list.get_ref().iter().enumerate() {
+                let k = find(n, field)?;
+                let mu = &asm.measures[k].unit;
+                let ok = match unit {
+                    "angle" => {
+                        ["deg", "rad", "mrad", "urad", "arcmin", "arcsec"].contains(&mu.as_str())
+                    }
+                    _ => !["deg", "rad", "mrad", "urad", "arcmin", "arcsec", "1"]
+                        .contains(&mu.as_str()),
+                };
+                if !ok {
+                    return Err(src.error(
+                        &n.span(),
+                        field,
+                        format!(
+                            "measure `{}` is in {mu}; this input needs {unit}",
+                            n.get_ref()
+                        ),
+                    ));
+                }
+                out[i] = Some(k);
+            }
+        }
+        Ok(out)
+    };
+    let map = crate::study::CouplingMap {
+        misalign: four(&r.misalign, "mechanism.inputs.misalign", "angle")?,
+        offset: four(&r.offset, "mechanism.inputs.offset", "length")?,
+        clearance: four(&r.clearance, "mechanism.inputs.clearance", "length")?,
+        stiffness_scale: r
+            .stiffness_scale
+            .as_ref()
+            .map(|n| find(n, "mechanism.inputs.stiffness_scale"))
+            .transpose()?,
+        flight: None,
+    };
+    if let Some(k) = map.stiffness_scale
+        && !(asm.measures[k].nominal > 0.0)
+    {
+        return Err(src.error(&r.stiffness_scale.as_ref().unwrap().span(), "mechanism.inputs.stiffness_scale", "the stiffness scale measure must be positive at nominal (e.g. a scalar variation with nominal = 1.0)"));
+    }
+    if map
+        .clearance
+        .iter()
+        .flatten()
+        .any(|k| asm.measures[*k].nominal < 0.0)
+        && matches!(mech.spec().contact, crate::mechanism::ContactLaw::Rigid)
+    {
+        return Err(src.error(&raw.span(), "mechanism.inputs.clearance", "a clearance measure is negative at nominal, which a rigid contact cannot take up; use contact model linear or hertz"));
+    }
+    let flight = match (&r.flight_misalign, &r.flight_roller) {
+        (None, None) => None,
+        (Some(n), roller) => {
+            let k = find(n, "mechanism.inputs.flight_misalign")?;
+            if !["deg", "rad", "mrad"].contains(&asm.measures[k].unit.as_str()) {
+                return Err(src.error(&n.span(), "mechanism.inputs.flight_misalign", "the in-flight misalignment must be an angle measure (a scalar variation with unit = \"deg\")"));
+            }
+            let roller = match roller {
+                Some(v) if (1..=4).contains(v.get_ref()) => (*v.get_ref() - 1) as usize,
+                Some(v) => {
+                    return Err(src.error(
+                        &v.span(),
+                        "mechanism.inputs.flight_roller",
+                        "roller must be 1..4",
+                    ));
+                }
+                None => 0,
+            };
+            Some((roller, k))
+        }
+        (None, Some(v)) => {
+            return Err(src.error(
+                &v.span(),
+                "mechanism.inputs.flight_roller",
+                "flight_roller needs flight_misalign",
+            ));
+        }
+    };
+    let map = crate::study::CouplingMap { flight, ..map };
+    Ok(crate::study::Coupling {
+        map,
+        solver: mech.solver(),
+        base: mech.nominal(),
+        limit_n: mech.actuator_limit_n(),
     })
 }

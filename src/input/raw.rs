@@ -111,6 +111,7 @@ pub(crate) struct RawVariation {
     pub origin: Option<SValue>,
     pub axis: Option<SDir>,
     pub nominal: Option<SValue>,
+    pub unit: Option<Spanned<String>>,
     pub value: SValue,
     pub dist: Option<Spanned<String>>,
     pub sigma_level: Option<Spanned<f64>>,
@@ -178,6 +179,19 @@ pub(crate) struct RawMechanism {
     pub actuator_limit: SValue,
     pub misalign: Option<SValue>,
     pub offset: Option<SValue>,
+    pub inputs: Option<Spanned<RawCoupling>>,
+}
+
+/// `[mechanism.inputs]`: which measures feed the force solver, per roller 1..4.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCoupling {
+    pub misalign: Option<SNames>,
+    pub offset: Option<SNames>,
+    pub clearance: Option<SNames>,
+    pub stiffness_scale: Option<Spanned<String>>,
+    pub flight_misalign: Option<Spanned<String>>,
+    pub flight_roller: Option<Spanned<i64>>,
 }
 
 /// `[mechanism.stiffness]`: a CSV file, or inline DOF names and rows.

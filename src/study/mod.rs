@@ -1,0 +1,158 @@
+//! A study: the tolerance model, optionally coupled to the force solver, as one Monte Carlo
+//! model (paper sections 4 and 5, DESIGN section 4). Every sample evaluates the measures; when
+//! the mechanism is coupled, the sampled track angles, offsets, clearances and stiffness scale
+//! go through the force solver along the whole stroke, and the sample's max actuator force and
+//! jam verdict are outputs too.
+
+pub mod contrib;
+// pub mod result; (after the runner lands)
+
+use crate::assembly::{Assembly, Scratch};
+use crate::mechanism::{PanelSolver, SampleInputs};
+
+/// Which measures feed the force solver (declared in `[mechanism.inputs]`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CouplingMap {
+    /// Measure index of each track's angle (deviation from nominal is the misalignment, rad).
+    pub misalign: [Option<usize>; 4],
+    /// Measure index of each roller's track offset (deviation from nominal, m).
+    pub offset: [Option<usize>; 4],
+    /// Measure index of each roller's clearance (absolute, m).
+    pub clearance: [Option<usize>; 4],
+    /// Measure index of the panel stiffness scale (absolute).
+    pub stiffness_scale: Option<usize>,
+    /// In-flight load-case misalignment (wing torsion under flight loads) added to one roller's
+    /// track angle: (roller, measure index of an angle), absolute.
+    pub flight: Option<(usize, usize)>,
+}
+
+/// Names of the coupled outputs that follow the measures, with their units.
+pub const COUPLED_OUTPUTS: [(&str, &str); 9] = [
+    ("max_actuator_force", "N"),
+    ("actuator1_max_force", "N"),
+    ("actuator2_max_force", "N"),
+    ("peak_stroke", "m"),
+    ("roller1_max_reaction", "N"),
+    ("roller2_max_reaction", "N"),
+    ("roller3_max_reaction", "N"),
+    ("roller4_max_reaction", "N"),
+    ("jam", "1"),
+];
+
+/// The coupled mechanism of a study.
+#[derive(Debug, Clone)]
+pub struct Coupling {
+    /// Measure-to-solver map.
+    pub map: CouplingMap,
+    /// Solver of the file's mechanism.
+    pub solver: PanelSolver,
+    /// Nominal solver inputs from the file (clearances etc. where not mapped).
+    pub base: SampleInputs,
+    /// Actuator force limit per actuator, N.
+    pub limit_n: f64,
+}
+
+impl Coupling {
+    /// Solver inputs of one sample from its measure values and the measures' nominals.
+    #[inline]
+    pub fn inputs(&self, measures: &[f64], nominal: &[f64]) -> SampleInputs {
+        let mut x = self.base;
+        let m = &self.map;
+        for i in 0..4 {
+            if let Some(k) = m.misalign[i] {
+                x.misalign_rad[i] = self.base.misalign_rad[i] + measures[k] - nominal[k];
+            }
+            if let Some(k) = m.offset[i] {
+                x.offset_m[i] = self.base.offset_m[i] + measures[k] - nominal[k];
+            }
+            if let Some(k) = m.clearance[i] {
+                x.clearance_m[i] = measures[k];
+            }
+        }
+        if let Some(k) = m.stiffness_scale {
+            x.stiffness_scale = measures[k];
+        }
+        if let Some((r, k)) = m.flight {
+            x.misalign_rad[r] += measures[k];
+        }
+        x
+    }
+
+    /// Write the coupled outputs (see [`COUPLED_OUTPUTS`]) for solver inputs `x`.
+    #[inline]
+    pub fn outputs(&self, x: &SampleInputs, out: &mut [f64]) {
+        if !(x.stiffness_scale > 0.0)
+            || x.misalign_rad
+                .iter()
+                .chain(&x.offset_m)
+                .chain(&x.clearance_m)
+                .any(|v| !v.is_finite())
+        {
+            out.iter_mut().for_each(|o| *o = f64::NAN);
+            return;
+        }
+        let s = self.solver.solve(x);
+        out[0] = s.max_actuator_force_n;
+        out[1] = s.per_actuator_max_n[0];
+        out[2] = s.per_actuator_max_n[1];
+        out[3] = s.max_stroke_m;
+        out[4..8].copy_from_slice(&s.per_roller_max_n);
+        out[8] = if s.jams(self.limit_n) { 1.0 } else { 0.0 };
+    }
+}
+
+/// The Monte Carlo model of a study.
+#[derive(Debug, Clone, Copy)]
+pub struct StudyModel<'a> {
+    /// The tolerance model.
+    pub assembly: &'a Assembly,
+    /// The coupled mechanism, if any.
+    pub coupling: Option<&'a Coupling>,
+    /// Nominal measure values.
+    pub nominal: &'a [f64],
+}
+
+impl<'a> StudyModel<'a> {
+    /// Number of outputs: the measures, then the coupled outputs.
+    pub fn output_count(&self) -> usize {
+        self.assembly.measures.len()
+            + if self.coupling.is_some() {
+                COUPLED_OUTPUTS.len()
+            } else {
+                0
+            }
+    }
+
+    /// Evaluate every output for the input values in `scratch.values`; non-finite on a
+    /// degenerate sample.
+    pub fn evaluate(&self, scratch: &mut Scratch, out: &mut [f64]) {
+        let m = self.assembly.measures.len();
+        let (meas, coupled) = out.split_at_mut(m);
+        if self.assembly.evaluate(scratch, meas).is_err() {
+            out.iter_mut().for_each(|o| *o = f64::NAN);
+            return;
+        }
+        if let Some(c) = self.coupling {
+            let x = c.inputs(meas, self.nominal);
+            c.outputs(&x, coupled);
+        }
+    }
+}
+
+#[cfg(any())]
+impl crate::montecarlo::SampleModel for StudyModel<'_> {
+    type Scratch = Scratch;
+
+    fn outputs(&self) -> usize {
+        self.output_count()
+    }
+
+    fn scratch(&self) -> Scratch {
+        self.assembly.scratch()
+    }
+
+    fn sample(&self, rng: &mut rand::rngs::ChaCha8Rng, scratch: &mut Scratch, out: &mut [f64]) {
+        self.assembly.draw(rng, scratch);
+        self.evaluate(scratch, out);
+    }
+}

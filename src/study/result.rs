@@ -1,0 +1,173 @@
+//! The result of a study as plain data: what `summary.json` holds and the report is rendered
+//! from. Every value is SI unless its name says otherwise; each measure carries the unit and
+//! factor used to display it.
+
+use crate::montecarlo::{EventSummary, OutputSummary};
+use crate::rare::RareEventResult;
+
+/// Run timing (the only fields that differ between runs of the same file and seed).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Timing {
+    /// Wall time of the Monte Carlo, s.
+    pub elapsed_s: f64,
+    /// Samples per second.
+    pub samples_per_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Date and time of the run (UTC, RFC 3339).
+    pub date: String,
+}
+
+/// One source's contribution to a measure.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Contributor {
+    /// Tolerance, variation source or float.
+    pub source: String,
+    /// Share of the measure's linearised variance, 0..1.
+    pub variance_share: f64,
+    /// Linearised sigma contribution, SI.
+    pub sigma: f64,
+    /// HLM: measure value with the source at its low end, SI.
+    pub low: f64,
+    /// HLM: ... at its median (nominal), SI.
+    pub median: f64,
+    /// HLM: ... at its high end, SI.
+    pub high: f64,
+}
+
+/// A histogram of a measure (from the quantile sketch), for charts.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Histogram {
+    /// Bin edges, SI (len = counts + 1).
+    pub edges: Vec<f64>,
+    /// Samples per bin.
+    pub counts: Vec<u64>,
+}
+
+/// Everything about one measure.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MeasureResult {
+    /// Name.
+    pub name: String,
+    /// Display unit (e.g. `mm`, `deg`).
+    pub unit: String,
+    /// Factor from SI to the display unit.
+    pub unit_factor: f64,
+    /// Nominal value, SI.
+    pub nominal: f64,
+    /// Lower specification limit, SI.
+    pub lsl: Option<f64>,
+    /// Upper specification limit, SI.
+    pub usl: Option<f64>,
+    /// Monte Carlo statistics and capability (SI).
+    pub mc: OutputSummary,
+    /// Linearised worst-case half-width from the HLM runs, SI.
+    pub worst_case_half: f64,
+    /// RSS sigma from the HLM runs, SI.
+    pub rss_sigma: f64,
+    /// Contributors, largest variance share first.
+    pub contributors: Vec<Contributor>,
+    /// Histogram of the samples.
+    pub histogram: Histogram,
+}
+
+/// The pretension of one roller (paper section 4).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PretensionResult {
+    /// Roller name.
+    pub name: String,
+    /// Roller minimum diameter (nominal minus lower size tolerance), m.
+    pub roller_min_diameter_m: f64,
+    /// Diameter that assembles in 99.865 % of assemblies (the 0.135 % quantile of the
+    /// assembling diameter), m: "the roller diameter that always assembles".
+    pub always_assembling_diameter_m: f64,
+    /// Smallest assembling diameter seen in the run, m.
+    pub min_assembling_diameter_m: f64,
+    /// Pretension = roller minimum diameter - always-assembling diameter, m (> 0: interference
+    /// the system carries as a preload spring).
+    pub pretension_m: f64,
+    /// Probability that a sampled roller is larger than its gap (interference > 0), with its
+    /// Clopper-Pearson interval (low, high).
+    pub interference_probability: (f64, f64, f64),
+    /// Index of the interference measure in `measures`.
+    pub interference_measure: usize,
+    /// Index of the assembling-diameter measure in `measures`.
+    pub assembling_measure: usize,
+}
+
+/// The coupled mechanism: max actuator force and jam probability.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MechanismResult {
+    /// Actuator force limit per actuator, N.
+    pub actuator_limit_n: f64,
+    /// Stroke steps per sample.
+    pub stroke_steps: usize,
+    /// Max |actuator force| over the stroke and both actuators, N.
+    pub max_force: OutputSummary,
+    /// Per actuator max |force|, N.
+    pub actuator_max: Vec<OutputSummary>,
+    /// Stroke position of the peak, m.
+    pub peak_stroke: OutputSummary,
+    /// Per roller max |normal reaction|, N.
+    pub roller_max: Vec<OutputSummary>,
+    /// Jam event: count, probability and exact interval, drivers.
+    pub jam: EventSummary,
+    /// Which solver inputs drive jamming: (measure name, mean over all, mean over jammed,
+    /// correlation with the jam indicator).
+    pub drivers: Vec<(String, f64, Option<f64>, Option<f64>)>,
+    /// Force history envelope over a subset of samples: stroke (m), and per step the 5 %, 50 %
+    /// and 95 % quantiles and the max of the max |actuator force|, N.
+    pub envelope: Envelope,
+    /// Rare-event estimate of the jam probability, when asked for.
+    pub rare: Option<RareEventResult>,
+}
+
+/// Percentile bands of the actuator force along the stroke.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Envelope {
+    /// Samples the envelope is drawn from (the first samples of the run).
+    pub samples: usize,
+    /// Stroke at each step, m.
+    pub stroke_m: Vec<f64>,
+    /// 5 % quantile per step, N.
+    pub p05_n: Vec<f64>,
+    /// Median per step, N.
+    pub p50_n: Vec<f64>,
+    /// 95 % quantile per step, N.
+    pub p95_n: Vec<f64>,
+    /// Max per step, N.
+    pub max_n: Vec<f64>,
+}
+
+/// The whole study.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StudyResult {
+    /// flapstack version.
+    pub tool_version: String,
+    /// Assembly name.
+    pub assembly: String,
+    /// Assembly description.
+    pub description: String,
+    /// Fingerprint (FNV-1a 64) of the assembly file text.
+    pub file_fingerprint: String,
+    /// Seed.
+    pub seed: u64,
+    /// Samples.
+    pub samples: u64,
+    /// Method: `monte_carlo`.
+    pub method: String,
+    /// Confidence level of every interval.
+    pub confidence: f64,
+    /// Model assumptions in words.
+    pub assumptions: Vec<String>,
+    /// Input warnings.
+    pub warnings: Vec<String>,
+    /// Measures.
+    pub measures: Vec<MeasureResult>,
+    /// Pretension per roller.
+    pub pretension: Vec<PretensionResult>,
+    /// The coupled mechanism, if any.
+    pub mechanism: Option<MechanismResult>,
+    /// Timing (differs between runs; everything else is reproducible bit for bit).
+    pub timing: Timing,
+}
