@@ -6,6 +6,7 @@
 pub mod geometry;
 pub mod input;
 pub mod mechanism;
+pub mod montecarlo;
 pub mod plot;
 pub mod rare;
 pub mod report;
