@@ -1,0 +1,378 @@
+//! The parallel sampling loop: batches in parallel, statistics merged in a fixed order.
+//!
+//! A run walks its batches in waves of a few batches per thread. Within a wave, rayon runs the
+//! batches; each batch draws from its own stream ([`batch_rng`]), allocates the model's scratch
+//! once, and fills small per-batch [`Moments`] (split by event class) per output. The per-batch
+//! results come back tagged with their index and are merged on the calling thread in batch order
+//! into the current group; a finished group is appended to the [`Partial`]. The wave's quantile
+//! sketches are filled directly by the rayon workers (one sketch per rayon split, combined by
+//! exact integer addition), so no per-batch sketch is ever allocated. Memory: the per-batch
+//! results of one wave (plus the rows handed to the sink, when one is given), never anything
+//! proportional to the number of samples.
+
+use rand::rngs::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::partial::{EventCounts, OutputStats, VERSION};
+use super::{CoMoment, Layout, McError, OutputSpec, Partial, RunSettings, Shard, batch_rng};
+use crate::stats::{Moments, PooledWithin, QuantileSketch};
+
+/// Batches per rayon thread in one wave: enough to balance the load, few enough to keep the
+/// wave's per-batch results (and sink rows) small.
+const WAVE_BATCHES_PER_THREAD: usize = 4;
+
+/// A model the runner can sample: one call of [`SampleModel::sample`] is one Monte Carlo sample.
+pub trait SampleModel: Sync {
+    /// Working memory of one batch (solver buffers), allocated once per batch.
+    type Scratch: Send;
+    /// Number of values produced per sample.
+    fn outputs(&self) -> usize;
+    /// Fresh scratch for one batch; reused for every sample of that batch.
+    fn scratch(&self) -> Self::Scratch;
+    /// Draws one sample from `rng` and writes every one of its outputs into `out`
+    /// (`out.len() == self.outputs()`). NaN marks a failed evaluation.
+    fn sample(&self, rng: &mut ChaCha8Rng, scratch: &mut Self::Scratch, out: &mut [f64]);
+}
+
+/// Receives progress reports of a run. Called from the thread that called [`run`] only.
+pub trait Observer {
+    /// `done_samples` of the `total_samples` of this run (or shard) are finished.
+    fn progress(&self, _done_samples: u64, _total_samples: u64) {}
+}
+
+/// Receives each batch's outputs: the index of its first sample and its row-major values
+/// (`outputs` values per sample).
+pub type Sink<'a> = &'a mut dyn FnMut(u64, &[f64]);
+
+/// An observer that ignores every report.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoObserver;
+
+impl Observer for NoObserver {}
+
+/// Event class of a sample: index into the per-class moments.
+const NO_EVENT: usize = 0;
+const EVENT: usize = 1;
+const UNKNOWN: usize = 2;
+
+/// Statistics of one output over one batch.
+struct BatchOutput {
+    /// All finite samples.
+    all: Moments,
+    /// Finite samples with indicator 1 (event runs only).
+    event: Moments,
+    /// Co-moment of (x - reference, indicator) (event runs only).
+    co: CoMoment,
+}
+
+/// The result of one batch, merged on the calling thread.
+struct BatchStats {
+    /// Batch index.
+    index: u64,
+    /// First sample index.
+    first_sample: u64,
+    /// Per output.
+    outputs: Vec<BatchOutput>,
+    /// Row-major outputs (only when a sink is given).
+    rows: Option<Vec<f64>>,
+    /// Event counts of the batch.
+    events: EventCounts,
+    /// First sample whose indicator was neither 0, 1 nor NaN.
+    bad_event: Option<(u64, f64)>,
+}
+
+/// What the rayon workers of one wave fill: per-batch results and exact accumulators.
+struct Wave {
+    batches: Vec<BatchStats>,
+    sketches: Vec<QuantileSketch>,
+    below: Vec<u64>,
+    above: Vec<u64>,
+}
+
+impl Wave {
+    fn new(template: &[QuantileSketch]) -> Self {
+        Self {
+            batches: Vec::new(),
+            sketches: template.to_vec(),
+            below: vec![0; template.len()],
+            above: vec![0; template.len()],
+        }
+    }
+
+    /// Appends `other` (exact for the sketches and counts; the batches are sorted later).
+    fn append(mut self, mut other: Wave) -> Wave {
+        self.batches.append(&mut other.batches);
+        for (a, b) in self.sketches.iter_mut().zip(&other.sketches) {
+            // Every sketch of a run is cloned from the same template (same reference and
+            // resolution), so the merge cannot fail.
+            a.merge(b).expect("sketches share one template");
+        }
+        for (a, b) in self.below.iter_mut().zip(&other.below) {
+            *a += b;
+        }
+        for (a, b) in self.above.iter_mut().zip(&other.above) {
+            *a += b;
+        }
+        self
+    }
+}
+
+/// Everything a batch worker needs, shared by reference.
+struct Plan<'a, M> {
+    model: &'a M,
+    layout: Layout,
+    seed: u64,
+    /// LSL per output, -inf without one.
+    lsl: Vec<f64>,
+    /// USL per output, +inf without one.
+    usl: Vec<f64>,
+    /// Reference per output (shift of the co-moments).
+    reference: Vec<f64>,
+    event: Option<usize>,
+    keep_rows: bool,
+}
+
+impl<M: SampleModel> Plan<'_, M> {
+    /// Runs batch `b`, pushing its samples into the wave's sketches and counts.
+    fn run_batch(&self, b: u64, wave: &mut Wave) {
+        let k = self.lsl.len();
+        let range = self.layout.batch_samples(b);
+        let n = (range.end - range.start) as usize;
+        let mut rng = batch_rng(self.seed, b);
+        let mut scratch = self.model.scratch();
+        let mut rows = vec![f64::NAN; if self.keep_rows { n * k } else { k }];
+        let mut classes: Vec<[Moments; 3]> = vec![Default::default(); k];
+        let mut events = EventCounts::default();
+        let mut bad_event = None;
+        for i in 0..n {
+            let out = if self.keep_rows {
+                &mut rows[i * k..(i + 1) * k]
+            } else {
+                &mut rows[..]
+            };
+            self.model.sample(&mut rng, &mut scratch, out);
+            let class = match self.event {
+                None => NO_EVENT,
+                Some(e) => {
+                    let y = out[e];
+                    if y == 0.0 {
+                        events.trials += 1;
+                        NO_EVENT
+                    } else if y == 1.0 {
+                        events.trials += 1;
+                        events.events += 1;
+                        EVENT
+                    } else {
+                        events.unknown += 1;
+                        if !y.is_nan() && bad_event.is_none() {
+                            bad_event = Some((range.start + i as u64, y));
+                        }
+                        UNKNOWN
+                    }
+                }
+            };
+            let per_output = out
+                .iter()
+                .zip(classes.iter_mut())
+                .zip(wave.sketches.iter_mut())
+                .zip(self.lsl.iter().zip(&self.usl))
+                .zip(wave.below.iter_mut().zip(wave.above.iter_mut()));
+            for ((((&x, cls), sketch), (&lsl, &usl)), (below, above)) in per_output {
+                cls[class].push(x);
+                sketch.push(x);
+                // Comparisons with NaN are false; infinities are non-finite, not out of spec.
+                if x.is_finite() {
+                    *below += u64::from(x < lsl);
+                    *above += u64::from(x > usl);
+                }
+            }
+        }
+        let outputs = classes
+            .into_iter()
+            .zip(&self.reference)
+            .map(|([none, event, unknown], &r)| {
+                // Fixed order: no-event, event, unknown.
+                let mut all = none.clone();
+                all.merge(&event);
+                all.merge(&unknown);
+                let co = if self.event.is_some() {
+                    let mut co = CoMoment::of_class(&none, 0.0, r);
+                    co.merge(&CoMoment::of_class(&event, 1.0, r));
+                    co
+                } else {
+                    CoMoment::new()
+                };
+                BatchOutput { all, event, co }
+            })
+            .collect();
+        wave.batches.push(BatchStats {
+            index: b,
+            first_sample: range.start,
+            outputs,
+            rows: self.keep_rows.then_some(rows),
+            events,
+            bad_event,
+        });
+    }
+}
+
+/// Statistics of one output over the batches of the current group.
+#[derive(Default)]
+struct GroupOutput {
+    all: Moments,
+    within: PooledWithin,
+    event: Moments,
+    co: CoMoment,
+}
+
+/// Runs `settings.samples` samples of `model` (or the groups of `shard` only) and returns the
+/// mergeable statistics.
+///
+/// `outputs` describes each model output. `sink`, when given, receives every batch's outputs
+/// (row-major, `outputs.len()` values per sample) with the index of its first sample, in batch
+/// order, from the calling thread. `observer` gets progress reports from the calling thread.
+/// The result is bit-identical for any rayon thread count, and merging the partials of any
+/// shard split gives the bits of the unsharded run.
+///
+/// Errors on invalid settings or shard, outputs that do not match the model, a non-finite
+/// reference, or an event output that gives a value other than 0, 1 or NaN.
+pub fn run<M: SampleModel>(
+    model: &M,
+    outputs: &[OutputSpec],
+    settings: &RunSettings,
+    shard: Option<Shard>,
+    mut sink: Option<Sink<'_>>,
+    observer: &dyn Observer,
+) -> Result<Partial, McError> {
+    let layout = Layout::new(settings)?;
+    let k = model.outputs();
+    if k == 0 {
+        return Err(McError::NoOutputs);
+    }
+    if outputs.len() != k {
+        return Err(McError::OutputCount {
+            specs: outputs.len(),
+            model: k,
+        });
+    }
+    if let Some(e) = settings.event_output
+        && e >= k
+    {
+        return Err(McError::EventOutput {
+            index: e,
+            outputs: k,
+        });
+    }
+    let shard = shard.unwrap_or(Shard { index: 0, count: 1 });
+    let groups = layout.shard_groups(shard)?;
+    let template = outputs
+        .iter()
+        .map(|o| {
+            QuantileSketch::new(o.reference).map_err(|source| McError::Output {
+                name: o.name.clone(),
+                source,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let plan = Plan {
+        model,
+        layout,
+        seed: settings.seed,
+        lsl: outputs
+            .iter()
+            .map(|o| o.limits.lsl().unwrap_or(f64::NEG_INFINITY))
+            .collect(),
+        usl: outputs
+            .iter()
+            .map(|o| o.limits.usl().unwrap_or(f64::INFINITY))
+            .collect(),
+        reference: outputs.iter().map(|o| o.reference).collect(),
+        event: settings.event_output,
+        keep_rows: sink.is_some(),
+    };
+    let event_name = settings.event_output.map(|e| outputs[e].name.clone());
+    let mut partial = Partial {
+        version: VERSION.to_string(),
+        settings: *settings,
+        outputs: outputs.to_vec(),
+        shard_count: shard.count,
+        first_group: groups.start,
+        end_group: groups.end,
+        events: settings.event_output.map(|_| EventCounts::default()),
+        stats: template.iter().cloned().map(OutputStats::new).collect(),
+    };
+    let batches = layout.group_batches(groups.clone());
+    let samples = layout.group_samples(groups);
+    let total = samples.end - samples.start;
+    let wave_len = (WAVE_BATCHES_PER_THREAD * rayon::current_num_threads()).max(1) as u64;
+    let mut group: Vec<GroupOutput> = (0..k).map(|_| GroupOutput::default()).collect();
+    observer.progress(0, total);
+    let mut next = batches.start;
+    while next < batches.end {
+        let end = next.saturating_add(wave_len).min(batches.end);
+        // A usize range is an indexed parallel iterator: splits keep batch order, and at least
+        // two batches per split bound the wave's sketches to about two per thread.
+        let mut wave = (0..(end - next) as usize)
+            .into_par_iter()
+            .with_min_len(2)
+            .fold(
+                || Wave::new(&template),
+                |mut w, i| {
+                    plan.run_batch(next + i as u64, &mut w);
+                    w
+                },
+            )
+            .reduce(|| Wave::new(&template), Wave::append);
+        // rayon keeps the order of an indexed iterator; sorting makes that independent of it.
+        wave.batches.sort_unstable_by_key(|b| b.index);
+        for bs in &wave.batches {
+            if let Some((sample, value)) = bs.bad_event {
+                return Err(McError::EventValue {
+                    name: event_name.clone().unwrap_or_default(),
+                    sample,
+                    value,
+                });
+            }
+            if let (Some(sink), Some(rows)) = (sink.as_mut(), bs.rows.as_ref()) {
+                sink(bs.first_sample, rows);
+            }
+            if let Some(ev) = partial.events.as_mut() {
+                ev.events += bs.events.events;
+                ev.trials += bs.events.trials;
+                ev.unknown += bs.events.unknown;
+            }
+            for (g, o) in group.iter_mut().zip(&bs.outputs) {
+                g.all.merge(&o.all);
+                g.within.push_subgroup(&o.all);
+                g.event.merge(&o.event);
+                g.co.merge(&o.co);
+            }
+            let last_of_group = bs.index + 1 == batches.end
+                || layout.group_of_batch(bs.index + 1) != layout.group_of_batch(bs.index);
+            if last_of_group {
+                for (s, g) in partial.stats.iter_mut().zip(group.iter_mut()) {
+                    let g = std::mem::take(g);
+                    s.non_finite += g.all.non_finite();
+                    s.groups.push(g.all);
+                    s.within.push(g.within);
+                    if plan.event.is_some() {
+                        s.event_groups.push(g.event);
+                        s.event_comoments.push(g.co);
+                    }
+                }
+            }
+        }
+        for (j, s) in partial.stats.iter_mut().enumerate() {
+            // Same template as above: the merge cannot fail.
+            s.sketch
+                .merge(&wave.sketches[j])
+                .expect("sketches share one template");
+            s.below_lsl += wave.below[j];
+            s.above_usl += wave.above[j];
+        }
+        let done = layout.batch_samples(end - 1).end - samples.start;
+        observer.progress(done, total);
+        next = end;
+    }
+    Ok(partial)
+}
