@@ -13,6 +13,7 @@ macro_rules! outln {
 
 mod args;
 mod check;
+mod run;
 mod solve;
 mod sweep;
 
@@ -34,6 +35,12 @@ struct Cli {
 enum Command {
     /// Validate an assembly file and print a summary (parts, moves, tools, tolerances, measures).
     Check(check::CheckArgs),
+    /// Run the tolerance study (Monte Carlo, coupled to the force solver when the file says
+    /// so): capability table, pretension and jam probability; writes summary.json and
+    /// measures.csv.
+    Run(run::RunArgs),
+    /// Merge partial results of `run --shard I/N` into the single-run result.
+    Merge(run::MergeArgs),
     /// Solve the panel forces for one track state: condensed forces, actuator force history
     /// along the stroke and the jam verdict.
     Solve(solve::SolveArgs),
@@ -47,6 +54,8 @@ pub fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Check(a) => check::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Merge(a) => run::merge(a),
         Command::Solve(a) => solve::run(a),
         Command::Sweep(a) => sweep::run(a),
     }

@@ -195,7 +195,7 @@ fn coupling(
         flight: None,
     };
     if let Some(k) = map.stiffness_scale
-        && !(asm.measures[k].nominal > 0.0)
+        && asm.measures[k].nominal.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
     {
         return Err(src.error(&r.stiffness_scale.as_ref().unwrap().span(), "mechanism.inputs.stiffness_scale", "the stiffness scale measure must be positive at nominal (e.g. a scalar variation with nominal = 1.0)"));
     }

@@ -2,4 +2,5 @@
 //! module that writes files (atomically).
 
 pub mod fs;
+pub mod summary;
 pub mod sweep;

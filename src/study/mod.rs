@@ -4,8 +4,10 @@
 //! go through the force solver along the whole stroke, and the sample's max actuator force and
 //! jam verdict are outputs too.
 
+pub mod assumptions;
 pub mod contrib;
-// pub mod result; (after the runner lands)
+pub mod result;
+pub mod run;
 
 use crate::assembly::{Assembly, Scratch};
 use crate::mechanism::{PanelSolver, SampleInputs};
@@ -81,7 +83,7 @@ impl Coupling {
     /// Write the coupled outputs (see [`COUPLED_OUTPUTS`]) for solver inputs `x`.
     #[inline]
     pub fn outputs(&self, x: &SampleInputs, out: &mut [f64]) {
-        if !(x.stiffness_scale > 0.0)
+        if x.stiffness_scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
             || x.misalign_rad
                 .iter()
                 .chain(&x.offset_m)
@@ -139,7 +141,6 @@ impl<'a> StudyModel<'a> {
     }
 }
 
-#[cfg(any())]
 impl crate::montecarlo::SampleModel for StudyModel<'_> {
     type Scratch = Scratch;
 

@@ -1,0 +1,401 @@
+//! `flapstack run` and `flapstack merge`: the study, its terminal summary and its reports.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow};
+use clap::Args;
+
+use flapstack::input::AssemblyFile;
+use flapstack::montecarlo::{Observer, Partial, Shard};
+use flapstack::study::assumptions::assumptions;
+use flapstack::study::result::{StudyResult, Timing};
+use flapstack::study::run::{Provenance, Study, finish};
+
+#[derive(Debug, Args)]
+pub(crate) struct RunArgs {
+    /// Assembly file.
+    file: PathBuf,
+    /// Monte Carlo samples (default: the file's [study] samples).
+    #[arg(long)]
+    samples: Option<u64>,
+    /// Random seed (default: the file's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only shard I of N (1-based, e.g. `2/3`) and write a partial result to merge later.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<Shard>,
+    /// Also write every sample's outputs to this CSV file (memory and disk grow with samples).
+    #[arg(long)]
+    samples_out: Option<PathBuf>,
+    /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct MergeArgs {
+    /// The assembly file the shards were run on.
+    file: PathBuf,
+    /// Partial results (`partial-I-of-N.json`) to merge.
+    #[arg(required = true)]
+    partials: Vec<PathBuf>,
+    /// Report folder root (default `reports`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("`{s}`: write I/N, e.g. 2/3"))?;
+    let i: u32 = i
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{i}` is not a shard number"))?;
+    let n: u32 = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{n}` is not a shard count"))?;
+    if n == 0 || i == 0 || i > n {
+        return Err(format!("shard {i}/{n}: need 1 <= I <= N"));
+    }
+    Ok(Shard {
+        index: i - 1,
+        count: n,
+    })
+}
+
+struct Progress(Option<indicatif::ProgressBar>);
+
+impl Observer for Progress {
+    fn progress(&self, done: u64, total: u64) {
+        if let Some(pb) = &self.0 {
+            pb.set_length(total);
+            pb.set_position(done);
+        }
+    }
+}
+
+fn progress(samples: u64) -> Progress {
+    if samples < 200_000 || !std::io::stderr().is_terminal() {
+        return Progress(None);
+    }
+    let pb = indicatif::ProgressBar::new(samples);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {bar:40} {pos}/{len} samples ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    Progress(Some(pb))
+}
+
+fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
+    let asm = file.assembly.as_ref().ok_or_else(|| anyhow!("{}: the file has no parts and measures to study; `flapstack sweep` or `solve` work on a mechanism alone", file.name))?;
+    Ok(Study::new(asm, file.coupling.as_ref())?)
+}
+
+fn provenance(file: &AssemblyFile) -> Provenance<'_> {
+    Provenance {
+        name: &file.name,
+        description: &file.description,
+        fingerprint: &file.fingerprint,
+        warnings: file.warnings.iter().map(|w| w.to_string()).collect(),
+        assumptions: assumptions(file),
+    }
+}
+
+fn now_utc() -> String {
+    // Seconds since the epoch as a civil UTC date (proleptic Gregorian), no dependency.
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let days = (secs / 86_400) as i64;
+    let (h, mi, s) = ((secs % 86_400) / 3600, (secs % 3600) / 60, secs % 60);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+}
+
+pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
+    let file = super::load(&a.file)?;
+    let study = study_of(&file)?;
+    let asm = study.assembly;
+    let samples = a.samples.unwrap_or(asm.study.samples);
+    let seed = a.seed.unwrap_or(asm.study.seed);
+    if samples == 0 {
+        return Err(anyhow!("--samples must be at least 1"));
+    }
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err(anyhow!("--threads must be at least 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting worker threads")?;
+    let obs = progress(samples);
+    let mut csv: Option<Vec<u8>> = a.samples_out.as_ref().map(|_| {
+        let mut head = String::from("sample");
+        for o in study.outputs() {
+            head.push(',');
+            head.push_str(&o.name);
+        }
+        head.push('\n');
+        head.into_bytes()
+    });
+    let width = study.outputs().len();
+    let t0 = Instant::now();
+    let partial = pool.install(|| {
+        let mut write_rows = |first: u64, rows: &[f64]| {
+            if let Some(buf) = csv.as_mut() {
+                use std::io::Write;
+                for (k, row) in rows.chunks(width).enumerate() {
+                    let _ = write!(buf, "{}", first + k as u64);
+                    for v in row {
+                        let _ = write!(buf, ",{v}");
+                    }
+                    buf.push(b'\n');
+                }
+            }
+        };
+        let sink: Option<flapstack::montecarlo::Sink> = if a.samples_out.is_some() {
+            Some(&mut write_rows)
+        } else {
+            None
+        };
+        study.run(samples, seed, a.shard, sink, &obs)
+    })?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    if let Some(pb) = &obs.0 {
+        pb.finish_and_clear();
+    }
+    let dir = super::report_dir(&a.out, &file.name);
+    let mut files = Vec::new();
+    if let (Some(p), Some(buf)) = (&a.samples_out, csv) {
+        files.push((p.clone(), buf));
+    }
+    if let Some(sh) = a.shard {
+        let path = dir.join(format!("partial-{}-of-{}.json", sh.index + 1, sh.count));
+        let mut bytes = serde_json::to_vec(&partial)?;
+        bytes.push(b'\n');
+        files.push((path, bytes));
+        super::write_files(&files)?;
+        eprintln!(
+            "shard {}/{}: {} samples in {:.2} s; merge all shards with `flapstack merge {} <partials>`",
+            sh.index + 1,
+            sh.count,
+            partial.samples().end - partial.samples().start,
+            elapsed,
+            a.file.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let timing = Timing {
+        elapsed_s: elapsed,
+        samples_per_s: samples as f64 / elapsed.max(1e-9),
+        threads,
+        date: now_utc(),
+    };
+    let result = finish(
+        &study,
+        &partial,
+        asm.study.confidence,
+        provenance(&file),
+        timing,
+    )?;
+    report(&result, &dir, files)
+}
+
+pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
+    let file = super::load(&a.file)?;
+    let study = study_of(&file)?;
+    let mut parts: Vec<Partial> = Vec::new();
+    for p in &a.partials {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        parts.push(
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a flapstack partial result", p.display()))?,
+        );
+    }
+    let t0 = Instant::now();
+    let merged = flapstack::montecarlo::merge(&parts)?;
+    if merged.outputs().len() != study.outputs().len()
+        || merged
+            .outputs()
+            .iter()
+            .zip(study.outputs())
+            .any(|(a, b)| a.name != b.name)
+    {
+        return Err(anyhow!(
+            "the partials were not produced from {} (their outputs differ)",
+            a.file.display()
+        ));
+    }
+    let timing = Timing {
+        elapsed_s: t0.elapsed().as_secs_f64(),
+        samples_per_s: 0.0,
+        threads: 1,
+        date: now_utc(),
+    };
+    let result = finish(
+        &study,
+        &merged,
+        study.assembly.study.confidence,
+        provenance(&file),
+        timing,
+    )?;
+    let dir = super::report_dir(&a.out, &file.name);
+    report(&result, &dir, Vec::new())
+}
+
+fn report(
+    r: &StudyResult,
+    dir: &std::path::Path,
+    mut files: Vec<(PathBuf, Vec<u8>)>,
+) -> Result<ExitCode> {
+    super::emit(&terminal(r))?;
+    files.push((
+        dir.join("summary.json"),
+        flapstack::report::summary::render_json(r),
+    ));
+    files.push((
+        dir.join("measures.csv"),
+        flapstack::report::summary::render_measures_csv(r),
+    ));
+    super::write_files(&files)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The terminal summary: capability table, pretension, jam probability.
+fn terminal(r: &StudyResult) -> String {
+    let mut out = String::new();
+    outln!(
+        out,
+        "{}: {} samples, seed {} ({:.2} s, {:.3e} samples/s on {} threads)",
+        r.assembly,
+        r.samples,
+        r.seed,
+        r.timing.elapsed_s,
+        r.timing.samples_per_s,
+        r.timing.threads
+    );
+    outln!(
+        out,
+        "\n{:<28} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7} {:>7} {:>9} {:>10} {:>10}",
+        "measure",
+        "unit",
+        "nominal",
+        "mean",
+        "sigma",
+        "LSL/USL",
+        "Cp",
+        "Cpk",
+        "PPM obs",
+        "WC half",
+        "RSS sigma"
+    );
+    for m in &r.measures {
+        let c = &m.mc.capability;
+        let f = m.unit_factor;
+        let lim = match (m.lsl, m.usl) {
+            (Some(l), Some(u)) => format!("{:.3}/{:.3}", l * f, u * f),
+            (Some(l), None) => format!("{:.3}/-", l * f),
+            (None, Some(u)) => format!("-/{:.3}", u * f),
+            _ => "-".to_string(),
+        };
+        let e = |x: &Option<flapstack::stats::Estimate>| {
+            x.as_ref()
+                .map(|e| format!("{:.2}", e.value))
+                .unwrap_or_else(|| "-".into())
+        };
+        let ppm = c
+            .ppm_total_observed
+            .as_ref()
+            .map(|e| format!("{:.0}", e.value))
+            .unwrap_or_else(|| "-".into());
+        outln!(
+            out,
+            "{:<28} {:>6} {:>10.4} {:>10.4} {:>10.4} {:>10} {:>7} {:>7} {:>9} {:>10.4} {:>10.4}",
+            m.name,
+            m.unit,
+            m.nominal * f,
+            c.mean * f,
+            c.sigma_overall * f,
+            lim,
+            e(&c.cp),
+            e(&c.cpk),
+            ppm,
+            m.worst_case_half * f,
+            m.rss_sigma * f
+        );
+    }
+    if !r.pretension.is_empty() {
+        outln!(
+            out,
+            "\npretension (paper section 4: roller minimum diameter - diameter that always assembles):"
+        );
+        for p in &r.pretension {
+            outln!(
+                out,
+                "  {:<10} min diameter {:.4} mm, always assembles {:.4} mm -> pretension {:+.4} mm; P(interference) {:.3e} [{:.2e}, {:.2e}]",
+                p.name,
+                p.roller_min_diameter_m * 1e3,
+                p.always_assembling_diameter_m * 1e3,
+                p.pretension_m * 1e3,
+                p.interference_probability.0,
+                p.interference_probability.1,
+                p.interference_probability.2
+            );
+        }
+    }
+    if let Some(mech) = &r.mechanism {
+        let c = &mech.max_force.capability;
+        outln!(
+            out,
+            "\nmax actuator force over the stroke: mean {:.4} kN, sigma {:.4} kN, 99.865 % {:.4} kN, max {:.4} kN; limit {:.3} kN",
+            c.mean / 1e3,
+            c.sigma_overall / 1e3,
+            c.q99865 / 1e3,
+            c.max / 1e3,
+            mech.actuator_limit_n / 1e3
+        );
+        let j = &mech.jam;
+        match &j.probability {
+            Some(p) => outln!(
+                out,
+                "jam probability: {:.4e} ({} of {} samples), {:.0} % interval [{:.3e}, {:.3e}]",
+                p.value,
+                j.events,
+                j.trials,
+                r.confidence * 100.0,
+                p.lower,
+                p.upper
+            ),
+            None => outln!(out, "jam probability: not available ({} samples)", j.trials),
+        }
+    }
+    for w in &r.warnings {
+        let _ = w;
+    }
+    out
+}

@@ -1,0 +1,67 @@
+//! `summary.json` and `measures.csv` renderers.
+
+use crate::study::result::StudyResult;
+use std::fmt::Write;
+
+/// `summary.json`: every figure of the study.
+pub fn render_json(r: &StudyResult) -> Vec<u8> {
+    let mut s =
+        serde_json::to_string_pretty(r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    s.push('\n');
+    s.into_bytes()
+}
+
+fn opt(v: Option<f64>, f: f64) -> String {
+    v.map(|x| format!("{}", x * f)).unwrap_or_default()
+}
+
+/// `measures.csv`: one row per measure in its display unit.
+pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
+    let mut s = String::from(
+        "measure,unit,nominal,lsl,usl,mean,sigma,min,max,q00135,q50,q99865,cp,cpk,pp,ppk,cpk_q,ppm_observed,ppm_normal,worst_case_half,rss_sigma,top_contributor,top_share\n",
+    );
+    for m in &r.measures {
+        let c = &m.mc.capability;
+        let f = m.unit_factor;
+        let est = |e: &Option<crate::stats::Estimate>| {
+            e.as_ref()
+                .map(|e| format!("{}", e.value))
+                .unwrap_or_default()
+        };
+        let top = m.contributors.first();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\",{}",
+            m.name,
+            m.unit,
+            m.nominal * f,
+            opt(m.lsl, f),
+            opt(m.usl, f),
+            c.mean * f,
+            c.sigma_overall * f,
+            c.min * f,
+            c.max * f,
+            c.q00135 * f,
+            c.q50 * f,
+            c.q99865 * f,
+            est(&c.cp),
+            est(&c.cpk),
+            est(&c.pp),
+            est(&c.ppk),
+            c.cpk_q.map(|v| v.to_string()).unwrap_or_default(),
+            c.ppm_total_observed
+                .as_ref()
+                .map(|e| e.value.to_string())
+                .unwrap_or_default(),
+            c.ppm_total_normal
+                .map(|v| v.to_string())
+                .unwrap_or_default(),
+            m.worst_case_half * f,
+            m.rss_sigma * f,
+            top.map(|t| t.source.replace('"', "'")).unwrap_or_default(),
+            top.map(|t| t.variance_share.to_string())
+                .unwrap_or_default(),
+        );
+    }
+    s.into_bytes()
+}

@@ -1,0 +1,40 @@
+//! The model assumptions of a study, in words, for the report header.
+
+use crate::input::AssemblyFile;
+
+/// Sentences stating what the numbers assume.
+pub fn assumptions(file: &AssemblyFile) -> Vec<String> {
+    let mut v = vec![
+        "Units: SI internally (m, N, rad); lengths are reported in mm, angles in deg unless a measure says otherwise.".to_string(),
+        "Feature coordinates are assembly coordinates at nominal; tolerances deviate each feature's frame exactly (rotation vectors through Rodrigues' formula), not by a linearised stack.".to_string(),
+        "Tolerance half-widths are +/-3 sigma for normal distributions unless a sigma level is given; position zones are diametral, sampled as independent x and y deviations, with MMC/LMC bonus from the sampled size.".to_string(),
+        "Plane datums mate face to face; hole/pin and slot/pin floats are uniform within the sampled clearance; a feature passed from a tool takes the tool feature's frame.".to_string(),
+        "Worst-case and RSS stacks are linearised from the HLM runs (each source at its low and high end, the others nominal); the Monte Carlo is exact.".to_string(),
+        "Cp/Cpk use the pooled within-batch sigma (batches of 4096 samples as subgroups), Pp/Ppk the overall sigma; Monte Carlo samples are independent, so the two agree within sampling error.".to_string(),
+        "Pretension (paper section 4): the roller diameter that always assembles is the 0.135 % quantile of slot width - 2 |roller-to-track misfit| with the rigid panel best-fitted on its four rollers; pretension = roller minimum diameter - that diameter.".to_string(),
+    ];
+    if let Some(m) = &file.mechanism {
+        let s = m.spec();
+        v.push(format!(
+            "Panel stiffness: the {}-DOF condensed matrix of the file (paper Table 1 method), scaled by the stiffness scale; tracks rotate in their (v, w) plane (paper eq. 3), along-track roller DOFs are condensed out (eq. 5-6).",
+            crate::mechanism::stiffness::N_DOF
+        ));
+        v.push(format!(
+            "Contact: {} roller/track contact with the sampled clearance as a two-sided dead band; rolling friction coefficient {} applied in one explicit pass.",
+            s.contact.name(),
+            s.friction
+        ));
+        v.push(format!(
+            "Aerodynamic load: {:.1} kN at full deflection ({:.1} deg), proportional to deflection, normal to the panel in four equal points (paper sections 3.3 and 5); deflection proportional to stroke.",
+            s.aero_load_n / 1e3,
+            s.deflection_full_rad.to_degrees()
+        ));
+        v.push(format!(
+            "Jam: the largest |actuator force| over {} stroke steps to {:.0} mm exceeds the {:.2} kN limit per actuator; quasi-static, inertia neglected (paper section 3).",
+            s.steps,
+            s.stroke_m * 1e3,
+            s.actuator_limit_n / 1e3
+        ));
+    }
+    v
+}

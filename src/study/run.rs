@@ -1,0 +1,409 @@
+//! Running a study: the Monte Carlo over the coupled model (or a shard of it), and turning the
+//! (merged) partial result into a [`StudyResult`] with capability, contributions, pretension and
+//! jam probability. Pure: no printing, no files.
+
+use super::contrib::stacks;
+use super::result::{
+    Contributor, Envelope, Histogram, MeasureResult, MechanismResult, PretensionResult,
+    StudyResult, Timing,
+};
+use super::{COUPLED_OUTPUTS, Coupling, StudyModel};
+use crate::assembly::Assembly;
+use crate::montecarlo::{self, McError, Observer, OutputSpec, Partial, RunSettings, Shard, Sink};
+use crate::stats::{SpecLimits, clopper_pearson};
+
+/// Why a study could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The file has no tolerance model.
+    #[error(
+        "the assembly has no parts, moves and measures to study (it may still be swept or solved)"
+    )]
+    NoModel,
+    /// Monte Carlo error (settings, shards, merge).
+    #[error(transparent)]
+    MonteCarlo(#[from] McError),
+    /// Specification limits the statistics refuse.
+    #[error("measure `{0}`: {1}")]
+    Limits(String, String),
+}
+
+/// A study ready to run: the model and its outputs.
+pub struct Study<'a> {
+    /// Tolerance model.
+    pub assembly: &'a Assembly,
+    /// Coupled mechanism.
+    pub coupling: Option<&'a Coupling>,
+    nominal: Vec<f64>,
+    outputs: Vec<OutputSpec>,
+}
+
+impl<'a> Study<'a> {
+    /// Prepare a study; `coupling` couples the force solver.
+    pub fn new(
+        assembly: &'a Assembly,
+        coupling: Option<&'a Coupling>,
+    ) -> Result<Study<'a>, StudyError> {
+        let nominal: Vec<f64> = assembly.measures.iter().map(|m| m.nominal).collect();
+        let mut outputs = Vec::new();
+        let interference: Vec<usize> = assembly
+            .pretension
+            .iter()
+            .map(|p| p.interference_measure)
+            .collect();
+        for (i, m) in assembly.measures.iter().enumerate() {
+            // Interference measures count samples above zero (a roller larger than its gap).
+            let (lsl, usl) = if interference.contains(&i) {
+                (None, Some(0.0))
+            } else {
+                (m.lsl, m.usl)
+            };
+            let limits = SpecLimits::new(lsl, usl)
+                .map_err(|e| StudyError::Limits(m.name.clone(), e.to_string()))?;
+            outputs.push(OutputSpec {
+                name: m.name.clone(),
+                reference: m.nominal,
+                limits,
+            });
+        }
+        if let Some(c) = coupling {
+            let model = StudyModel {
+                assembly,
+                coupling: Some(c),
+                nominal: &nominal,
+            };
+            let mut scratch = assembly.scratch();
+            assembly.set_nominal(&mut scratch);
+            let mut out = vec![0.0; model.output_count()];
+            model.evaluate(&mut scratch, &mut out);
+            let m = assembly.measures.len();
+            for (k, (name, _)) in COUPLED_OUTPUTS.iter().enumerate() {
+                let limits = if k == 0 {
+                    SpecLimits::new(None, Some(c.limit_n))
+                        .map_err(|e| StudyError::Limits(name.to_string(), e.to_string()))?
+                } else {
+                    SpecLimits::none()
+                };
+                let reference = if out[m + k].is_finite() {
+                    out[m + k]
+                } else {
+                    0.0
+                };
+                outputs.push(OutputSpec {
+                    name: name.to_string(),
+                    reference,
+                    limits,
+                });
+            }
+        }
+        Ok(Study {
+            assembly,
+            coupling,
+            nominal,
+            outputs,
+        })
+    }
+
+    /// The model the runner samples.
+    pub fn model(&self) -> StudyModel<'_> {
+        StudyModel {
+            assembly: self.assembly,
+            coupling: self.coupling,
+            nominal: &self.nominal,
+        }
+    }
+
+    /// Output specifications, in model order.
+    pub fn outputs(&self) -> &[OutputSpec] {
+        &self.outputs
+    }
+
+    /// Monte Carlo settings for `samples` and `seed`.
+    pub fn settings(&self, samples: u64, seed: u64) -> RunSettings {
+        let mut s = RunSettings::new(seed, samples);
+        if self.coupling.is_some() {
+            s.event_output = Some(self.assembly.measures.len() + COUPLED_OUTPUTS.len() - 1);
+        }
+        s
+    }
+
+    /// Run the Monte Carlo (or one shard of it).
+    pub fn run(
+        &self,
+        samples: u64,
+        seed: u64,
+        shard: Option<Shard>,
+        sink: Option<Sink<'_>>,
+        observer: &dyn Observer,
+    ) -> Result<Partial, StudyError> {
+        let settings = self.settings(samples, seed);
+        Ok(montecarlo::run(
+            &self.model(),
+            &self.outputs,
+            &settings,
+            shard,
+            sink,
+            observer,
+        )?)
+    }
+}
+
+/// Histogram of an output from its quantile sketch: 400 equally spaced quantiles binned into
+/// `bins` equal-width bins between the 0.1 % and 99.9 % quantiles (widened to min/max when
+/// those are close), counts scaled to the sample count.
+fn histogram(partial: &Partial, output: usize, bins: usize) -> Histogram {
+    let Some(sk) = partial.sketch(output) else {
+        return Histogram {
+            edges: vec![],
+            counts: vec![],
+        };
+    };
+    let n = sk.count();
+    let (Some(lo), Some(hi)) = (sk.quantile(0.001), sk.quantile(0.999)) else {
+        return Histogram {
+            edges: vec![],
+            counts: vec![],
+        };
+    };
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (
+            lo - 1e-12f64.max(lo.abs() * 1e-9),
+            hi + 1e-12f64.max(hi.abs() * 1e-9),
+        )
+    };
+    let w = (hi - lo) / bins as f64;
+    let edges: Vec<f64> = (0..=bins).map(|i| lo + w * i as f64).collect();
+    let mut counts = vec![0f64; bins];
+    let q = 400;
+    for k in 0..q {
+        let p = (k as f64 + 0.5) / q as f64;
+        if let Some(v) = sk.quantile(p) {
+            if v < lo || v > hi {
+                continue;
+            }
+            let b = (((v - lo) / w) as usize).min(bins - 1);
+            counts[b] += n as f64 / q as f64;
+        }
+    }
+    Histogram {
+        edges,
+        counts: counts.into_iter().map(|c| c.round() as u64).collect(),
+    }
+}
+
+/// Percentile bands of the actuator force along the stroke over the first `n` samples of the
+/// run (regenerated from batch 0's random stream, so they are samples of the run itself).
+fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
+    let asm = study.assembly;
+    let mut rng = montecarlo::batch_rng(seed, 0);
+    let mut scratch = asm.scratch();
+    let mut meas = vec![0.0; asm.measures.len()];
+    let steps = c.solver.steps().len();
+    let mut per_step: Vec<Vec<f64>> = vec![Vec::with_capacity(n); steps];
+    let mut count = 0;
+    for _ in 0..n {
+        asm.draw(&mut rng, &mut scratch);
+        if asm.evaluate(&mut scratch, &mut meas).is_err() {
+            continue;
+        }
+        let x = c.inputs(&meas, &study.nominal);
+        let (hist, _) = c.solver.history(&x);
+        for (k, h) in hist.iter().enumerate() {
+            per_step[k].push(h.actuator_n[0].abs().max(h.actuator_n[1].abs()));
+        }
+        count += 1;
+    }
+    let q = |v: &mut Vec<f64>, p: f64| -> f64 {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        let i = ((v.len() - 1) as f64 * p).round() as usize;
+        v[i]
+    };
+    let mut e = Envelope {
+        samples: count,
+        stroke_m: c.solver.steps().iter().map(|s| s.stroke_m).collect(),
+        p05_n: vec![],
+        p50_n: vec![],
+        p95_n: vec![],
+        max_n: vec![],
+    };
+    for v in per_step.iter_mut() {
+        e.p05_n.push(q(v, 0.05));
+        e.p50_n.push(q(v, 0.5));
+        e.p95_n.push(q(v, 0.95));
+        e.max_n.push(q(v, 1.0));
+    }
+    e
+}
+
+/// Facts about the file the result names.
+pub struct Provenance<'a> {
+    /// Assembly name.
+    pub name: &'a str,
+    /// Description.
+    pub description: &'a str,
+    /// File fingerprint.
+    pub fingerprint: &'a str,
+    /// Input warnings.
+    pub warnings: Vec<String>,
+    /// Model assumptions in words.
+    pub assumptions: Vec<String>,
+}
+
+/// Turn a complete (merged) partial into the study result.
+pub fn finish(
+    study: &Study,
+    partial: &Partial,
+    confidence: f64,
+    prov: Provenance,
+    timing: Timing,
+) -> Result<StudyResult, StudyError> {
+    let summary = montecarlo::summarize(partial, confidence)?;
+    let asm = study.assembly;
+    let m = asm.measures.len();
+    let st = stacks(asm, m, |values, out| {
+        let mut s = asm.scratch();
+        s.values.copy_from_slice(values);
+        if asm.evaluate(&mut s, out).is_err() {
+            out.iter_mut().for_each(|o| *o = f64::NAN);
+        }
+    });
+    let measures: Vec<MeasureResult> = asm
+        .measures
+        .iter()
+        .enumerate()
+        .map(|(i, meas)| {
+            let contributors = st
+                .shares(i)
+                .into_iter()
+                .filter(|(_, share)| *share > 0.0)
+                .map(|(k, share)| {
+                    let s = &st.sources[k];
+                    Contributor {
+                        source: s.source.clone(),
+                        variance_share: share,
+                        sigma: s.sigma[i],
+                        low: s.low[i],
+                        median: s.median[i],
+                        high: s.high[i],
+                    }
+                })
+                .collect();
+            MeasureResult {
+                name: meas.name.clone(),
+                unit: meas.unit.clone(),
+                unit_factor: meas.unit_factor,
+                nominal: meas.nominal,
+                lsl: meas.lsl,
+                usl: meas.usl,
+                mc: summary.outputs[i].clone(),
+                worst_case_half: st.worst_case[i],
+                rss_sigma: st.rss_sigma[i],
+                contributors,
+                histogram: histogram(partial, i, 40),
+            }
+        })
+        .collect();
+    let pretension = asm
+        .pretension
+        .iter()
+        .map(|p| {
+            let sk = partial.sketch(p.assembling_measure);
+            let q = sk.and_then(|s| s.quantile(0.00135)).unwrap_or(f64::NAN);
+            let min = sk.and_then(|s| s.min()).unwrap_or(f64::NAN);
+            let o = &summary.outputs[p.interference_measure];
+            let n = o.capability.n;
+            let (lo, hi) = clopper_pearson(o.above_usl, n, confidence);
+            PretensionResult {
+                name: p.name.clone(),
+                roller_min_diameter_m: p.roller_min_diameter,
+                always_assembling_diameter_m: q,
+                min_assembling_diameter_m: min,
+                pretension_m: p.roller_min_diameter - q,
+                interference_probability: (
+                    if n > 0 {
+                        o.above_usl as f64 / n as f64
+                    } else {
+                        0.0
+                    },
+                    lo,
+                    hi,
+                ),
+                interference_measure: p.interference_measure,
+                assembling_measure: p.assembling_measure,
+            }
+        })
+        .collect();
+    let mechanism = match (study.coupling, &summary.event) {
+        (Some(c), Some(jam)) => {
+            let o = &summary.outputs;
+            let mut driver_idx: Vec<usize> = Vec::new();
+            let map = &c.map;
+            for k in map
+                .misalign
+                .iter()
+                .chain(&map.offset)
+                .chain(&map.clearance)
+                .flatten()
+            {
+                driver_idx.push(*k);
+            }
+            if let Some(k) = map.stiffness_scale {
+                driver_idx.push(k);
+            }
+            if let Some((_, k)) = map.flight {
+                driver_idx.push(k);
+            }
+            let drivers = driver_idx
+                .iter()
+                .map(|&k| {
+                    let r = o[k].event.as_ref();
+                    (
+                        o[k].name.clone(),
+                        r.map(|r| r.mean_all).unwrap_or(o[k].capability.mean),
+                        r.and_then(|r| r.mean_event),
+                        r.and_then(|r| r.correlation),
+                    )
+                })
+                .collect();
+            Some(MechanismResult {
+                actuator_limit_n: c.limit_n,
+                stroke_steps: c.solver.steps().len(),
+                max_force: o[m].clone(),
+                actuator_max: vec![o[m + 1].clone(), o[m + 2].clone()],
+                peak_stroke: o[m + 3].clone(),
+                roller_max: o[m + 4..m + 8].to_vec(),
+                jam: jam.clone(),
+                drivers,
+                envelope: envelope(
+                    study,
+                    c,
+                    partial.settings().seed,
+                    2000.min(partial.settings().samples as usize),
+                ),
+                rare: None,
+            })
+        }
+        _ => None,
+    };
+    Ok(StudyResult {
+        tool_version: env!("CARGO_PKG_VERSION").to_string(),
+        assembly: prov.name.to_string(),
+        description: prov.description.to_string(),
+        file_fingerprint: prov.fingerprint.to_string(),
+        seed: partial.settings().seed,
+        samples: partial.settings().samples,
+        method: "monte_carlo".to_string(),
+        confidence,
+        assumptions: prov.assumptions,
+        warnings: prov.warnings,
+        measures,
+        pretension,
+        mechanism,
+        timing,
+    })
+}
