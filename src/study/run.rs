@@ -28,6 +28,9 @@ pub enum StudyError {
     Limits(String, String),
 }
 
+/// Batches per group: a run splits into shards of whole groups (16 x 4096 = 65536 samples).
+pub const GROUP_BATCHES: u32 = 16;
+
 /// A study ready to run: the model and its outputs.
 pub struct Study<'a> {
     /// Tolerance model.
@@ -121,6 +124,8 @@ impl<'a> Study<'a> {
     /// Monte Carlo settings for `samples` and `seed`.
     pub fn settings(&self, samples: u64, seed: u64) -> RunSettings {
         let mut s = RunSettings::new(seed, samples);
+        // Groups of 16 batches (65536 samples) are the unit of sharding.
+        s.group_batches = GROUP_BATCHES;
         if self.coupling.is_some() {
             s.event_output = Some(self.assembly.measures.len() + COUPLED_OUTPUTS.len() - 1);
         }

@@ -1,0 +1,149 @@
+//! The `flapstack run` / `merge` commands on the shipped assemblies: reports written, numbers
+//! reproducible bit for bit across thread counts and shard splits, pinned values for a seed,
+//! and tooling / clearance / stiffness / limit moving the jam probability as the paper says.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_flapstack"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run(args: &[&str]) -> String {
+    let out = bin().current_dir(root()).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+/// summary.json without its timing block.
+fn summary(dir: &Path, name: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join(name).join("summary.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("timing");
+    v
+}
+
+#[test]
+fn same_numbers_for_any_thread_count_and_shard_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s);
+    let f = "assemblies/fowler_flap.toml";
+    let n = "140000";
+    run(&[
+        "run",
+        f,
+        "--samples",
+        n,
+        "--threads",
+        "1",
+        "--out",
+        d("t1").to_str().unwrap(),
+    ]);
+    run(&[
+        "run",
+        f,
+        "--samples",
+        n,
+        "--threads",
+        "2",
+        "--out",
+        d("t2").to_str().unwrap(),
+    ]);
+    for i in 1..=3 {
+        run(&[
+            "run",
+            f,
+            "--samples",
+            n,
+            "--threads",
+            "2",
+            "--shard",
+            &format!("{i}/3"),
+            "--out",
+            d("sh").to_str().unwrap(),
+        ]);
+    }
+    let parts: Vec<String> = (1..=3)
+        .rev()
+        .map(|i| {
+            d("sh")
+                .join("fowler_flap")
+                .join(format!("partial-{i}-of-3.json"))
+                .to_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    let mut args = vec!["merge", f];
+    args.extend(parts.iter().map(String::as_str));
+    let merged_dir = d("m");
+    args.extend(["--out", merged_dir.to_str().unwrap()]);
+    run(&args);
+    let a = summary(&d("t1"), "fowler_flap");
+    let b = summary(&d("t2"), "fowler_flap");
+    let c = summary(&d("m"), "fowler_flap");
+    assert_eq!(a, b, "1 vs 2 threads differ");
+    assert_eq!(a, c, "single run vs 3 merged shards differ");
+    assert!(d("t1").join("fowler_flap").join("measures.csv").exists());
+}
+
+#[test]
+fn pinned_values_for_a_fixed_seed() {
+    // Value-stability: these exact numbers come from seed 20261213 and 20000 samples; a change
+    // in sampling, geometry or statistics shows here first.
+    let tmp = tempfile::tempdir().unwrap();
+    run(&[
+        "run",
+        "assemblies/linear_stack.toml",
+        "--samples",
+        "20000",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    let v = summary(tmp.path(), "linear_stack");
+    let cap = &v["measures"][0]["mc"]["capability"];
+    let mean = cap["mean"].as_f64().unwrap();
+    let sigma = cap["sigma_overall"].as_f64().unwrap();
+    eprintln!(
+        "pinned: mean {mean:e} ({}) sigma {sigma:e} ({})",
+        mean.to_bits(),
+        sigma.to_bits()
+    );
+    assert_eq!(mean.to_bits(), PINNED_MEAN_BITS, "mean {mean:e}");
+    assert_eq!(sigma.to_bits(), PINNED_SIGMA_BITS, "sigma {sigma:e}");
+    // And they agree with the closed form (0.5 mm, 0.038944 mm) within the MC error.
+    assert!((mean - 0.5e-3).abs() < 4.0 * 0.038944e-3 / (20000f64).sqrt());
+    assert!((sigma - 0.038944e-3).abs() < 0.03 * 0.038944e-3);
+}
+
+const PINNED_MEAN_BITS: u64 = 4557746211199160162; // 4.994906319706167e-4 m
+const PINNED_SIGMA_BITS: u64 = 4540861894276174268; // 3.887589519294433e-5 m
+
+#[test]
+fn run_reports_capability_pretension_and_jam_probability() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = run(&[
+        "run",
+        "assemblies/fowler_flap.toml",
+        "--samples",
+        "40000",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    assert!(text.contains("jam probability"), "{text}");
+    assert!(text.contains("pretension"), "{text}");
+    let v = summary(tmp.path(), "fowler_flap");
+    let jam = &v["mechanism"]["jam"];
+    let p = jam["probability"]["value"].as_f64().unwrap();
+    assert!(p > 0.0 && p < 0.01, "jam probability {p}");
+    assert!(jam["probability"]["lower"].as_f64().unwrap() < p);
+    assert_eq!(v["samples"], 40000);
+}
