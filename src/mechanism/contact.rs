@@ -588,13 +588,22 @@ impl ContactProblem {
         }
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
         for it in 0..24u32 {
-            if aff.as_ref().is_none_or(|a| a.state != state) {
-                *aff = self.affine(warm, state, basis);
+            match aff.as_ref() {
+                Some(a) if a.state == state => a.eval_into(c, w, f),
+                _ => {
+                    // A candidate state: one direct solve to test it; the affine basis is built
+                    // only for a state that holds, and then serves the following steps.
+                    let b = combine(basis, c);
+                    let Some(x) = self.solve_state(warm, state, &b) else { break };
+                    *w = x;
+                    *f = self.panel_force(w, &b);
+                }
             }
-            let Some(a) = aff.as_ref() else { break };
-            a.eval_into(c, w, f);
             let next = self.next_state(&state, w, f, tol_w, tol_f);
             if next == state {
+                if aff.as_ref().is_none_or(|a| a.state != state) {
+                    *aff = self.affine(warm, state, basis);
+                }
                 warm.state = state;
                 return (false, it);
             }
