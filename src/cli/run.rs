@@ -11,6 +11,7 @@ use clap::Args;
 use flapstack::input::AssemblyFile;
 use flapstack::montecarlo::{Observer, Partial, Shard};
 use flapstack::study::assumptions::assumptions;
+use flapstack::study::rare::{RareMethod, estimate};
 use flapstack::study::result::{StudyResult, Timing};
 use flapstack::study::run::{Provenance, Study, finish};
 
@@ -36,6 +37,14 @@ pub(crate) struct RunArgs {
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Also estimate a rare event: `is` (FORM + importance sampling) or `subset` (subset
+    /// simulation). The event is the jam, or `--event`.
+    #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
+    method: String,
+    /// The event for `--method`: a measure name (beyond its USL, or below its LSL when it has
+    /// only one) or `max_actuator_force` (above the actuator limit, the jam).
+    #[arg(long)]
+    event: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -215,14 +224,63 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         threads,
         date: now_utc(),
     };
-    let result = finish(
+    let mut result = finish(
         &study,
         &partial,
         asm.study.confidence,
         provenance(&file),
         timing,
     )?;
+    if a.method != "mc" {
+        let method = if a.method == "is" {
+            RareMethod::ImportanceSampling
+        } else {
+            RareMethod::SubsetSimulation
+        };
+        let (k, threshold, above) = rare_event_of(&study, a.event.as_deref())?;
+        let ev = estimate(
+            &study,
+            k,
+            threshold,
+            above,
+            method,
+            seed,
+            asm.study.confidence,
+        )?;
+        result.rare_event = Some(ev);
+    }
     report(&result, &dir, files)
+}
+
+/// The output, threshold and side of the rare event asked for.
+fn rare_event_of(study: &Study, name: Option<&str>) -> Result<(usize, f64, bool)> {
+    let outs = study.outputs();
+    let name = match name {
+        Some(n) => n.to_string(),
+        None if study.coupling.is_some() => "max_actuator_force".to_string(),
+        None => outs
+            .iter()
+            .find(|o| o.limits.usl().is_some() || o.limits.lsl().is_some())
+            .map(|o| o.name.clone())
+            .ok_or_else(|| anyhow!("no measure has a limit: give --event NAME"))?,
+    };
+    let k = outs.iter().position(|o| o.name == name).ok_or_else(|| {
+        anyhow!(
+            "--event: no output `{name}`; outputs: {}",
+            outs.iter()
+                .map(|o| o.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })?;
+    let l = &outs[k].limits;
+    match (l.usl(), l.lsl()) {
+        (Some(u), _) => Ok((k, u, true)),
+        (None, Some(lo)) => Ok((k, lo, false)),
+        _ => Err(anyhow!(
+            "--event {name}: the output has no specification limit to exceed"
+        )),
+    }
 }
 
 pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
@@ -394,8 +452,24 @@ fn terminal(r: &StudyResult) -> String {
             None => outln!(out, "jam probability: not available ({} samples)", j.trials),
         }
     }
-    for w in &r.warnings {
-        let _ = w;
+    if let Some(ev) = &r.rare_event {
+        let x = &ev.result;
+        outln!(
+            out,
+            "rare event {} {} {:.6e} ({:?}): P = {:.4e}, CoV {}, {:.0} % interval [{:.3e}, {:.3e}], {} model evaluations",
+            ev.output,
+            if ev.above { ">" } else { "<" },
+            ev.threshold,
+            ev.method,
+            x.probability,
+            x.cov
+                .map(|c| format!("{c:.3}"))
+                .unwrap_or_else(|| "n/a".into()),
+            x.confidence * 100.0,
+            x.ci_low,
+            x.ci_high,
+            x.evaluations
+        );
     }
     out
 }

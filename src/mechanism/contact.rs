@@ -594,7 +594,9 @@ impl ContactProblem {
                     // A candidate state: one direct solve to test it; the affine basis is built
                     // only for a state that holds, and then serves the following steps.
                     let b = combine(basis, c);
-                    let Some(x) = self.solve_state(warm, state, &b) else { break };
+                    let Some(x) = self.solve_state(warm, state, &b) else {
+                        break;
+                    };
                     *w = x;
                     *f = self.panel_force(w, &b);
                 }

@@ -3,7 +3,6 @@
 //! factor used to display it.
 
 use crate::montecarlo::{EventSummary, OutputSummary};
-use crate::rare::RareEventResult;
 
 /// Run timing (the only fields that differ between runs of the same file and seed).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -118,8 +117,6 @@ pub struct MechanismResult {
     /// Force history envelope over a subset of samples: stroke (m), and per step the 5 %, 50 %
     /// and 95 % quantiles and the max of the max |actuator force|, N.
     pub envelope: Envelope,
-    /// Rare-event estimate of the jam probability, when asked for.
-    pub rare: Option<RareEventResult>,
 }
 
 /// Percentile bands of the actuator force along the stroke.
@@ -168,6 +165,8 @@ pub struct StudyResult {
     pub pretension: Vec<PretensionResult>,
     /// The coupled mechanism, if any.
     pub mechanism: Option<MechanismResult>,
+    /// A rare-event estimate (jam or a measure beyond a limit), when asked for.
+    pub rare_event: Option<crate::study::rare::RareEvent>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
 }

@@ -390,7 +390,6 @@ pub fn finish(
                     partial.settings().seed,
                     2000.min(partial.settings().samples as usize),
                 ),
-                rare: None,
             })
         }
         _ => None,
@@ -409,6 +408,7 @@ pub fn finish(
         measures,
         pretension,
         mechanism,
+        rare_event: None,
         timing,
     })
 }
