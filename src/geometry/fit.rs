@@ -2,11 +2,30 @@
 //!
 //! Used when a part is placed by measuring N points and aligning them with their nominal
 //! positions (a laser-tracker "best fit" in the assembly jig), and for measures that compare a
-//! deviated feature set with its design. The closed form: with weighted centroids p0, q0 and the
-//! covariance `H = sum w (p - p0)(q - q0)^T = U S V^T`, the optimal rotation is
-//! `R = V diag(1, 1, det(V U^T)) U^T` (the last sign prevents a reflection) and `t = q0 - R p0`
-//! (Kabsch 1976, Acta Cryst. A32 922; Umeyama 1991, IEEE PAMI 13 376). Everything is fixed-size:
-//! sums over the slices, a 3x3 SVD on the stack, no allocation.
+//! deviated feature set with its design. With weighted centroids p0, q0 and the covariance
+//! `H = sum w (p - p0)(q - q0)^T`, the optimal rotation is found one of two ways:
+//!
+//! - Fast path (Horn 1987, J. Opt. Soc. Am. A 4 629): the rotation quaternion is the eigenvector
+//!   of the largest eigenvalue of the symmetric 4x4 matrix `N(H)`. Writing
+//!   `N = [[a, b^T], [b, M]]` and the quaternion as `(1, v)`, the eigen-equation reduces to
+//!   `v = (lambda I - M)^-1 b` with `lambda` the root of the secular function
+//!   `f(lambda) = lambda - a - b^T (lambda I - M)^-1 b`. Newton on f from `lambda = a` (the
+//!   identity rotation) is monotone (f is increasing and concave above the spectrum of M) and
+//!   converges in 2-3 evaluations (one 3x3 LDL^T solve each) when the pose is near the
+//!   identity, which is the tolerance-study case. If `aI - M` is positive definite, the root lies above every
+//!   eigenvalue of M, so by Cauchy interlacing it is the largest eigenvalue of N.
+//! - Fallback (Kabsch 1976, Acta Cryst. A32 922; Umeyama 1991, IEEE PAMI 13 376): the SVD
+//!   `H = U S V^T` gives `R = V diag(1, 1, det(V U^T)) U^T` (the last sign prevents a
+//!   reflection). It is used whenever the fast path cannot certify its answer: `aI - M` not
+//!   positive definite (rotations far from the identity, e.g. near 180 deg), no convergence of
+//!   the secular residual to 1e-14 of `|N|` within a few steps, or an eigenvalue gap below 1e-9
+//!   of `|N|`. The SVD also makes every collinearity decision (a certified gap implies a
+//!   singular-value ratio far above [`MIN_SPREAD_RATIO`]), so both paths have one contract.
+//!   Note that nalgebra's 3x3 SVD works on `H^T H`, so its rotation loses accuracy like
+//!   `eps (s0 / s1)^2` on thin point sets; the fast path does not (see the tests).
+//!
+//! Then `t = q0 - R p0`. Everything is fixed-size: sums over the slices, 3x3 solves and the 3x3
+//! SVD on the stack, no allocation.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -15,6 +34,20 @@ use super::{GeometryError, Pose};
 /// Smallest accepted ratio of the second to the first singular value of H: below it the point
 /// sets are (numerically) collinear and the rotation about their line is undetermined.
 pub const MIN_SPREAD_RATIO: f64 = 1e-12;
+
+/// Evaluations of the secular function before the fast path gives up (2-3 suffice near the
+/// identity).
+const FAST_MAX_STEPS: usize = 8;
+
+/// Secular residual |f(lambda)| (the residual of `N q = lambda q` for `q = (1, v)`) accepted by
+/// the fast path, relative to the Frobenius norm of N.
+const FAST_RESIDUAL: f64 = 1e-14;
+
+/// Smallest certified gap between the largest eigenvalue of N and the rest, relative to the
+/// Frobenius norm of N, for the fast path; below it the SVD decides. It also implies a
+/// singular-value ratio of H of at least 5e-10 (the gap is 2 (s1 +- s2) <= 4 s1 and
+/// `|N|_F >= 2 s0`), far above [`MIN_SPREAD_RATIO`].
+const FAST_MIN_GAP: f64 = 1e-9;
 
 /// The pose X minimising `sum w_i |X p_i - q_i|^2` over rigid transforms (points in m).
 ///
@@ -25,6 +58,31 @@ pub fn best_fit(
     to: &[Vector3<f64>],
     weights: Option<&[f64]>,
 ) -> Result<Pose, GeometryError> {
+    let Centred { h, p0, q0 } = centred_covariance(from, to, weights)?;
+    let r = match horn_rotation(&h) {
+        Some(r) => r,
+        None => kabsch_rotation(&h)?,
+    };
+    Ok(Pose::from_matrix_unchecked(r, q0 - r * p0))
+}
+
+/// Weighted centroids and covariance of two point sets.
+struct Centred {
+    /// `H = sum w (p - p0)(q - q0)^T` (m^2).
+    h: Matrix3<f64>,
+    /// Weighted centroid of the `from` points (m).
+    p0: Vector3<f64>,
+    /// Weighted centroid of the `to` points (m).
+    q0: Vector3<f64>,
+}
+
+/// Validates the inputs and returns the weighted covariance H of the centred sets and the
+/// weighted centroids p0, q0 (m).
+fn centred_covariance(
+    from: &[Vector3<f64>],
+    to: &[Vector3<f64>],
+    weights: Option<&[f64]>,
+) -> Result<Centred, GeometryError> {
     if from.len() != to.len() {
         return Err(GeometryError::LengthMismatch {
             from: from.len(),
@@ -78,6 +136,117 @@ pub fn best_fit(
             what: "best-fit points",
         });
     }
+    Ok(Centred { h, p0, q0 })
+}
+
+/// LDL^T factors of a symmetric positive definite 3x3 matrix (pivots stored with their
+/// reciprocals, so a solve needs no division).
+struct Ldl3 {
+    d: [f64; 3],
+    inv_d: [f64; 3],
+    l10: f64,
+    l20: f64,
+    l21: f64,
+}
+
+impl Ldl3 {
+    /// Factors the symmetric matrix with upper entries `a00 a01 a02 a11 a12 a22`; `None` unless
+    /// every pivot is finite and strictly positive (i.e. unless the matrix is positive definite).
+    fn new(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64) -> Option<Self> {
+        if !(a00.is_finite() && a00 > 0.0) {
+            return None;
+        }
+        let inv0 = 1.0 / a00;
+        let l10 = a01 * inv0;
+        let l20 = a02 * inv0;
+        let d1 = a11 - l10 * a01;
+        if !(d1.is_finite() && d1 > 0.0) {
+            return None;
+        }
+        let inv1 = 1.0 / d1;
+        let l21 = (a12 - l20 * a01) * inv1;
+        let d2 = a22 - l20 * a02 - l21 * l21 * d1;
+        if !(d2.is_finite() && d2 > 0.0) {
+            return None;
+        }
+        Some(Self {
+            d: [a00, d1, d2],
+            inv_d: [inv0, inv1, 1.0 / d2],
+            l10,
+            l20,
+            l21,
+        })
+    }
+
+    /// Solution x of `A x = b`.
+    fn solve(&self, b: &Vector3<f64>) -> Vector3<f64> {
+        let z0 = b.x;
+        let z1 = b.y - self.l10 * z0;
+        let z2 = b.z - self.l20 * z0 - self.l21 * z1;
+        let y2 = z2 * self.inv_d[2];
+        let y1 = z1 * self.inv_d[1] - self.l21 * y2;
+        let y0 = z0 * self.inv_d[0] - self.l10 * y1 - self.l20 * y2;
+        Vector3::new(y0, y1, y2)
+    }
+
+    /// det A.
+    fn det(&self) -> f64 {
+        self.d[0] * self.d[1] * self.d[2]
+    }
+}
+
+/// Fast path: Horn's quaternion by Newton on the secular function from the identity (see the
+/// module doc); `None` when the answer cannot be certified, and the SVD must decide.
+fn horn_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let (sxx, sxy, sxz) = (h[(0, 0)], h[(0, 1)], h[(0, 2)]);
+    let (syx, syy, syz) = (h[(1, 0)], h[(1, 1)], h[(1, 2)]);
+    let (szx, szy, szz) = (h[(2, 0)], h[(2, 1)], h[(2, 2)]);
+    // N = [[a, b^T], [b, M]] (Horn 1987, with S_xy = H[(x, y)]).
+    let a = sxx + syy + szz;
+    let b = Vector3::new(syz - szy, szx - sxz, sxy - syx);
+    let (m00, m01, m02) = (sxx - syy - szz, sxy + syx, szx + sxz);
+    let (m11, m12, m22) = (-sxx + syy - szz, syz + szy, -sxx - syy + szz);
+    // |N|_F = 2 |H|_F (each entry of H enters 4 entries of N with unit weight).
+    let norm_n = 2.0 * h.norm();
+    if !(norm_n.is_finite() && norm_n > 0.0) {
+        return None;
+    }
+    let mut lambda = a;
+    for _ in 0..FAST_MAX_STEPS {
+        let ldl = Ldl3::new(lambda - m00, -m01, -m02, lambda - m11, -m12, lambda - m22)?;
+        let v = ldl.solve(&b);
+        let f = lambda - a - b.dot(&v);
+        if f.abs() <= FAST_RESIDUAL * norm_n {
+            // lambda_min(A) >= det A / lambda_max(A)^2 >= det A / tr(A)^2, and the gap of N
+            // below lambda is at least lambda_min(A) (interlacing); tr A = 3 lambda + a.
+            let trace = 3.0 * lambda + a;
+            let det = ldl.det();
+            if !(det.is_finite() && det >= FAST_MIN_GAP * norm_n * trace * trace) {
+                return None;
+            }
+            return Some(rotation_from_quaternion(&v));
+        }
+        // f'(lambda) = 1 + b^T (lambda I - M)^-2 b = 1 + |v|^2.
+        lambda -= f / (1.0 + v.norm_squared());
+    }
+    None
+}
+
+/// Rotation matrix of the (unnormalised) quaternion `(1, v)`.
+fn rotation_from_quaternion(v: &Vector3<f64>) -> Matrix3<f64> {
+    let (x, y, z) = (v.x, v.y, v.z);
+    let s = 2.0 / (1.0 + v.norm_squared());
+    #[rustfmt::skip]
+    let r = Matrix3::new(
+        1.0 - s * (y * y + z * z), s * (x * y - z),           s * (x * z + y),
+        s * (x * y + z),           1.0 - s * (x * x + z * z), s * (y * z - x),
+        s * (x * z - y),           s * (y * z + x),           1.0 - s * (x * x + y * y),
+    );
+    r
+}
+
+/// Fallback: Kabsch's rotation from the SVD of H, with the collinearity check.
+fn kabsch_rotation(h: &Matrix3<f64>) -> Result<Matrix3<f64>, GeometryError> {
     let svd =
         h.try_svd(true, true, f64::EPSILON, 1000)
             .ok_or(GeometryError::DecompositionFailed {
@@ -105,8 +274,7 @@ pub fn best_fit(
         let mut last = v_fixed.column_mut(2);
         last.neg_mut();
     }
-    let r = v_fixed * u.transpose();
-    Ok(Pose::from_matrix_unchecked(r, q0 - r * p0))
+    Ok(v_fixed * u.transpose())
 }
 
 /// `sum w_i |X p_i - q_i|^2` (m^2) for a pose, e.g. the residual of [`best_fit`]; unmatched
@@ -337,6 +505,191 @@ mod tests {
                     Vector3::new(dv[3], dv[4], dv[5]) * sign,
                 );
                 assert!(weighted_sum_squares(&(d * fit), &p, &q, None) > base);
+            }
+        }
+    }
+
+    /// The SVD (Kabsch) path alone, for comparison with the fast path.
+    fn best_fit_svd(
+        from: &[Vector3<f64>],
+        to: &[Vector3<f64>],
+        weights: Option<&[f64]>,
+    ) -> Result<Pose, GeometryError> {
+        let Centred { h, p0, q0 } = centred_covariance(from, to, weights)?;
+        let r = kabsch_rotation(&h)?;
+        Ok(Pose::from_matrix_unchecked(r, q0 - r * p0))
+    }
+
+    /// The fast (Horn / Newton) path alone; `None` where it declines.
+    fn best_fit_fast(
+        from: &[Vector3<f64>],
+        to: &[Vector3<f64>],
+        weights: Option<&[f64]>,
+    ) -> Option<Pose> {
+        let Centred { h, p0, q0 } = centred_covariance(from, to, weights).ok()?;
+        let r = horn_rotation(&h)?;
+        Some(Pose::from_matrix_unchecked(r, q0 - r * p0))
+    }
+
+    // Property (seeded): on near-identity poses (rotations up to 1e-2 rad, translations up to
+    // 1 mm), for coplanar and general sets of 3 to 8 points over 4 m x 2 m (x 2 m), with and
+    // without 50 um noise and random weights (one of them 0 on larger sets), the fast path is
+    // taken, is what `best_fit` returns, and agrees with the SVD (Kabsch) result to 1e-12.
+    // Noise-free cases also recover the generating pose to 1e-12. The reference needs s1 / s0 of
+    // H >= 0.02: nalgebra's 3x3 SVD works on H^T H, so its rotation errs by about
+    // 0.2 eps (s0 / s1)^2 (measured: 3.5e-9 at s1 / s0 = 1.1e-4, 1e-12 at 5e-3), while the fast
+    // path stays at 1e-15 (see `fast_path_is_accurate_on_thin_sets`); thinner sets are redrawn.
+    #[test]
+    fn fast_path_matches_svd_near_identity() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(45);
+        let unit = |rng: &mut rand::rngs::ChaCha8Rng| {
+            Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize()
+        };
+        const MIN_REFERENCE_SPREAD: f64 = 0.02;
+        const THIN_REDRAWS: usize = 215;
+        let mut thin = 0;
+        for case in 0..2000 {
+            let n = 3 + case % 6;
+            let coplanar = case % 2 == 0;
+            let noisy = (case / 2) % 2 == 1;
+            let weighted = (case / 4) % 2 == 1;
+            let w: Vec<f64> = (0..n)
+                .map(|i| {
+                    if n >= 5 && i == n - 1 {
+                        0.0
+                    } else {
+                        rng.random_range(0.1..3.0)
+                    }
+                })
+                .collect();
+            let weights = weighted.then_some(w.as_slice());
+            let p = loop {
+                let origin = Vector3::from_fn(|_, _| rng.random_range(-3.0..3.0));
+                let e1 = unit(&mut rng);
+                let e2 = e1.cross(&unit(&mut rng)).normalize();
+                let e3 = e1.cross(&e2);
+                let p: Vec<Vector3<f64>> = (0..n)
+                    .map(|_| {
+                        let z = if coplanar {
+                            0.0
+                        } else {
+                            rng.random_range(-1.0..1.0)
+                        };
+                        origin
+                            + e1 * rng.random_range(-2.0..2.0)
+                            + e2 * rng.random_range(-1.0..1.0)
+                            + e3 * z
+                    })
+                    .collect();
+                let s = centred_covariance(&p, &p, weights)
+                    .unwrap()
+                    .h
+                    .singular_values();
+                if s[1] >= MIN_REFERENCE_SPREAD * s[0] {
+                    break p;
+                }
+                thin += 1;
+            };
+            let x = Pose::from_rotation_vector(
+                &(unit(&mut rng) * rng.random_range(0.0..1e-2)),
+                unit(&mut rng) * rng.random_range(0.0..1e-3),
+            );
+            let q: Vec<Vector3<f64>> = p
+                .iter()
+                .map(|v| {
+                    let e = if noisy {
+                        Vector3::from_fn(|_, _| rng.random_range(-5e-5..5e-5))
+                    } else {
+                        Vector3::zeros()
+                    };
+                    x.transform_point(v) + e
+                })
+                .collect();
+            let fast = best_fit_fast(&p, &q, weights)
+                .unwrap_or_else(|| panic!("case {case}: fast path declined"));
+            let svd = best_fit_svd(&p, &q, weights).unwrap();
+            assert_eq!(best_fit(&p, &q, weights).unwrap(), fast, "case {case}");
+            assert_pose_eq(&fast, &svd, 1e-12);
+            if !noisy {
+                assert_pose_eq(&fast, &x, 1e-12);
+            }
+        }
+        // The seeded stream redraws a few thin 3-point sets; pinned so the population is known.
+        assert_eq!(thin, THIN_REDRAWS);
+    }
+
+    // A set fitted onto itself is exactly the identity on the fast path (v = 0 from b = 0).
+    #[test]
+    fn self_fit_is_exactly_the_identity() {
+        let p = points();
+        assert_eq!(best_fit(&p, &p, None).unwrap(), Pose::identity());
+    }
+
+    // Far from the identity (170, 179.9 and 180 deg about several axes) the pose is still
+    // recovered to 1e-12, whichever path answers; at exactly 180 deg the quaternion (1, v) form
+    // does not exist, so the fast path must decline and the SVD answers.
+    #[test]
+    fn far_from_identity_is_recovered() {
+        let square = [
+            Vector3::new(1.0, 1.0, 0.0),
+            Vector3::new(-1.0, 1.0, 0.0),
+            Vector3::new(-1.0, -1.0, 0.0),
+            Vector3::new(1.0, -1.0, 0.0),
+        ];
+        let general = points();
+        let axes = [
+            Vector3::z(),
+            Vector3::x(),
+            Vector3::new(1.0, 2.0, -0.5).normalize(),
+        ];
+        for set in [&square[..], &general[..]] {
+            for axis in &axes {
+                for deg in [170.0_f64, 179.9] {
+                    let x =
+                        Pose::from_rotation_vector(&(axis * deg.to_radians()), *known().trans());
+                    let q: Vec<_> = set.iter().map(|v| x.transform_point(v)).collect();
+                    assert_pose_eq(&best_fit(set, &q, None).unwrap(), &x, 1e-12);
+                }
+                // Exact half turn: R = 2 n n^T - I.
+                let half = Pose::from_matrix_unchecked(
+                    axis * axis.transpose() * 2.0 - Matrix3::identity(),
+                    Vector3::new(0.1, 0.2, 0.3),
+                );
+                let q: Vec<_> = set.iter().map(|v| half.transform_point(v)).collect();
+                assert!(best_fit_fast(set, &q, None).is_none());
+                assert_pose_eq(&best_fit(set, &q, None).unwrap(), &half, 1e-12);
+            }
+        }
+    }
+
+    // Thin rectangles 4 m long with s1 / s0 of H from 1e-2 down to 1e-8, noise-free: the fast
+    // path is taken and recovers the generating pose to 1e-12 (for 3 urad rotations over the
+    // whole range; for 4 mrad rotations down to 1e-5, below which `aI - M` is not positive
+    // definite at the identity start and the SVD answers). For comparison, the SVD path (on
+    // H^T H) was measured off by 4.5e-11 at 1e-5 / 4 mrad and by 0.07 rad at 1e-8 / 3 urad.
+    #[test]
+    fn fast_path_is_accurate_on_thin_sets() {
+        let small = Pose::from_deviation(3e-6, -2e-6, 4e-6, 1e-4, -3e-4, 2e-4);
+        let large = Pose::from_deviation(3e-3, -2e-3, 4e-3, 1e-4, -3e-4, 2e-4);
+        for ratio in [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8] {
+            // Corners (+-2, +-b): spread ratio b^2 / 4 = ratio.
+            let b = 2.0 * f64::sqrt(ratio);
+            let c = Vector3::new(1.5, -2.0, 0.7);
+            let p: Vec<_> = [(-2.0, -b), (2.0, -b), (-2.0, b), (2.0, b)]
+                .iter()
+                .map(|&(s, t)| c + Vector3::new(s, t, 0.3 * t))
+                .collect();
+            let poses = if ratio >= 1e-5 {
+                vec![small, large]
+            } else {
+                vec![small]
+            };
+            for x in poses {
+                let q: Vec<_> = p.iter().map(|v| x.transform_point(v)).collect();
+                let fast = best_fit_fast(&p, &q, None)
+                    .unwrap_or_else(|| panic!("ratio {ratio}: fast path declined"));
+                assert_pose_eq(&fast, &x, 1e-12);
             }
         }
     }
