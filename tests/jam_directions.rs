@@ -1,0 +1,71 @@
+//! Tooling, clearance, panel stiffness and actuator limit each move the jam probability of the
+//! shipped flap in the direction the paper predicts (sections 3, 5 and 6). Each comparison uses
+//! the importance-sampling estimate (CoV about 2 %) with the same seed, and asserts that the
+//! intervals do not overlap, so the direction is not sampling noise.
+
+use flapstack::study::rare::{RareMethod, estimate};
+use flapstack::study::run::Study;
+use std::path::Path;
+
+fn text(name: &str) -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assemblies")
+            .join(name),
+    )
+    .unwrap()
+}
+
+/// (probability, ci_low, ci_high) of the jam for an assembly text.
+fn jam(t: String) -> (f64, f64, f64) {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/variant.toml");
+    let file = flapstack::input::parse(&p, t).unwrap_or_else(|e| panic!("{e}"));
+    let asm = file.assembly.as_ref().unwrap();
+    let c = file.coupling.as_ref().unwrap();
+    let study = Study::new(asm, Some(c)).unwrap();
+    let k = study
+        .outputs()
+        .iter()
+        .position(|o| o.name == "max_actuator_force")
+        .unwrap();
+    let r = estimate(
+        &study,
+        k,
+        c.limit_n,
+        true,
+        RareMethod::ImportanceSampling,
+        11,
+        0.95,
+    )
+    .unwrap()
+    .result;
+    (r.probability, r.ci_low, r.ci_high)
+}
+
+fn assert_lower(a: (f64, f64, f64), b: (f64, f64, f64), what: &str) {
+    eprintln!("{what}: {a:?} < {b:?}");
+    assert!(a.2 < b.1, "{what}: {a:?} is not below {b:?}");
+}
+
+#[test]
+fn tooling_lowers_the_jam_probability() {
+    let with = jam(text("fowler_flap.toml"));
+    let without = jam(text("fowler_flap_no_tooling.toml"));
+    assert_lower(with, without, "tooling");
+}
+
+#[test]
+fn clearance_stiffness_and_limit_move_it_as_the_paper_says() {
+    let base_text = text("fowler_flap.toml");
+    let base = jam(base_text.clone());
+    // Paper section 3.3: clearance lowers the force of misaligned tracks.
+    let wide = jam(base_text.replace("width = \"30.27 mm\"", "width = \"30.60 mm\""));
+    assert_lower(wide, base, "more clearance");
+    // Paper section 5: a stiffer panel needs more force; a softer one less.
+    let stiff =
+        jam(base_text.replace("nominal = 1.0\nvalue = 0.06", "nominal = 1.2\nvalue = 0.06"));
+    assert_lower(base, stiff, "stiffer panel");
+    // Paper section 6: a stronger actuator is the first alternative.
+    let strong = jam(base_text.replace("actuator_limit = \"5 kN\"", "actuator_limit = \"5.2 kN\""));
+    assert_lower(strong, base, "stronger actuator");
+}
