@@ -2,5 +2,6 @@
 //! module that writes files (atomically).
 
 pub mod fs;
+pub mod html;
 pub mod summary;
 pub mod sweep;
