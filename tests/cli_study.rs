@@ -124,6 +124,33 @@ fn pinned_values_for_a_fixed_seed() {
     assert!((sigma - 0.038944e-3).abs() < 0.03 * 0.038944e-3);
 }
 
+#[test]
+fn summary_json_snapshot() {
+    // The whole summary.json of a fixed seed (timing aside) against the committed snapshot.
+    // Regenerate deliberately with FLAPSTACK_UPDATE_SNAPSHOTS=1 when a change is intended.
+    let tmp = tempfile::tempdir().unwrap();
+    run(&[
+        "run",
+        "assemblies/pin_hole_float.toml",
+        "--samples",
+        "20000",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    let mut v = summary(tmp.path(), "pin_hole_float");
+    v.as_object_mut().unwrap().remove("warnings");
+    let path = root().join("tests/snapshots/pin_hole_float_summary.json");
+    let text = serde_json::to_string_pretty(&v).unwrap() + "\n";
+    if std::env::var_os("FLAPSTACK_UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(&path, &text).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).expect("snapshot present");
+    assert!(
+        want == text,
+        "summary.json differs from tests/snapshots/pin_hole_float_summary.json"
+    );
+}
+
 const PINNED_MEAN_BITS: u64 = 4557746211199160162; // 4.994906319706167e-4 m
 const PINNED_SIGMA_BITS: u64 = 4540861894276174268; // 3.887589519294433e-5 m
 

@@ -249,7 +249,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         )?;
         result.rare_event = Some(ev);
     }
-    report(&result, &dir, files)
+    report(&file, &result, &dir, files)
 }
 
 /// The output, threshold and side of the rare event asked for.
@@ -323,15 +323,23 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
         timing,
     )?;
     let dir = super::report_dir(&a.out, &file.name);
-    report(&result, &dir, Vec::new())
+    report(&file, &result, &dir, Vec::new())
 }
 
 fn report(
+    file: &AssemblyFile,
     r: &StudyResult,
     dir: &std::path::Path,
     mut files: Vec<(PathBuf, Vec<u8>)>,
 ) -> Result<ExitCode> {
     super::emit(&terminal(r))?;
+    // The design-procedure chart of the mechanism, drawn in the report (paper Fig. 6).
+    let sweep = match (&file.mechanism, &file.sweep) {
+        (Some(m), Some(s)) => Some(flapstack::mechanism::sweep::run(m, s)),
+        _ => None,
+    };
+    let html = flapstack::report::html::render(r, sweep.as_ref().map(|s| (s, file.name.as_str())));
+    files.push((dir.join("report.html"), html));
     files.push((
         dir.join("summary.json"),
         flapstack::report::summary::render_json(r),

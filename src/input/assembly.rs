@@ -1709,31 +1709,28 @@ pub(crate) fn assembly(
     if !infos.iter().any(|i| matches!(i.step, Step::Fixed { .. })) {
         return Err(src.error(&moves[0].span(), "move", "no part is fixed: one part (the base, e.g. the wing on its jacks) needs kind = \"fixed\""));
     }
-    // Drilled features: their own location tolerances no longer apply.
+    // Drilled features: their own location tolerances no longer apply (one note for all).
+    let mut superseded_notes = Vec::new();
     for i in &infos {
         if let Step::Drill {
             feature, through, ..
         } = i.step
         {
-            let superseded: Vec<&str> = ctx
+            let n = ctx
                 .inputs
                 .iter()
                 .filter(|inp| matches!(inp.effect, Effect::Translate { feature: f, .. } | Effect::Rotate { feature: f, .. } | Effect::PositionBonus { feature: f, .. } if f == feature))
-                .map(|inp| inp.name.as_str())
-                .collect();
-            if !superseded.is_empty() {
-                warnings.push(src.warning(
-                    &i.span,
-                    "move (drill)",
-                    format!(
-                        "`{}` is drilled through `{}`: its own tolerances ({}) no longer apply",
-                        ctx.features[feature].name,
-                        ctx.features[through].name,
-                        superseded.join(", ")
-                    ),
+                .count();
+            if n > 0 {
+                superseded_notes.push(format!(
+                    "{} (from {})",
+                    ctx.features[feature].name, ctx.features[through].name
                 ));
             }
         }
+    }
+    if !superseded_notes.is_empty() {
+        warnings.push(src.warning(&moves[0].span(), "move (drill)", format!("{} features are passed from tools, so their own position, orientation and profile tolerances no longer apply: {}", superseded_notes.len(), superseded_notes.join(", "))));
     }
     let steps = order_steps(&ctx, infos)?;
     let mut names = Vec::new();

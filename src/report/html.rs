@@ -413,7 +413,7 @@ fn header(r: &StudyResult) -> Header {
         "monte_carlo" => "plain Monte Carlo".to_string(),
         other => other.replace('_', " "),
     };
-    if let Some(rare) = r.mechanism.as_ref().and_then(|m| m.rare.as_ref()) {
+    if let Some(rare) = r.rare_event.as_ref().map(|e| &e.result) {
         method.push_str(&format!(
             ", with a {} estimate of the jam probability",
             serde_label(&rare.method)
@@ -491,9 +491,9 @@ fn verdict(r: &StudyResult) -> Verdict {
         }
     };
     let rare = r
-        .mechanism
+        .rare_event
         .as_ref()
-        .and_then(|m| m.rare.as_ref())
+        .map(|e| &e.result)
         .map(|e| {
             format!(
                 "Rare-event estimate ({}): {}, coefficient of variation {}, {} interval {}; {}.",
@@ -1412,7 +1412,13 @@ fn allowable_at(b: &Boundary, k: f64) -> Allowable {
 }
 
 fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
-    let bytes = crate::report::sweep::render_svg_with(s, name, None);
+    // The study's own samples on the chart: (stiffness scale, misalignment of the swept track),
+    // when the sweep misaligns roller 1 as the coupled study's load case does.
+    let overlay: Option<Vec<(f64, f64)>> = r.mechanism.as_ref().and_then(|m| {
+        (s.settings.roller == 0 && !m.envelope.misalignment_samples.is_empty())
+            .then(|| m.envelope.misalignment_samples.clone())
+    });
+    let bytes = crate::report::sweep::render_svg_with(s, name, overlay.as_deref());
     let svg = String::from_utf8(bytes)
         .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
     let scale = 1.0;
@@ -1473,10 +1479,18 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
         scale: fmt::sig(scale, 3),
         allowable,
         study,
-        overlay_note: "The study's own samples are not drawn on the chart: the study result \
-                       keeps no per-sample (stiffness scale, misalignment) pairs. Compare the \
-                       allowable misalignment with the quantiles of the study's angles above."
-            .to_string(),
+        overlay_note: match &overlay {
+            Some(v) => format!(
+                "The dots are the first {} samples of the study: panel stiffness scale against the \
+                 misalignment of track 1 (assembly tolerances plus the in-flight load case), the \
+                 solver's own inputs. Compare with the allowable misalignment above.",
+                v.len()
+            ),
+            None => "The study's samples are not drawn: the sweep misaligns another roller than the \
+                     study's load case, or the study has no coupled mechanism. Compare the allowable \
+                     misalignment with the quantiles of the study's angles above."
+                .to_string(),
+        },
     }
 }
 
@@ -2201,6 +2215,7 @@ mod tests {
             measures: vec![],
             pretension: vec![],
             mechanism: None,
+            rare_event: None,
             timing: crate::study::result::Timing {
                 elapsed_s: f64::INFINITY,
                 samples_per_s: f64::NAN,

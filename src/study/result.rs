@@ -134,6 +134,9 @@ pub struct Envelope {
     pub p95_n: Vec<f64>,
     /// Max per step, N.
     pub max_n: Vec<f64>,
+    /// The same samples as (panel stiffness scale, misalignment of track 1 = the solver's
+    /// roller-1 input, rad), for the design-procedure chart.
+    pub misalignment_samples: Vec<(f64, f64)>,
 }
 
 /// The whole study.

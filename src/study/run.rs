@@ -208,12 +208,14 @@ fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
     let steps = c.solver.steps().len();
     let mut per_step: Vec<Vec<f64>> = vec![Vec::with_capacity(n); steps];
     let mut count = 0;
+    let mut samples = Vec::with_capacity(n);
     for _ in 0..n {
         asm.draw(&mut rng, &mut scratch);
         if asm.evaluate(&mut scratch, &mut meas).is_err() {
             continue;
         }
         let x = c.inputs(&meas, &study.nominal);
+        samples.push((x.stiffness_scale, x.misalign_rad[0]));
         let (hist, _) = c.solver.history(&x);
         for (k, h) in hist.iter().enumerate() {
             per_step[k].push(h.actuator_n[0].abs().max(h.actuator_n[1].abs()));
@@ -235,6 +237,7 @@ fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
         p50_n: vec![],
         p95_n: vec![],
         max_n: vec![],
+        misalignment_samples: samples,
     };
     for v in per_step.iter_mut() {
         e.p05_n.push(q(v, 0.05));

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Regenerates every example report under reports/ from the shipped assemblies.
+# Usage: bash reports/regenerate.sh   (from the repository root)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --locked
+for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float; do
+  ./target/release/flapstack run "assemblies/$f.toml"
+done
+./target/release/flapstack run assemblies/fowler_flap.toml --method is
+./target/release/flapstack sweep assemblies/fowler_flap.toml
+./target/release/flapstack sweep assemblies/paper_table2.toml
