@@ -148,7 +148,12 @@ fn every_section_and_chart_is_present() {
         (p.value * 2e4).round(),
         r.mechanism.as_ref().unwrap().jam.events as f64
     );
-    assert!(html.contains("no target set"));
+    assert!(
+        html.contains("PASS: upper bound")
+            || html.contains("inconclusive")
+            || html.contains("FAIL: lower bound"),
+        "jam target verdict missing"
+    );
     assert!(html.contains("Clopper-Pearson"));
     // Each measure with limits has a capability row and a Pareto chart titled after it.
     for m in r.measures.iter().filter(|m| m.lsl.is_some()) {

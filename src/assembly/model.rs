@@ -398,6 +398,8 @@ pub struct Study {
     pub seed: u64,
     /// Confidence level of intervals.
     pub confidence: f64,
+    /// Largest acceptable jam probability, if the study sets one.
+    pub jam_target: Option<f64>,
 }
 
 /// A validated, compiled assembly.

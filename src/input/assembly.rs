@@ -1599,6 +1599,7 @@ fn study(src: &Source, raw: Option<&Spanned<RawStudy>>) -> Result<Study, InputEr
         samples: DEFAULT_SAMPLES,
         seed: 1,
         confidence: 0.95,
+        jam_target: None,
     };
     let Some(r) = raw else { return Ok(s) };
     let r = r.get_ref();
@@ -1634,6 +1635,17 @@ fn study(src: &Source, raw: Option<&Spanned<RawStudy>>) -> Result<Study, InputEr
             ));
         }
         s.confidence = v;
+    }
+    if let Some(t) = &r.jam_target {
+        let v = *t.get_ref();
+        if !(v > 0.0 && v < 1.0) {
+            return Err(src.error(
+                &t.span(),
+                "study.jam_target",
+                format!("jam_target is a probability in (0, 1), e.g. 1e-5, got {v}"),
+            ));
+        }
+        s.jam_target = Some(v);
     }
     Ok(s)
 }
@@ -1864,21 +1876,16 @@ impl RawPartTolerances<'_> {
 mod tests {
     #[test]
     fn shipped_textbook_assemblies_load() {
-        for f in [
-            "assemblies/linear_stack.toml",
-            "assemblies/pin_hole_float.toml",
-        ] {
-            let a = crate::input::load(std::path::Path::new(f)).unwrap_or_else(|e| panic!("{e}"));
-            let asm = a.assembly.unwrap();
-            eprintln!(
-                "{f}: {} inputs, {} steps, measures {:?}",
-                asm.inputs.len(),
-                asm.steps.len(),
-                asm.measures
-                    .iter()
-                    .map(|m| (m.name.clone(), m.nominal))
-                    .collect::<Vec<_>>()
-            );
-        }
+        let a = crate::input::load(std::path::Path::new("assemblies/linear_stack.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let asm = a.assembly.unwrap();
+        // 100 - (20 + 25 + 30 + 24.5) = 0.5 mm nominal gap; 5 tolerance inputs; 5 moves.
+        assert!((asm.measures[0].nominal - 0.5e-3).abs() < 1e-15);
+        assert_eq!(asm.inputs.len(), 5);
+        assert_eq!(asm.steps.len(), 5);
+        let b = crate::input::load(std::path::Path::new("assemblies/pin_hole_float.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        // Two float drives for the hole (disc) and one for the slot.
+        assert_eq!(b.assembly.unwrap().inputs.len(), 3);
     }
 }

@@ -41,6 +41,7 @@ pub(crate) struct RawStudy {
     pub samples: Option<Spanned<i64>>,
     pub seed: Option<Spanned<i64>>,
     pub confidence: Option<Spanned<f64>>,
+    pub jam_target: Option<Spanned<f64>>,
 }
 
 /// `[[part]]`.

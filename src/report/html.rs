@@ -579,7 +579,7 @@ fn verdict(r: &StudyResult) -> Verdict {
         jam,
         jam_interval,
         jam_counts,
-        jam_target: "no target set: pass/fail not judged".to_string(),
+        jam_target: jam_verdict(r),
         rare,
         worst_cpk,
         worst_interval,
@@ -1494,6 +1494,39 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
     }
 }
 
+/// Pass/fail of the jam probability against the study's target: pass when the interval's
+/// upper bound is at or below it, fail when its lower bound is above it, else inconclusive.
+fn jam_verdict(r: &StudyResult) -> String {
+    let Some(target) = r.jam_target else {
+        return "no target set: pass/fail not judged".to_string();
+    };
+    let Some(p) = r
+        .mechanism
+        .as_ref()
+        .and_then(|m| m.jam.probability.as_ref())
+    else {
+        return format!("target {}: no jam estimate", fmt::sig(target, 3));
+    };
+    if p.upper <= target {
+        format!(
+            "✓ PASS: upper bound {} <= target {}",
+            fmt::sig(p.upper, 3),
+            fmt::sig(target, 3)
+        )
+    } else if p.lower > target {
+        format!(
+            "✗ FAIL: lower bound {} > target {}",
+            fmt::sig(p.lower, 3),
+            fmt::sig(target, 3)
+        )
+    } else {
+        format!(
+            "? inconclusive: interval contains the target {}; run more samples or --method is",
+            fmt::sig(target, 3)
+        )
+    }
+}
+
 // ------------------------------------------------------------------------------------------
 
 /// Number formatting for the report: significant digits, fixed decimals, probabilities,
@@ -2210,6 +2243,7 @@ mod tests {
             samples: 0,
             method: "monte_carlo".into(),
             confidence: f64::NAN,
+            jam_target: None,
             assumptions: vec![],
             warnings: vec![],
             measures: vec![],

@@ -158,6 +158,8 @@ pub struct StudyResult {
     pub method: String,
     /// Confidence level of every interval.
     pub confidence: f64,
+    /// Largest acceptable jam probability, if the study sets one (`[study] jam_target`).
+    pub jam_target: Option<f64>,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// Input warnings.

@@ -406,6 +406,7 @@ pub fn finish(
         samples: partial.settings().samples,
         method: "monte_carlo".to_string(),
         confidence,
+        jam_target: asm.study.jam_target,
         assumptions: prov.assumptions,
         warnings: prov.warnings,
         measures,
