@@ -713,15 +713,14 @@ impl Assembly {
                     floats,
                 } => {
                     let fk = |i: usize| self.features[i].kind;
-                    let world = |s: &Scratch, i: usize| s.part[self.features[i].part] * s.frame[i];
                     let [Some(da), Some(db)] = [datums[0], datums[1]] else {
                         return Err(EvalError("locate needs datums A and B".into()));
                     };
                     let [Some(ta), Some(tb)] = [targets[0], targets[1]] else {
                         return Err(EvalError("locate needs targets A and B".into()));
                     };
-                    let mut tbw = world(s, tb);
-                    let mut tcw = targets[2].map(|t| world(s, t));
+                    let mut tbw = self.world(s, tb);
+                    let mut tcw = targets[2].map(|t| self.world(s, t));
                     // Floats move the target axes within the clearance (equivalent to moving
                     // the part's datum the other way).
                     for (k, fl) in floats.iter().enumerate() {
@@ -734,7 +733,7 @@ impl Assembly {
                         let shift = self.float_offset(s, fl, target_pose.rot());
                         *target_pose = Pose::from_translation(shift) * *target_pose;
                     }
-                    let taw = world(s, ta);
+                    let taw = self.world(s, ta);
                     let target = drf(
                         (&taw, fk(ta)),
                         (&tbw, fk(tb)),
@@ -812,6 +811,11 @@ impl Assembly {
         }
     }
 
+    /// Roller-to-track misfit along `normal`, m (the pretension's position term).
+    fn misfit(&self, s: &Scratch, roller: usize, track: usize, normal: &Vector3<f64>) -> f64 {
+        (self.world(s, roller).trans() - self.world(s, track).trans()).dot(normal)
+    }
+
     fn world(&self, s: &Scratch, i: usize) -> Pose {
         s.part[self.features[i].part] * s.frame[i]
     }
@@ -887,19 +891,14 @@ impl Assembly {
                 roller,
                 track,
                 normal,
-            } => {
-                let m =
-                    (self.world(s, *roller).trans() - self.world(s, *track).trans()).dot(normal);
-                s.size[*track] - 2.0 * m.abs()
-            }
+            } => s.size[*track] - 2.0 * self.misfit(s, *roller, *track, normal).abs(),
             MeasureKind::Interference {
                 roller,
                 track,
                 normal,
             } => {
-                let m =
-                    (self.world(s, *roller).trans() - self.world(s, *track).trans()).dot(normal);
-                s.size[*roller] - (s.size[*track] - 2.0 * m.abs())
+                s.size[*roller]
+                    - (s.size[*track] - 2.0 * self.misfit(s, *roller, *track, normal).abs())
             }
         })
     }

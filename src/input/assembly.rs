@@ -799,11 +799,7 @@ struct StepInfo {
     needs_features: Vec<usize>,
 }
 
-fn build_move(
-    ctx: &mut Ctx,
-    raw: &Spanned<RawMove>,
-    warnings: &mut Vec<InputWarning>,
-) -> Result<StepInfo, InputError> {
+fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputError> {
     let m = raw.get_ref();
     let span = raw.span();
     let kind = m.kind.get_ref().as_str();
@@ -986,7 +982,6 @@ fn build_move(
             };
             let mut needs_features = targets.clone();
             needs_features.extend(datums.iter().copied());
-            let _ = warnings;
             let mut d3 = [None; 3];
             let mut t3 = [None; 3];
             for k in 0..datums.len() {
@@ -1201,11 +1196,6 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
             if let Some(&j) = driller.get(&f) {
                 deps[i].push(j);
             }
-        }
-        // A drill into a part happens after that part is placed (covered by needs_parts), and
-        // moves that use a part's features after its drills.
-        if let Some(p) = s.places {
-            let _ = p;
         }
     }
     // Kahn's algorithm, lowest file index first.
@@ -1716,7 +1706,7 @@ pub(crate) fn assembly(
     })?;
     let mut infos = Vec::new();
     for m in moves {
-        infos.push(build_move(&mut ctx, m, warnings)?);
+        infos.push(build_move(&mut ctx, m)?);
     }
     if !infos.iter().any(|i| matches!(i.step, Step::Fixed { .. })) {
         return Err(src.error(&moves[0].span(), "move", "no part is fixed: one part (the base, e.g. the wing on its jacks) needs kind = \"fixed\""));
