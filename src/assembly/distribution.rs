@@ -51,6 +51,9 @@ pub struct Dist {
     mean_shift: f64,
     /// Precomputed Phi(-level) for the truncated normal.
     trunc_lo: f64,
+    /// Standard deviation of the untruncated normal, `half_width / sigma_level` (one
+    /// multiplication per normal draw instead of a division).
+    normal_scale: f64,
 }
 
 /// Why distribution parameters are invalid.
@@ -91,6 +94,7 @@ impl Dist {
             sigma_level,
             mean_shift,
             trunc_lo: n.cdf(-sigma_level),
+            normal_scale: half_width / sigma_level,
         })
     }
 
@@ -151,14 +155,14 @@ impl Dist {
         let v = match self.shape {
             Shape::Normal => {
                 let z: f64 = StandardNormal.sample(rng);
-                z * h / self.sigma_level
+                z * self.normal_scale
             }
             Shape::Uniform => h * (2.0 * unit(rng) - 1.0),
             Shape::Triangular => h * (unit(rng) - unit(rng)),
             Shape::TruncatedNormal => loop {
                 let z: f64 = StandardNormal.sample(rng);
                 if z.abs() <= self.sigma_level {
-                    break z * h / self.sigma_level;
+                    break z * self.normal_scale;
                 }
             },
         };

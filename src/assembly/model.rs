@@ -431,10 +431,42 @@ pub struct Assembly {
 /// Look-ups derived from the plan once, so the per-sample evaluation does no searching.
 #[derive(Debug, Clone, Default)]
 pub struct Derived {
-    /// Per twist variation: (feature, nominal station along the twist axis, m).
+    /// Per twist variation: (feature, nominal station along the twist axis, m), without the
+    /// features a drill step overwrites before any step reads them.
     twist_members: Vec<(usize, Vec<(usize, f64)>)>,
-    /// Features whose frame a drill step overwrites (their own deviations are not needed).
-    drilled: Vec<bool>,
+    /// Per input: where its value goes (input order).
+    ops: Vec<Op>,
+    /// Position-with-bonus inputs, applied after the sizes: (input index, its effect).
+    bonus: Vec<(usize, Effect)>,
+    /// Features with a deviation of their own (not drilled): (feature, any rotation input).
+    deviated: Vec<(usize, bool)>,
+    /// Features whose frame is reset to nominal before each sample (twisted or drilled ones
+    /// without a deviation of their own).
+    reset: Vec<usize>,
+    /// Nominal feature sizes, m.
+    sizes: Vec<f64>,
+    /// Nominal variation values.
+    variations: Vec<f64>,
+    /// Features the measures read: their world poses are computed once per sample.
+    measured: Vec<usize>,
+    /// Per input: whether it changes any result (false for the location tolerances of a drilled
+    /// feature, superseded by the tool): dead inputs are not drawn and stay at their mean.
+    pub live: Vec<bool>,
+}
+
+/// Where one input's value goes, resolved at prepare time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Op {
+    /// Adds to the flat deviation array at `feature * 6 + k` (k 0..2 rotation, 3..5 translation).
+    Dev(usize),
+    /// Adds to a feature's size.
+    Size(usize),
+    /// Adds to a variation source's value.
+    Variation(usize),
+    /// Sets a float drive.
+    Float(usize),
+    /// Read elsewhere (position bonus, drill process) or superseded.
+    None,
 }
 
 /// Per-batch working memory of the evaluation.
@@ -443,10 +475,13 @@ pub struct Scratch {
     /// Input values of the current sample.
     pub values: Vec<f64>,
     dev: Vec<[f64; 6]>,
-    deviated: Vec<bool>,
     size: Vec<f64>,
     frame: Vec<Pose>,
     part: Vec<Pose>,
+    /// Whether each part pose is still the identity (skips products in drill steps).
+    part_identity: Vec<bool>,
+    /// World poses of the measured features, after the steps.
+    world: Vec<Pose>,
     variation: Vec<f64>,
     float: Vec<f64>,
     pts_a: Vec<Vector3<f64>>,
@@ -537,9 +572,41 @@ fn drf(
     Ok(Pose::from_matrix_unchecked(rot, origin))
 }
 
+/// Features whose world pose a measure reads.
+fn measure_reads(kind: &MeasureKind) -> Vec<usize> {
+    match kind {
+        MeasureKind::Distance { from, to, .. } | MeasureKind::Angle { from, to, .. } => {
+            vec![*from, *to]
+        }
+        MeasureKind::Gap { outer, inner, .. } => vec![*outer, *inner],
+        MeasureKind::TrackMisalignment { tracks, .. } => tracks.to_vec(),
+        MeasureKind::TrackAngle { track, .. } => vec![*track],
+        MeasureKind::AssemblingDiameter { roller, track, .. }
+        | MeasureKind::Interference { roller, track, .. } => vec![*roller, *track],
+        MeasureKind::Clearance { .. } | MeasureKind::Variation { .. } => vec![],
+    }
+}
+
 impl Assembly {
     /// Compute the derived look-ups; call once after building or changing the plan.
     pub fn prepare(&mut self) {
+        let nf = self.features.len();
+        let mut drilled_at = vec![None; nf];
+        for (k, st) in self.steps.iter().enumerate() {
+            if let Step::Drill { feature, .. } = st {
+                drilled_at[*feature] = Some(k);
+            }
+        }
+        // A drilled feature's earlier frame matters only if a step before its drill reads it.
+        let read_before_drill: Vec<bool> = (0..nf)
+            .map(|i| match drilled_at[i] {
+                None => true,
+                Some(k) => self.steps[..k]
+                    .iter()
+                    .any(|st| self.step_reads(st).contains(&i)),
+            })
+            .collect();
+        let drilled: Vec<bool> = drilled_at.iter().map(Option::is_some).collect();
         let mut twist = Vec::new();
         for (vi, v) in self.variations.iter().enumerate() {
             if let Variation::Twist {
@@ -550,22 +617,105 @@ impl Assembly {
                     .features
                     .iter()
                     .enumerate()
-                    .filter(|(_, f)| f.part == *part)
+                    .filter(|(i, f)| f.part == *part && read_before_drill[*i])
                     .map(|(i, f)| (i, (f.frame.trans() - origin).dot(axis)))
                     .collect();
                 twist.push((vi, members));
             }
         }
-        let mut drilled = vec![false; self.features.len()];
-        for s in &self.steps {
-            if let Step::Drill { feature, .. } = s {
-                drilled[*feature] = true;
+        let mut ops = Vec::with_capacity(self.inputs.len());
+        let mut bonus = Vec::new();
+        let mut live = Vec::with_capacity(self.inputs.len());
+        let mut has_dev = vec![false; nf];
+        let mut rotates = vec![false; nf];
+        for (k, input) in self.inputs.iter().enumerate() {
+            let (op, alive) = match input.effect {
+                Effect::Translate { feature, .. } | Effect::Rotate { feature, .. }
+                    if drilled[feature] =>
+                {
+                    (Op::None, false)
+                }
+                Effect::PositionBonus { feature, .. } if drilled[feature] => (Op::None, false),
+                Effect::Translate { feature, axis } => {
+                    has_dev[feature] = true;
+                    (Op::Dev(feature * 6 + 3 + axis), true)
+                }
+                Effect::Rotate { feature, axis } => {
+                    has_dev[feature] = true;
+                    rotates[feature] = true;
+                    (Op::Dev(feature * 6 + axis), true)
+                }
+                Effect::PositionBonus { feature, .. } => {
+                    has_dev[feature] = true;
+                    bonus.push((k, input.effect));
+                    (Op::None, true)
+                }
+                Effect::Size { feature } => (Op::Size(feature), true),
+                Effect::Variation { variation } => (Op::Variation(variation), true),
+                Effect::Float { slot } => (Op::Float(slot), true),
+                Effect::Process => (Op::None, true),
+            };
+            ops.push(op);
+            live.push(alive);
+        }
+        let deviated: Vec<(usize, bool)> = (0..nf)
+            .filter(|&i| has_dev[i])
+            .map(|i| (i, rotates[i]))
+            .collect();
+        let twisted: Vec<bool> = {
+            let mut t = vec![false; nf];
+            for (_, members) in &twist {
+                for &(i, _) in members {
+                    t[i] = true;
+                }
+            }
+            t
+        };
+        let reset = (0..nf)
+            .filter(|&i| !has_dev[i] && (twisted[i] || drilled[i]))
+            .collect();
+        let mut measured = Vec::new();
+        for m in &self.measures {
+            for i in measure_reads(&m.kind) {
+                if !measured.contains(&i) {
+                    measured.push(i);
+                }
             }
         }
         self.derived = Derived {
             twist_members: twist,
-            drilled,
+            ops,
+            bonus,
+            deviated,
+            reset,
+            sizes: self.features.iter().map(|f| f.size).collect(),
+            variations: self.variations.iter().map(Variation::nominal).collect(),
+            measured,
+            live,
         };
+    }
+
+    /// Features whose frame a step reads (before it writes anything).
+    fn step_reads(&self, step: &Step) -> Vec<usize> {
+        match step {
+            Step::Fixed { .. } => vec![],
+            Step::Locate {
+                datums,
+                targets,
+                floats,
+                ..
+            } => {
+                let mut v: Vec<usize> = datums.iter().chain(targets).flatten().copied().collect();
+                for fl in floats.iter().flatten() {
+                    if let FloatKind::Slot { slot, .. } = fl.kind {
+                        v.push(slot);
+                    }
+                }
+                v
+            }
+            Step::BestFit { pairs, .. } => pairs.iter().flat_map(|&(a, b)| [a, b]).collect(),
+            Step::Drill { through, .. } => vec![*through],
+        }
     }
 
     /// Working memory for one batch.
@@ -574,10 +724,11 @@ impl Assembly {
         Scratch {
             values: vec![0.0; self.inputs.len()],
             dev: vec![[0.0; 6]; nf],
-            deviated: vec![false; nf],
             size: vec![0.0; nf],
             frame: self.features.iter().map(|f| f.frame).collect(),
             part: vec![Pose::identity(); self.parts.len()],
+            part_identity: vec![true; self.parts.len()],
+            world: self.features.iter().map(|f| f.frame).collect(),
             variation: self.variations.iter().map(|v| v.nominal()).collect(),
             float: vec![0.5; self.float_slots],
             pts_a: Vec::with_capacity(8),
@@ -588,8 +739,14 @@ impl Assembly {
     /// Draw the input values of one sample into `scratch.values`.
     #[inline]
     pub fn draw(&self, rng: &mut ChaCha8Rng, scratch: &mut Scratch) {
-        for (v, input) in scratch.values.iter_mut().zip(&self.inputs) {
-            *v = input.dist.sample(rng);
+        let live = &self.derived.live;
+        for ((v, input), &alive) in scratch.values.iter_mut().zip(&self.inputs).zip(live) {
+            // Superseded inputs (tolerances of drilled features) change no result: not drawn.
+            *v = if alive {
+                input.dist.sample(rng)
+            } else {
+                input.dist.mean()
+            };
         }
     }
 
@@ -630,61 +787,55 @@ impl Assembly {
     /// (len = measures).
     pub fn evaluate(&self, scratch: &mut Scratch, out: &mut [f64]) -> Result<(), EvalError> {
         let s = scratch;
-        for (i, f) in self.features.iter().enumerate() {
-            s.size[i] = f.size;
-            s.dev[i] = [0.0; 6];
-            s.deviated[i] = false;
-        }
-        for (i, v) in self.variations.iter().enumerate() {
-            s.variation[i] = v.nominal();
-        }
+        let d = &self.derived;
+        s.size.copy_from_slice(&d.sizes);
+        s.variation.copy_from_slice(&d.variations);
         // A part not yet placed sits at its drawn position (its jig).
-        for p in s.part.iter_mut() {
+        for (p, id) in s.part.iter_mut().zip(s.part_identity.iter_mut()) {
             *p = Pose::identity();
+            *id = true;
         }
-        // Sizes and variations first (position bonus reads sizes).
-        for (input, &x) in self.inputs.iter().zip(&s.values) {
-            match input.effect {
-                Effect::Size { feature } => s.size[feature] += x,
-                Effect::Variation { variation } => s.variation[variation] += x,
-                Effect::Float { slot } => s.float[slot] = x,
-                _ => {}
+        for &(i, _) in &d.deviated {
+            s.dev[i] = [0.0; 6];
+        }
+        for &i in &d.reset {
+            s.frame[i] = self.features[i].frame;
+        }
+        {
+            let dev = s.dev.as_flattened_mut();
+            for (op, &x) in d.ops.iter().zip(&s.values) {
+                match *op {
+                    Op::Dev(k) => dev[k] += x,
+                    Op::Size(f) => s.size[f] += x,
+                    Op::Variation(v) => s.variation[v] += x,
+                    Op::Float(slot) => s.float[slot] = x,
+                    Op::None => {}
+                }
             }
         }
-        for (input, &x) in self.inputs.iter().zip(&s.values) {
-            match input.effect {
-                Effect::Translate { feature, axis } => {
-                    s.dev[feature][3 + axis] += x;
-                    s.deviated[feature] = true;
-                }
-                Effect::Rotate { feature, axis } => {
-                    s.dev[feature][axis] += x;
-                    s.deviated[feature] = true;
-                }
-                Effect::PositionBonus {
-                    feature,
-                    axis,
-                    zone,
-                    condition_size,
-                    sign,
-                } => {
-                    let bonus = (sign * (s.size[feature] - condition_size)).max(0.0);
-                    s.dev[feature][3 + axis] += x * (zone + bonus) / zone;
-                    s.deviated[feature] = true;
-                }
-                _ => {}
+        // Position bonus reads the sampled sizes.
+        for &(k, effect) in &d.bonus {
+            if let Effect::PositionBonus {
+                feature,
+                axis,
+                zone,
+                condition_size,
+                sign,
+            } = effect
+            {
+                let bonus = (sign * (s.size[feature] - condition_size)).max(0.0);
+                s.dev[feature][3 + axis] += s.values[k] * (zone + bonus) / zone;
             }
         }
-        for (i, f) in self.features.iter().enumerate() {
-            s.frame[i] = if s.deviated[i] && !self.derived.drilled[i] {
-                let d = s.dev[i];
-                let local = Pose::from_rotation_vector(
-                    &Vector3::new(d[0], d[1], d[2]),
-                    Vector3::new(d[3], d[4], d[5]),
-                );
-                f.frame * local
+        for &(i, rotates) in &d.deviated {
+            let f = &self.features[i].frame;
+            let dv = &s.dev[i];
+            let t = Vector3::new(dv[3], dv[4], dv[5]);
+            s.frame[i] = if rotates {
+                *f * Pose::from_rotation_vector(&Vector3::new(dv[0], dv[1], dv[2]), t)
             } else {
-                f.frame
+                // A pure translation in the feature frame: f * (I, t) = (R, R t + p).
+                Pose::from_matrix_unchecked(*f.rot(), f.rot() * t + f.trans())
             };
         }
         // Twist: a feature at nominal station y along the axis turns by rate * y about the axis.
@@ -705,7 +856,10 @@ impl Assembly {
         }
         for step in &self.steps {
             match step {
-                Step::Fixed { part } => s.part[*part] = Pose::identity(),
+                Step::Fixed { part } => {
+                    s.part[*part] = Pose::identity();
+                    s.part_identity[*part] = true;
+                }
                 Step::Locate {
                     part,
                     datums,
@@ -731,7 +885,10 @@ impl Assembly {
                             tcw.as_mut().unwrap_or(&mut tbw)
                         };
                         let shift = self.float_offset(s, fl, target_pose.rot());
-                        *target_pose = Pose::from_translation(shift) * *target_pose;
+                        *target_pose = Pose::from_matrix_unchecked(
+                            *target_pose.rot(),
+                            target_pose.trans() + shift,
+                        );
                     }
                     let taw = self.world(s, ta);
                     let target = drf(
@@ -747,6 +904,7 @@ impl Assembly {
                         true,
                     )?;
                     s.part[*part] = target * mine.inverse();
+                    s.part_identity[*part] = false;
                 }
                 Step::BestFit { part, pairs } => {
                     s.pts_a.clear();
@@ -758,21 +916,33 @@ impl Assembly {
                     }
                     s.part[*part] =
                         best_fit(&s.pts_a, &s.pts_b, None).map_err(|e| EvalError(e.to_string()))?;
+                    s.part_identity[*part] = false;
                 }
                 Step::Drill {
                     feature,
                     through,
                     process,
                 } => {
-                    let tool_world = s.part[self.features[*through].part] * s.frame[*through];
-                    let mut local = s.part[self.features[*feature].part].inverse() * tool_world;
+                    let tool_world = self.world(s, *through);
+                    let host = self.features[*feature].part;
+                    let mut local = if s.part_identity[host] {
+                        tool_world
+                    } else {
+                        s.part[host].inverse() * tool_world
+                    };
                     if let Some([ix, iy]) = process {
                         let shift = Vector3::new(s.values[*ix], s.values[*iy], 0.0);
-                        local = local * Pose::from_translation(shift);
+                        local = Pose::from_matrix_unchecked(
+                            *local.rot(),
+                            local.rot() * shift + local.trans(),
+                        );
                     }
                     s.frame[*feature] = local;
                 }
             }
+        }
+        for &i in &self.derived.measured {
+            s.world[i] = self.world(s, i);
         }
         for (m, o) in self.measures.iter().zip(out.iter_mut()) {
             *o = self.measure(s, &m.kind)?;
@@ -813,11 +983,18 @@ impl Assembly {
 
     /// Roller-to-track misfit along `normal`, m (the pretension's position term).
     fn misfit(&self, s: &Scratch, roller: usize, track: usize, normal: &Vector3<f64>) -> f64 {
-        (self.world(s, roller).trans() - self.world(s, track).trans()).dot(normal)
+        (s.world[roller].trans() - s.world[track].trans()).dot(normal)
     }
 
+    /// World pose of feature `i` with the current part poses.
+    #[inline]
     fn world(&self, s: &Scratch, i: usize) -> Pose {
-        s.part[self.features[i].part] * s.frame[i]
+        let p = self.features[i].part;
+        if s.part_identity[p] {
+            s.frame[i]
+        } else {
+            s.part[p] * s.frame[i]
+        }
     }
 
     fn measure(&self, s: &Scratch, kind: &MeasureKind) -> Result<f64, EvalError> {
@@ -826,10 +1003,10 @@ impl Assembly {
                 from,
                 to,
                 direction,
-            } => (self.world(s, *to).trans() - self.world(s, *from).trans()).dot(direction),
+            } => (s.world[*to].trans() - s.world[*from].trans()).dot(direction),
             MeasureKind::Angle { from, to, about } => {
-                let a = self.world(s, *from).rot().column(2).into_owned();
-                let b = self.world(s, *to).rot().column(2).into_owned();
+                let a = s.world[*from].rot().column(2).into_owned();
+                let b = s.world[*to].rot().column(2).into_owned();
                 a.cross(&b).dot(about).atan2(a.dot(&b))
             }
             MeasureKind::Clearance { outer, inner } => s.size[*outer] - s.size[*inner],
@@ -838,8 +1015,7 @@ impl Assembly {
                 inner,
                 direction,
             } => {
-                let d =
-                    (self.world(s, *inner).trans() - self.world(s, *outer).trans()).dot(direction);
+                let d = (s.world[*inner].trans() - s.world[*outer].trans()).dot(direction);
                 0.5 * (s.size[*outer] - s.size[*inner]) - d.abs()
             }
             MeasureKind::TrackMisalignment {
@@ -851,7 +1027,7 @@ impl Assembly {
                 let delta = |st: f64| -> Result<f64, EvalError> {
                     let mut pts = [Vector3::zeros(); 4];
                     for (k, &t) in tracks.iter().enumerate() {
-                        let w = self.world(s, t);
+                        let w = s.world[t];
                         pts[k] = w.trans() + w.rot().column(0) * st;
                     }
                     let others = match which {
@@ -867,7 +1043,7 @@ impl Assembly {
                     )
                     .map_err(|e| EvalError(e.to_string()))?;
                     // Orient the plane normal with the first track's normal.
-                    let nz = self.world(s, tracks[0]).rot().column(2).into_owned();
+                    let nz = s.world[tracks[0]].rot().column(2).into_owned();
                     let sign = if plane.normal().dot(&nz) < 0.0 {
                         -1.0
                     } else {
@@ -883,7 +1059,7 @@ impl Assembly {
                 }
             }
             MeasureKind::TrackAngle { track, normal } => {
-                let x = self.world(s, *track).rot().column(0).into_owned();
+                let x = s.world[*track].rot().column(0).into_owned();
                 x.dot(normal).clamp(-1.0, 1.0).asin()
             }
             MeasureKind::Variation { variation } => s.variation[*variation],

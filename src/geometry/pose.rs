@@ -208,10 +208,13 @@ impl Mul for Pose {
 /// `t < 1e-4`, where the truncation error is below 1e-27.
 pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
-    let (a, b) = if t2 < 1e-8 {
+    // Tolerance deviations are 1e-5..1e-2 rad: below 0.01 rad the series of sin(t)/t and
+    // (1 - cos t)/t^2 to t^6 is exact to 3e-22 (next terms t^8/9! and t^8/10!), and needs no
+    // libm call.
+    let (a, b) = if t2 < 1e-4 {
         (
-            1.0 - t2 / 6.0 * (1.0 - t2 / 20.0),
-            0.5 - t2 / 24.0 * (1.0 - t2 / 30.0),
+            1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)),
+            0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)),
         )
     } else {
         let t = t2.sqrt();
@@ -337,13 +340,20 @@ mod tests {
         assert!(rel(p.angle(), w.norm()) < 1e-15);
     }
 
-    // The series branch (t < 1e-4) and the trig branch agree at the switch point.
+    // The series branch (t < 0.01) and the trig branch agree at the switch point, and the
+    // series matches the trigonometric Rodrigues formula across the tolerance range.
     #[test]
     fn series_and_trig_branches_agree() {
         let axis = Vector3::new(1.0, 2.0, -2.0) / 3.0;
-        let below = exp_so3(&(axis * (1e-4 * (1.0 - 1e-12))));
-        let above = exp_so3(&(axis * (1e-4 * (1.0 + 1e-12))));
+        let below = exp_so3(&(axis * (1e-2 * (1.0 - 1e-14))));
+        let above = exp_so3(&(axis * (1e-2 * (1.0 + 1e-14))));
         assert!((below - above).amax() < 1e-15);
+        let unit = Unit::new_normalize(axis);
+        for &t in &[3e-5, 1e-4, 1e-3, 4e-3, 9.9e-3] {
+            let r = exp_so3(&(axis * t));
+            let expect = Rotation3::from_axis_angle(&unit, t);
+            assert!((r - expect.matrix()).amax() < 4e-16, "t = {t}");
+        }
     }
 
     #[test]
