@@ -152,7 +152,7 @@ fn summary_json_snapshot() {
 }
 
 const PINNED_MEAN_BITS: u64 = 4557746211199160162; // 4.994906319706167e-4 m
-const PINNED_SIGMA_BITS: u64 = 4540861894276174268; // 3.887589519294433e-5 m
+const PINNED_SIGMA_BITS: u64 = 4540861894276174267; // 3.8875895192944325e-5 m (two-pass block moments; 1 ulp from the streaming update)
 
 #[test]
 fn run_reports_capability_pretension_and_jam_probability() {

@@ -21,6 +21,10 @@ use crate::stats::{Moments, PooledWithin, QuantileSketch};
 /// wave's per-batch results (and sink rows) small.
 const WAVE_BATCHES_PER_THREAD: usize = 4;
 
+/// Samples per statistics chunk of a batch: the chunk's outputs (a few tens of kB) stay in cache
+/// between sampling and the column passes.
+const CHUNK: usize = 256;
+
 /// A model the runner can sample: one call of [`SampleModel::sample`] is one Monte Carlo sample.
 pub trait SampleModel: Sync {
     /// Working memory of one batch (solver buffers), allocated once per batch.
@@ -140,52 +144,81 @@ impl<M: SampleModel> Plan<'_, M> {
         let n = (range.end - range.start) as usize;
         let mut rng = batch_rng(self.seed, b);
         let mut scratch = self.model.scratch();
-        let mut rows = vec![f64::NAN; if self.keep_rows { n * k } else { k }];
+        // Samples are produced in chunks; each chunk's statistics are taken column by column
+        // (two-pass block moments, no division per sample) and merged in chunk order.
+        let chunk = CHUNK.min(n.max(1));
+        let mut rows = vec![f64::NAN; if self.keep_rows { n * k } else { chunk * k }];
+        let mut class_of = vec![NO_EVENT; chunk];
+        let mut col = vec![0.0; chunk];
         let mut classes: Vec<[Moments; 3]> = vec![Default::default(); k];
         let mut events = EventCounts::default();
         let mut bad_event = None;
-        for i in 0..n {
-            let out = if self.keep_rows {
-                &mut rows[i * k..(i + 1) * k]
+        let mut start = 0;
+        while start < n {
+            let len = chunk.min(n - start);
+            let block = if self.keep_rows {
+                &mut rows[start * k..(start + len) * k]
             } else {
-                &mut rows[..]
+                &mut rows[..len * k]
             };
-            self.model.sample(&mut rng, &mut scratch, out);
-            let class = match self.event {
-                None => NO_EVENT,
-                Some(e) => {
-                    let y = out[e];
-                    if y == 0.0 {
-                        events.trials += 1;
-                        NO_EVENT
-                    } else if y == 1.0 {
-                        events.trials += 1;
-                        events.events += 1;
-                        EVENT
-                    } else {
-                        events.unknown += 1;
-                        if !y.is_nan() && bad_event.is_none() {
-                            bad_event = Some((range.start + i as u64, y));
+            for (i, out) in block.chunks_exact_mut(k).enumerate() {
+                self.model.sample(&mut rng, &mut scratch, out);
+                class_of[i] = match self.event {
+                    None => NO_EVENT,
+                    Some(e) => {
+                        let y = out[e];
+                        if y == 0.0 {
+                            events.trials += 1;
+                            NO_EVENT
+                        } else if y == 1.0 {
+                            events.trials += 1;
+                            events.events += 1;
+                            EVENT
+                        } else {
+                            events.unknown += 1;
+                            if !y.is_nan() && bad_event.is_none() {
+                                bad_event = Some((range.start + (start + i) as u64, y));
+                            }
+                            UNKNOWN
                         }
-                        UNKNOWN
+                    }
+                };
+            }
+            let mut count = [0usize; 3];
+            for &c in &class_of[..len] {
+                count[c] += 1;
+            }
+            let block = &*block;
+            for j in 0..k {
+                let (lsl, usl) = (self.lsl[j], self.usl[j]);
+                let sketch = &mut wave.sketches[j];
+                let (mut below, mut above) = (0u64, 0u64);
+                for i in 0..len {
+                    let x = block[i * k + j];
+                    sketch.push(x);
+                    // Comparisons with NaN are false; infinities are non-finite, not out of spec.
+                    if x.is_finite() {
+                        below += u64::from(x < lsl);
+                        above += u64::from(x > usl);
                     }
                 }
-            };
-            let per_output = out
-                .iter()
-                .zip(classes.iter_mut())
-                .zip(wave.sketches.iter_mut())
-                .zip(self.lsl.iter().zip(&self.usl))
-                .zip(wave.below.iter_mut().zip(wave.above.iter_mut()));
-            for ((((&x, cls), sketch), (&lsl, &usl)), (below, above)) in per_output {
-                cls[class].push(x);
-                sketch.push(x);
-                // Comparisons with NaN are false; infinities are non-finite, not out of spec.
-                if x.is_finite() {
-                    *below += u64::from(x < lsl);
-                    *above += u64::from(x > usl);
+                wave.below[j] += below;
+                wave.above[j] += above;
+                for (c, &cnt) in count.iter().enumerate() {
+                    if cnt == 0 {
+                        continue;
+                    }
+                    let mut m = 0;
+                    for i in 0..len {
+                        if class_of[i] == c {
+                            col[m] = block[i * k + j];
+                            m += 1;
+                        }
+                    }
+                    classes[j][c].merge(&Moments::from_slice(&col[..m]));
                 }
             }
+            start += len;
         }
         let outputs = classes
             .into_iter()

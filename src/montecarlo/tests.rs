@@ -282,14 +282,16 @@ fn value_stability_seed_42() {
     let p = run_toy(&RunSettings::new(42, 100_000), None).unwrap();
     let m = p.moments(0).unwrap();
     assert_eq!(m.count(), 100_000);
-    // Mean 0.009998522647835628 (its MC standard error is sqrt(30/1e5) = 0.017).
+    // Mean 0.009998522647836516 (its MC standard error is sqrt(30/1e5) = 0.017). The batch
+    // statistics are two-pass block moments over chunks of 256 samples (before: a streaming
+    // update per sample, which gave ...835628, 1e-13 relative away).
     assert_eq!(
         m.mean().to_bits(),
-        0x3f84_7a1a_fe3f_0400,
+        0x3f84_7a1a_fe3f_0600,
         "mean {:e}",
         m.mean()
     );
-    assert_eq!(m.mean(), 0.009998522647835628);
+    assert_eq!(m.mean(), 0.009998522647836516);
 }
 
 #[test]

@@ -108,6 +108,66 @@ impl Moments {
         }
     }
 
+    /// The moments of a block of samples in two passes (the Monte Carlo runner's batch path):
+    /// the mean of `x - shift` first, then the central sums about it, each pass in four
+    /// interleaved accumulators (fixed order, so the bits depend only on `xs`), with the
+    /// first-pass mean corrected by the second pass's residual sum. No division per sample.
+    /// Non-finite samples are counted and skipped; min/max keep the first of equal values.
+    pub fn from_slice(xs: &[f64]) -> Moments {
+        let mut m = Moments::new();
+        let Some(first) = xs.iter().position(|x| x.is_finite()) else {
+            m.non_finite = xs.len() as u64;
+            return m;
+        };
+        let shift = xs[first];
+        let mut n = 0u64;
+        let mut sum = [0.0f64; 4];
+        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+        for (i, &x) in xs.iter().enumerate() {
+            if x.is_finite() {
+                n += 1;
+                sum[i & 3] += x - shift;
+                if x < lo {
+                    lo = x;
+                }
+                if x > hi {
+                    hi = x;
+                }
+            }
+        }
+        let nf = n as f64;
+        let mean0 = ((sum[0] + sum[1]) + (sum[2] + sum[3])) / nf;
+        let mut s = [[0.0f64; 4]; 4];
+        for (i, &x) in xs.iter().enumerate() {
+            if x.is_finite() {
+                let d = (x - shift) - mean0;
+                let d2 = d * d;
+                let l = &mut s[i & 3];
+                l[0] += d;
+                l[1] += d2;
+                l[2] += d2 * d;
+                l[3] += d2 * d2;
+            }
+        }
+        let tot = |k: usize| (s[0][k] + s[1][k]) + (s[2][k] + s[3][k]);
+        let (s1, s2, s3, s4) = (tot(0), tot(1), tot(2), tot(3));
+        // Central sums about the corrected mean mean0 + c (c is rounding-sized).
+        let c = s1 / nf;
+        let m2 = s2 - s1 * c;
+        let m3 = s3 - 3.0 * c * s2 + c * c * (3.0 * s1 - nf * c);
+        let m4 = s4 - 4.0 * c * s3 + c * c * (6.0 * s2 - 4.0 * c * s1 + nf * c * c);
+        m.n = n;
+        m.non_finite = xs.len() as u64 - n;
+        m.shift = shift;
+        m.mean = mean0 + c;
+        m.m2 = m2.max(0.0);
+        m.m3 = m3;
+        m.m4 = m4.max(0.0);
+        m.min = lo;
+        m.max = hi;
+        m
+    }
+
     /// Merges `other` into `self` (Pébay 2008, eq. 2.1-2.3). Floating-point results depend on the
     /// merge order; merge batch partials in batch order for reproducible bits.
     pub fn merge(&mut self, other: &Moments) {
@@ -319,6 +379,43 @@ mod tests {
             v2 += if2 * if2;
         }
         ((v1 / n / n).sqrt(), (v2 / n / n).sqrt())
+    }
+
+    // The two-pass block path against the streaming update and the textbook two-pass
+    // definitions, on a skewed sample far from zero with non-finite values mixed in.
+    #[test]
+    fn block_two_pass_matches_streaming() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut xs: Vec<f64> = (0..1001)
+            .map(|_| 0.1234 + 1e-5 * rng.sample::<f64, _>(Exp1))
+            .collect();
+        xs[7] = f64::NAN;
+        xs[500] = f64::INFINITY;
+        let block = Moments::from_slice(&xs);
+        let mut stream = Moments::new();
+        xs.iter().for_each(|&x| stream.push(x));
+        assert_eq!(block.count(), 999);
+        assert_eq!(block.non_finite(), 2);
+        assert_eq!(block.min(), stream.min());
+        assert_eq!(block.max(), stream.max());
+        let finite: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+        let (mean, var, g1, g2) = two_pass(&finite);
+        assert!(rel(block.mean(), mean) < 1e-15);
+        assert!(rel(block.variance(), var) < 1e-12);
+        assert!(rel(block.variance(), stream.variance()) < 1e-12);
+        // Exponential: skewness 2, excess kurtosis 6 in the population; here the sample's own.
+        assert!(rel(block.skewness(), g1) < 1e-10);
+        assert!(rel(block.excess_kurtosis(), g2) < 1e-10);
+        // Merging blocks equals the block of the whole (up to rounding).
+        let mut merged = Moments::from_slice(&xs[..300]);
+        merged.merge(&Moments::from_slice(&xs[300..]));
+        assert_eq!(merged.count(), 999);
+        assert!(rel(merged.variance(), var) < 1e-12);
+        assert!(rel(merged.skewness(), g1) < 1e-10);
+        // Empty and all-non-finite blocks.
+        assert_eq!(Moments::from_slice(&[]).count(), 0);
+        let nan = Moments::from_slice(&[f64::NAN, f64::NAN]);
+        assert_eq!((nan.count(), nan.non_finite()), (0, 2));
     }
 
     #[test]
