@@ -56,6 +56,7 @@ fn fowler() -> &'static (StudyResult, SweepResult) {
             samples_per_s: 2e4,
             threads: 1,
             date: "2026-12-13T00:00:00Z".into(),
+            peak_rss_bytes: None,
         };
         let result =
             flapstack::study::run::finish(&study, &partial, asm.study.confidence, prov, timing)

@@ -14,6 +14,7 @@ macro_rules! outln {
 mod args;
 mod check;
 mod run;
+mod schema;
 mod solve;
 mod sweep;
 
@@ -47,6 +48,12 @@ enum Command {
     /// Design procedure (paper Fig. 6): max actuator force over misalignment x stiffness, with
     /// the exact feasibility boundary per actuator limit; writes sweep.svg and sweep.csv.
     Sweep(sweep::SweepArgs),
+    /// Print the JSON Schema (draft 2020-12) of the assembly file format, for editors and
+    /// validators.
+    Schema(schema::SchemaArgs),
+    /// Print a TOML assembly file as JSON (the same document; `.json` files are read like
+    /// `.toml` files everywhere).
+    Convert(schema::ConvertArgs),
 }
 
 /// Run the command line; the exit code is non-zero on any failure.
@@ -58,6 +65,8 @@ pub fn run() -> Result<ExitCode> {
         Command::Merge(a) => run::merge(a),
         Command::Solve(a) => solve::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Schema(a) => schema::schema(a),
+        Command::Convert(a) => schema::convert(a),
     }
 }
 

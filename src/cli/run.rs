@@ -120,6 +120,21 @@ fn provenance(file: &AssemblyFile) -> Provenance<'_> {
     }
 }
 
+/// Peak resident set size of this process so far, bytes: `VmHWM` of `/proc/self/status`
+/// (Linux; `None` elsewhere or when it cannot be read).
+fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
 fn now_utc() -> String {
     // Seconds since the epoch as a civil UTC date (proleptic Gregorian), no dependency.
     let secs = std::time::SystemTime::now()
@@ -223,6 +238,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         samples_per_s: samples as f64 / elapsed.max(1e-9),
         threads,
         date: now_utc(),
+        peak_rss_bytes: None,
     };
     let mut result = finish(
         &study,
@@ -249,6 +265,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         )?;
         result.rare_event = Some(ev);
     }
+    result.timing.peak_rss_bytes = peak_rss_bytes();
     report(&file, &result, &dir, files)
 }
 
@@ -314,14 +331,16 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
         samples_per_s: 0.0,
         threads: 1,
         date: now_utc(),
+        peak_rss_bytes: None,
     };
-    let result = finish(
+    let mut result = finish(
         &study,
         &merged,
         study.assembly.study.confidence,
         provenance(&file),
         timing,
     )?;
+    result.timing.peak_rss_bytes = peak_rss_bytes();
     let dir = super::report_dir(&a.out, &file.name);
     report(&file, &result, &dir, Vec::new())
 }
@@ -355,9 +374,14 @@ fn report(
 /// The terminal summary: capability table, pretension, jam probability.
 fn terminal(r: &StudyResult) -> String {
     let mut out = String::new();
+    let rss = r
+        .timing
+        .peak_rss_bytes
+        .map(|b| format!(", peak RSS {:.1} MiB", b as f64 / 1_048_576.0))
+        .unwrap_or_default();
     outln!(
         out,
-        "{}: {} samples, seed {} ({:.2} s, {:.3e} samples/s on {} threads)",
+        "{}: {} samples, seed {} ({:.2} s, {:.3e} samples/s on {} threads{rss})",
         r.assembly,
         r.samples,
         r.seed,

@@ -17,8 +17,9 @@ use toml::Spanned;
 use super::error::{InputError, InputWarning, Source, nearest};
 use super::quantity::quantity;
 use super::raw::{
+    FEATURE_KINDS, MATERIAL_CONDITIONS, MEASURE_KINDS, MISALIGNMENT_OUTPUTS, MOVE_KINDS,
     RawFeature, RawMeasure, RawMove, RawPart, RawPretension, RawStudy, RawTolerance, RawVariation,
-    SDir, SValue,
+    SDir, SValue, TOLERANCE_KINDS, VARIATION_KINDS,
 };
 use crate::assembly::distribution::{Dist, Shape};
 use crate::assembly::model::{
@@ -257,13 +258,17 @@ impl<'a> Ctx<'a> {
             "roller" => FeatureKind::Roller,
             "point" => FeatureKind::Point,
             other => {
-                let hint = nearest(
-                    other,
-                    ["plane", "hole", "pin", "slot", "track", "roller", "point"],
-                )
-                .map(|s| format!(" (did you mean `{s}`?)"))
-                .unwrap_or_default();
-                return Err(self.src.error(&f.kind.span(), &format!("{field}.kind"), format!("unknown feature kind `{other}`{hint}; valid: plane, hole, pin, slot, track, roller, point")));
+                let hint = nearest(other, FEATURE_KINDS.iter().copied())
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(self.src.error(
+                    &f.kind.span(),
+                    &format!("{field}.kind"),
+                    format!(
+                        "unknown feature kind `{other}`{hint}; valid: {}",
+                        FEATURE_KINDS.join(", ")
+                    ),
+                ));
             }
         };
         let full = format!("{pname}.{}", f.name.get_ref());
@@ -526,7 +531,8 @@ impl<'a> Ctx<'a> {
                                 &sp,
                                 &format!("{field}.modifier"),
                                 format!(
-                                    "unknown material condition `{other}`; valid: rfs, mmc, lmc"
+                                    "unknown material condition `{other}`; valid: {}",
+                                    MATERIAL_CONDITIONS.join(", ")
                                 ),
                             ));
                         }
@@ -615,13 +621,17 @@ impl<'a> Ctx<'a> {
                 );
             }
             other => {
-                let hint = nearest(
-                    other,
-                    ["size", "position", "profile", "orientation", "flatness"],
-                )
-                .map(|s| format!(" (did you mean `{s}`?)"))
-                .unwrap_or_default();
-                return Err(self.src.error(&tr.kind.span(), &format!("{field}.kind"), format!("unknown tolerance kind `{other}`{hint}; valid: size, position, profile, orientation, flatness")));
+                let hint = nearest(other, TOLERANCE_KINDS.iter().copied())
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(self.src.error(
+                    &tr.kind.span(),
+                    &format!("{field}.kind"),
+                    format!(
+                        "unknown tolerance kind `{other}`{hint}; valid: {}",
+                        TOLERANCE_KINDS.join(", ")
+                    ),
+                ));
             }
         }
         Ok(())
@@ -746,7 +756,10 @@ impl<'a> Ctx<'a> {
                 return Err(self.src.error(
                     &v.kind.span(),
                     &format!("{field}.kind"),
-                    format!("unknown variation kind `{other}`; valid: twist, scalar"),
+                    format!(
+                        "unknown variation kind `{other}`; valid: {}",
+                        VARIATION_KINDS.join(", ")
+                    ),
                 ));
             }
         };
@@ -1133,13 +1146,16 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
             })
         }
         other => {
-            let hint = nearest(other, ["fixed", "locate", "best_fit", "drill"])
+            let hint = nearest(other, MOVE_KINDS.iter().copied())
                 .map(|s| format!(" (did you mean `{s}`?)"))
                 .unwrap_or_default();
             Err(ctx.src.error(
                 &m.kind.span(),
                 &format!("{field}.kind"),
-                format!("unknown move kind `{other}`{hint}; valid: fixed, locate, best_fit, drill"),
+                format!(
+                    "unknown move kind `{other}`{hint}; valid: {}",
+                    MOVE_KINDS.join(", ")
+                ),
             ))
         }
     }
@@ -1393,7 +1409,10 @@ fn build_measure(
                     return Err(ctx.src.error(
                         &m.output.as_ref().unwrap().span(),
                         &format!("{field}.output"),
-                        format!("unknown output `{o}`; valid: angle, offset"),
+                        format!(
+                            "unknown output `{o}`; valid: {}",
+                            MISALIGNMENT_OUTPUTS.join(", ")
+                        ),
                     ));
                 }
             };
@@ -1431,16 +1450,8 @@ fn build_measure(
             MeasureKind::Variation { variation: vi }
         }
         other => {
-            let valid = [
-                "distance",
-                "angle",
-                "clearance",
-                "gap",
-                "track_angle",
-                "track_misalignment",
-                "variation",
-            ];
-            let hint = nearest(other, valid)
+            let valid = MEASURE_KINDS;
+            let hint = nearest(other, valid.iter().copied())
                 .map(|s| format!(" (did you mean `{s}`?)"))
                 .unwrap_or_default();
             return Err(ctx.src.error(

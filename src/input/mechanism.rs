@@ -395,13 +395,17 @@ fn contact(
             })
         }
         other => {
-            let hint = super::error::nearest(other, ["rigid", "linear", "hertz"])
+            let valid = super::raw::CONTACT_MODELS;
+            let hint = super::error::nearest(other, valid.iter().copied())
                 .map(|s| format!(" (did you mean `{s}`?)"))
                 .unwrap_or_default();
             Err(src.error(
                 &rc.model.span(),
                 "mechanism.contact.model",
-                format!("unknown contact model `{other}`{hint}; valid: rigid, linear, hertz"),
+                format!(
+                    "unknown contact model `{other}`{hint}; valid: {}",
+                    valid.join(", ")
+                ),
             ))
         }
     }

@@ -1,16 +1,23 @@
 //! Reading assembly files: TOML parsed into raw serde structs (`raw`), then validated into
 //! domain types (`mechanism`, ...). Every error names the file, line, column and field, and says
 //! what would be valid. This is the only module that reads input files.
+//!
+//! A file ending in `.json` holds the same document in JSON; `json` turns it into the
+//! equivalent TOML text and maps positions back, so it is read and checked by the same code.
+//! `schema` derives the JSON Schema of the format from the raw structs.
 
 mod assembly;
 pub mod error;
+mod json;
 mod mechanism;
 mod quantity;
 mod raw;
+mod schema;
 
 use std::path::Path;
 
 pub use error::{InputError, InputWarning, Location, Source};
+pub use schema::schema;
 
 use crate::mechanism::Mechanism;
 use crate::mechanism::sweep::SweepSettings;
@@ -45,9 +52,8 @@ fn fnv1a(text: &str) -> String {
     format!("{h:016x}")
 }
 
-/// Read and validate an assembly file.
-pub fn load(path: &Path) -> Result<AssemblyFile, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError {
+fn read(path: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|e| InputError {
         location: Location {
             file: path.to_path_buf(),
             line: 0,
@@ -55,14 +61,43 @@ pub fn load(path: &Path) -> Result<AssemblyFile, InputError> {
         },
         field: "(file)".to_string(),
         message: format!("cannot read the assembly file: {e}"),
-    })?;
-    parse(path, text)
+    })
 }
 
-/// Validate an assembly given as text; `path` names it in messages and anchors relative paths.
+/// Read and validate an assembly file (JSON when its name ends in `.json`, TOML otherwise).
+pub fn load(path: &Path) -> Result<AssemblyFile, InputError> {
+    parse(path, read(path)?)
+}
+
+/// Whether `path` names a JSON assembly file (it ends in `.json`, any case).
+pub fn is_json(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+}
+
+/// Read a TOML assembly file and give the same document as JSON text (keys in document
+/// order, pretty-printed), which a `.json` file reads back to. Only TOML syntax is checked
+/// here; [`load`] validates.
+pub fn to_json(path: &Path) -> Result<String, InputError> {
+    json::toml_to_json(&Source::new(path, read(path)?))
+}
+
+/// Validate an assembly given as text; `path` names it in messages, anchors relative paths and
+/// says the format (JSON when it ends in `.json`, TOML otherwise).
 pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
-    let src = Source::new(path, text);
-    let raw: raw::RawFile = toml::from_str(&src.text).map_err(|e| {
+    if is_json(path) {
+        let (toml_text, offsets) = json::json_to_toml(&Source::new(path, text.clone()))?;
+        let src = Source::with_offsets(path, text, offsets);
+        parse_source(path, &src, &toml_text)
+    } else {
+        let src = Source::new(path, text);
+        parse_source(path, &src, &src.text)
+    }
+}
+
+/// Validate the TOML text `toml_text`, whose spans `src` turns into file positions.
+fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFile, InputError> {
+    let raw: raw::RawFile = toml::from_str(toml_text).map_err(|e| {
         let span = e.span().unwrap_or(0..0);
         src.error(&span, "(syntax)", e.message().trim().to_string())
     })?;
@@ -84,11 +119,11 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
             ),
         ));
     }
-    let asm = assembly::assembly(&src, &raw, &mut warnings)?;
+    let asm = assembly::assembly(src, &raw, &mut warnings)?;
     let (mech, sweep) = match &raw.mechanism {
         Some(m) => {
-            let mech = mechanism::mechanism(&src, m, base_dir, &mut warnings)?;
-            let sweep = mechanism::sweep(&src, raw.sweep.as_ref(), &mech)?;
+            let mech = mechanism::mechanism(src, m, base_dir, &mut warnings)?;
+            let sweep = mechanism::sweep(src, raw.sweep.as_ref(), &mech)?;
             (Some(mech), Some(sweep))
         }
         None => {
@@ -108,7 +143,7 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
                 let Some(a) = a else {
                     return Err(src.error(&ri.span(), "mechanism.inputs", "coupling needs a tolerance model: add [[part]], [[move]] and [[measure]] sections"));
                 };
-                Some(coupling(&src, ri, a, m)?)
+                Some(coupling(src, ri, a, m)?)
             }
             None => None,
         },

@@ -1,9 +1,18 @@
 //! Raw serde structs that mirror the assembly file exactly (stage one of reading input).
 //! They never leave the `input` module: `input::mechanism` and friends turn them into
 //! validated domain types.
+//!
+//! The same structs describe the file format for `flapstack schema`: each derives
+//! `schemars::JsonSchema`, every `Spanned` field names the schema of its value with
+//! `#[schemars(with = ...)]` (the marker types of `input::schema`, which state the dimension a
+//! quantity string must have) and each field's doc line becomes its description. Adding a field
+//! here without a schema does not compile, so the schema cannot drift from the reader.
 
+use schemars::JsonSchema;
 use serde::Deserialize;
 use toml::Spanned;
+
+use super::schema as s;
 
 /// Spanned value of any TOML type (quantities are strings with units, plain numbers for
 /// dimensionless values, or arrays of either per roller).
@@ -12,19 +21,77 @@ pub(crate) type SValue = Spanned<toml::Value>;
 /// Inline matrix rows: each entry with its own span.
 pub(crate) type SRows = Spanned<Vec<Spanned<Vec<Spanned<f64>>>>>;
 
+/// Valid `kind` of a `[[part.feature]]`.
+pub(crate) const FEATURE_KINDS: &[&str] =
+    &["plane", "hole", "pin", "slot", "track", "roller", "point"];
+/// Valid `kind` of a `[[part.tolerance]]`.
+pub(crate) const TOLERANCE_KINDS: &[&str] =
+    &["size", "position", "profile", "orientation", "flatness"];
+/// Valid material condition `modifier` of a position tolerance.
+pub(crate) const MATERIAL_CONDITIONS: &[&str] = &["rfs", "mmc", "lmc"];
+/// Valid `dist` of a tolerance or variation source (parsed by `Shape::parse`).
+pub(crate) const DISTRIBUTIONS: &[&str] = &["normal", "uniform", "triangular", "truncated_normal"];
+/// Valid `kind` of a `[[variation]]`.
+pub(crate) const VARIATION_KINDS: &[&str] = &["twist", "scalar"];
+/// Valid `kind` of a `[[move]]`.
+pub(crate) const MOVE_KINDS: &[&str] = &["fixed", "locate", "best_fit", "drill"];
+/// Valid `kind` of a `[[measure]]`.
+pub(crate) const MEASURE_KINDS: &[&str] = &[
+    "distance",
+    "angle",
+    "clearance",
+    "gap",
+    "track_angle",
+    "track_misalignment",
+    "variation",
+];
+/// Valid `output` of a `track_misalignment` measure.
+pub(crate) const MISALIGNMENT_OUTPUTS: &[&str] = &["angle", "offset"];
+/// Valid `model` of `[mechanism.contact]`.
+pub(crate) const CONTACT_MODELS: &[&str] = &["rigid", "linear", "hertz"];
+
 /// The whole file.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(
+    title = "flapstack assembly file",
+    description = "A flapstack assembly: parts with features and GD&T tolerances, variation \
+                   sources, assembly moves (including tooling), measures, roller pretension, \
+                   the panel mechanism and its design sweep. Written as TOML or as the same \
+                   document in JSON. Quantities are strings with a unit, e.g. \"0.4 m\", \
+                   \"0.27 mm\", \"45 deg\", \"5 kN\", \"200000 kN/m\" (units: m, cm, mm, um, \
+                   in, ft; rad, mrad, urad, deg, arcmin, arcsec; N, kN, MN, lbf; combined with \
+                   / * ^); each field says which dimension it takes. Plain numbers are for \
+                   dimensionless values only."
+)]
 pub(crate) struct RawFile {
+    /// `[assembly]`: the name (it names the report folder) and a description.
+    #[schemars(with = "RawHeader")]
     pub assembly: Spanned<RawHeader>,
+    /// `[study]`: Monte Carlo settings (defaults: 100000 samples, seed 1, confidence 0.95).
+    #[schemars(with = "Option<RawStudy>")]
     pub study: Option<Spanned<RawStudy>>,
+    /// `[[part]]`: parts and tools, each with features in assembly coordinates at nominal.
+    #[schemars(with = "Option<Vec<RawPart>>")]
     pub part: Option<Vec<Spanned<RawPart>>>,
+    /// `[[move]]`: the assembly sequence; each move places a part or drills a feature.
     #[serde(rename = "move")]
+    #[schemars(with = "Option<Vec<RawMove>>")]
     pub moves: Option<Vec<Spanned<RawMove>>>,
+    /// `[[variation]]`: variation sources that are not tolerances (e.g. jig twist).
+    #[schemars(with = "Option<Vec<RawVariation>>")]
     pub variation: Option<Vec<Spanned<RawVariation>>>,
+    /// `[[measure]]`: the characteristics evaluated per sample, with optional limits.
+    #[schemars(with = "Option<Vec<RawMeasure>>")]
     pub measure: Option<Vec<Spanned<RawMeasure>>>,
+    /// `[[pretension]]`: roller pretension (paper section 4) of a roller in its track.
+    #[schemars(with = "Option<Vec<RawPretension>>")]
     pub pretension: Option<Vec<Spanned<RawPretension>>>,
+    /// `[mechanism]`: the panel on four rollers and two actuators (the force solver).
+    #[schemars(with = "Option<RawMechanism>")]
     pub mechanism: Option<Spanned<RawMechanism>>,
+    /// `[sweep]`: the design-procedure sweep (paper Fig. 6); needs `[mechanism]`.
+    #[schemars(with = "Option<RawSweep>")]
     pub sweep: Option<Spanned<RawSweep>>,
 }
 
@@ -35,193 +102,431 @@ pub(crate) type SNames = Spanned<Vec<Spanned<String>>>;
 pub(crate) type SDir = Spanned<Vec<f64>>;
 
 /// `[study]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawStudy {
+    /// Monte Carlo sample count, at least 1 (default 100000; `--samples` overrides it).
+    #[schemars(with = "Option<i64>", range(min = 1))]
     pub samples: Option<Spanned<i64>>,
+    /// Random seed, a non-negative integer (default 1; `--seed` overrides it).
+    #[schemars(with = "Option<i64>", range(min = 0))]
     pub seed: Option<Spanned<i64>>,
+    /// Confidence level of the intervals, in (0.5, 1) (default 0.95).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.5, "exclusiveMaximum" = 1.0))]
     pub confidence: Option<Spanned<f64>>,
+    /// Target jam probability for the verdict, in (0, 1), e.g. 1e-5 (default: none).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub jam_target: Option<Spanned<f64>>,
 }
 
 /// `[[part]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPart {
+    /// Part name, unique, without `.` (features are referred to as `part.feature`).
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
+    /// True for a tool (e.g. a false flap): placed, used to locate or drill, then removed
+    /// (default false).
     pub tool: Option<bool>,
+    /// Datum reference frame: 2 or 3 feature names of this part, in order A, B[, C].
+    #[schemars(with = "Option<Vec<String>>", length(min = 2, max = 3))]
     pub datums: Option<SNames>,
+    /// `[[part.feature]]`: the part's features.
+    #[schemars(with = "Option<Vec<RawFeature>>")]
     pub feature: Option<Vec<Spanned<RawFeature>>>,
+    /// `[[part.tolerance]]`: tolerances on the part's features.
+    #[schemars(with = "Option<Vec<RawTolerance>>")]
     pub tolerance: Option<Vec<Spanned<RawTolerance>>>,
 }
 
 /// `[[part.feature]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawFeature {
+    /// Feature name, unique within the part.
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
+    /// Feature kind. Needs: plane `normal`; hole, pin, roller `axis` and `diameter`; slot
+    /// `axis`, `direction` and `width`; track `normal`, `direction` and `width`; point nothing
+    /// more (optional `normal`).
+    #[schemars(with = "s::FeatureKind")]
     pub kind: Spanned<String>,
+    /// Nominal position in assembly coordinates: a point (length).
+    #[schemars(with = "s::Point")]
     pub origin: SValue,
+    /// Outward normal of a plane or track (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub normal: Option<SDir>,
+    /// Axis of a hole, pin, slot or roller (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub axis: Option<SDir>,
+    /// Along the slot length, or along a track with deployment positive (a direction
+    /// perpendicular to the normal or axis).
+    #[schemars(with = "Option<s::Direction>")]
     pub direction: Option<SDir>,
+    /// Diameter of a hole, pin or roller (length, positive).
+    #[schemars(with = "Option<s::Length>")]
     pub diameter: Option<SValue>,
+    /// Width of a slot or track (length, positive).
+    #[schemars(with = "Option<s::Length>")]
     pub width: Option<SValue>,
 }
 
 /// `[[part.tolerance]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawTolerance {
+    /// The toleranced feature of this part (its name without the part).
+    #[schemars(with = "String")]
     pub feature: Spanned<String>,
+    /// Tolerance kind: size (+/-) of a feature of size, position (diametral zone) of an axis
+    /// or point, profile of a plane, track or point, orientation (zone over `length`) of a
+    /// plane or axis, flatness of a plane.
+    #[schemars(with = "s::ToleranceKind")]
     pub kind: Spanned<String>,
+    /// Tolerance value (length, positive): the +/- of a symmetric size, the total zone
+    /// width of position, profile, orientation and flatness.
+    #[schemars(with = "Option<s::Length>")]
     pub value: Option<SValue>,
+    /// Upper deviation of an asymmetric size tolerance (length, >= 0; with `minus`).
+    #[schemars(with = "Option<s::Length>")]
     pub plus: Option<SValue>,
+    /// Lower deviation of an asymmetric size tolerance, as a magnitude (length, >= 0).
+    #[schemars(with = "Option<s::Length>")]
     pub minus: Option<SValue>,
+    /// Extent over which an orientation zone applies (length, positive): tilt = value /
+    /// length.
+    #[schemars(with = "Option<s::Length>")]
     pub length: Option<SValue>,
+    /// Material condition of a position tolerance (default rfs); mmc and lmc give the bonus
+    /// from the feature's sampled size.
+    #[schemars(with = "Option<s::MaterialCondition>")]
     pub modifier: Option<Spanned<String>>,
+    /// Datum letters of the part's datums the tolerance refers to, joined by `|`, e.g. "A"
+    /// or "A|B|C".
+    #[schemars(with = "Option<String>")]
     pub datums: Option<Spanned<String>>,
+    /// Distribution of the deviation within the zone (default normal).
+    #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
+    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
+    /// Mean shift of the deviation (length; default 0).
+    #[schemars(with = "Option<s::Length>")]
     pub mean_shift: Option<SValue>,
 }
 
 /// `[[move]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawMove {
+    /// Move kind: fixed (`part`), locate (`part` onto `onto` by its datums), best_fit
+    /// (`part` by `pairs`), drill (`feature` passed `through` a tool feature).
+    #[schemars(with = "s::MoveKind")]
     pub kind: Spanned<String>,
+    /// The part placed (fixed, locate, best_fit).
+    #[schemars(with = "Option<String>")]
     pub part: Option<Spanned<String>>,
+    /// Locate: the part's datum features A, B[, C] (names within the part; default the
+    /// part's `datums`).
+    #[schemars(with = "Option<Vec<String>>")]
     pub datums: Option<SNames>,
+    /// Locate: one target `part.feature` per datum, on parts already placed.
+    #[schemars(with = "Option<Vec<String>>", length(min = 2, max = 3))]
     pub onto: Option<SNames>,
+    /// Locate: fastener diameter through a hole-on-hole mate (length).
+    #[schemars(with = "Option<s::Length>")]
     pub fastener: Option<SValue>,
+    /// Locate: the targets' part is still in its jig, so its drawn position is used
+    /// (default false).
     pub jig: Option<bool>,
+    /// Best fit: at least 3 pairs [my feature, "part.feature"] of points to fit.
+    #[schemars(with = "Option<Vec<s::NamePair>>", length(min = 3))]
     pub pairs: Option<Spanned<Vec<SNames>>>,
+    /// Drill: the feature made through the tool, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub feature: Option<Spanned<String>>,
+    /// Drill: the tool feature it is passed from, `tool.feature`.
+    #[schemars(with = "Option<String>")]
     pub through: Option<Spanned<String>>,
+    /// Drill: position zone of the drilling process (length, positive; default none).
+    #[schemars(with = "Option<s::Length>")]
     pub position: Option<SValue>,
 }
 
 /// `[[variation]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawVariation {
+    /// Variation name, unique (measures of kind variation refer to it).
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
+    /// twist: a rotation of `part` about `axis` through `origin`, proportional to the
+    /// distance along the axis (needs `part`, `origin`, `axis`); scalar: a number with
+    /// `unit`.
+    #[schemars(with = "s::VariationKind")]
     pub kind: Spanned<String>,
+    /// Twist: the twisted part.
+    #[schemars(with = "Option<String>")]
     pub part: Option<Spanned<String>>,
+    /// Twist: a point on the twist axis (a point, length).
+    #[schemars(with = "Option<s::Point>")]
     pub origin: Option<SValue>,
+    /// Twist: the spanwise twist axis (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub axis: Option<SDir>,
+    /// Nominal value (twist: angle per length, e.g. "0 deg/m"; scalar: in its `unit`,
+    /// a plain number when it has none; default 0).
+    #[schemars(with = "Option<s::AnyQuantity>")]
     pub nominal: Option<SValue>,
+    /// Scalar: the unit, which sets the dimension, e.g. "deg", "mm", "kN", "kN/m" (default
+    /// dimensionless).
+    #[schemars(with = "Option<String>")]
     pub unit: Option<Spanned<String>>,
+    /// Half-width of the variation, >= 0 (twist: angle per length, e.g. "0.01 deg/m";
+    /// scalar: in its unit, a plain number when it has none).
+    #[schemars(with = "s::AnyQuantity")]
     pub value: SValue,
+    /// Distribution within +/- value (default normal).
+    #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
+    /// How many sigmas the half-width is for a normal (default 3).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
+    /// Mean shift, in the dimension of `value` (default 0).
+    #[schemars(with = "Option<s::AnyQuantity>")]
     pub mean_shift: Option<SValue>,
 }
 
 /// `[[measure]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawMeasure {
+    /// Measure name, unique.
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
+    /// Measure kind: distance (`from`, `to`, `direction`), angle (`from`, `to`, `about`),
+    /// clearance (`outer`, `inner`), gap (`outer`, `inner`, `direction`), track_angle
+    /// (`track`, `normal`), track_misalignment (`tracks`, `which`, `stroke`, `output`),
+    /// variation (`variation`).
+    #[schemars(with = "s::MeasureKind")]
     pub kind: Spanned<String>,
+    /// Distance, angle: the first feature, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub from: Option<Spanned<String>>,
+    /// Distance, angle: the second feature, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub to: Option<Spanned<String>>,
+    /// Distance, gap: the direction measured along (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub direction: Option<SDir>,
+    /// Angle: the axis the angle is measured about (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub about: Option<SDir>,
+    /// Clearance, gap: the outer (internal) feature, e.g. a hole or track, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub outer: Option<Spanned<String>>,
+    /// Clearance, gap: the inner feature, e.g. a pin or roller, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub inner: Option<Spanned<String>>,
+    /// Track misalignment: the four track features in roller order 1..4.
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub tracks: Option<SNames>,
+    /// Track misalignment: the track (1..4) measured against the plane of the other three.
+    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
     pub which: Option<Spanned<i64>>,
+    /// Track misalignment: the stroke at which the offset is evaluated (length, positive).
+    #[schemars(with = "Option<s::Length>")]
     pub stroke: Option<SValue>,
+    /// Track misalignment: report the angle (default) or the offset at full stroke.
+    #[schemars(with = "Option<s::MisalignmentOutput>")]
     pub output: Option<Spanned<String>>,
+    /// Track angle: the track feature, `part.feature`.
+    #[schemars(with = "Option<String>")]
     pub track: Option<Spanned<String>>,
+    /// Track angle: the reference normal (a direction).
+    #[schemars(with = "Option<s::Direction>")]
     pub normal: Option<SDir>,
+    /// Variation: the name of the `[[variation]]` reported.
+    #[schemars(with = "Option<String>")]
     pub variation: Option<Spanned<String>>,
+    /// Lower specification limit, in the measure's dimension: length for distance,
+    /// clearance, gap and offset; angle for angle, track_angle and misalignment angle; the
+    /// variation's dimension (a plain number when dimensionless).
+    #[schemars(with = "Option<s::AnyQuantity>")]
     pub lsl: Option<SValue>,
+    /// Upper specification limit, in the measure's dimension (as `lsl`); LSL < USL.
+    #[schemars(with = "Option<s::AnyQuantity>")]
     pub usl: Option<SValue>,
+    /// Display unit of the measure in reports, of its dimension (default mm, deg or deg/m).
+    #[schemars(with = "Option<String>")]
     pub unit: Option<Spanned<String>>,
 }
 
 /// `[[pretension]]`: the paper's roller pretension of one roller in its track.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPretension {
+    /// Pretension name; it prefixes the two measures it adds.
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
+    /// The roller feature, `part.feature`.
+    #[schemars(with = "String")]
     pub roller: Spanned<String>,
+    /// The track feature it runs in, `part.feature`.
+    #[schemars(with = "String")]
     pub track: Spanned<String>,
+    /// The track normal the pretension is measured along (a direction).
+    #[schemars(with = "s::Direction")]
     pub normal: SDir,
 }
 
 /// `[assembly]`: name and description.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawHeader {
+    /// Assembly name: letters, digits, `_` and `-` (it names the report folder).
+    #[schemars(with = "String", length(min = 1))]
     pub name: Spanned<String>,
+    /// Free-text description.
     pub description: Option<String>,
 }
 
 /// `[mechanism]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawMechanism {
+    /// The panel stiffness matrix: a CSV file or inline DOF names and rows.
+    #[schemars(with = "RawStiffness")]
     pub stiffness: Spanned<RawStiffness>,
+    /// The 4 roller along-track DOF names, rollers 1..4 (default v1..v4).
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub roller_along: Option<Spanned<Vec<Spanned<String>>>>,
+    /// The 4 roller normal DOF names, rollers 1..4 (default w1..w4).
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub roller_normal: Option<Spanned<Vec<Spanned<String>>>>,
+    /// The 2 actuator DOF names (default v7, v8).
+    #[schemars(with = "Option<Vec<String>>", length(min = 2, max = 2))]
     pub actuators: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Actuator stroke (length, positive).
+    #[schemars(with = "s::Length")]
     pub stroke: SValue,
+    /// Stroke steps of the force history, retracted and full stroke included (2..100000).
+    #[schemars(with = "i64", range(min = 2, max = 100_000))]
     pub steps: Spanned<i64>,
+    /// Flap deflection at full stroke (angle; default 0).
+    #[schemars(with = "Option<s::Angle>")]
     pub deflection_at_full_stroke: Option<SValue>,
+    /// Total aerodynamic load at full deployment (force; default 0).
+    #[schemars(with = "Option<s::Force>")]
     pub aero_load: Option<SValue>,
+    /// Roller-track contact law (default rigid).
+    #[schemars(with = "Option<RawContact>")]
     pub contact: Option<Spanned<RawContact>>,
+    /// Roller clearance in its track (length, >= 0): one for all rollers or 4 values,
+    /// rollers 1..4 (default 0).
+    #[schemars(with = "Option<s::PerRollerLength>")]
     pub clearance: Option<SValue>,
+    /// Rolling friction coefficient (dimensionless number; default 0).
+    #[schemars(with = "Option<s::Dimensionless>")]
     pub friction: Option<SValue>,
+    /// Scale factor on the stiffness matrix (dimensionless number, positive; default 1).
+    #[schemars(with = "Option<s::Dimensionless>")]
     pub stiffness_scale: Option<SValue>,
+    /// Actuator force limit: above it the flap jams (force, positive).
+    #[schemars(with = "s::Force")]
     pub actuator_limit: SValue,
+    /// Nominal track misalignment (angle): one for all rollers or 4 values (default 0).
+    #[schemars(with = "Option<s::PerRollerAngle>")]
     pub misalign: Option<SValue>,
+    /// Nominal track normal offset (length): one for all rollers or 4 values (default 0).
+    #[schemars(with = "Option<s::PerRollerLength>")]
     pub offset: Option<SValue>,
+    /// `[mechanism.inputs]`: measures that feed the force solver per sample.
+    #[schemars(with = "Option<RawCoupling>")]
     pub inputs: Option<Spanned<RawCoupling>>,
 }
 
 /// `[mechanism.inputs]`: which measures feed the force solver, per roller 1..4.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawCoupling {
+    /// 4 angle measures giving the track misalignments, rollers 1..4.
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub misalign: Option<SNames>,
+    /// 4 length measures giving the track normal offsets, rollers 1..4.
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub offset: Option<SNames>,
+    /// 4 length measures giving the roller clearances, rollers 1..4.
+    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
     pub clearance: Option<SNames>,
+    /// A dimensionless measure (positive at nominal) scaling the stiffness matrix.
+    #[schemars(with = "Option<String>")]
     pub stiffness_scale: Option<Spanned<String>>,
+    /// An angle measure: the in-flight misalignment load case added to one track.
+    #[schemars(with = "Option<String>")]
     pub flight_misalign: Option<Spanned<String>>,
+    /// The roller (1..4) whose track takes `flight_misalign` (default 1).
+    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
     pub flight_roller: Option<Spanned<i64>>,
 }
 
 /// `[mechanism.stiffness]`: a CSV file, or inline DOF names and rows.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawStiffness {
+    /// Unit of the matrix entries, a stiffness (force per length), e.g. "kN/m".
+    #[schemars(with = "String")]
     pub unit: Spanned<String>,
+    /// CSV file of the matrix with a header row of DOF names, relative to the assembly file.
+    #[schemars(with = "Option<String>")]
     pub csv: Option<Spanned<String>>,
+    /// Inline matrix: the 10 DOF names (with `rows`).
+    #[schemars(with = "Option<Vec<String>>")]
     pub dofs: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Inline matrix: the symmetric rows, plain numbers in `unit` (with `dofs`).
+    #[schemars(with = "Option<Vec<Vec<f64>>>")]
     pub rows: Option<SRows>,
 }
 
 /// `[mechanism.contact]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawContact {
+    /// Contact law: rigid, linear (needs `stiffness`) or hertz (power law, needs
+    /// `coefficient`).
+    #[schemars(with = "s::ContactModel")]
     pub model: Spanned<String>,
+    /// Linear contact stiffness (force per length, e.g. "200000 kN/m").
+    #[schemars(with = "Option<s::Stiffness>")]
     pub stiffness: Option<SValue>,
+    /// Hertz coefficient k in F = k d^n (force per length^n, e.g. "1e9 N/m^1.5").
+    #[schemars(with = "Option<String>")]
     pub coefficient: Option<SValue>,
+    /// Hertz exponent n (default 1.5).
+    #[schemars(with = "Option<f64>")]
     pub exponent: Option<Spanned<f64>>,
 }
 
 /// `[sweep]`: the design-procedure sweep (paper Fig. 6).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSweep {
+    /// The misaligned roller, 1..4 (1 left-front, 2 right-front, 3 right-aft, 4 left-aft).
+    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
     pub roller: Option<Spanned<i64>>,
+    /// Largest misalignment swept (angle).
+    #[schemars(with = "Option<s::Angle>")]
     pub misalign_max: Option<SValue>,
+    /// [low, high] stiffness scale factors swept (dimensionless numbers).
+    #[schemars(with = "Option<Vec<f64>>", length(min = 2, max = 2))]
     pub stiffness_range: Option<Spanned<Vec<Spanned<f64>>>>,
+    /// Grid points per axis (2..1001).
+    #[schemars(with = "Option<i64>", range(min = 2, max = 1001))]
     pub grid: Option<Spanned<i64>>,
+    /// Actuator force limits drawn as feasibility boundaries (one or more positive forces).
+    #[schemars(with = "Option<Vec<s::Force>>", length(min = 1))]
     pub limits: Option<Spanned<Vec<SValue>>>,
 }

@@ -2255,6 +2255,7 @@ mod tests {
                 samples_per_s: f64::NAN,
                 threads: 0,
                 date: String::new(),
+                peak_rss_bytes: None,
             },
         };
         let html = fill(&page(&r, None)).expect("the shipped template fits the model");

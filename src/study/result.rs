@@ -15,6 +15,10 @@ pub struct Timing {
     pub threads: usize,
     /// Date and time of the run (UTC, RFC 3339).
     pub date: String,
+    /// Peak resident set size of the process up to the end of the study (bytes; Linux
+    /// `VmHWM`, read by the command line), absent where unknown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_rss_bytes: Option<u64>,
 }
 
 /// One source's contribution to a measure.
