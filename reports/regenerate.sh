@@ -10,3 +10,4 @@ done
 ./target/release/flapstack run assemblies/fowler_flap.toml --method is
 ./target/release/flapstack sweep assemblies/fowler_flap.toml
 ./target/release/flapstack sweep assemblies/paper_table2.toml
+./target/release/flapstack trade assemblies/fowler_flap.toml --vary clearance=0.10mm..0.27mm:18

@@ -16,6 +16,7 @@ mod check;
 mod run;
 mod solve;
 mod sweep;
+mod trade;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -47,6 +48,11 @@ enum Command {
     /// Design procedure (paper Fig. 6): max actuator force over misalignment x stiffness, with
     /// the exact feasibility boundary per actuator limit; writes sweep.svg and sweep.csv.
     Sweep(sweep::SweepArgs),
+    /// Trade study: the coupled study re-run over a grid of design parameters (clearance,
+    /// actuator limit, panel stiffness, a tolerance, tooling on/off) with common random
+    /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
+    /// trade.json and trade.svg.
+    Trade(trade::TradeArgs),
 }
 
 /// Run the command line; the exit code is non-zero on any failure.
@@ -58,6 +64,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Merge(a) => run::merge(a),
         Command::Solve(a) => solve::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Trade(a) => trade::run(a),
     }
 }
 

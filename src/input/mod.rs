@@ -32,6 +32,9 @@ pub struct AssemblyFile {
     pub coupling: Option<crate::study::Coupling>,
     /// Sweep settings (defaults filled in), present with a mechanism.
     pub sweep: Option<SweepSettings>,
+    /// The file's no-tooling variant (`[study] without_tooling`, resolved against the file's
+    /// folder), for `flapstack trade --vary tooling=on,off`; not read here.
+    pub without_tooling: Option<std::path::PathBuf>,
     /// Suspicious but accepted inputs.
     pub warnings: Vec<InputWarning>,
 }
@@ -114,8 +117,20 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
         },
         _ => None,
     };
+    let without_tooling = match raw.study.as_ref().map(|s| &s.get_ref().without_tooling) {
+        Some(Some(p)) if p.get_ref().trim().is_empty() => {
+            return Err(src.error(
+                &p.span(),
+                "study.without_tooling",
+                "name the no-tooling variant file, e.g. \"fowler_flap_no_tooling.toml\"",
+            ));
+        }
+        Some(Some(p)) => Some(base_dir.join(p.get_ref())),
+        _ => None,
+    };
     Ok(AssemblyFile {
         coupling,
+        without_tooling,
         name,
         description: header.description.clone().unwrap_or_default(),
         fingerprint: fnv1a(&src.text),
@@ -242,5 +257,7 @@ fn coupling(
         solver: mech.solver(),
         base: mech.nominal(),
         limit_n: mech.actuator_limit_n(),
+        clearance_shift_m: [0.0; 4],
+        stiffness_factor: 1.0,
     })
 }

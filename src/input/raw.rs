@@ -42,6 +42,7 @@ pub(crate) struct RawStudy {
     pub seed: Option<Spanned<i64>>,
     pub confidence: Option<Spanned<f64>>,
     pub jam_target: Option<Spanned<f64>>,
+    pub without_tooling: Option<Spanned<String>>,
 }
 
 /// `[[part]]`.

@@ -5,3 +5,4 @@ pub mod fs;
 pub mod html;
 pub mod summary;
 pub mod sweep;
+pub mod trade;

@@ -9,6 +9,7 @@ pub mod contrib;
 pub mod rare;
 pub mod result;
 pub mod run;
+pub mod trade;
 
 use crate::assembly::{Assembly, Scratch};
 use crate::mechanism::{PanelSolver, SampleInputs};
@@ -53,6 +54,12 @@ pub struct Coupling {
     pub base: SampleInputs,
     /// Actuator force limit per actuator, N.
     pub limit_n: f64,
+    /// Shift added to each mapped roller clearance, m: 0 from the file; a trade study sets it
+    /// to move the nominal clearance (as if the slots were machined wider).
+    pub clearance_shift_m: [f64; 4],
+    /// Factor on the mapped panel stiffness scale: 1 from the file; a trade study sets it to
+    /// move the nominal stiffness (a different modulus of elasticity).
+    pub stiffness_factor: f64,
 }
 
 impl Coupling {
@@ -69,11 +76,11 @@ impl Coupling {
                 x.offset_m[i] = self.base.offset_m[i] + measures[k] - nominal[k];
             }
             if let Some(k) = m.clearance[i] {
-                x.clearance_m[i] = measures[k];
+                x.clearance_m[i] = measures[k] + self.clearance_shift_m[i];
             }
         }
         if let Some(k) = m.stiffness_scale {
-            x.stiffness_scale = measures[k];
+            x.stiffness_scale = measures[k] * self.stiffness_factor;
         }
         if let Some((r, k)) = m.flight {
             x.misalign_rad[r] += measures[k];

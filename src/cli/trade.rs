@@ -1,0 +1,365 @@
+//! `flapstack trade`: the coupled study over a grid of design parameters with common random
+//! numbers; prints the table and where the jam target is met, writes trade.csv/json/svg.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow};
+use clap::Args;
+
+use flapstack::study::result::Timing;
+use flapstack::study::trade::{
+    AxisSpec, Param, Threshold, Trade, TradeObserver, TradePoint, TradeResult, Variant,
+};
+
+#[derive(Debug, Args)]
+#[command(
+    after_long_help = "Example: the smallest clearance in the paper's 0.10-0.27 mm band \
+that keeps P(jam) below the file's jam_target:\n  flapstack trade assemblies/fowler_flap.toml \
+--vary clearance=0.10mm..0.27mm:18"
+)]
+pub(crate) struct TradeArgs {
+    /// Assembly file with a coupled mechanism ([mechanism.inputs]).
+    file: PathBuf,
+    /// A parameter and its grid: NAME=LO..HI[:STEPS] (STEPS values including LO and HI,
+    /// default 5) or NAME=V1,V2,...; repeat for a cartesian grid.
+    ///
+    /// Parameters (values carry units, e.g. 0.10mm, 4kN):
+    ///   clearance  nominal roller/track clearance (length): the clearance measure with every
+    ///              tolerance at its mean. Each sampled clearance is shifted by (value - that
+    ///              nominal), as if the slots were machined wider; rollers whose clearance is not
+    ///              mapped to a measure take the value.
+    ///   limit      actuator force limit per actuator (force).
+    ///   stiffness  nominal panel stiffness scale (number): every sampled scale is multiplied by
+    ///              value / nominal (a different modulus of elasticity).
+    ///   tol:NAME   a tolerance or variation source, rescaled about its mean (same shape and
+    ///              sigma level, so the same random draws). NAME is `part.feature.kind`
+    ///              (e.g. tol:wing.sup1_face.profile), a variation's name (tol:flight_torsion)
+    ///              or drill.part.feature for a drilling process. The value is the tolerance as
+    ///              written (zone width for position/profile/flatness, +/- for size, the
+    ///              variation's half-width), except orientation: the allowed tilt angle.
+    ///   tooling    on,off: off runs the file's `[study] without_tooling` variant. The two files
+    ///              share random numbers only if their input lists are the same (the output
+    ///              says whether they are).
+    #[arg(
+        long = "vary",
+        value_name = "NAME=LO..HI[:STEPS]",
+        required = true,
+        verbatim_doc_comment
+    )]
+    vary: Vec<String>,
+    /// Monte Carlo samples per grid point (default: the file's [study] samples).
+    #[arg(long)]
+    samples: Option<u64>,
+    /// Random seed of every grid point (default: the file's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// One line per finished grid point on stderr, when it is a terminal.
+struct Progress {
+    on: bool,
+}
+
+impl TradeObserver for Progress {
+    fn point_done(&self, index: usize, total: usize, p: &TradePoint) {
+        if self.on {
+            let prob = p
+                .jam
+                .probability
+                .as_ref()
+                .map(|e| format!("{:.3e}", e.value))
+                .unwrap_or_else(|| "n/a".into());
+            eprintln!(
+                "[{}/{}] {}: P(jam) {prob}",
+                index + 1,
+                total,
+                p.labels.join(", ")
+            );
+        }
+    }
+}
+
+pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
+    let specs = a
+        .vary
+        .iter()
+        .map(|v| AxisSpec::parse(v))
+        .collect::<Result<Vec<_>, _>>()?;
+    let file = super::load(&a.file)?;
+    let asm = file.assembly.as_ref().ok_or_else(|| {
+        anyhow!(
+            "{}: the file has no parts and measures to study",
+            a.file.display()
+        )
+    })?;
+    let coupling = file.coupling.as_ref().ok_or_else(|| {
+        anyhow!(
+            "{}: the file couples no mechanism ([mechanism.inputs]), so it has no jam probability to trade",
+            a.file.display()
+        )
+    })?;
+    let samples = a.samples.unwrap_or(asm.study.samples);
+    let seed = a.seed.unwrap_or(asm.study.seed);
+    if samples == 0 {
+        return Err(anyhow!("--samples must be at least 1"));
+    }
+    // The no-tooling variant is loaded only when tooling is varied.
+    let wants_tooling = specs.iter().any(|s| s.name == "tooling");
+    let other = match (&file.without_tooling, wants_tooling) {
+        (Some(p), true) => Some(super::load(p).with_context(|| {
+            format!(
+                "loading the no-tooling variant named by {} ([study] without_tooling)",
+                a.file.display()
+            )
+        })?),
+        _ => None,
+    };
+    let without = match &other {
+        Some(f) => Some(Variant {
+            name: &f.name,
+            fingerprint: &f.fingerprint,
+            assembly: f.assembly.as_ref().ok_or_else(|| {
+                anyhow!("{}: the no-tooling variant has no tolerance model", f.name)
+            })?,
+            coupling: f.coupling.as_ref().ok_or_else(|| {
+                anyhow!("{}: the no-tooling variant couples no mechanism", f.name)
+            })?,
+        }),
+        None => None,
+    };
+    let with = Variant {
+        name: &file.name,
+        fingerprint: &file.fingerprint,
+        assembly: asm,
+        coupling,
+    };
+    let trade = Trade::new(with, without, &specs)?;
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err(anyhow!("--threads must be at least 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting worker threads")?;
+    let progress = Progress {
+        on: std::io::stderr().is_terminal(),
+    };
+    let t0 = Instant::now();
+    let mut result = pool.install(|| trade.run(samples, seed, asm.study.confidence, &progress))?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    result.timing = Some(Timing {
+        elapsed_s: elapsed,
+        samples_per_s: (samples as f64 * result.points.len() as f64) / elapsed.max(1e-9),
+        threads,
+        date: now_utc(),
+    });
+    super::emit(&terminal(&result))?;
+    let dir = super::report_dir(&a.out, &file.name);
+    let files = vec![
+        (
+            dir.join("trade.csv"),
+            flapstack::report::trade::render_csv(&result),
+        ),
+        (
+            dir.join("trade.json"),
+            flapstack::report::trade::render_json(&result),
+        ),
+        (
+            dir.join("trade.svg"),
+            flapstack::report::trade::render_svg(&result),
+        ),
+    ];
+    super::write_files(&files)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Seconds since the epoch as a civil UTC date (RFC 3339). A copy of `cli/run.rs`'s private
+/// helper (that file belongs to another change).
+fn now_utc() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let days = (secs / 86_400) as i64;
+    let (h, mi, s) = ((secs % 86_400) / 3600, (secs % 3600) / 60, secs % 60);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+}
+
+/// The terminal table and the target crossings.
+fn terminal(r: &TradeResult) -> String {
+    let mut out = String::new();
+    let t = r.timing.as_ref();
+    outln!(
+        out,
+        "{}: trade over {} grid points, {} samples each, seed {} (common random numbers){}",
+        r.assembly,
+        r.points.len(),
+        r.samples,
+        r.seed,
+        t.map(|t| format!(
+            "; {:.1} s, {:.3e} samples/s on {} threads",
+            t.elapsed_s, t.samples_per_s, t.threads
+        ))
+        .unwrap_or_default()
+    );
+    let conf = format!("{:.0} % interval", r.confidence * 100.0);
+    let widths: Vec<usize> = r
+        .axes
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            r.points
+                .iter()
+                .map(|p| p.labels[k].chars().count())
+                .chain(std::iter::once(a.name.chars().count()))
+                .max()
+                .unwrap_or(8)
+        })
+        .collect();
+    let mut head = String::new();
+    for (a, w) in r.axes.iter().zip(&widths) {
+        head.push_str(&format!("{:>w$}  ", a.name, w = *w));
+    }
+    outln!(
+        out,
+        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}",
+        "P(jam)",
+        conf,
+        "jammed",
+        "max F mean kN",
+        "max F 99.865%"
+    );
+    for p in &r.points {
+        let mut row = String::new();
+        for (l, w) in p.labels.iter().zip(&widths) {
+            row.push_str(&format!("{l:>w$}  ", w = *w));
+        }
+        let (pv, ci) = match &p.jam.probability {
+            Some(e) => (
+                format!("{:.3e}", e.value),
+                format!("[{:.3e}, {:.3e}]", e.lower, e.upper),
+            ),
+            None => ("n/a".into(), "-".into()),
+        };
+        outln!(
+            out,
+            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}",
+            format!("{}/{}", p.jam.events, p.jam.trials),
+            p.max_force.mean_n / 1e3,
+            p.max_force.q99865_n / 1e3
+        );
+    }
+    if let (Some(target), Some(first)) = (r.jam_target, r.axes.first()) {
+        outln!(out, "\njam target {target:e} ([study] jam_target):");
+        for c in &r.crossings {
+            let pre = if c.fixed.is_empty() {
+                String::new()
+            } else {
+                format!("[{}] ", c.fixed.join(", "))
+            };
+            let value = |i: usize| first.labels.get(i).cloned().unwrap_or_default();
+            if first.param == Param::Tooling {
+                // Tooling has no order: say with which settings the target is met.
+                for (what, th) in [
+                    ("P(jam) < target", &c.below),
+                    (
+                        &*format!("{:.0} % upper bound < target", r.confidence * 100.0),
+                        &c.upper_below,
+                    ),
+                ] {
+                    let met: Vec<String> = (0..first.values.len())
+                        .filter(|&i| th.holds_at(i, first.values.len()))
+                        .map(value)
+                        .collect();
+                    let met = if met.is_empty() {
+                        "neither".to_string()
+                    } else {
+                        met.join(" and ")
+                    };
+                    outln!(out, "  {pre}{what} with tooling: {met}");
+                }
+                continue;
+            }
+            for (what, th) in [
+                ("P(jam) < target", &c.below),
+                (
+                    &*format!("{:.0} % upper bound < target", r.confidence * 100.0),
+                    &c.upper_below,
+                ),
+            ] {
+                let line = match th {
+                    Threshold::Nowhere => {
+                        format!("no {} in the grid has {what}", first.name)
+                    }
+                    Threshold::Everywhere => format!(
+                        "every {} in the grid has {what} (smallest {}, largest {})",
+                        first.name,
+                        value(0),
+                        value(first.values.len().saturating_sub(1))
+                    ),
+                    Threshold::From { index } => {
+                        let below = if *index > 0 {
+                            format!(" (next below: {})", value(index - 1))
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "smallest {} with {what}: {}{below}",
+                            first.name,
+                            value(*index)
+                        )
+                    }
+                    Threshold::UpTo { index } => {
+                        let above = if index + 1 < first.values.len() {
+                            format!(" (next above: {})", value(index + 1))
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "largest {} with {what}: {}{above}",
+                            first.name,
+                            value(*index)
+                        )
+                    }
+                    Threshold::Scattered { indices } => format!(
+                        "{what} at {} only (not one side of a crossing)",
+                        indices
+                            .iter()
+                            .map(|&i| value(i))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                };
+                outln!(out, "  {pre}{line}");
+            }
+        }
+    }
+    outln!(out);
+    for n in &r.notes {
+        outln!(out, "note: {n}");
+    }
+    out
+}
