@@ -113,6 +113,12 @@ impl Dist {
         self.half_width
     }
 
+    /// The same distribution (shape, sigma level, mean shift) with another half-width, m (or
+    /// the tolerance's unit): what a trade study varies. Errors as [`Dist::new`].
+    pub fn with_half_width(&self, half_width: f64) -> Result<Dist, DistError> {
+        Dist::new(self.shape, half_width, self.sigma_level, self.mean_shift)
+    }
+
     /// Mean shift, SI.
     pub fn mean_shift(&self) -> f64 {
         self.mean_shift

@@ -17,6 +17,7 @@ mod run;
 mod schema;
 mod solve;
 mod sweep;
+mod trade;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -54,6 +55,11 @@ enum Command {
     /// Print a TOML assembly file as JSON (the same document; `.json` files are read like
     /// `.toml` files everywhere).
     Convert(schema::ConvertArgs),
+    /// Trade study: the coupled study re-run over a grid of design parameters (clearance,
+    /// actuator limit, panel stiffness, a tolerance, tooling on/off) with common random
+    /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
+    /// trade.json and trade.svg.
+    Trade(trade::TradeArgs),
 }
 
 /// Run the command line; the exit code is non-zero on any failure.
@@ -67,6 +73,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Sweep(a) => sweep::run(a),
         Command::Schema(a) => schema::schema(a),
         Command::Convert(a) => schema::convert(a),
+        Command::Trade(a) => trade::run(a),
     }
 }
 

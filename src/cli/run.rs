@@ -122,7 +122,7 @@ fn provenance(file: &AssemblyFile) -> Provenance<'_> {
 
 /// Peak resident set size of this process so far, bytes: `VmHWM` of `/proc/self/status`
 /// (Linux; `None` elsewhere or when it cannot be read).
-fn peak_rss_bytes() -> Option<u64> {
+pub(crate) fn peak_rss_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line
@@ -135,7 +135,7 @@ fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
-fn now_utc() -> String {
+pub(crate) fn now_utc() -> String {
     // Seconds since the epoch as a civil UTC date (proleptic Gregorian), no dependency.
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

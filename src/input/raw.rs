@@ -117,6 +117,10 @@ pub(crate) struct RawStudy {
     /// Target jam probability for the verdict, in (0, 1), e.g. 1e-5 (default: none).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub jam_target: Option<Spanned<f64>>,
+    /// The same assembly without tooling (path relative to this file), for
+    /// `flapstack trade --vary tooling=on,off`.
+    #[schemars(with = "Option<String>")]
+    pub without_tooling: Option<Spanned<String>>,
 }
 
 /// `[[part]]`.
