@@ -77,6 +77,23 @@ pub fn run() -> Result<ExitCode> {
     }
 }
 
+/// The worker pool of `--threads` (default: every core), with its size.
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool)> {
+    let threads = threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err(anyhow::anyhow!("--threads must be at least 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting worker threads")?;
+    Ok((threads, pool))
+}
+
 /// Load and validate an assembly file, printing its warnings on stderr.
 pub(crate) fn load(path: &Path) -> Result<flapstack::input::AssemblyFile> {
     let file = flapstack::input::load(path).map_err(anyhow::Error::new)?;

@@ -164,18 +164,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     if samples == 0 {
         return Err(anyhow!("--samples must be at least 1"));
     }
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        return Err(anyhow!("--threads must be at least 1"));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("starting worker threads")?;
+    let (threads, pool) = super::thread_pool(a.threads)?;
     let obs = progress(samples);
     let mut csv: Option<Vec<u8>> = a.samples_out.as_ref().map(|_| {
         let mut head = String::from("sample");

@@ -143,18 +143,7 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
         coupling,
     };
     let trade = Trade::new(with, without, &specs)?;
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        return Err(anyhow!("--threads must be at least 1"));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("starting worker threads")?;
+    let (threads, pool) = super::thread_pool(a.threads)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
