@@ -1,45 +1,126 @@
 //! Per-sample cost of the panel force solver on the shipped flap (21 stroke steps, 0.27 mm
-//! clearance, linear contact, aero load, friction), as the Monte Carlo calls it.
+//! clearance, aero load, friction; linear, rigid and Hertz contact), as the Monte Carlo calls it.
+//!
+//! `cargo bench --bench solver` runs the criterion measurements. For load-independent figures
+//! (the machine's cores are shared), the same binary has a counting mode for callgrind:
+//! `FLAPSTACK_SOLVES=10000 valgrind --tool=callgrind target/release/deps/solver-<hash>` solves
+//! that many samples per contact law and exits (`FLAPSTACK_LAW=linear|rigid|hertz` picks one
+//! law; `FLAPSTACK_SAMPLES=fixed` repeats the criterion sample instead of a Monte Carlo cloud).
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group};
+use flapstack::mechanism::{ContactLaw, Mechanism, PanelSolver, SampleInputs};
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use rand_distr::{Distribution, Normal, Uniform};
 use std::hint::black_box;
 use std::path::Path;
 
-fn bench(c: &mut Criterion) {
+/// The shipped mechanism and the criterion sample: all four tracks slightly misaligned and
+/// offset, the file's 0.27 mm clearance.
+fn setup() -> (Mechanism, SampleInputs) {
     let file =
         flapstack::input::load(Path::new("assemblies/fowler_flap.toml")).expect("shipped assembly");
     let mech = file.mechanism.expect("mechanism section");
-    let solver = mech.solver();
     let mut x = mech.nominal();
-    let mut g = c.benchmark_group("panel_solver");
-    g.throughput(Throughput::Elements(1));
-    // A realistic Monte Carlo sample: all four tracks slightly misaligned and offset.
     x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians);
     x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3];
+    (mech, x)
+}
+
+/// The shipped mechanism with another contact law.
+fn with_law(mech: &Mechanism, law: ContactLaw) -> PanelSolver {
+    let mut spec = mech.spec().clone();
+    spec.contact = law;
+    Mechanism::new(spec).expect("valid law").solver()
+}
+
+const HERTZ: ContactLaw = ContactLaw::PowerLaw {
+    coefficient: 1e13,
+    exponent: 1.5,
+};
+
+fn bench(c: &mut Criterion) {
+    let (mech, x) = setup();
+    let solver = mech.solver();
+    let mut g = c.benchmark_group("panel_solver");
+    g.throughput(Throughput::Elements(1));
     g.bench_function("fowler_flap_21_steps_clearance_linear", |b| {
         b.iter(|| black_box(solver.solve(black_box(&x))))
     });
-    let mut rigid_spec = mech.spec().clone();
-    rigid_spec.contact = flapstack::mechanism::ContactLaw::Rigid;
-    let rigid = flapstack::mechanism::Mechanism::new(rigid_spec)
-        .unwrap()
-        .solver();
+    let rigid = with_law(&mech, ContactLaw::Rigid);
     g.bench_function("fowler_flap_21_steps_clearance_rigid", |b| {
         b.iter(|| black_box(rigid.solve(black_box(&x))))
     });
-    let mut hertz_spec = mech.spec().clone();
-    hertz_spec.contact = flapstack::mechanism::ContactLaw::PowerLaw {
-        coefficient: 1e13,
-        exponent: 1.5,
-    };
-    let hertz = flapstack::mechanism::Mechanism::new(hertz_spec)
-        .unwrap()
-        .solver();
+    let hertz = with_law(&mech, HERTZ);
     g.bench_function("fowler_flap_21_steps_clearance_hertz", |b| {
         b.iter(|| black_box(hertz.solve(black_box(&x))))
     });
     g.finish();
 }
 
+/// Monte Carlo-like samples around the nominal: track angles N(0, 0.5 deg), misfits
+/// N(0, 0.1 mm), clearances U(0.10, 0.27 mm) (the paper's band), stiffness N(1, 0.02).
+fn cloud(nominal: &SampleInputs, n: usize) -> Vec<SampleInputs> {
+    let mut rng = ChaCha8Rng::seed_from_u64(20261213);
+    let angle = Normal::new(0.0, 0.5f64.to_radians()).expect("valid sigma");
+    let misfit = Normal::new(0.0, 0.1e-3).expect("valid sigma");
+    let clearance = Uniform::new(0.10e-3, 0.27e-3).expect("valid range");
+    let scale = Normal::new(1.0, 0.02).expect("valid sigma");
+    (0..n)
+        .map(|_| {
+            let mut x = *nominal;
+            for i in 0..4 {
+                x.misalign_rad[i] = angle.sample(&mut rng);
+                x.offset_m[i] = misfit.sample(&mut rng);
+                x.clearance_m[i] = clearance.sample(&mut rng);
+            }
+            x.stiffness_scale = scale.sample(&mut rng);
+            x
+        })
+        .collect()
+}
+
+/// Counting mode for callgrind: solve `n` samples per selected law, print a checksum.
+fn count(n: usize) {
+    let (mech, x) = setup();
+    let law = std::env::var("FLAPSTACK_LAW").unwrap_or_default();
+    let samples = if std::env::var("FLAPSTACK_SAMPLES").as_deref() == Ok("fixed") {
+        vec![x; n]
+    } else {
+        cloud(&x, n)
+    };
+    let spec = mech.spec().contact;
+    let laws = [
+        ("linear", spec),
+        ("rigid", ContactLaw::Rigid),
+        ("hertz", HERTZ),
+    ];
+    for (name, l) in laws {
+        if !law.is_empty() && law != name {
+            continue;
+        }
+        let solver = with_law(&mech, l);
+        let mut sum = 0.0;
+        for s in &samples {
+            sum += black_box(solver.solve(black_box(s))).max_actuator_force_n;
+        }
+        println!(
+            "{name}: {n} solves, mean max actuator force {:.6} N",
+            sum / n as f64
+        );
+    }
+}
+
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(n) = std::env::var("FLAPSTACK_SOLVES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        count(n);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -123,10 +123,10 @@ fn combine(basis: &[[f64; 4]; 3], c: [f64; 3]) -> [f64; 4] {
 
 /// Per-roller contact state: free, on the lower face, on the upper face, or held (both faces /
 /// zero clearance).
-const FREE: u8 = 0;
-const LOWER: u8 = 1;
-const UPPER: u8 = 2;
-const BOTH: u8 = 3;
+pub(crate) const FREE: u8 = 0;
+pub(crate) const LOWER: u8 = 1;
+pub(crate) const UPPER: u8 = 2;
+pub(crate) const BOTH: u8 = 3;
 
 /// LU factors of a 4 x 4 matrix with partial pivoting.
 #[derive(Debug, Clone, Copy)]
@@ -644,7 +644,7 @@ impl ContactProblem {
 
     /// A starting point for Newton: the rigid-contact solution, with each contacting roller
     /// pushed into its face by the penetration its rigid reaction would need.
-    fn rigid_start(&self, b: &[f64; 4]) -> [f64; 4] {
+    pub(crate) fn rigid_start(&self, b: &[f64; 4]) -> [f64; 4] {
         let rigid = ContactProblem {
             law: ContactLaw::Rigid,
             ..*self

@@ -11,13 +11,24 @@
 //! (`contact.rs`), and the actuator forces and roller reactions follow from
 //! `r_p = S a_p + G f_u - f_p`.
 //!
+//! Two implementations of that model: [`PanelSolver::solve`], [`PanelSolver::solve_observed`]
+//! and [`PanelSolver::history`] take the fast path (`condense.rs`, `stroke.rs`: the condensation
+//! arranged for speed, and the stroke walked as a piecewise-affine function of the step loads,
+//! skipping runs of steps it can bound); [`PanelSolver::solve_reference`] is the straightforward
+//! step-by-step solve (this file's `condense` and the general solvers of `contact.rs`). The fast
+//! path falls back to the reference for a sample it cannot handle (a matrix that is not exactly
+//! symmetric, non-finite inputs, a factorisation or iteration that fails), and the tests hold it
+//! to the reference within 1e-9 of the forces.
+//!
 //! Sign conventions: `v` positive in the deployment direction, so a positive actuator force pushes
 //! the flap out; `w` positive along the panel normal on the side the aerodynamic load pushes
 //! towards; the along-track component of the aerodynamic load opposes deployment. The solver is
 //! pure: no I/O, and no allocation in [`PanelSolver::solve`].
 
+use super::condense;
 use super::contact::{ContactLaw, ContactProblem, ContactWarm};
 use super::stiffness::{N_ACTUATORS, N_DOF, N_ROLLERS};
+use super::stroke::{self, Panel};
 
 /// The aerodynamic and kinematic state at one stroke step.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -92,9 +103,11 @@ pub struct SolveSummary {
     pub per_actuator_max_n: [f64; N_ACTUATORS],
     /// Largest |normal reaction| per roller over the stroke, N.
     pub per_roller_max_n: [f64; N_ROLLERS],
-    /// Number of steps whose contact solve needed the exhaustive fallback.
+    /// Number of steps whose contact solve needed the exhaustive fallback (the reference
+    /// solve's count; 0 when the fast path solved the sample).
     pub fallback_steps: u32,
-    /// Contact iterations (active-set updates) over the stroke.
+    /// Contact iterations (active-set updates) over the stroke; the fast path counts the
+    /// active-set updates of the rigid and linear laws, and none for the power law.
     pub contact_iterations: u32,
 }
 
@@ -121,10 +134,127 @@ pub struct PanelSolver {
     steps: Vec<StepLoad>,
     contact: ContactLaw,
     friction: f64,
+    /// Whether the fast path applies (it needs an exactly symmetric matrix).
+    fast: bool,
+    /// The steps that can set the largest load magnitude (see [`scale_steps`]).
+    scale_steps: Vec<StepLoad>,
+    /// The stretches of steps over which every load coefficient is monotone (see
+    /// [`monotone_runs`]).
+    stretches: Stretches,
+}
+
+/// Stretches of stroke steps over which every load coefficient (stroke, along-track and normal
+/// aero load) is monotone, each in its own direction; consecutive stretches share their end step.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Stretches {
+    /// Last step of each stretch (empty: no stretches, walk every step).
+    pub ends: Vec<usize>,
+    /// Per stretch, a bound on `|c[k+1] - 2 c[k] + c[k-1]|` of each coefficient over the
+    /// stretch (rounding of the differences included).
+    pub curvature: Vec<[f64; 3]>,
 }
 
 /// Relative size of the regularising spring (of the twist stiffness).
-const EPS_REL: f64 = 1e-9;
+pub(crate) const EPS_REL: f64 = 1e-9;
+
+/// The stretches of steps over which each load coefficient (stroke, along-track and normal
+/// aero load) is monotone, each in its own direction, with the bound on each coefficient's second
+/// differences over each stretch. The summary-only walk bounds affine functions of the
+/// coefficients over runs of steps inside a stretch. No stretches if a coefficient is not finite.
+fn monotone_runs(steps: &[StepLoad]) -> Stretches {
+    let coef = |l: &StepLoad| [l.stroke_m, l.aero_along_n, l.aero_normal_n];
+    if !steps.iter().all(|l| coef(l).iter().all(|v| v.is_finite())) {
+        return Stretches::default();
+    }
+    let sign = |a: f64, b: f64| {
+        if b > a {
+            1i8
+        } else if b < a {
+            -1
+        } else {
+            0
+        }
+    };
+    let mut ends = Vec::new();
+    let mut dir = [0i8; 3];
+    for k in 1..steps.len() {
+        let (c0, c1) = (coef(&steps[k - 1]), coef(&steps[k]));
+        let d: [i8; 3] = std::array::from_fn(|j| sign(c0[j], c1[j]));
+        if (0..3).any(|j| d[j] != 0 && dir[j] != 0 && d[j] != dir[j]) {
+            ends.push(k - 1);
+            dir = d;
+        } else {
+            for j in 0..3 {
+                if d[j] != 0 {
+                    dir[j] = d[j];
+                }
+            }
+        }
+    }
+    ends.push(steps.len().saturating_sub(1));
+    let mut curvature = Vec::with_capacity(ends.len());
+    let mut start = 0;
+    for &end in &ends {
+        let mut m = [0.0f64; 3];
+        let mut big = [0.0f64; 3];
+        for k in start..=end {
+            let c = coef(&steps[k]);
+            for j in 0..3 {
+                big[j] = big[j].max(c[j].abs());
+            }
+            if k > start && k < end {
+                let (a, b) = (coef(&steps[k - 1]), coef(&steps[k + 1]));
+                for j in 0..3 {
+                    m[j] = m[j].max((b[j] - 2.0 * c[j] + a[j]).abs());
+                }
+            }
+        }
+        // The differences are computed in floating point: allow their rounding.
+        curvature.push(std::array::from_fn(|j| m[j] + 8.0 * f64::EPSILON * big[j]));
+        start = end;
+    }
+    Stretches { ends, curvature }
+}
+
+/// The steps not dominated in (|s|, |A|, |N|) by another step. The rigid law's force tolerance
+/// is relative to the largest load magnitude over the stroke, a maximum over steps of sums of
+/// nonnegative multiples of these three; rounding is monotone, so the maximum over the
+/// undominated steps is the same number. All steps if there are many undominated ones (or
+/// non-finite values).
+fn scale_steps(steps: &[StepLoad]) -> Vec<StepLoad> {
+    let key = |l: &StepLoad| {
+        [
+            l.stroke_m.abs(),
+            l.aero_along_n.abs(),
+            l.aero_normal_n.abs(),
+        ]
+    };
+    if !steps.iter().all(|l| key(l).iter().all(|v| v.is_finite())) {
+        return steps.to_vec();
+    }
+    let mut order: Vec<usize> = (0..steps.len()).collect();
+    // Lexicographically decreasing: any step that dominates another comes first.
+    order.sort_by(|&a, &b| {
+        key(&steps[b])
+            .partial_cmp(&key(&steps[a]))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let mut kept: Vec<StepLoad> = Vec::new();
+    for i in order {
+        let k = key(&steps[i]);
+        let dominated = kept.iter().any(|q| {
+            let q = key(q);
+            q[0] >= k[0] && q[1] >= k[1] && q[2] >= k[2]
+        });
+        if !dominated {
+            kept.push(steps[i]);
+            if kept.len() > 64 {
+                return steps.to_vec();
+            }
+        }
+    }
+    kept
+}
 
 impl PanelSolver {
     /// A solver for a stiffness matrix (canonical order, N/m), the stroke steps, a contact law
@@ -141,11 +271,15 @@ impl PanelSolver {
                 *x = k[(r, c)];
             }
         }
+        let fast = (0..N_DOF).all(|r| (0..r).all(|c| a[r][c] == a[c][r]));
         PanelSolver {
             k: a,
+            scale_steps: scale_steps(&steps),
+            stretches: monotone_runs(&steps),
             steps,
             contact,
             friction,
+            fast,
         }
     }
 
@@ -232,9 +366,66 @@ impl PanelSolver {
         Condensed { s, g }
     }
 
+    /// The sample prepared for the fast path (`stroke.rs`): `None` if the fast path does not
+    /// apply to this solver or sample.
+    #[inline]
+    fn fast_panel(&self, x: &SampleInputs) -> Option<Panel> {
+        let finite = x
+            .misalign_rad
+            .iter()
+            .chain(&x.offset_m)
+            .chain(&x.clearance_m)
+            .all(|v| v.is_finite())
+            && x.stiffness_scale.is_finite();
+        if !self.fast || !finite {
+            return None;
+        }
+        let cd = condense::condense(&self.k, x)?;
+        Some(Panel::new(
+            &cd,
+            x,
+            self.contact,
+            self.friction,
+            &self.scale_steps,
+        ))
+    }
+
+    /// The fast path, every step observed.
+    fn solve_fast(
+        &self,
+        x: &SampleInputs,
+        observe: &mut impl FnMut(&StepResult),
+    ) -> Option<SolveSummary> {
+        let panel = self.fast_panel(x)?;
+        match self.contact {
+            ContactLaw::PowerLaw { .. } => stroke::walk_power(&panel, &self.steps, observe),
+            _ => stroke::walk_linear(&panel, &self.steps, observe),
+        }
+    }
+
     /// Solve the force history of one sample, calling `observe` at every step; returns the peaks.
     /// Allocation-free.
     pub fn solve_observed(
+        &self,
+        x: &SampleInputs,
+        mut observe: impl FnMut(&StepResult),
+    ) -> SolveSummary {
+        // A dry run first, so that a sample the fast path gives up on mid-stroke is observed once,
+        // by the reference; the fast path is deterministic, so the second run succeeds too.
+        if self.solve_fast(x, &mut |_| {}).is_some()
+            && let Some(s) = self.solve_fast(x, &mut observe)
+        {
+            return s;
+        }
+        self.solve_reference(x, observe)
+    }
+
+    /// The reference solve: condensation, then the contact problem step by step with the
+    /// general active-set and Newton solvers of `contact.rs`. Slower than [`PanelSolver::solve`]
+    /// and equal to it within rounding; kept as the fast path's fallback and as the oracle of its
+    /// tests.
+    #[doc(hidden)]
+    pub fn solve_reference(
         &self,
         x: &SampleInputs,
         mut observe: impl FnMut(&StepResult),
@@ -373,7 +564,14 @@ impl PanelSolver {
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
     pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
-        self.solve_observed(x, |_| {})
+        let fast = self.fast_panel(x).and_then(|panel| match self.contact {
+            ContactLaw::PowerLaw { .. } => stroke::walk_power(&panel, &self.steps, &mut |_| {}),
+            _ => stroke::walk_linear_summary(&panel, &self.steps, &self.stretches),
+        });
+        match fast {
+            Some(s) => s,
+            None => self.solve_reference(x, |_| {}),
+        }
     }
 
     /// The whole force history of one sample (allocates one `Vec`).
@@ -666,6 +864,291 @@ mod tests {
         .solve(&with(3.0, 0.27e-3))
         .max_actuator_force_n;
         assert!((hertz - rigid).abs() / rigid < 1e-3, "{hertz} vs {rigid}");
+    }
+
+    /// A Monte Carlo-like sample over the brief's ranges: misalignment +/-6 deg, offsets
+    /// +/-0.5 mm, clearances -0.1..0.4 mm, stiffness scale 0.7..1.3.
+    fn random_sample(rng: &mut rand::rngs::ChaCha8Rng) -> SampleInputs {
+        use rand::RngExt;
+        let mut x = SampleInputs::aligned();
+        for i in 0..4 {
+            x.misalign_rad[i] = rng.random_range(-6.0f64..6.0).to_radians();
+            x.offset_m[i] = rng.random_range(-0.5e-3..0.5e-3);
+            x.clearance_m[i] = rng.random_range(-0.1e-3..0.4e-3);
+        }
+        x.stiffness_scale = rng.random_range(0.7..1.3);
+        x
+    }
+
+    /// The loads on the roller normal DOFs at each step from the reference condensation: b for
+    /// every step, N.
+    fn loads(solver: &PanelSolver, cd: &Condensed) -> Vec<[f64; 4]> {
+        solver
+            .steps()
+            .iter()
+            .map(|load| {
+                std::array::from_fn(|i| {
+                    let g_sum: f64 = (0..4).map(|j| cd.g[i][j]).sum();
+                    (cd.s[i][4] + cd.s[i][5]) * load.stroke_m
+                        - 0.25 * g_sum * load.aero_along_n
+                        - 0.25 * load.aero_normal_n
+                })
+            })
+            .collect()
+    }
+
+    /// The largest load on a roller normal DOF over the stroke, N.
+    fn load_scale(solver: &PanelSolver, x: &SampleInputs) -> f64 {
+        let cd = solver.condense(x);
+        loads(solver, &cd)
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
+    /// Check a power-law history against the model directly, from its roller positions and the
+    /// reference condensation: each step's contact residual (panel reaction minus face forces)
+    /// within the solvers' tolerance (1e-9 of the step's largest load, or the rounding floor of
+    /// the terms it sums), and the reactions and actuator forces as the model gives them for
+    /// those positions (rolling friction from the face loads) within `tol` N.
+    fn equilibrium(
+        solver: &PanelSolver,
+        x: &SampleInputs,
+        hist: &[StepResult],
+        tol: f64,
+    ) -> Result<(), String> {
+        let ContactLaw::PowerLaw {
+            coefficient,
+            exponent,
+        } = solver.contact
+        else {
+            panic!("equilibrium check is for the power law");
+        };
+        let cd = solver.condense(x);
+        let trace: f64 = (0..4).map(|i| cd.s[i][i].abs()).sum();
+        let eps = EPS_REL * trace / 4.0;
+        let force = |p: f64| {
+            if p > 0.0 {
+                coefficient * p.powf(exponent)
+            } else {
+                0.0
+            }
+        };
+        let stiffness = |p: f64| {
+            if p > 0.0 {
+                coefficient * exponent * p.powf(exponent - 1.0)
+            } else {
+                0.0
+            }
+        };
+        let bs = loads(solver, &cd);
+        for ((h, load), b) in hist.iter().zip(solver.steps()).zip(&bs) {
+            let w = h.roller_position_m;
+            let mut face = [0.0; 4];
+            let mut react = [0.0; 4];
+            let tol_f = 1e-9 * b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            for i in 0..4 {
+                let lo = x.offset_m[i] - 0.5 * x.clearance_m[i];
+                let hi = x.offset_m[i] + 0.5 * x.clearance_m[i];
+                let (fl, fh) = (force(lo - w[i]), force(w[i] - hi));
+                face[i] = fl + fh;
+                let terms: Vec<f64> = (0..4)
+                    .map(|j| cd.s[i][j] * w[j])
+                    .chain([b[i], eps * (w[i] - x.offset_m[i])])
+                    .collect();
+                react[i] = terms.iter().sum();
+                // The terms' rounding, and the face force's change over one rounding of the
+                // position (the last bit of w times a face stiffness of up to 1e11 N/m).
+                let k = stiffness(lo - w[i]) + stiffness(w[i] - hi);
+                let magnitude: f64 = terms.iter().map(|t| t.abs()).sum::<f64>()
+                    + fl
+                    + fh
+                    + k * (w[i].abs() + lo.abs().max(hi.abs()));
+                let residual = react[i] - fl + fh;
+                if residual.abs() > tol_f + 1e-14 * magnitude {
+                    return Err(format!(
+                        "step {} roller {i}: residual {residual} N, tolerance {tol_f} N, {x:?}",
+                        h.step
+                    ));
+                }
+            }
+            for r in 0..6 {
+                let friction: f64 = (0..4)
+                    .map(|j| cd.g[r][j] * -solver.friction * face[j])
+                    .sum();
+                let (model, got) = if r < 4 {
+                    (react[r] + friction, h.roller_normal_n[r])
+                } else {
+                    let a = r - 4;
+                    let g_sum: f64 = (0..4).map(|j| cd.g[r][j]).sum();
+                    let v = (cd.s[r][4] + cd.s[r][5]) * load.stroke_m
+                        - 0.25 * g_sum * load.aero_along_n
+                        + (0..4).map(|i| cd.s[r][i] * w[i]).sum::<f64>();
+                    (v + friction, h.actuator_n[a])
+                };
+                if (model - got).abs() > tol {
+                    return Err(format!(
+                        "step {} output {r}: {got} vs {model}, {x:?}",
+                        h.step
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Compare the fast path with the reference step-by-step solve: the summary-only walk
+    /// bit-identical to the observed one and never falling back; the summary's forces within
+    /// 1e-9 of the sample's largest force, with the same peak step, actuator and jam verdict;
+    /// every step's forces within the same 1e-9. The reference's power-law Newton iteration
+    /// often stops short of its tolerance (it flags some of those steps in `fallback_steps`
+    /// and accepts others at up to 1e3 times its tolerance): where it flags one, the summary is
+    /// not compared, and where its history fails the model's equilibrium, the history is not;
+    /// the fast history is then checked against the model directly. Returns whether the
+    /// (summary, history) were compared.
+    fn assert_fast_equals_reference(
+        solver: &PanelSolver,
+        x: &SampleInputs,
+        limit_n: f64,
+    ) -> (bool, bool) {
+        let fast = solver.solve(x);
+        let (hist, observed) = solver.history(x);
+        let mut ref_hist = Vec::new();
+        let reference = solver.solve_reference(x, |r| ref_hist.push(*r));
+        assert_eq!(fast, observed, "{x:?}");
+        assert_eq!(fast.fallback_steps, 0, "the fast path gave up: {x:?}");
+        let power = matches!(solver.contact, ContactLaw::PowerLaw { .. });
+        // The power-law iterations stop at 1e-9 of the step's largest load (as the reference):
+        // no two solvers agree better than that, which matters when the forces are much smaller
+        // than the loads (a panel floating between its faces).
+        let scale = reference
+            .per_roller_max_n
+            .iter()
+            .fold(reference.max_actuator_force_n.max(1.0), |m, v| m.max(*v))
+            .max(if power { load_scale(solver, x) } else { 0.0 });
+        let tol = 1e-9 * scale;
+        let close = |a: f64, b: f64| (a - b).abs() <= tol;
+        let summary = !power || reference.fallback_steps == 0;
+        if summary {
+            assert!(
+                close(fast.max_actuator_force_n, reference.max_actuator_force_n),
+                "{x:?}\n{fast:?}\n{reference:?}"
+            );
+            for a in 0..N_ACTUATORS {
+                assert!(close(
+                    fast.per_actuator_max_n[a],
+                    reference.per_actuator_max_n[a]
+                ));
+            }
+            for i in 0..N_ROLLERS {
+                assert!(
+                    close(fast.per_roller_max_n[i], reference.per_roller_max_n[i]),
+                    "roller {i}: {x:?}\n{fast:?}\n{reference:?}"
+                );
+            }
+            assert_eq!(
+                fast.max_step, reference.max_step,
+                "{x:?}\n{fast:?}\n{reference:?}"
+            );
+            assert_eq!(fast.max_actuator, reference.max_actuator, "{x:?}");
+            assert_eq!(fast.max_stroke_m, reference.max_stroke_m);
+            assert_eq!(fast.jams(limit_n), reference.jams(limit_n), "{x:?}");
+        }
+        let history = summary && (!power || equilibrium(solver, x, &ref_hist, tol).is_ok());
+        if !history {
+            if let Err(e) = equilibrium(solver, x, &hist, tol) {
+                panic!("fast path: {e}");
+            }
+            return (summary, false);
+        }
+        assert_eq!(hist.len(), ref_hist.len());
+        for (h, r) in hist.iter().zip(&ref_hist) {
+            assert_eq!(
+                (h.step, h.stroke_m, h.deflection_rad),
+                (r.step, r.stroke_m, r.deflection_rad)
+            );
+            for a in 0..N_ACTUATORS {
+                assert!(
+                    close(h.actuator_n[a], r.actuator_n[a]),
+                    "{x:?}\n{h:?}\n{r:?}"
+                );
+            }
+            for i in 0..N_ROLLERS {
+                assert!(
+                    close(h.roller_normal_n[i], r.roller_normal_n[i]),
+                    "{x:?}\n{h:?}\n{r:?}"
+                );
+            }
+        }
+        (true, true)
+    }
+
+    #[test]
+    fn fast_path_equals_the_reference_step_by_step_solve() {
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(20261213);
+        let laws = [
+            (
+                ContactLaw::Linear {
+                    stiffness_n_per_m: 2e8,
+                },
+                1000,
+            ),
+            (ContactLaw::Rigid, 1000),
+            (
+                ContactLaw::PowerLaw {
+                    coefficient: 1e13,
+                    exponent: 1.5,
+                },
+                150,
+            ),
+            (
+                ContactLaw::PowerLaw {
+                    coefficient: 1e12,
+                    exponent: 2.0,
+                },
+                50,
+            ),
+        ];
+        for (law, n) in laws {
+            let (mut summaries, mut histories) = (0, 0);
+            for mu in [0.0, 0.005] {
+                // The shipped flap (aero load), the paper's case (no aero load) and a steep flap
+                // whose normal aero load falls again near full deflection (two monotone
+                // stretches).
+                let solvers = [
+                    flap_solver(law, mu),
+                    PanelSolver::new(&table1(), stroke_steps(0.4, 21, 0.0, 0.0), law, mu),
+                    PanelSolver::new(
+                        &table1(),
+                        stroke_steps(0.4, 33, 80f64.to_radians(), 20e3),
+                        law,
+                        mu,
+                    ),
+                ];
+                assert_eq!(solvers[2].stretches.ends.len(), 2);
+                for _ in 0..n {
+                    let mut x = random_sample(&mut rng);
+                    if matches!(law, ContactLaw::Rigid) {
+                        // Rigid contact takes no interference: a negative draw is a roller held
+                        // on both faces (the reference treats any hi <= lo so).
+                        x.clearance_m = x.clearance_m.map(|c| c.max(0.0));
+                    }
+                    for solver in &solvers {
+                        let (s, h) = assert_fast_equals_reference(solver, &x, 5e3);
+                        summaries += usize::from(s);
+                        histories += usize::from(h);
+                    }
+                }
+            }
+            let total = 2 * 3 * n;
+            match law {
+                ContactLaw::PowerLaw { .. } => {
+                    assert!(summaries >= total / 3 && histories >= total / 20, "{law:?}")
+                }
+                _ => assert_eq!((summaries, histories), (total, total), "{law:?}"),
+            }
+        }
     }
 
     #[test]
