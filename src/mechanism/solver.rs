@@ -154,8 +154,37 @@ pub(crate) struct Stretches {
     pub curvature: Vec<[f64; 3]>,
 }
 
+/// The roller contact problem of one sample: the twist block of the condensed stiffness `s`
+/// (w1..w4, N/m) with its regularising spring, and each roller's two-sided slot (offset
+/// +/- half the clearance, m). Used by the reference and the fast solve alike.
+pub(crate) fn contact_problem(
+    s: &[[f64; 6]; 6],
+    x: &SampleInputs,
+    law: ContactLaw,
+) -> ContactProblem {
+    let mut sww = [[0.0; 4]; 4];
+    for i in 0..4 {
+        sww[i].copy_from_slice(&s[i][..4]);
+    }
+    let trace = (0..4).map(|i| sww[i][i].abs()).sum::<f64>();
+    let mut lo = [0.0; 4];
+    let mut hi = [0.0; 4];
+    for i in 0..4 {
+        lo[i] = x.offset_m[i] - 0.5 * x.clearance_m[i];
+        hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
+    }
+    ContactProblem {
+        s: sww,
+        eps: EPS_REL * trace.max(1e-300) / 4.0,
+        lo,
+        hi,
+        mid: x.offset_m,
+        law,
+    }
+}
+
 /// Relative size of the regularising spring (of the twist stiffness).
-pub(crate) const EPS_REL: f64 = 1e-9;
+const EPS_REL: f64 = 1e-9;
 
 /// The stretches of steps over which each load coefficient (stroke, along-track and normal
 /// aero load) is monotone, each in its own direction, with the bound on each coefficient's second
@@ -431,27 +460,7 @@ impl PanelSolver {
         mut observe: impl FnMut(&StepResult),
     ) -> SolveSummary {
         let cd = self.condense(x);
-        let mut sww = [[0.0; 4]; 4];
-        for i in 0..4 {
-            for j in 0..4 {
-                sww[i][j] = cd.s[i][j];
-            }
-        }
-        let trace = (0..4).map(|i| sww[i][i].abs()).sum::<f64>();
-        let mut lo = [0.0; 4];
-        let mut hi = [0.0; 4];
-        for i in 0..4 {
-            lo[i] = x.offset_m[i] - 0.5 * x.clearance_m[i];
-            hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
-        }
-        let problem = ContactProblem {
-            s: sww,
-            eps: EPS_REL * trace.max(1e-300) / 4.0,
-            lo,
-            hi,
-            mid: x.offset_m,
-            law: self.contact,
-        };
+        let problem = contact_problem(&cd.s, x, self.contact);
         let mut warm: ContactWarm = problem.cold();
         // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
         // stroke s, total along-track aero load A and total normal aero load N:

@@ -41,7 +41,7 @@
 
 use super::condense::Condensed;
 use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
-use super::solver::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult, Stretches};
+use super::solver::{SampleInputs, SolveSummary, StepLoad, StepResult, Stretches, contact_problem};
 use super::stiffness::{N_ACTUATORS, N_ROLLERS};
 
 /// Active-set updates per step before giving up (as the reference).
@@ -205,25 +205,7 @@ impl Panel {
         scale_steps: &[StepLoad],
     ) -> Panel {
         let s = cd.s;
-        let mut sww = [[0.0; 4]; 4];
-        for i in 0..4 {
-            sww[i].copy_from_slice(&s[i][..4]);
-        }
-        let trace = (0..4).map(|i| sww[i][i].abs()).sum::<f64>();
-        let mut lo = [0.0; 4];
-        let mut hi = [0.0; 4];
-        for i in 0..4 {
-            lo[i] = x.offset_m[i] - 0.5 * x.clearance_m[i];
-            hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
-        }
-        let problem = ContactProblem {
-            s: sww,
-            eps: EPS_REL * trace.max(1e-300) / 4.0,
-            lo,
-            hi,
-            mid: x.offset_m,
-            law,
-        };
+        let problem = contact_problem(&s, x, law);
         let mut basis = [[0.0; 4]; 3];
         for i in 0..4 {
             basis[0][i] = s[i][4] + s[i][5];
