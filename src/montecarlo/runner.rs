@@ -36,6 +36,15 @@ pub trait SampleModel: Sync {
     /// Draws one sample from `rng` and writes every one of its outputs into `out`
     /// (`out.len() == self.outputs()`). NaN marks a failed evaluation.
     fn sample(&self, rng: &mut ChaCha8Rng, scratch: &mut Self::Scratch, out: &mut [f64]);
+    /// Draws `out.len() / self.outputs()` consecutive samples, row-major: exactly what as many
+    /// calls of [`SampleModel::sample`] would write (a model may evaluate several samples per
+    /// pass, but must draw them from `rng` in the same order).
+    fn sample_rows(&self, rng: &mut ChaCha8Rng, scratch: &mut Self::Scratch, out: &mut [f64]) {
+        let k = self.outputs();
+        for row in out.chunks_exact_mut(k) {
+            self.sample(rng, scratch, row);
+        }
+    }
 }
 
 /// Receives progress reports of a run. Called from the thread that called [`run`] only.
@@ -161,8 +170,8 @@ impl<M: SampleModel> Plan<'_, M> {
             } else {
                 &mut rows[..len * k]
             };
-            for (i, out) in block.chunks_exact_mut(k).enumerate() {
-                self.model.sample(&mut rng, &mut scratch, out);
+            self.model.sample_rows(&mut rng, &mut scratch, block);
+            for (i, out) in block.chunks_exact(k).enumerate() {
                 class_of[i] = match self.event {
                     None => NO_EVENT,
                     Some(e) => {
