@@ -3,6 +3,8 @@
 //! plan evaluated exactly per Monte Carlo sample (paper section 4).
 
 pub mod distribution;
+mod eval;
+mod lanes;
 pub mod model;
 
 pub use distribution::{Dist, Shape};

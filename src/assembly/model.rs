@@ -14,11 +14,13 @@
 //! - A drilled feature takes its whole frame from the tool feature it was drilled through; its
 //!   own position, orientation and profile tolerances no longer apply (the loader warns).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rand::rngs::ChaCha8Rng;
 
 use super::distribution::Dist;
-use crate::geometry::{Pose, best_fit};
+use super::eval::Work;
+use super::lanes::{L, Pose64};
+use crate::geometry::Pose;
 
 /// Kind of a feature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -433,30 +435,32 @@ pub struct Assembly {
 pub struct Derived {
     /// Per twist variation: (feature, nominal station along the twist axis, m), without the
     /// features a drill step overwrites before any step reads them.
-    twist_members: Vec<(usize, Vec<(usize, f64)>)>,
+    pub(crate) twist_members: Vec<(usize, Vec<(usize, f64)>)>,
     /// Per input: where its value goes (input order).
-    ops: Vec<Op>,
+    pub(crate) ops: Vec<Op>,
     /// Position-with-bonus inputs, applied after the sizes: (input index, its effect).
-    bonus: Vec<(usize, Effect)>,
+    pub(crate) bonus: Vec<(usize, Effect)>,
     /// Features with a deviation of their own (not drilled): (feature, any rotation input).
-    deviated: Vec<(usize, bool)>,
+    pub(crate) deviated: Vec<(usize, bool)>,
     /// Features whose frame is reset to nominal before each sample (twisted or drilled ones
     /// without a deviation of their own).
-    reset: Vec<usize>,
+    pub(crate) reset: Vec<usize>,
     /// Nominal feature sizes, m.
-    sizes: Vec<f64>,
+    pub(crate) sizes: Vec<f64>,
     /// Nominal variation values.
-    variations: Vec<f64>,
+    pub(crate) variations: Vec<f64>,
     /// Features the measures read: their world poses are computed once per sample.
-    measured: Vec<usize>,
+    pub(crate) measured: Vec<usize>,
     /// Per input: whether it changes any result (false for the location tolerances of a drilled
     /// feature, superseded by the tool): dead inputs are not drawn and stay at their mean.
     pub live: Vec<bool>,
+    /// Nominal feature frames as constants for the kernel.
+    pub(crate) frames: Vec<Pose64>,
 }
 
 /// Where one input's value goes, resolved at prepare time.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Op {
+pub(crate) enum Op {
     /// Adds to the flat deviation array at `feature * 6 + k` (k 0..2 rotation, 3..5 translation).
     Dev(usize),
     /// Adds to a feature's size.
@@ -474,24 +478,37 @@ enum Op {
 pub struct Scratch {
     /// Input values of the current sample.
     pub values: Vec<f64>,
-    dev: Vec<[f64; 6]>,
-    size: Vec<f64>,
-    frame: Vec<Pose>,
-    part: Vec<Pose>,
-    /// Whether each part pose is still the identity (skips products in drill steps).
-    part_identity: Vec<bool>,
-    /// World poses of the measured features, after the steps.
-    world: Vec<Pose>,
-    variation: Vec<f64>,
-    float: Vec<f64>,
-    pts_a: Vec<Vector3<f64>>,
-    pts_b: Vec<Vector3<f64>>,
+    /// One-sample kernel memory.
+    one: Work<1>,
+    /// Four-sample kernel memory (the Monte Carlo's pass).
+    four: Work<4>,
 }
 
 impl Scratch {
-    /// Part poses of the last evaluation, in part order.
-    pub fn part_poses(&self) -> &[Pose] {
-        &self.part
+    /// Part poses of the last one-sample evaluation, in part order.
+    pub fn part_poses(&self) -> Vec<Pose> {
+        self.one.part.iter().map(|p| p.lane(0)).collect()
+    }
+
+    /// Stores the current `values` as lane `lane` (0..4) of the four-sample pass.
+    #[inline]
+    pub fn stash_lane(&mut self, lane: usize) {
+        for (l, &v) in self.four.values.iter_mut().zip(&self.values) {
+            l.0[lane] = v;
+        }
+    }
+
+    /// Sets `values` back to lane `lane` of the four-sample pass.
+    pub fn restore_lane(&mut self, lane: usize) {
+        for (v, l) in self.values.iter_mut().zip(&self.four.values) {
+            *v = l.0[lane];
+        }
+    }
+
+    /// Measure `k` of lane `lane` of the last four-sample pass.
+    #[inline]
+    pub fn lane_output(&self, k: usize, lane: usize) -> f64 {
+        self.four.out[k].0[lane]
     }
 }
 
@@ -499,78 +516,6 @@ impl Scratch {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
 pub struct EvalError(pub String);
-
-/// A datum reference frame built from a feature triple (A, B, C).
-fn drf(
-    a: (&Pose, FeatureKind),
-    b: (&Pose, FeatureKind),
-    c: Option<(&Pose, FeatureKind)>,
-    flip_planes: bool,
-) -> Result<Pose, EvalError> {
-    let sgn = |k: FeatureKind| {
-        if flip_planes && k.is_plane() {
-            -1.0
-        } else {
-            1.0
-        }
-    };
-    let z = a.0.rot().column(2) * sgn(a.1);
-    let pa = a.0.trans();
-    let proj = |v: Vector3<f64>| v - z * z.dot(&v);
-    let pierce = |f: &Pose| -> Result<Vector3<f64>, EvalError> {
-        let d = f.rot().column(2).into_owned();
-        let cos = d.dot(&z);
-        if cos.abs() < 1e-6 {
-            return Err(EvalError(
-                "datum axis is parallel to the primary datum plane".into(),
-            ));
-        }
-        let t = (pa - f.trans()).dot(&z) / cos;
-        Ok(f.trans() + d * t)
-    };
-    let (origin, x) = if b.1.is_axis() {
-        let o = pierce(b.0)?;
-        let c = c.ok_or_else(|| {
-            EvalError("a datum axis B needs a tertiary datum C to fix rotation".into())
-        })?;
-        let x = if c.1.is_axis() {
-            proj(pierce(c.0)? - o)
-        } else {
-            proj(c.0.rot().column(2) * sgn(c.1))
-        };
-        (o, x)
-    } else {
-        let nb = b.0.rot().column(2) * sgn(b.1);
-        let x = proj(nb);
-        let origin = match c {
-            Some(c) if c.1.is_plane() => {
-                let nc = c.0.rot().column(2) * sgn(c.1);
-                let m = Matrix3::from_rows(&[z.transpose(), nb.transpose(), nc.transpose()]);
-                let rhs = Vector3::new(z.dot(pa), nb.dot(b.0.trans()), nc.dot(c.0.trans()));
-                m.lu().solve(&rhs).ok_or_else(|| {
-                    EvalError("datum planes A, B, C do not meet in a point".into())
-                })?
-            }
-            Some(c) => pierce(c.0)?,
-            None => {
-                // Origin: B's point moved onto plane A.
-                b.0.trans() - z * z.dot(&(b.0.trans() - pa))
-            }
-        };
-        (origin, x)
-    };
-    let n = x.norm();
-    if n < 1e-9 {
-        return Err(EvalError(
-            "datum B (or C) is parallel to A: rotation about A is not fixed".into(),
-        ));
-    }
-    let x = x / n;
-    let y = z.cross(&x);
-    // x, y, z are orthonormal by construction.
-    let rot = Matrix3::from_columns(&[x, y, z.into_owned()]);
-    Ok(Pose::from_matrix_unchecked(rot, origin))
-}
 
 /// Features whose world pose a measure reads.
 fn measure_reads(kind: &MeasureKind) -> Vec<usize> {
@@ -692,6 +637,11 @@ impl Assembly {
             variations: self.variations.iter().map(Variation::nominal).collect(),
             measured,
             live,
+            frames: self
+                .features
+                .iter()
+                .map(|f| Pose64::from_pose(&f.frame))
+                .collect(),
         };
     }
 
@@ -720,19 +670,10 @@ impl Assembly {
 
     /// Working memory for one batch.
     pub fn scratch(&self) -> Scratch {
-        let nf = self.features.len();
         Scratch {
             values: vec![0.0; self.inputs.len()],
-            dev: vec![[0.0; 6]; nf],
-            size: vec![0.0; nf],
-            frame: self.features.iter().map(|f| f.frame).collect(),
-            part: vec![Pose::identity(); self.parts.len()],
-            part_identity: vec![true; self.parts.len()],
-            world: self.features.iter().map(|f| f.frame).collect(),
-            variation: self.variations.iter().map(|v| v.nominal()).collect(),
-            float: vec![0.5; self.float_slots],
-            pts_a: Vec::with_capacity(8),
-            pts_b: Vec::with_capacity(8),
+            one: self.work(),
+            four: self.work(),
         }
     }
 
@@ -786,296 +727,33 @@ impl Assembly {
     /// Evaluate every measure for the input values in `scratch.values`, writing `out`
     /// (len = measures).
     pub fn evaluate(&self, scratch: &mut Scratch, out: &mut [f64]) -> Result<(), EvalError> {
-        let s = scratch;
-        let d = &self.derived;
-        s.size.copy_from_slice(&d.sizes);
-        s.variation.copy_from_slice(&d.variations);
-        // A part not yet placed sits at its drawn position (its jig).
-        for (p, id) in s.part.iter_mut().zip(s.part_identity.iter_mut()) {
-            *p = Pose::identity();
-            *id = true;
+        for (l, &v) in scratch.one.values.iter_mut().zip(&scratch.values) {
+            *l = L([v]);
         }
-        for &(i, _) in &d.deviated {
-            s.dev[i] = [0.0; 6];
-        }
-        for &i in &d.reset {
-            s.frame[i] = self.features[i].frame;
-        }
-        {
-            let dev = s.dev.as_flattened_mut();
-            for (op, &x) in d.ops.iter().zip(&s.values) {
-                match *op {
-                    Op::Dev(k) => dev[k] += x,
-                    Op::Size(f) => s.size[f] += x,
-                    Op::Variation(v) => s.variation[v] += x,
-                    Op::Float(slot) => s.float[slot] = x,
-                    Op::None => {}
-                }
-            }
-        }
-        // Position bonus reads the sampled sizes.
-        for &(k, effect) in &d.bonus {
-            if let Effect::PositionBonus {
-                feature,
-                axis,
-                zone,
-                condition_size,
-                sign,
-            } = effect
-            {
-                let bonus = (sign * (s.size[feature] - condition_size)).max(0.0);
-                s.dev[feature][3 + axis] += s.values[k] * (zone + bonus) / zone;
-            }
-        }
-        for &(i, rotates) in &d.deviated {
-            let f = &self.features[i].frame;
-            let dv = &s.dev[i];
-            let t = Vector3::new(dv[3], dv[4], dv[5]);
-            s.frame[i] = if rotates {
-                *f * Pose::from_rotation_vector(&Vector3::new(dv[0], dv[1], dv[2]), t)
-            } else {
-                // A pure translation in the feature frame: f * (I, t) = (R, R t + p).
-                Pose::from_matrix_unchecked(*f.rot(), f.rot() * t + f.trans())
-            };
-        }
-        // Twist: a feature at nominal station y along the axis turns by rate * y about the axis.
-        for (vi, members) in &self.derived.twist_members {
-            let Variation::Twist { origin, axis, .. } = &self.variations[*vi] else {
-                continue;
-            };
-            let rate = s.variation[*vi];
-            if rate == 0.0 {
-                continue;
-            }
-            for &(i, station) in members {
-                let r = crate::geometry::exp_so3(&(axis * (rate * station)));
-                let f = &s.frame[i];
-                let trans = origin + r * (f.trans() - origin);
-                s.frame[i] = Pose::from_matrix_unchecked(r * f.rot(), trans);
-            }
-        }
-        for step in &self.steps {
-            match step {
-                Step::Fixed { part } => {
-                    s.part[*part] = Pose::identity();
-                    s.part_identity[*part] = true;
-                }
-                Step::Locate {
-                    part,
-                    datums,
-                    targets,
-                    floats,
-                } => {
-                    let fk = |i: usize| self.features[i].kind;
-                    let [Some(da), Some(db)] = [datums[0], datums[1]] else {
-                        return Err(EvalError("locate needs datums A and B".into()));
-                    };
-                    let [Some(ta), Some(tb)] = [targets[0], targets[1]] else {
-                        return Err(EvalError("locate needs targets A and B".into()));
-                    };
-                    let mut tbw = self.world(s, tb);
-                    let mut tcw = targets[2].map(|t| self.world(s, t));
-                    // Floats move the target axes within the clearance (equivalent to moving
-                    // the part's datum the other way).
-                    for (k, fl) in floats.iter().enumerate() {
-                        let Some(fl) = fl else { continue };
-                        let target_pose = if k == 0 {
-                            &mut tbw
-                        } else {
-                            tcw.as_mut().unwrap_or(&mut tbw)
-                        };
-                        let shift = self.float_offset(s, fl, target_pose.rot());
-                        *target_pose = Pose::from_matrix_unchecked(
-                            *target_pose.rot(),
-                            target_pose.trans() + shift,
-                        );
-                    }
-                    let taw = self.world(s, ta);
-                    let target = drf(
-                        (&taw, fk(ta)),
-                        (&tbw, fk(tb)),
-                        targets[2].zip(tcw.as_ref()).map(|(t, p)| (p, fk(t))),
-                        false,
-                    )?;
-                    let mine = drf(
-                        (&s.frame[da], fk(da)),
-                        (&s.frame[db], fk(db)),
-                        datums[2].map(|d| (&s.frame[d], fk(d))),
-                        true,
-                    )?;
-                    s.part[*part] = target * mine.inverse();
-                    s.part_identity[*part] = false;
-                }
-                Step::BestFit { part, pairs } => {
-                    s.pts_a.clear();
-                    s.pts_b.clear();
-                    for &(pf, tf) in pairs {
-                        s.pts_a.push(*s.frame[pf].trans());
-                        let w = s.part[self.features[tf].part] * s.frame[tf];
-                        s.pts_b.push(*w.trans());
-                    }
-                    s.part[*part] =
-                        best_fit(&s.pts_a, &s.pts_b, None).map_err(|e| EvalError(e.to_string()))?;
-                    s.part_identity[*part] = false;
-                }
-                Step::Drill {
-                    feature,
-                    through,
-                    process,
-                } => {
-                    let tool_world = self.world(s, *through);
-                    let host = self.features[*feature].part;
-                    let mut local = if s.part_identity[host] {
-                        tool_world
-                    } else {
-                        s.part[host].inverse() * tool_world
-                    };
-                    if let Some([ix, iy]) = process {
-                        let shift = Vector3::new(s.values[*ix], s.values[*iy], 0.0);
-                        local = Pose::from_matrix_unchecked(
-                            *local.rot(),
-                            local.rot() * shift + local.trans(),
-                        );
-                    }
-                    s.frame[*feature] = local;
-                }
-            }
-        }
-        for &i in &self.derived.measured {
-            s.world[i] = self.world(s, i);
-        }
-        for (m, o) in self.measures.iter().zip(out.iter_mut()) {
-            *o = self.measure(s, &m.kind)?;
+        self.eval_lanes(&mut scratch.one)?;
+        for (o, l) in out.iter_mut().zip(&scratch.one.out) {
+            *o = l.0[0];
         }
         Ok(())
     }
 
-    /// The float of a float slot as a shift of the target feature, assembly coordinates, m.
-    /// A hole/pin float lies in the plane normal to the target axis; a slot float lies across the
-    /// slot, whose direction is taken from the part's own (nominally identity) frame: the error
-    /// of that is the float times the part's orientation error, below 1e-7 m for 0.1 mm of float
-    /// and 1 mrad.
-    fn float_offset(&self, s: &Scratch, fl: &FloatSlot, target_rot: &Matrix3<f64>) -> Vector3<f64> {
-        match fl.kind {
-            FloatKind::Disc {
-                hole,
-                pin,
-                fastener,
-            } => {
-                let r = match fastener {
-                    Some(d) => 0.5 * ((s.size[hole] - d) + (s.size[pin] - d)),
-                    None => 0.5 * (s.size[hole] - s.size[pin]),
-                }
-                .max(0.0);
-                let u1 = s.float[fl.first_slot];
-                let u2 = s.float[fl.first_slot + 1];
-                let rad = r * u1.sqrt();
-                let (sn, cs) = (std::f64::consts::TAU * u2).sin_cos();
-                target_rot * Vector3::new(rad * cs, rad * sn, 0.0)
-            }
-            FloatKind::Slot { slot, pin } => {
-                let half = (0.5 * (s.size[slot] - s.size[pin])).max(0.0);
-                let u = s.float[fl.first_slot];
-                s.frame[slot].rot() * Vector3::new(0.0, half * (2.0 * u - 1.0), 0.0)
-            }
+    /// Evaluate the four samples stashed with [`Scratch::stash_lane`]; read the results with
+    /// [`Scratch::lane_output`]. Lane `i` gets exactly the bits [`Assembly::evaluate`] gives
+    /// sample `i`. An error means some lane failed: evaluate those samples one by one.
+    pub fn evaluate4(&self, scratch: &mut Scratch) -> Result<(), EvalError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.evaluate4_avx2(&mut scratch.four) };
         }
+        self.eval_lanes(&mut scratch.four)
     }
 
-    /// Roller-to-track misfit along `normal`, m (the pretension's position term).
-    fn misfit(&self, s: &Scratch, roller: usize, track: usize, normal: &Vector3<f64>) -> f64 {
-        (s.world[roller].trans() - s.world[track].trans()).dot(normal)
-    }
-
-    /// World pose of feature `i` with the current part poses.
-    #[inline]
-    fn world(&self, s: &Scratch, i: usize) -> Pose {
-        let p = self.features[i].part;
-        if s.part_identity[p] {
-            s.frame[i]
-        } else {
-            s.part[p] * s.frame[i]
-        }
-    }
-
-    fn measure(&self, s: &Scratch, kind: &MeasureKind) -> Result<f64, EvalError> {
-        Ok(match kind {
-            MeasureKind::Distance {
-                from,
-                to,
-                direction,
-            } => (s.world[*to].trans() - s.world[*from].trans()).dot(direction),
-            MeasureKind::Angle { from, to, about } => {
-                let a = s.world[*from].rot().column(2).into_owned();
-                let b = s.world[*to].rot().column(2).into_owned();
-                a.cross(&b).dot(about).atan2(a.dot(&b))
-            }
-            MeasureKind::Clearance { outer, inner } => s.size[*outer] - s.size[*inner],
-            MeasureKind::Gap {
-                outer,
-                inner,
-                direction,
-            } => {
-                let d = (s.world[*inner].trans() - s.world[*outer].trans()).dot(direction);
-                0.5 * (s.size[*outer] - s.size[*inner]) - d.abs()
-            }
-            MeasureKind::TrackMisalignment {
-                tracks,
-                which,
-                stroke,
-                angle,
-            } => {
-                let delta = |st: f64| -> Result<f64, EvalError> {
-                    let mut pts = [Vector3::zeros(); 4];
-                    for (k, &t) in tracks.iter().enumerate() {
-                        let w = s.world[t];
-                        pts[k] = w.trans() + w.rot().column(0) * st;
-                    }
-                    let others = match which {
-                        0 => [1, 2, 3],
-                        1 => [0, 2, 3],
-                        2 => [0, 1, 3],
-                        _ => [0, 1, 2],
-                    };
-                    let plane = crate::geometry::Plane::through_points(
-                        &pts[others[0]],
-                        &pts[others[1]],
-                        &pts[others[2]],
-                    )
-                    .map_err(|e| EvalError(e.to_string()))?;
-                    // Orient the plane normal with the first track's normal.
-                    let nz = s.world[tracks[0]].rot().column(2).into_owned();
-                    let sign = if plane.normal().dot(&nz) < 0.0 {
-                        -1.0
-                    } else {
-                        1.0
-                    };
-                    Ok(sign * plane.signed_distance(&pts[*which]))
-                };
-                let d1 = delta(*stroke)?;
-                if *angle {
-                    ((d1 - delta(0.0)?) / stroke).atan()
-                } else {
-                    d1
-                }
-            }
-            MeasureKind::TrackAngle { track, normal } => {
-                let x = s.world[*track].rot().column(0).into_owned();
-                x.dot(normal).clamp(-1.0, 1.0).asin()
-            }
-            MeasureKind::Variation { variation } => s.variation[*variation],
-            MeasureKind::AssemblingDiameter {
-                roller,
-                track,
-                normal,
-            } => s.size[*track] - 2.0 * self.misfit(s, *roller, *track, normal).abs(),
-            MeasureKind::Interference {
-                roller,
-                track,
-                normal,
-            } => {
-                s.size[*roller]
-                    - (s.size[*track] - 2.0 * self.misfit(s, *roller, *track, normal).abs())
-            }
-        })
+    /// The four-lane kernel compiled for AVX2 (four f64 per vector instruction). Same operations
+    /// in the same order as the portable build (no fused multiply-add), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn evaluate4_avx2(&self, work: &mut Work<4>) -> Result<(), EvalError> {
+        self.eval_lanes(work)
     }
 }

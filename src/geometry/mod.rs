@@ -36,5 +36,6 @@ pub use pins::{
     clearance, hole_on_pin, in_plane_basis, lateral_clearance, locate_two_pin, radial_clearance,
     uniform_in_disc,
 };
+pub(crate) use pose::exp_so3_coefficients;
 pub use pose::{Pose, PoseDelta, ROTATION_TOLERANCE, exp_so3, log_so3};
 pub use primitives::{COLLINEAR_LIMIT, Line, Plane};

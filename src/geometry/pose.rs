@@ -208,20 +208,7 @@ impl Mul for Pose {
 /// `t < 1e-4`, where the truncation error is below 1e-27.
 pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
-    // Tolerance deviations are 1e-5..1e-2 rad: below 0.01 rad the series of sin(t)/t and
-    // (1 - cos t)/t^2 to t^6 is exact to 3e-22 (next terms t^8/9! and t^8/10!), and needs no
-    // libm call.
-    let (a, b) = if t2 < 1e-4 {
-        (
-            1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)),
-            0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)),
-        )
-    } else {
-        let t = t2.sqrt();
-        let h = 0.5 * t;
-        let sh = h.sin() / h;
-        (t.sin() / t, 0.5 * sh * sh)
-    };
+    let (a, b) = exp_so3_coefficients(t2);
     let (x, y, z) = (w.x, w.y, w.z);
     // [w]x^2 = w w^T - t2 I
     #[rustfmt::skip]
@@ -234,6 +221,26 @@ pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// `(sin t, cos t)` of the rotation angle t of R: `|vee(R - R^T)| / 2` and `(tr R - 1) / 2`.
+/// The coefficients `(sin t / t, (1 - cos t) / t^2)` of Rodrigues' formula for `t2 = t^2`.
+///
+/// Tolerance deviations are 1e-5..1e-2 rad: below 0.01 rad the series of sin(t)/t and
+/// (1 - cos t)/t^2 to t^6 is exact to 3e-22 (next terms t^8/9! and t^8/10!), and needs no libm
+/// call. (The lane kernel of the assembly evaluation has the same series inline.)
+#[inline]
+pub(crate) fn exp_so3_coefficients(t2: f64) -> (f64, f64) {
+    if t2 < 1e-4 {
+        (
+            1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)),
+            0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)),
+        )
+    } else {
+        let t = t2.sqrt();
+        let h = 0.5 * t;
+        let sh = h.sin() / h;
+        (t.sin() / t, 0.5 * sh * sh)
+    }
+}
+
 fn sin_cos_of(r: &Matrix3<f64>) -> (f64, f64) {
     (skew_part(r).norm(), 0.5 * (r.trace() - 1.0))
 }

@@ -1804,7 +1804,7 @@ pub(crate) fn assembly(
             format!("the nominal assembly cannot be built: {e}"),
         )
     })?;
-    let nominal_poses = scratch.part_poses().to_vec();
+    let nominal_poses = scratch.part_poses();
     for (pi, pose) in nominal_poses.iter().enumerate() {
         let dt = pose.trans().norm();
         let dr = pose.angle();

@@ -164,4 +164,45 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
         self.assembly.draw(rng, scratch);
         self.evaluate(scratch, out);
     }
+
+    /// Four samples per pass of the assembly kernel (drawn in sample order, so the rows are
+    /// exactly those of one-by-one sampling); a pass with a failed lane is redone one by one.
+    fn sample_rows(
+        &self,
+        rng: &mut rand::rngs::ChaCha8Rng,
+        scratch: &mut Scratch,
+        out: &mut [f64],
+    ) {
+        let k = self.output_count();
+        let m = self.assembly.measures.len();
+        for group in out.chunks_mut(4 * k) {
+            if group.len() < 4 * k {
+                for row in group.chunks_exact_mut(k) {
+                    self.sample(rng, scratch, row);
+                }
+                continue;
+            }
+            for lane in 0..4 {
+                self.assembly.draw(rng, scratch);
+                scratch.stash_lane(lane);
+            }
+            if self.assembly.evaluate4(scratch).is_ok() {
+                for (lane, row) in group.chunks_exact_mut(k).enumerate() {
+                    let (meas, coupled) = row.split_at_mut(m);
+                    for (j, o) in meas.iter_mut().enumerate() {
+                        *o = scratch.lane_output(j, lane);
+                    }
+                    if let Some(c) = self.coupling {
+                        let x = c.inputs(meas, self.nominal);
+                        c.outputs(&x, coupled);
+                    }
+                }
+            } else {
+                for (lane, row) in group.chunks_exact_mut(k).enumerate() {
+                    scratch.restore_lane(lane);
+                    self.evaluate(scratch, row);
+                }
+            }
+        }
+    }
 }

@@ -1,0 +1,436 @@
+//! Lane arithmetic for the evaluation kernel: `N` samples side by side.
+//!
+//! The assembly is evaluated by one generic kernel (`eval.rs`) over `L<N>`, a plain array of `N`
+//! f64 values with element-wise operations. `L<1>` is the single-sample evaluation; `L<4>` runs
+//! four Monte Carlo samples through the same plan in one pass, which the compiler turns into
+//! vector instructions (the plan's dispatch, index look-ups and loads are paid once per four
+//! samples). Every operation is element-wise and written in one fixed order, so lane `i` of an
+//! `L<4>` evaluation has exactly the bits of the `L<1>` evaluation of sample `i`; where the scalar
+//! code branches on a value (a series below a threshold, the longest edge of a triangle), the
+//! kernel either takes the branch when all lanes agree or selects per lane.
+//!
+//! Vectors are `[L<N>; 3]`, matrices `[[L<N>; 3]; 3]` (row-major), with the same summation order
+//! as nalgebra's small fixed-size kernels: `((a0 b0 + a1 b1) + a2 b2)`.
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+/// `N` f64 values, one per sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct L<const N: usize>(pub [f64; N]);
+
+impl<const N: usize> L<N> {
+    /// Every lane `x`.
+    #[inline(always)]
+    pub fn splat(x: f64) -> Self {
+        L([x; N])
+    }
+
+    /// `f` applied to every lane.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut r = self;
+        for x in &mut r.0 {
+            *x = f(*x);
+        }
+        r
+    }
+
+    /// `f` applied lane by lane to `self` and `o`.
+    #[inline(always)]
+    pub fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut r = self;
+        for i in 0..N {
+            r.0[i] = f(self.0[i], o.0[i]);
+        }
+        r
+    }
+
+    /// Whether `p` holds in any lane.
+    #[inline(always)]
+    pub fn any(self, p: impl Fn(f64) -> bool) -> bool {
+        self.0.iter().any(|&x| p(x))
+    }
+
+    /// Whether `p` holds in every lane.
+    #[inline(always)]
+    pub fn all(self, p: impl Fn(f64) -> bool) -> bool {
+        self.0.iter().all(|&x| p(x))
+    }
+
+    /// Square root per lane.
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+
+    /// Absolute value per lane.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+
+    /// `f64::max` per lane (a NaN lane takes `x`).
+    #[inline(always)]
+    pub fn max(self, x: f64) -> Self {
+        self.map(|v| v.max(x))
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for L<N> {
+            type Output = L<N>;
+            #[inline(always)]
+            fn $f(self, o: L<N>) -> L<N> {
+                let mut r = self;
+                for i in 0..N {
+                    r.0[i] = self.0[i] $op o.0[i];
+                }
+                r
+            }
+        }
+        impl<const N: usize> $tr<f64> for L<N> {
+            type Output = L<N>;
+            #[inline(always)]
+            fn $f(self, o: f64) -> L<N> {
+                let mut r = self;
+                for i in 0..N {
+                    r.0[i] = self.0[i] $op o;
+                }
+                r
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+macro_rules! scalar_lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr<L<N>> for f64 {
+            type Output = L<N>;
+            #[inline(always)]
+            fn $f(self, o: L<N>) -> L<N> {
+                let mut r = o;
+                for i in 0..N {
+                    r.0[i] = self $op o.0[i];
+                }
+                r
+            }
+        }
+    };
+}
+scalar_lane_op!(Add, add, +);
+scalar_lane_op!(Sub, sub, -);
+scalar_lane_op!(Mul, mul, *);
+
+impl<const N: usize> Neg for L<N> {
+    type Output = L<N>;
+    #[inline(always)]
+    fn neg(self) -> L<N> {
+        self.map(|x| -x)
+    }
+}
+
+impl<const N: usize> AddAssign for L<N> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: L<N>) {
+        *self = *self + o;
+    }
+}
+
+/// A vector, one per lane.
+pub type V3<const N: usize> = [L<N>; 3];
+/// A row-major 3 x 3 matrix, one per lane.
+pub type M3<const N: usize> = [[L<N>; 3]; 3];
+
+/// Per-lane choice: `a` where `take_a` is set, else `b`.
+#[inline(always)]
+pub fn select<const N: usize>(take_a: [bool; N], a: L<N>, b: L<N>) -> L<N> {
+    let mut r = b;
+    for i in 0..N {
+        if take_a[i] {
+            r.0[i] = a.0[i];
+        }
+    }
+    r
+}
+
+/// Per-lane choice of vectors.
+#[inline(always)]
+pub fn select3<const N: usize>(take_a: [bool; N], a: &V3<N>, b: &V3<N>) -> V3<N> {
+    [
+        select(take_a, a[0], b[0]),
+        select(take_a, a[1], b[1]),
+        select(take_a, a[2], b[2]),
+    ]
+}
+
+/// Every lane the constant vector `v`.
+#[inline(always)]
+pub fn splat3<const N: usize>(v: &[f64; 3]) -> V3<N> {
+    [L::splat(v[0]), L::splat(v[1]), L::splat(v[2])]
+}
+
+/// `a + b`.
+#[inline(always)]
+pub fn add3<const N: usize>(a: &V3<N>, b: &V3<N>) -> V3<N> {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// `a - b`.
+#[inline(always)]
+pub fn sub3<const N: usize>(a: &V3<N>, b: &V3<N>) -> V3<N> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a * s`.
+#[inline(always)]
+pub fn scale3<const N: usize>(a: &V3<N>, s: L<N>) -> V3<N> {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// `a / s`.
+#[inline(always)]
+pub fn div3<const N: usize>(a: &V3<N>, s: L<N>) -> V3<N> {
+    [a[0] / s, a[1] / s, a[2] / s]
+}
+
+/// `-a`.
+#[inline(always)]
+pub fn neg3<const N: usize>(a: &V3<N>) -> V3<N> {
+    [-a[0], -a[1], -a[2]]
+}
+
+/// `a . b`.
+#[inline(always)]
+pub fn dot3<const N: usize>(a: &V3<N>, b: &V3<N>) -> L<N> {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `a . c` with a constant `c`.
+#[inline(always)]
+pub fn dot3c<const N: usize>(a: &V3<N>, c: &[f64; 3]) -> L<N> {
+    a[0] * c[0] + a[1] * c[1] + a[2] * c[2]
+}
+
+/// `|a|^2`.
+#[inline(always)]
+pub fn norm_sq3<const N: usize>(a: &V3<N>) -> L<N> {
+    dot3(a, a)
+}
+
+/// `a x b`.
+#[inline(always)]
+pub fn cross3<const N: usize>(a: &V3<N>, b: &V3<N>) -> V3<N> {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `m v`.
+#[inline(always)]
+pub fn mat_vec<const N: usize>(m: &M3<N>, v: &V3<N>) -> V3<N> {
+    let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2];
+    [row(0), row(1), row(2)]
+}
+
+/// `m v` with a constant matrix.
+#[inline(always)]
+pub fn cmat_vec<const N: usize>(m: &[[f64; 3]; 3], v: &V3<N>) -> V3<N> {
+    let row = |i: usize| v[0] * m[i][0] + v[1] * m[i][1] + v[2] * m[i][2];
+    [row(0), row(1), row(2)]
+}
+
+/// `a b`.
+#[inline(always)]
+pub fn mat_mul<const N: usize>(a: &M3<N>, b: &M3<N>) -> M3<N> {
+    let e = |i: usize, j: usize| a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+    [
+        [e(0, 0), e(0, 1), e(0, 2)],
+        [e(1, 0), e(1, 1), e(1, 2)],
+        [e(2, 0), e(2, 1), e(2, 2)],
+    ]
+}
+
+/// `a b` with a constant `a`.
+#[inline(always)]
+pub fn cmat_mul<const N: usize>(a: &[[f64; 3]; 3], b: &M3<N>) -> M3<N> {
+    let e = |i: usize, j: usize| b[0][j] * a[i][0] + b[1][j] * a[i][1] + b[2][j] * a[i][2];
+    [
+        [e(0, 0), e(0, 1), e(0, 2)],
+        [e(1, 0), e(1, 1), e(1, 2)],
+        [e(2, 0), e(2, 1), e(2, 2)],
+    ]
+}
+
+/// `m^T`.
+#[inline(always)]
+pub fn transpose<const N: usize>(m: &M3<N>) -> M3<N> {
+    [
+        [m[0][0], m[1][0], m[2][0]],
+        [m[0][1], m[1][1], m[2][1]],
+        [m[0][2], m[1][2], m[2][2]],
+    ]
+}
+
+/// Column `j` of `m`.
+#[inline(always)]
+pub fn column<const N: usize>(m: &M3<N>, j: usize) -> V3<N> {
+    [m[0][j], m[1][j], m[2][j]]
+}
+
+/// A rigid transform per lane: `x -> r x + t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseL<const N: usize> {
+    /// Rotation.
+    pub r: M3<N>,
+    /// Translation, m.
+    pub t: V3<N>,
+}
+
+/// A constant rigid transform (a nominal feature frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose64 {
+    /// Rotation (row-major).
+    pub r: [[f64; 3]; 3],
+    /// Translation, m.
+    pub t: [f64; 3],
+}
+
+impl Pose64 {
+    /// The same transform as a geometry pose.
+    pub fn from_pose(p: &crate::geometry::Pose) -> Self {
+        let (r, t) = (p.rot(), p.trans());
+        Self {
+            r: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
+            t: [t.x, t.y, t.z],
+        }
+    }
+}
+
+impl<const N: usize> PoseL<N> {
+    /// The identity in every lane.
+    #[inline(always)]
+    pub fn identity() -> Self {
+        let (o, z) = (L::splat(1.0), L::splat(0.0));
+        Self {
+            r: [[o, z, z], [z, o, z], [z, z, o]],
+            t: [z, z, z],
+        }
+    }
+
+    /// Every lane the constant pose `p`.
+    #[inline(always)]
+    pub fn splat(p: &Pose64) -> Self {
+        Self {
+            r: [splat3(&p.r[0]), splat3(&p.r[1]), splat3(&p.r[2])],
+            t: splat3(&p.t),
+        }
+    }
+
+    /// `self * o` (apply `o` first).
+    #[inline(always)]
+    pub fn mul(&self, o: &PoseL<N>) -> PoseL<N> {
+        let rt = mat_vec(&self.r, &o.t);
+        PoseL {
+            r: mat_mul(&self.r, &o.r),
+            t: add3(&rt, &self.t),
+        }
+    }
+
+    /// The inverse transform.
+    #[inline(always)]
+    pub fn inverse(&self) -> PoseL<N> {
+        let rt = transpose(&self.r);
+        PoseL {
+            t: neg3(&mat_vec(&rt, &self.t)),
+            r: rt,
+        }
+    }
+
+    /// Lane `i` as a geometry pose.
+    pub fn lane(&self, i: usize) -> crate::geometry::Pose {
+        let r = nalgebra::Matrix3::from_fn(|a, b| self.r[a][b].0[i]);
+        let t = nalgebra::Vector3::new(self.t[0].0[i], self.t[1].0[i], self.t[2].0[i]);
+        crate::geometry::Pose::from_matrix_unchecked(r, t)
+    }
+
+    /// Sets lane `i` from a geometry pose.
+    pub fn set_lane(&mut self, i: usize, p: &crate::geometry::Pose) {
+        let (r, t) = (p.rot(), p.trans());
+        for a in 0..3 {
+            for b in 0..3 {
+                self.r[a][b].0[i] = r[(a, b)];
+            }
+            self.t[a].0[i] = t[a];
+        }
+    }
+
+    /// Per-lane choice: `a` where `take_a`, else `b`.
+    #[inline(always)]
+    pub fn select(take_a: [bool; N], a: &PoseL<N>, b: &PoseL<N>) -> PoseL<N> {
+        PoseL {
+            r: [
+                select3(take_a, &a.r[0], &b.r[0]),
+                select3(take_a, &a.r[1], &b.r[1]),
+                select3(take_a, &a.r[2], &b.r[2]),
+            ],
+            t: select3(take_a, &a.t, &b.t),
+        }
+    }
+}
+
+/// `p * o` with a constant `p` (a nominal frame times a deviation).
+#[inline(always)]
+pub fn cpose_mul<const N: usize>(p: &Pose64, o: &PoseL<N>) -> PoseL<N> {
+    let rt = cmat_vec(&p.r, &o.t);
+    PoseL {
+        r: cmat_mul(&p.r, &o.r),
+        t: [rt[0] + p.t[0], rt[1] + p.t[1], rt[2] + p.t[2]],
+    }
+}
+
+/// Rotation matrix of the rotation vector `w` (Rodrigues), the exact counterpart of
+/// [`crate::geometry::exp_so3`] lane by lane: the series below 0.01 rad when every lane is there,
+/// else each lane's own branch.
+#[inline(always)]
+pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
+    let t2 = norm_sq3(w);
+    let (a, b) = if t2.all(|t| t < 1e-4) {
+        (
+            1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)),
+            0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)),
+        )
+    } else {
+        let mut a = L::splat(0.0);
+        let mut b = L::splat(0.0);
+        for i in 0..N {
+            (a.0[i], b.0[i]) = crate::geometry::exp_so3_coefficients(t2.0[i]);
+        }
+        (a, b)
+    };
+    let [x, y, z] = *w;
+    [
+        [
+            1.0 - b * (y * y + z * z),
+            b * x * y - a * z,
+            b * x * z + a * y,
+        ],
+        [
+            b * x * y + a * z,
+            1.0 - b * (x * x + z * z),
+            b * y * z - a * x,
+        ],
+        [
+            b * x * z - a * y,
+            b * y * z + a * x,
+            1.0 - b * (x * x + y * y),
+        ],
+    ]
+}
