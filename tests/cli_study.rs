@@ -151,8 +151,10 @@ fn summary_json_snapshot() {
     );
 }
 
-const PINNED_MEAN_BITS: u64 = 4557746211199160162; // 4.994906319706167e-4 m
-const PINNED_SIGMA_BITS: u64 = 4540861894276174267; // 3.8875895192944325e-5 m (two-pass block moments; 1 ulp from the streaming update)
+// Since the four-lane sampling (four xoshiro256++ streams per 256-sample chunk, seeded from the
+// batch's ChaCha8 stream, and a four-lane ziggurat), the values are those of the new streams.
+const PINNED_MEAN_BITS: u64 = 4557751280947973823; // 5.000402952383894e-4 m
+const PINNED_SIGMA_BITS: u64 = 4540864307657790422; // 3.8892248902889774e-5 m
 
 #[test]
 fn run_reports_capability_pretension_and_jam_probability() {

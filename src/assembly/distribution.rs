@@ -8,6 +8,8 @@
 //! see the model.
 
 use rand::Rng;
+
+use super::lanerng::{LANES, LaneRng};
 use rand_distr::{Distribution as _, StandardNormal};
 use statrs::distribution::{ContinuousCDF, Normal};
 
@@ -197,6 +199,32 @@ impl Dist {
             }
         };
         v + self.mean_shift
+    }
+}
+
+impl Dist {
+    /// Draw one value per lane of the four-sample pass, each lane from its own stream.
+    #[inline(always)]
+    pub(crate) fn sample4(&self, rng: &mut LaneRng) -> [f64; LANES] {
+        let h = self.half_width;
+        let v = match self.shape {
+            Shape::Normal => rng.normal4().map(|z| z * self.normal_scale),
+            Shape::Uniform => rng.unit4().map(|u| h * (2.0 * u - 1.0)),
+            Shape::Triangular => {
+                let (a, b) = (rng.unit4(), rng.unit4());
+                std::array::from_fn(|l| h * (a[l] - b[l]))
+            }
+            Shape::TruncatedNormal => {
+                let mut z = rng.normal4();
+                for (l, z) in z.iter_mut().enumerate() {
+                    while z.abs() > self.sigma_level {
+                        *z = rng.normal_lane(l);
+                    }
+                }
+                z.map(|z| z * self.normal_scale)
+            }
+        };
+        v.map(|x| x + self.mean_shift)
     }
 }
 

@@ -11,15 +11,15 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::fit_lanes::best_fit_l;
 use super::lanes::{
     L, M3, PoseL, V3, add3, column, cpose_mul, cross3, div3, dot3, dot3c, exp_so3, mat_vec,
-    norm_sq3, scale3, select, splat3, sub3,
+    norm_sq3, scale3, select, sin_cos_turns, splat3, sub3,
 };
 use super::model::{
     Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Op, Step,
     Variation,
 };
-use crate::geometry::best_fit;
 
 /// Working memory of the kernel for `N` lanes, allocated once per batch.
 #[derive(Debug, Clone)]
@@ -228,17 +228,7 @@ impl Assembly {
                         let w = add3(&mat_vec(&host.r, &s.frame[tf].t), &host.t);
                         s.pairs.push((s.frame[pf].t, w));
                     }
-                    for lane in 0..N {
-                        s.pts_a.clear();
-                        s.pts_b.clear();
-                        for (a, b) in &s.pairs {
-                            s.pts_a.push(lane3(a, lane));
-                            s.pts_b.push(lane3(b, lane));
-                        }
-                        let fit = best_fit(&s.pts_a, &s.pts_b, None)
-                            .map_err(|e| EvalError(e.to_string()))?;
-                        s.part[*part].set_lane(lane, &fit);
-                    }
+                    s.part[*part] = best_fit_l(&s.pairs, &mut s.pts_a, &mut s.pts_b)?;
                     s.part_identity[*part] = false;
                 }
                 Step::Drill {
@@ -308,11 +298,7 @@ impl Assembly {
                 let u1 = s.float[fl.first_slot];
                 let u2 = s.float[fl.first_slot + 1];
                 let rad = r * u1.sqrt();
-                let mut sn = zero;
-                let mut cs = zero;
-                for i in 0..N {
-                    (sn.0[i], cs.0[i]) = (std::f64::consts::TAU * u2.0[i]).sin_cos();
-                }
+                let (sn, cs) = sin_cos_turns(u2);
                 mat_vec(target_rot, &[rad * cs, rad * sn, zero])
             }
             FloatKind::Slot { slot, pin } => {

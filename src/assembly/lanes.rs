@@ -126,6 +126,7 @@ macro_rules! scalar_lane_op {
 scalar_lane_op!(Add, add, +);
 scalar_lane_op!(Sub, sub, -);
 scalar_lane_op!(Mul, mul, *);
+scalar_lane_op!(Div, div, /);
 
 impl<const N: usize> Neg for L<N> {
     type Output = L<N>;
@@ -433,4 +434,95 @@ pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
             1.0 - b * (x * x + y * y),
         ],
     ]
+}
+
+/// `(sin 2 pi u, cos 2 pi u)` per lane for a fraction of a turn `u` (the angle of a float in
+/// its disc; `u` in [0, 1) as drawn, any finite value works). The turn is reduced exactly to
+/// the nearest quarter (`u - q/4` is exact in binary), the remaining angle of at most pi/4 goes
+/// through the fdlibm sine and cosine kernels (k_sin.c, k_cos.c: error below one unit in the
+/// last place; the same kernels the force solver's condensation uses), and the quarter turns
+/// are exact swaps and sign changes. Unlike a libm call per lane this vectorises.
+// The kernel coefficients are quoted digit for digit as fdlibm publishes them.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let q = (u * 4.0).map(f64::round);
+    let x = (u - q * 0.25) * std::f64::consts::TAU;
+    let z = x * x;
+    let w = z * z;
+    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let v = z * x;
+    let sin = x + v * (S1 + z * r);
+    let rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = z * 0.5;
+    let wc = 1.0 - hz;
+    let cos = wc + (((1.0 - wc) - hz) + z * rc);
+    // Quarter turns: (s, c) -> (c, -s) -> (-s, -c) -> (-c, s).
+    let mut s = sin;
+    let mut c = cos;
+    for i in 0..N {
+        let k = (q.0[i] as i64).rem_euclid(4);
+        let (a, b) = (sin.0[i], cos.0[i]);
+        (s.0[i], c.0[i]) = match k {
+            0 => (a, b),
+            1 => (b, -a),
+            2 => (-a, -b),
+            _ => (-b, a),
+        };
+    }
+    (s, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_turns_is_within_two_ulp_of_the_standard_library() {
+        // Reference: std's sin_cos (within 1 ulp) at 2 pi u; the two can differ by the rounding
+        // of 2 pi u itself (relative 2^-53 of the angle) plus the kernels' sub-ulp error.
+        let mut worst: f64 = 0.0;
+        for k in 0..100_000 {
+            let u = (k as f64 + 0.37) / 100_000.0;
+            let (s, c) = sin_cos_turns(L([u, -u, u + 3.0, 1.0 - u]));
+            for (lane, uu) in [u, -u, u + 3.0, 1.0 - u].iter().enumerate() {
+                // Whole turns off first (exact), so the reference angle is not rounded at 6 pi.
+                let (es, ec) = (std::f64::consts::TAU * (uu - uu.round())).sin_cos();
+                let tol = 4.0 * f64::EPSILON;
+                worst = worst
+                    .max((s.0[lane] - es).abs())
+                    .max((c.0[lane] - ec).abs());
+                assert!(
+                    (s.0[lane] - es).abs() <= tol,
+                    "sin at u = {uu}: {} vs {es}",
+                    s.0[lane]
+                );
+                assert!(
+                    (c.0[lane] - ec).abs() <= tol,
+                    "cos at u = {uu}: {} vs {ec}",
+                    c.0[lane]
+                );
+            }
+        }
+        assert!(
+            worst > 0.0,
+            "the kernels are not libm: some rounding must differ"
+        );
+        // Exact at the quarter turns.
+        let (s, c) = sin_cos_turns(L([0.0, 0.25, 0.5, 0.75]));
+        assert_eq!(s.0, [0.0, 1.0, -0.0, -1.0]);
+        assert_eq!(c.0, [1.0, -0.0, -1.0, 0.0]);
+    }
 }

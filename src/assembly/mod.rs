@@ -4,8 +4,11 @@
 
 pub mod distribution;
 mod eval;
+mod fit_lanes;
+pub mod lanerng;
 mod lanes;
 pub mod model;
 
 pub use distribution::{Dist, Shape};
+pub use lanerng::LaneRng;
 pub use model::{Assembly, EvalError, Scratch};

@@ -19,6 +19,7 @@ use rand::rngs::ChaCha8Rng;
 
 use super::distribution::Dist;
 use super::eval::Work;
+use super::lanerng::LaneRng;
 use super::lanes::{L, Pose64};
 use crate::geometry::Pose;
 
@@ -442,8 +443,8 @@ pub struct Derived {
     pub(crate) bonus: Vec<(usize, Effect)>,
     /// Features with a deviation of their own (not drilled): (feature, any rotation input).
     pub(crate) deviated: Vec<(usize, bool)>,
-    /// Features whose frame is reset to nominal before each sample (twisted or drilled ones
-    /// without a deviation of their own).
+    /// Features whose frame is reset to nominal before each sample: those without a deviation
+    /// of their own that are twisted, or drilled but read by a step before the drill.
     pub(crate) reset: Vec<usize>,
     /// Nominal feature sizes, m.
     pub(crate) sizes: Vec<f64>,
@@ -456,6 +457,11 @@ pub struct Derived {
     pub live: Vec<bool>,
     /// Nominal feature frames as constants for the kernel.
     pub(crate) frames: Vec<Pose64>,
+    /// The live inputs in input order (what a sample draws; their distributions are read from
+    /// `inputs`, which a trade study may edit without preparing again).
+    drawn: Vec<usize>,
+    /// The dead inputs.
+    fixed: Vec<usize>,
 }
 
 /// Where one input's value goes, resolved at prepare time.
@@ -616,8 +622,10 @@ impl Assembly {
             }
             t
         };
+        // A drilled feature that no step reads before its drill is overwritten before any read,
+        // so only twisted ones and drilled ones read earlier need their nominal frame back.
         let reset = (0..nf)
-            .filter(|&i| !has_dev[i] && (twisted[i] || drilled[i]))
+            .filter(|&i| !has_dev[i] && (twisted[i] || (drilled[i] && read_before_drill[i])))
             .collect();
         let mut measured = Vec::new();
         for m in &self.measures {
@@ -636,12 +644,14 @@ impl Assembly {
             sizes: self.features.iter().map(|f| f.size).collect(),
             variations: self.variations.iter().map(Variation::nominal).collect(),
             measured,
-            live,
             frames: self
                 .features
                 .iter()
                 .map(|f| Pose64::from_pose(&f.frame))
                 .collect(),
+            drawn: (0..self.inputs.len()).filter(|&k| live[k]).collect(),
+            fixed: (0..self.inputs.len()).filter(|&k| !live[k]).collect(),
+            live,
         };
     }
 
@@ -680,14 +690,42 @@ impl Assembly {
     /// Draw the input values of one sample into `scratch.values`.
     #[inline]
     pub fn draw(&self, rng: &mut ChaCha8Rng, scratch: &mut Scratch) {
-        let live = &self.derived.live;
-        for ((v, input), &alive) in scratch.values.iter_mut().zip(&self.inputs).zip(live) {
-            // Superseded inputs (tolerances of drilled features) change no result: not drawn.
-            *v = if alive {
-                input.dist.sample(rng)
-            } else {
-                input.dist.mean()
-            };
+        let v = &mut scratch.values;
+        for &k in &self.derived.drawn {
+            v[k] = self.inputs[k].dist.sample(rng);
+        }
+        // Superseded inputs (tolerances of drilled features) change no result: not drawn.
+        for &k in &self.derived.fixed {
+            v[k] = self.inputs[k].dist.mean();
+        }
+    }
+
+    /// Draw the input values of the four samples of a pass, lane `i` from stream `i` of `rng`,
+    /// into the four-lane kernel's inputs (evaluate with [`Assembly::evaluate4`]).
+    pub fn draw4(&self, rng: &mut LaneRng, scratch: &mut Scratch) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.draw4_avx2(rng, &mut scratch.four.values) };
+        }
+        self.draw4_lanes(rng, &mut scratch.four.values)
+    }
+
+    /// [`Assembly::draw4`] compiled for AVX2 (integer and float lanes in vector registers; the
+    /// same operations, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn draw4_avx2(&self, rng: &mut LaneRng, values: &mut [L<4>]) {
+        self.draw4_lanes(rng, values)
+    }
+
+    #[inline(always)]
+    fn draw4_lanes(&self, rng: &mut LaneRng, v: &mut [L<4>]) {
+        for &k in &self.derived.drawn {
+            v[k] = L(self.inputs[k].dist.sample4(rng));
+        }
+        for &k in &self.derived.fixed {
+            v[k] = L::splat(self.inputs[k].dist.mean());
         }
     }
 

@@ -37,17 +37,17 @@ pub const MIN_SPREAD_RATIO: f64 = 1e-12;
 
 /// Evaluations of the secular function before the fast path gives up (2-3 suffice near the
 /// identity).
-const FAST_MAX_STEPS: usize = 8;
+pub(crate) const FAST_MAX_STEPS: usize = 8;
 
 /// Secular residual |f(lambda)| (the residual of `N q = lambda q` for `q = (1, v)`) accepted by
 /// the fast path, relative to the Frobenius norm of N.
-const FAST_RESIDUAL: f64 = 1e-14;
+pub(crate) const FAST_RESIDUAL: f64 = 1e-14;
 
 /// Smallest certified gap between the largest eigenvalue of N and the rest, relative to the
 /// Frobenius norm of N, for the fast path; below it the SVD decides. It also implies a
 /// singular-value ratio of H of at least 5e-10 (the gap is 2 (s1 +- s2) <= 4 s1 and
 /// `|N|_F >= 2 s0`), far above [`MIN_SPREAD_RATIO`].
-const FAST_MIN_GAP: f64 = 1e-9;
+pub(crate) const FAST_MIN_GAP: f64 = 1e-9;
 
 /// The pose X minimising `sum w_i |X p_i - q_i|^2` over rigid transforms (points in m).
 ///

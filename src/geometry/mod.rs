@@ -22,6 +22,7 @@ mod pose;
 mod primitives;
 
 pub use error::GeometryError;
+pub(crate) use fit::{FAST_MAX_STEPS, FAST_MIN_GAP, FAST_RESIDUAL};
 pub use fit::{MIN_SPREAD_RATIO, best_fit, weighted_sum_squares};
 pub use locate321::{
     Datums321, MAX_CONDITION_321, MAX_ITERATIONS_321, MIN_DATUM_ANGLE, MIN_PIVOT_RATIO_321,

@@ -65,7 +65,7 @@ mod tests;
 pub use comoment::CoMoment;
 pub use error::McError;
 pub use partial::{Partial, merge};
-pub use runner::{NoObserver, Observer, SampleModel, Sink, run};
+pub use runner::{CHUNK, NoObserver, Observer, SampleModel, Sink, run};
 pub use settings::{
     DEFAULT_BATCH_SIZE, DEFAULT_GROUP_BATCHES, OutputSpec, RunSettings, Shard, batch_rng,
 };

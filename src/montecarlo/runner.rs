@@ -23,7 +23,7 @@ const WAVE_BATCHES_PER_THREAD: usize = 4;
 
 /// Samples per statistics chunk of a batch: the chunk's outputs (a few tens of kB) stay in cache
 /// between sampling and the column passes.
-const CHUNK: usize = 256;
+pub const CHUNK: usize = 256;
 
 /// A model the runner can sample: one call of [`SampleModel::sample`] is one Monte Carlo sample.
 pub trait SampleModel: Sync {
@@ -36,9 +36,10 @@ pub trait SampleModel: Sync {
     /// Draws one sample from `rng` and writes every one of its outputs into `out`
     /// (`out.len() == self.outputs()`). NaN marks a failed evaluation.
     fn sample(&self, rng: &mut ChaCha8Rng, scratch: &mut Self::Scratch, out: &mut [f64]);
-    /// Draws `out.len() / self.outputs()` consecutive samples, row-major: exactly what as many
-    /// calls of [`SampleModel::sample`] would write (a model may evaluate several samples per
-    /// pass, but must draw them from `rng` in the same order).
+    /// Draws `out.len() / self.outputs()` consecutive samples (one chunk of a batch), row-major.
+    /// The default is one [`SampleModel::sample`] per row; a model may draw a chunk its own way
+    /// (several samples per pass, streams of its own seeded from `rng`), provided the rows are
+    /// a function of `rng`'s state and the row count alone.
     fn sample_rows(&self, rng: &mut ChaCha8Rng, scratch: &mut Self::Scratch, out: &mut [f64]) {
         let k = self.outputs();
         for row in out.chunks_exact_mut(k) {

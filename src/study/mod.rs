@@ -11,7 +11,8 @@ pub mod result;
 pub mod run;
 pub mod trade;
 
-use crate::assembly::{Assembly, Scratch};
+use crate::assembly::lanerng::LANES;
+use crate::assembly::{Assembly, LaneRng, Scratch};
 use crate::mechanism::{PanelSolver, SampleInputs};
 
 /// Which measures feed the force solver (declared in `[mechanism.inputs]`).
@@ -165,8 +166,10 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
         self.evaluate(scratch, out);
     }
 
-    /// Four samples per pass of the assembly kernel (drawn in sample order, so the rows are
-    /// exactly those of one-by-one sampling); a pass with a failed lane is redone one by one.
+    /// Four samples per pass of the assembly kernel, drawn from four streams seeded from
+    /// `rng` at the start of the chunk (so the rows are a function of `rng`'s state and the row
+    /// count alone); a pass with a failed lane is redone one sample at a time with the same
+    /// inputs.
     fn sample_rows(
         &self,
         rng: &mut rand::rngs::ChaCha8Rng,
@@ -175,17 +178,9 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
     ) {
         let k = self.output_count();
         let m = self.assembly.measures.len();
-        for group in out.chunks_mut(4 * k) {
-            if group.len() < 4 * k {
-                for row in group.chunks_exact_mut(k) {
-                    self.sample(rng, scratch, row);
-                }
-                continue;
-            }
-            for lane in 0..4 {
-                self.assembly.draw(rng, scratch);
-                scratch.stash_lane(lane);
-            }
+        let mut lanes = LaneRng::from_rng(rng);
+        for group in out.chunks_mut(LANES * k) {
+            self.assembly.draw4(&mut lanes, scratch);
             if self.assembly.evaluate4(scratch).is_ok() {
                 for (lane, row) in group.chunks_exact_mut(k).enumerate() {
                     let (meas, coupled) = row.split_at_mut(m);

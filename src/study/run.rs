@@ -202,19 +202,29 @@ fn histogram(partial: &Partial, output: usize, bins: usize) -> Histogram {
 /// run (regenerated from batch 0's random stream, so they are samples of the run itself).
 fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
     let asm = study.assembly;
+    // The measures of the run's first n samples, drawn as the runner draws them (chunk by chunk
+    // from batch 0's stream).
+    let model = super::StudyModel {
+        assembly: asm,
+        coupling: None,
+        nominal: &study.nominal,
+    };
+    let k = asm.measures.len();
+    let mut rows = vec![0.0f64; n * k];
     let mut rng = montecarlo::batch_rng(seed, 0);
     let mut scratch = asm.scratch();
-    let mut meas = vec![0.0; asm.measures.len()];
+    for chunk in rows.chunks_mut(montecarlo::CHUNK * k) {
+        montecarlo::SampleModel::sample_rows(&model, &mut rng, &mut scratch, chunk);
+    }
     let steps = c.solver.steps().len();
     let mut per_step: Vec<Vec<f64>> = vec![Vec::with_capacity(n); steps];
     let mut count = 0;
     let mut samples = Vec::with_capacity(n);
-    for _ in 0..n {
-        asm.draw(&mut rng, &mut scratch);
-        if asm.evaluate(&mut scratch, &mut meas).is_err() {
+    for meas in rows.chunks_exact(k) {
+        if meas.iter().any(|v| v.is_nan()) {
             continue;
         }
-        let x = c.inputs(&meas, &study.nominal);
+        let x = c.inputs(meas, &study.nominal);
         samples.push((x.stiffness_scale, x.misalign_rad[0]));
         let (hist, _) = c.solver.history(&x);
         for (k, h) in hist.iter().enumerate() {
