@@ -14,6 +14,8 @@ use crate::geometry::{FAST_MAX_STEPS, FAST_MIN_GAP, FAST_RESIDUAL};
 
 /// The pose taking the `from` points onto the `to` points (unit weights), per lane.
 /// `pts_a`, `pts_b` are scratch for a lane's points when it needs the one-sample fit.
+/// (Inlined so that it is compiled with the caller's vector instructions.)
+#[inline(always)]
 pub(crate) fn best_fit_l<const N: usize>(
     pairs: &[(V3<N>, V3<N>)],
     pts_a: &mut Vec<Vector3<f64>>,
