@@ -68,20 +68,26 @@ impl Ldlt4 {
     /// `None` unless every pivot is positive and finite.
     #[inline]
     fn factor(m: &[[f64; 4]; 4]) -> Option<Ldlt4> {
-        let d0 = m[0][0];
+        Ldlt4::factor_diag(m, &[m[0][0], m[1][1], m[2][2], m[3][3]])
+    }
+
+    /// [`Ldlt4::factor`] of `m` with its diagonal replaced by `diag`.
+    #[inline]
+    fn factor_diag(m: &[[f64; 4]; 4], diag: &[f64; 4]) -> Option<Ldlt4> {
+        let d0 = diag[0];
         let (t10, t20, t30) = (m[1][0], m[2][0], m[3][0]);
         let i0 = 1.0 / d0;
         let (l10, l20, l30) = (t10 * i0, t20 * i0, t30 * i0);
-        let d1 = m[1][1] - l10 * t10;
+        let d1 = diag[1] - l10 * t10;
         let i1 = 1.0 / d1;
         let t21 = m[2][1] - l20 * t10;
         let t31 = m[3][1] - l30 * t10;
         let (l21, l31) = (t21 * i1, t31 * i1);
-        let d2 = m[2][2] - l20 * t20 - l21 * t21;
+        let d2 = diag[2] - l20 * t20 - l21 * t21;
         let i2 = 1.0 / d2;
         let t32 = m[3][2] - l30 * t20 - l31 * t21;
         let l32 = t32 * i2;
-        let d3 = m[3][3] - l30 * t30 - l31 * t31 - l32 * t32;
+        let d3 = diag[3] - l30 * t30 - l31 * t31 - l32 * t32;
         let i3 = 1.0 / d3;
         // A non-positive or non-finite pivot fails one of these (NaN fails every comparison).
         let ok = d0 > 0.0 && d1 > 0.0 && d2 > 0.0 && d3 > 0.0 && (i0 + i1 + i2 + i3).is_finite();
@@ -154,11 +160,18 @@ pub(crate) struct Panel {
     sa_s: [f64; N_ACTUATORS],
     /// `G_a 1`: actuator share of a unit along-track load at every roller.
     ga_1: [f64; N_ACTUATORS],
+    /// `-G_a 1 / 4`: actuator forces per unit total along-track aero load.
+    ga_q: [f64; N_ACTUATORS],
     /// State decision tolerances of the rigid law (position m, force N).
     tol_w: f64,
     tol_f: f64,
     /// Rolling friction coefficient.
     mu: f64,
+    /// Linear law: `S_ii + eps` (N/m), `eps mid_i` (N), `k lo_i`, `k hi_i` (N), per roller.
+    sd: [f64; 4],
+    emid: [f64; 4],
+    klo: [f64; 4],
+    khi: [f64; 4],
 }
 
 /// A contact state's maps (see the module documentation).
@@ -171,6 +184,9 @@ struct Maps {
     /// The factored system and the constant part of its right-hand side per roller.
     ldlt: Ldlt4,
     r0: [f64; 4],
+    /// Whether the state held at an earlier step: from its second step on, its unknowns come
+    /// from the `z` map (in both walks), which is then built.
+    seen: bool,
     /// Whether `zt` is built.
     full: bool,
     /// `z(c) = zt[0] + c0 zt[1] + c1 zt[2] + c2 zt[3]`, per roller.
@@ -179,15 +195,23 @@ struct Maps {
     held: [bool; 4],
     any_held: bool,
     pos: [f64; 4],
-    /// Whether `oc`, `ot`, `abs` are built.
+    /// Per roller `j`: position `alpha z_j + beta` (m), track reaction `gamma z_j + delta` (N)
+    /// and rolling friction load `fp z_j + fq` (N; `-mu |z_j|` for an `abs` roller).
+    alpha: [f64; 4],
+    beta: [f64; 4],
+    gamma: [f64; 4],
+    delta: [f64; 4],
+    fp: [f64; 4],
+    fq: [f64; 4],
+    /// Rigid rollers held on both faces with friction: `-mu |z_j| G[:, j]` enters the outputs.
+    abs: [bool; 4],
+    any_abs: bool,
+    /// Whether `oc`, `ot` are built.
     outputs: bool,
     /// `y(z, c) = ot[0] + c0 ot[1] + c1 ot[2] + sum_j z_j oc[j]` (+ friction of `abs` rollers);
     /// rows w1..w4 reactions, actuator 1, 2.
     ot: [[f64; 6]; 3],
     oc: [[f64; 6]; 4],
-    /// Rigid rollers held on both faces with friction: `-mu |z_j| G[:, j]` enters the outputs.
-    abs: [bool; 4],
-    any_abs: bool,
     /// Whether `yt` is built.
     folded: bool,
     /// `y(c)` folded into one affine map, for the run bounds.
@@ -228,7 +252,6 @@ impl Panel {
             (tol_w, tol_f) = problem.tolerances(load_scale);
         }
         Panel {
-            problem,
             s,
             gt: cd.gt,
             basis,
@@ -236,9 +259,17 @@ impl Panel {
             ga_1: std::array::from_fn(|a| {
                 cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a]
             }),
+            ga_q: std::array::from_fn(|a| {
+                -0.25 * (cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a])
+            }),
             tol_w,
             tol_f,
             mu,
+            sd: std::array::from_fn(|i| problem.s[i][i] + problem.eps),
+            emid: problem.mid.map(|m| problem.eps * m),
+            klo: problem.lo.map(|v| linear_k(law) * v),
+            khi: problem.hi.map(|v| linear_k(law) * v),
+            problem,
         }
     }
 
@@ -273,8 +304,9 @@ impl Panel {
         }
     }
 
-    /// Factor state `st` into `maps` (with the window it holds in); false if the system is not
-    /// positive definite. The `z` and output maps are built later, for a state that holds.
+    /// Factor state `st` into `maps` (with the window it holds in and its per-roller output
+    /// coefficients); false if the system is not positive definite. The `z` and output maps are
+    /// built later, for a state that holds over more than one step.
     fn factor(&self, maps: &mut Maps, st: [u8; 4]) -> bool {
         let p = &self.problem;
         let sw = &p.s;
@@ -284,30 +316,18 @@ impl Panel {
         let mut pos = [0.0; 4];
         let mut wlo = [f64::NEG_INFINITY; 4];
         let mut whi = [f64::INFINITY; 4];
+        let mut alpha = [1.0; 4];
+        let mut beta = [0.0; 4];
+        let mut gamma = [0.0; 4];
+        let delta = [0.0; 4];
+        let mut fp = [0.0; 4];
+        let fq = [0.0; 4];
+        let mut abs = [false; 4];
+        let mu = self.mu;
         match p.law {
             ContactLaw::Linear {
                 stiffness_n_per_m: k,
-            } => {
-                for i in 0..4 {
-                    let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
-                    let n = u8::from(l) + u8::from(u);
-                    m[i][i] = (m[i][i] + p.eps) + k * f64::from(n);
-                    let mut c0 = p.eps * p.mid[i];
-                    if l {
-                        c0 += k * p.lo[i];
-                        whi[i] = p.lo[i];
-                    } else {
-                        wlo[i] = p.lo[i];
-                    }
-                    if u {
-                        c0 += k * p.hi[i];
-                        wlo[i] = max2(wlo[i], p.hi[i]);
-                    } else {
-                        whi[i] = min2(whi[i], p.hi[i]);
-                    }
-                    r0[i] = c0;
-                }
-            }
+            } => return self.factor_linear(maps, st, k),
             ContactLaw::Rigid => {
                 for i in 0..4 {
                     held[i] = st[i] != FREE;
@@ -319,12 +339,20 @@ impl Panel {
                         LOWER => {
                             pos[i] = p.lo[i];
                             wlo[i] = -self.tol_f;
+                            fp[i] = -mu;
                         }
                         UPPER => {
                             pos[i] = p.hi[i];
                             whi[i] = self.tol_f;
+                            fp[i] = mu;
                         }
-                        _ => pos[i] = p.mid[i],
+                        _ => {
+                            pos[i] = p.mid[i];
+                            abs[i] = mu > 0.0;
+                        }
+                    }
+                    if held[i] {
+                        (alpha[i], beta[i], gamma[i]) = (0.0, pos[i], 1.0);
                     }
                 }
                 for i in 0..4 {
@@ -349,6 +377,7 @@ impl Panel {
         let Some(l) = Ldlt4::factor(&m) else {
             return false;
         };
+        // Field by field: the maps themselves are left as they are (not built).
         maps.st = st;
         maps.wlo = wlo;
         maps.whi = whi;
@@ -357,6 +386,58 @@ impl Panel {
         maps.held = held;
         maps.any_held = held.iter().any(|h| *h);
         maps.pos = pos;
+        maps.alpha = alpha;
+        maps.beta = beta;
+        maps.gamma = gamma;
+        maps.delta = delta;
+        maps.fp = fp;
+        maps.fq = fq;
+        maps.abs = abs;
+        maps.any_abs = abs.iter().any(|a| *a);
+        maps.seen = false;
+        maps.full = false;
+        maps.outputs = false;
+        maps.folded = false;
+        true
+    }
+
+    /// [`Panel::factor`] for the linear law (the positions are the unknowns: no roller is held,
+    /// the fields `Maps::new` sets stay as they are).
+    #[inline(never)]
+    fn factor_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64) -> bool {
+        let p = &self.problem;
+        // Branch-free, one roller per lane: 1.0 where the roller presses the face.
+        let lf: [f64; 4] = std::array::from_fn(|i| f64::from(st[i] & LOWER));
+        let uf: [f64; 4] = std::array::from_fn(|i| f64::from((st[i] & UPPER) >> 1));
+        let mut diag = [0.0; 4];
+        for i in 0..4 {
+            let n = lf[i] + uf[i];
+            // Face forces at zero penetration; reaction -k n z + delta, face load
+            // k (u - l) z + (l k lo - u k hi).
+            let delta = lf[i] * self.klo[i] + uf[i] * self.khi[i];
+            let ds = lf[i] * self.klo[i] - uf[i] * self.khi[i];
+            maps.delta[i] = delta;
+            maps.r0[i] = self.emid[i] + delta;
+            maps.gamma[i] = -(k * n);
+            maps.fp[i] = -self.mu * (k * (uf[i] - lf[i]));
+            maps.fq[i] = -self.mu * ds;
+            diag[i] = self.sd[i] + k * n;
+        }
+        for i in 0..4 {
+            let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
+            // Free of a face: that face bounds the window; pressing it: the window lies
+            // beyond it.
+            let lo_u = if u { p.hi[i] } else { f64::NEG_INFINITY };
+            let hi_u = if u { f64::INFINITY } else { p.hi[i] };
+            maps.wlo[i] = max2(if l { f64::NEG_INFINITY } else { p.lo[i] }, lo_u);
+            maps.whi[i] = min2(if l { p.lo[i] } else { f64::INFINITY }, hi_u);
+        }
+        let Some(l) = Ldlt4::factor_diag(&p.s, &diag) else {
+            return false;
+        };
+        maps.st = st;
+        maps.ldlt = l;
+        maps.seen = false;
         maps.full = false;
         maps.outputs = false;
         maps.folded = false;
@@ -436,67 +517,60 @@ impl Panel {
         sum.is_finite()
     }
 
-    /// Build the output map of the state in `maps`.
+    /// The outputs (w1..w4 reactions, actuator 1, 2; N) of the state in `maps` at unknowns `z`
+    /// and coefficients `c`, from its per-roller coefficients.
+    #[inline]
+    fn y(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
+        let mut y = [0.0; 6];
+        for j in 0..4 {
+            y[j] = maps.gamma[j] * z[j] + maps.delta[j];
+        }
+        let w: [f64; 4] = std::array::from_fn(|j| maps.alpha[j] * z[j] + maps.beta[j]);
+        for a in 0..N_ACTUATORS {
+            let r = &self.s[4 + a];
+            y[4 + a] = (self.sa_s[a] * c[0] + self.ga_q[a] * c[1])
+                + (r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3]);
+        }
+        if self.mu > 0.0 {
+            for j in 0..4 {
+                let f = if maps.abs[j] {
+                    -self.mu * z[j].abs()
+                } else {
+                    maps.fp[j] * z[j] + maps.fq[j]
+                };
+                for r in 0..6 {
+                    y[r] += f * self.gt[j][r];
+                }
+            }
+        }
+        y
+    }
+
+    /// Build the output map of the state in `maps` (for the run bounds; the same affine map as
+    /// [`Panel::y`]).
     fn outputs(&self, maps: &mut Maps) {
-        let p = &self.problem;
-        let st = maps.st;
         let mut ot = [[0.0; 6]; 3];
         let mut oc = [[0.0; 6]; 4];
-        let mut abs = [false; 4];
-        // Per roller j: position w_j = alpha z_j + beta, track reaction gamma z_j + delta,
-        // face load (what friction sees) phi z_j + psi.
         for j in 0..4 {
-            let (alpha, beta, gamma, delta, phi, psi) = match p.law {
-                ContactLaw::Linear {
-                    stiffness_n_per_m: k,
-                } => {
-                    let (mut kappa, mut rho, mut phi, mut psi) = (0.0, 0.0, 0.0, 0.0);
-                    if st[j] & LOWER != 0 {
-                        kappa += k;
-                        rho += k * p.lo[j];
-                        phi -= k;
-                        psi += k * p.lo[j];
-                    }
-                    if st[j] & UPPER != 0 {
-                        kappa += k;
-                        rho += k * p.hi[j];
-                        phi += k;
-                        psi -= k * p.hi[j];
-                    }
-                    (1.0, 0.0, -kappa, rho, phi, psi)
-                }
-                _ => match st[j] {
-                    FREE => (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-                    LOWER => (0.0, p.lo[j], 1.0, 0.0, 1.0, 0.0),
-                    UPPER => (0.0, p.hi[j], 1.0, 0.0, -1.0, 0.0),
-                    _ => {
-                        abs[j] = self.mu > 0.0;
-                        (0.0, p.mid[j], 1.0, 0.0, 0.0, 0.0)
-                    }
-                },
-            };
-            oc[j][j] = gamma;
-            ot[0][j] += delta;
+            oc[j][j] = maps.gamma[j];
+            ot[0][j] += maps.delta[j];
             for a in 0..N_ACTUATORS {
-                oc[j][4 + a] = self.s[4 + a][j] * alpha;
-                ot[0][4 + a] += self.s[4 + a][j] * beta;
+                oc[j][4 + a] = self.s[4 + a][j] * maps.alpha[j];
+                ot[0][4 + a] += self.s[4 + a][j] * maps.beta[j];
             }
-            if self.mu > 0.0 && (phi != 0.0 || psi != 0.0) {
-                let (fp, fq) = (-self.mu * phi, -self.mu * psi);
+            if self.mu > 0.0 && !maps.abs[j] {
                 for r in 0..6 {
-                    oc[j][r] += fp * self.gt[j][r];
-                    ot[0][r] += fq * self.gt[j][r];
+                    oc[j][r] += maps.fp[j] * self.gt[j][r];
+                    ot[0][r] += maps.fq[j] * self.gt[j][r];
                 }
             }
         }
         for a in 0..N_ACTUATORS {
             ot[1][4 + a] = self.sa_s[a];
-            ot[2][4 + a] = -0.25 * self.ga_1[a];
+            ot[2][4 + a] = self.ga_q[a];
         }
         maps.ot = ot;
         maps.oc = oc;
-        maps.abs = abs;
-        maps.any_abs = abs.iter().any(|a| *a);
         maps.outputs = true;
     }
 
@@ -504,10 +578,14 @@ impl Panel {
     /// until it holds (the reference's active-set iteration), count the updates, and return the
     /// state's unknowns; `None` if a state cannot be factored or the iteration does not settle.
     /// A state is tried with one direct solve; at the step where it starts to hold, its unknowns
-    /// are that solve's, and its maps are built for the steps after.
+    /// are that solve's. A state that held at an earlier step gets its `z` map, and its unknowns
+    /// come from it.
     #[inline]
     fn settle(&self, maps: &mut Maps, c: [f64; 3], updates: &mut u32) -> Option<[f64; 4]> {
         let mut it = 0;
+        if maps.seen && !maps.full && !self.full(maps) {
+            return None;
+        }
         let mut z = if maps.full {
             maps.z(c)
         } else {
@@ -524,18 +602,21 @@ impl Panel {
             }
             z = self.direct(maps, c);
         }
-        if !maps.full && !self.full(maps) {
-            return None;
-        }
-        if !maps.outputs {
-            self.outputs(maps);
-        }
+        maps.seen = true;
         *updates += it;
         Some(z)
     }
 }
 
 impl Maps {
+    /// Before the first state is factored: no roller held, positions the unknowns.
+    fn new() -> Maps {
+        Maps {
+            alpha: [1.0; 4],
+            ..Maps::default()
+        }
+    }
+
     #[inline]
     fn z(&self, c: [f64; 3]) -> [f64; 4] {
         let t = &self.zt;
@@ -548,41 +629,13 @@ impl Maps {
         z
     }
 
-    /// The outputs at unknowns `z` and coefficients `c` (the output map must be built).
-    #[inline]
-    fn y(&self, c: [f64; 3], z: &[f64; 4], panel: &Panel) -> [f64; 6] {
-        let (t, o) = (&self.ot, &self.oc);
-        let mut y = t[0];
-        for j in 0..2 {
-            for r in 0..6 {
-                y[r] += c[j] * t[j + 1][r];
-            }
-        }
-        for j in 0..4 {
-            for r in 0..6 {
-                y[r] += z[j] * o[j][r];
-            }
-        }
-        if self.any_abs {
-            for j in 0..4 {
-                if self.abs[j] {
-                    let f = -panel.mu * z[j].abs();
-                    for r in 0..6 {
-                        y[r] += f * panel.gt[j][r];
-                    }
-                }
-            }
-        }
-        y
-    }
-
     /// Roller positions for the unknowns `z`, m.
     #[inline]
     fn positions(&self, z: &[f64; 4]) -> [f64; 4] {
         std::array::from_fn(|i| if self.held[i] { self.pos[i] } else { z[i] })
     }
 
-    /// Fold the output map into `yt` (for [`Maps::below_between`]).
+    /// Fold the output map into `yt` (for [`run_holds`]; the output map must be built).
     fn fold(&mut self) {
         let mut yt = [self.ot[0], self.ot[1], self.ot[2], [0.0; 6]];
         for (c, row) in yt.iter_mut().enumerate() {
@@ -595,6 +648,14 @@ impl Maps {
         }
         self.yt = yt;
         self.folded = true;
+    }
+}
+
+/// The stiffness of the linear law, N/m (0 for the others).
+fn linear_k(law: ContactLaw) -> f64 {
+    match law {
+        ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
+        _ => 0.0,
     }
 }
 
@@ -617,6 +678,8 @@ struct End {
     c: [f64; 3],
     z: [f64; 4],
     y: [f64; 6],
+    /// Whether `z` and `y` are the maps' values (not a direct solve's).
+    mapped: bool,
 }
 
 /// Bounds over the inner steps of a run, strictly between ends `l` and `r` (`n` steps apart, in
@@ -724,14 +787,14 @@ pub(crate) fn walk_linear(
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
     let mut sum = empty_summary();
-    let mut maps = Maps::default();
+    let mut maps = Maps::new();
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
     for (k, load) in steps.iter().enumerate() {
         let c = coefficients(load);
         let z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
-        let y = maps.y(c, &z, panel);
+        let y = panel.y(&maps, c, &z);
         record(&mut sum, k, load.stroke_m, &y);
         observe(&StepResult {
             step: k,
@@ -758,23 +821,24 @@ pub(crate) fn walk_linear_summary(
         return walk_linear(panel, steps, &mut |_| {});
     }
     let mut sum = empty_summary();
-    let mut maps = Maps::default();
+    let mut maps = Maps::new();
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
     // Settle step k (the step-by-step walk's step) and record it. The run bounds need the
-    // maps' values at the ends (at the step where a state starts to hold, the recorded values
-    // come from a direct solve).
+    // maps' values at the ends: at the step where a state starts to hold, the recorded values
+    // come from a direct solve, and the maps' values are filled in if a run is tried from it.
     let step = |k: usize, maps: &mut Maps, sum: &mut SolveSummary| -> Option<End> {
         let c = coefficients(&steps[k]);
         let z = panel.settle(maps, c, &mut sum.contact_iterations)?;
-        record(sum, k, steps[k].stroke_m, &maps.y(c, &z, panel));
-        let z = maps.z(c);
+        let y = panel.y(maps, c, &z);
+        record(sum, k, steps[k].stroke_m, &y);
         Some(End {
             k,
             c,
             z,
-            y: maps.y(c, &z, panel),
+            y,
+            mapped: maps.full,
         })
     };
     let mut a = step(0, &mut maps, &mut sum)?;
@@ -790,12 +854,38 @@ pub(crate) fn walk_linear_summary(
         if !tried && end >= a.k + 2 {
             tried = true;
             let c = coefficients(&steps[end]);
-            let z = maps.z(c);
-            if panel.next_state(&maps.st, &z) == maps.st {
-                let y = maps.y(c, &z, panel);
+            // A state without maps yet is tried with a direct solve first: most states that
+            // start to hold leave again before the stretch ends.
+            let st = maps.st;
+            let holds = |z: &[f64; 4]| panel.next_state(&st, z) == st;
+            let mut z = if maps.full {
+                maps.z(c)
+            } else {
+                panel.direct(&maps, c)
+            };
+            if !maps.full && holds(&z) {
+                // The step after `a` would build the maps, and fail the same way.
+                if !panel.full(&mut maps) {
+                    return None;
+                }
+                z = maps.z(c);
+            }
+            if holds(&z) {
+                if !a.mapped {
+                    a.z = maps.z(a.c);
+                    a.y = panel.y(&maps, a.c, &a.z);
+                    a.mapped = true;
+                }
+                let y = panel.y(&maps, c, &z);
                 let before = sum;
                 record(&mut sum, end, steps[end].stroke_m, &y);
-                let b = End { k: end, c, z, y };
+                let b = End {
+                    k: end,
+                    c,
+                    z,
+                    y,
+                    mapped: true,
+                };
                 if inner_steps(
                     panel,
                     &mut maps,
@@ -838,9 +928,15 @@ fn inner_steps(
         if panel.next_state(&maps.st, &z) != maps.st {
             return None;
         }
-        let y = maps.y(c, &z, panel);
+        let y = panel.y(maps, c, &z);
         record(sum, k, steps[k].stroke_m, &y);
-        Some(End { k, c, z, y })
+        Some(End {
+            k,
+            c,
+            z,
+            y,
+            mapped: true,
+        })
     };
     let n = r.k - l.k;
     if n < 2 {
@@ -849,7 +945,7 @@ fn inner_steps(
     if n == 2 || maps.any_abs {
         return (l.k + 1..r.k).all(|k| visit(k, maps, sum).is_some());
     }
-    if run_holds(maps, steps, curv, &l, &r, sum) {
+    if run_holds(panel, maps, steps, curv, &l, &r, sum) {
         return true;
     }
     let Some(m) = visit(l.k + n / 2, maps, sum) else {
@@ -863,6 +959,7 @@ fn inner_steps(
 /// holds and no output can reach the maxima in `sum` (bounds of [`run_bounds`] with a rounding
 /// margin).
 fn run_holds(
+    panel: &Panel,
     maps: &mut Maps,
     steps: &[StepLoad],
     curv: [f64; 3],
@@ -887,6 +984,9 @@ fn run_holds(
     }
     if !ok {
         return false;
+    }
+    if !maps.outputs {
+        panel.outputs(maps);
     }
     if !maps.folded {
         maps.fold();
