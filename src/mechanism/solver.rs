@@ -428,7 +428,7 @@ impl PanelSolver {
         let panel = self.fast_panel(x)?;
         match self.contact {
             ContactLaw::PowerLaw { .. } => stroke::walk_power(&panel, &self.steps, observe),
-            _ => stroke::walk_linear(&panel, &self.steps, observe),
+            _ => stroke::walk_linear(&panel, &self.steps, &self.stretches, observe),
         }
     }
 

@@ -184,9 +184,6 @@ struct Maps {
     /// The factored system and the constant part of its right-hand side per roller.
     ldlt: Ldlt4,
     r0: [f64; 4],
-    /// Whether the state held at an earlier step: from its second step on, its unknowns come
-    /// from the `z` map (in both walks), which is then built.
-    seen: bool,
     /// Whether `zt` is built.
     full: bool,
     /// `z(c) = zt[0] + c0 zt[1] + c1 zt[2] + c2 zt[3]`, per roller.
@@ -394,7 +391,6 @@ impl Panel {
         maps.fq = fq;
         maps.abs = abs;
         maps.any_abs = abs.iter().any(|a| *a);
-        maps.seen = false;
         maps.full = false;
         maps.outputs = false;
         maps.folded = false;
@@ -437,7 +433,6 @@ impl Panel {
         };
         maps.st = st;
         maps.ldlt = l;
-        maps.seen = false;
         maps.full = false;
         maps.outputs = false;
         maps.folded = false;
@@ -577,15 +572,11 @@ impl Panel {
     /// Settle a step with load coefficients `c`: update the contact state from the one in `maps`
     /// until it holds (the reference's active-set iteration), count the updates, and return the
     /// state's unknowns; `None` if a state cannot be factored or the iteration does not settle.
-    /// A state is tried with one direct solve; at the step where it starts to hold, its unknowns
-    /// are that solve's. A state that held at an earlier step gets its `z` map, and its unknowns
-    /// come from it.
+    /// A state is tried with one direct solve; its unknowns come from direct solves until its
+    /// maps are built (see [`Panel::try_run`]), from its `z` map after.
     #[inline]
     fn settle(&self, maps: &mut Maps, c: [f64; 3], updates: &mut u32) -> Option<[f64; 4]> {
         let mut it = 0;
-        if maps.seen && !maps.full && !self.full(maps) {
-            return None;
-        }
         let mut z = if maps.full {
             maps.z(c)
         } else {
@@ -602,9 +593,30 @@ impl Panel {
             }
             z = self.direct(maps, c);
         }
-        maps.seen = true;
         *updates += it;
         Some(z)
+    }
+
+    /// A run try to step `end` at coefficients `c` (both walks make the same tries, at the same
+    /// steps): whether the state of `maps` holds there by its maps, and its unknowns there. A
+    /// state without maps yet is checked with a direct solve first, and its maps are built only
+    /// if that says it holds (most states that start to hold leave again before the stretch
+    /// ends); from then on its unknowns come from its maps. `None` if the maps are not finite.
+    #[inline]
+    fn try_run(&self, maps: &mut Maps, c: [f64; 3]) -> Option<(bool, [f64; 4])> {
+        let st = maps.st;
+        let holds = |z: &[f64; 4]| self.next_state(&st, z) == st;
+        if !maps.full {
+            let z = self.direct(maps, c);
+            if !holds(&z) {
+                return Some((false, z));
+            }
+            if !self.full(maps) {
+                return None;
+            }
+        }
+        let z = maps.z(c);
+        Some((holds(&z), z))
     }
 }
 
@@ -784,16 +796,25 @@ fn coefficients(l: &StepLoad) -> [f64; 3] {
 pub(crate) fn walk_linear(
     panel: &Panel,
     steps: &[StepLoad],
+    stretches: &Stretches,
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
+    let n = steps.len();
+    let ends = &stretches.ends;
+    let runs = n > 0 && ends.last() == Some(&(n - 1));
     let mut sum = empty_summary();
     let mut maps = Maps::new();
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
+    // The run tries of `walk_linear_summary`, at the same steps (they decide which states get
+    // their maps, and so where the unknowns come from).
+    let (mut seg, mut tried) = (0, false);
     for (k, load) in steps.iter().enumerate() {
         let c = coefficients(load);
+        let st = maps.st;
         let z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
+        tried &= maps.st == st;
         let y = panel.y(&maps, c, &z);
         record(&mut sum, k, load.stroke_m, &y);
         observe(&StepResult {
@@ -804,6 +825,17 @@ pub(crate) fn walk_linear(
             roller_normal_n: [y[0], y[1], y[2], y[3]],
             roller_position_m: maps.positions(&z),
         });
+        if runs && k + 1 < n {
+            while ends[seg] <= k {
+                seg += 1;
+                tried = false;
+            }
+            let end = ends[seg];
+            if !tried && end >= k + 2 {
+                tried = true;
+                panel.try_run(&mut maps, coefficients(&steps[end]))?;
+            }
+        }
     }
     Some(sum)
 }
@@ -818,7 +850,7 @@ pub(crate) fn walk_linear_summary(
     let n = steps.len();
     let ends = &stretches.ends;
     if n == 0 || ends.last() != Some(&(n - 1)) {
-        return walk_linear(panel, steps, &mut |_| {});
+        return walk_linear(panel, steps, stretches, &mut |_| {});
     }
     let mut sum = empty_summary();
     let mut maps = Maps::new();
@@ -854,23 +886,8 @@ pub(crate) fn walk_linear_summary(
         if !tried && end >= a.k + 2 {
             tried = true;
             let c = coefficients(&steps[end]);
-            // A state without maps yet is tried with a direct solve first: most states that
-            // start to hold leave again before the stretch ends.
-            let st = maps.st;
-            let holds = |z: &[f64; 4]| panel.next_state(&st, z) == st;
-            let mut z = if maps.full {
-                maps.z(c)
-            } else {
-                panel.direct(&maps, c)
-            };
-            if !maps.full && holds(&z) {
-                // The step after `a` would build the maps, and fail the same way.
-                if !panel.full(&mut maps) {
-                    return None;
-                }
-                z = maps.z(c);
-            }
-            if holds(&z) {
+            let (holds, z) = panel.try_run(&mut maps, c)?;
+            if holds {
                 if !a.mapped {
                     a.z = maps.z(a.c);
                     a.y = panel.y(&maps, a.c, &a.z);
