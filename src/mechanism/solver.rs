@@ -395,10 +395,15 @@ impl PanelSolver {
         Condensed { s, g }
     }
 
-    /// The sample prepared for the fast path (`stroke.rs`): `None` if the fast path does not
-    /// apply to this solver or sample.
+    /// `f` of the sample prepared for the fast path (`stroke.rs`): `None` if the fast path does
+    /// not apply to this solver or sample. (A callback rather than a returned `Panel`, which
+    /// would be copied.)
     #[inline]
-    fn fast_panel(&self, x: &SampleInputs) -> Option<Panel> {
+    fn with_fast_panel<R>(
+        &self,
+        x: &SampleInputs,
+        f: impl FnOnce(&Panel) -> Option<R>,
+    ) -> Option<R> {
         let finite = x
             .misalign_rad
             .iter()
@@ -410,13 +415,8 @@ impl PanelSolver {
             return None;
         }
         let cd = condense::condense(&self.k, x)?;
-        Some(Panel::new(
-            &cd,
-            x,
-            self.contact,
-            self.friction,
-            &self.scale_steps,
-        ))
+        let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
+        f(&panel)
     }
 
     /// The fast path, every step observed.
@@ -425,11 +425,10 @@ impl PanelSolver {
         x: &SampleInputs,
         observe: &mut impl FnMut(&StepResult),
     ) -> Option<SolveSummary> {
-        let panel = self.fast_panel(x)?;
-        match self.contact {
-            ContactLaw::PowerLaw { .. } => stroke::walk_power(&panel, &self.steps, observe),
-            _ => stroke::walk_linear(&panel, &self.steps, &self.stretches, observe),
-        }
+        self.with_fast_panel(x, |panel| match self.contact {
+            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, observe),
+            _ => stroke::walk_linear(panel, &self.steps, &self.stretches, observe),
+        })
     }
 
     /// Solve the force history of one sample, calling `observe` at every step; returns the peaks.
@@ -573,9 +572,9 @@ impl PanelSolver {
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
     pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
-        let fast = self.fast_panel(x).and_then(|panel| match self.contact {
-            ContactLaw::PowerLaw { .. } => stroke::walk_power(&panel, &self.steps, &mut |_| {}),
-            _ => stroke::walk_linear_summary(&panel, &self.steps, &self.stretches),
+        let fast = self.with_fast_panel(x, |panel| match self.contact {
+            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, &mut |_| {}),
+            _ => stroke::walk_linear_summary(panel, &self.steps, &self.stretches),
         });
         match fast {
             Some(s) => s,

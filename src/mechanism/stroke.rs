@@ -401,23 +401,42 @@ impl Panel {
     /// the fields `Maps::new` sets stay as they are).
     #[inline(never)]
     fn factor_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64) -> bool {
-        let p = &self.problem;
-        // Branch-free, one roller per lane: 1.0 where the roller presses the face.
-        let lf: [f64; 4] = std::array::from_fn(|i| f64::from(st[i] & LOWER));
-        let uf: [f64; 4] = std::array::from_fn(|i| f64::from((st[i] & UPPER) >> 1));
+        let (diag, r0) = self.linear_system(st, k);
+        let Some(l) = Ldlt4::factor_diag(&self.problem.s, &diag) else {
+            return false;
+        };
+        self.commit_linear(maps, st, k, l, r0);
+        true
+    }
+
+    /// The linear law's system of state `st`: its diagonal (N/m) and the constant part of its
+    /// right-hand side (N), per roller.
+    #[inline(always)]
+    fn linear_system(&self, st: [u8; 4], k: f64) -> ([f64; 4], [f64; 4]) {
         let mut diag = [0.0; 4];
+        let mut r0 = [0.0; 4];
         for i in 0..4 {
-            let n = lf[i] + uf[i];
+            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
+            diag[i] = self.sd[i] + k * (lf + uf);
+            r0[i] = self.emid[i] + (lf * self.klo[i] + uf * self.khi[i]);
+        }
+        (diag, r0)
+    }
+
+    /// Store the factored linear-law state `st` in `maps`, with its window and per-roller output
+    /// coefficients.
+    #[inline]
+    fn commit_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64, l: Ldlt4, r0: [f64; 4]) {
+        let p = &self.problem;
+        for i in 0..4 {
+            // 1.0 where the roller presses the face.
+            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
             // Face forces at zero penetration; reaction -k n z + delta, face load
             // k (u - l) z + (l k lo - u k hi).
-            let delta = lf[i] * self.klo[i] + uf[i] * self.khi[i];
-            let ds = lf[i] * self.klo[i] - uf[i] * self.khi[i];
-            maps.delta[i] = delta;
-            maps.r0[i] = self.emid[i] + delta;
-            maps.gamma[i] = -(k * n);
-            maps.fp[i] = -self.mu * (k * (uf[i] - lf[i]));
-            maps.fq[i] = -self.mu * ds;
-            diag[i] = self.sd[i] + k * n;
+            maps.delta[i] = lf * self.klo[i] + uf * self.khi[i];
+            maps.gamma[i] = -(k * (lf + uf));
+            maps.fp[i] = -self.mu * (k * (uf - lf));
+            maps.fq[i] = -self.mu * (lf * self.klo[i] - uf * self.khi[i]);
         }
         for i in 0..4 {
             let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
@@ -428,25 +447,26 @@ impl Panel {
             maps.wlo[i] = max2(if l { f64::NEG_INFINITY } else { p.lo[i] }, lo_u);
             maps.whi[i] = min2(if l { p.lo[i] } else { f64::INFINITY }, hi_u);
         }
-        let Some(l) = Ldlt4::factor_diag(&p.s, &diag) else {
-            return false;
-        };
         maps.st = st;
         maps.ldlt = l;
+        maps.r0 = r0;
         maps.full = false;
         maps.outputs = false;
         maps.folded = false;
-        true
+    }
+
+    /// `r0 - (c0 b0 + c1 b1 + c2 b2)`: a state's right-hand side at coefficients `c`, N.
+    #[inline(always)]
+    fn rhs(&self, r0: &[f64; 4], c: [f64; 3]) -> [f64; 4] {
+        let b = &self.basis;
+        std::array::from_fn(|i| r0[i] - (c[0] * b[0][i] + c[1] * b[1][i] + c[2] * b[2][i]))
     }
 
     /// The unknowns of the factored state in `maps` at coefficients `c`, by one direct solve.
     #[inline]
     fn direct(&self, maps: &Maps, c: [f64; 3]) -> [f64; 4] {
         let b = &self.basis;
-        let mut rhs = [0.0; 4];
-        for i in 0..4 {
-            rhs[i] = maps.r0[i] - (c[0] * b[0][i] + c[1] * b[1][i] + c[2] * b[2][i]);
-        }
+        let mut rhs = self.rhs(&maps.r0, c);
         if maps.any_held {
             for i in 0..4 {
                 if maps.held[i] {
@@ -582,6 +602,33 @@ impl Panel {
         } else {
             self.direct(maps, c)
         };
+        if let ContactLaw::Linear {
+            stiffness_n_per_m: k,
+        } = self.problem.law
+        {
+            // The candidates are factored and solved on their own; only the state that holds
+            // goes into `maps`.
+            let (mut st, mut cand) = (maps.st, None);
+            loop {
+                let next = self.next_state(&st, &z);
+                if next == st {
+                    break;
+                }
+                it += 1;
+                if it >= MAX_STATE_UPDATES {
+                    return None;
+                }
+                let (diag, r0) = self.linear_system(next, k);
+                let l = Ldlt4::factor_diag(&self.problem.s, &diag)?;
+                z = l.solve(self.rhs(&r0, c));
+                (st, cand) = (next, Some((l, r0)));
+            }
+            if let Some((l, r0)) = cand {
+                self.commit_linear(maps, st, k, l, r0);
+            }
+            *updates += it;
+            return Some(z);
+        }
         loop {
             let next = self.next_state(&maps.st, &z);
             if next == maps.st {
