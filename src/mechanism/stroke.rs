@@ -976,7 +976,9 @@ pub(crate) fn walk_linear_summary(
 /// Record the steps strictly between ends `l` and `r` of a run in the state of `maps` (both
 /// ends are recorded): bisect the run until the bounds of each part show that the state holds
 /// inside it and no output can reach the maxima found so far. False if the state does not hold
-/// at a step inside. (Recursion depth: log2 of the run length.)
+/// at a step inside. Depth first, left part first, without recursion: the pending right ends
+/// are kept as step indices and evaluated again (the same values) when they become current.
+#[inline]
 fn inner_steps(
     panel: &Panel,
     maps: &mut Maps,
@@ -1002,21 +1004,47 @@ fn inner_steps(
             mapped: true,
         })
     };
-    let n = r.k - l.k;
-    if n < 2 {
-        return true;
+    // Every split halves a part: 64 levels cover any run length.
+    let mut pending = [0usize; 64];
+    let mut top = 0;
+    let (mut l, mut cur) = (l, r);
+    loop {
+        let n = cur.k - l.k;
+        let done = if n < 2 {
+            true
+        } else if n == 2 || maps.any_abs {
+            if !(l.k + 1..cur.k).all(|k| visit(k, maps, sum).is_some()) {
+                return false;
+            }
+            true
+        } else if run_holds(panel, maps, steps, curv, &l, &cur, sum) {
+            true
+        } else {
+            let Some(m) = visit(l.k + n / 2, maps, sum) else {
+                return false;
+            };
+            pending[top] = cur.k;
+            top += 1;
+            cur = m;
+            false
+        };
+        if done {
+            if top == 0 {
+                return true;
+            }
+            top -= 1;
+            l = cur;
+            cur = if pending[top] == r.k {
+                r
+            } else {
+                // Visited before, when it was a midpoint: it holds, with the same values.
+                let Some(e) = visit(pending[top], maps, sum) else {
+                    return false;
+                };
+                e
+            };
+        }
     }
-    if n == 2 || maps.any_abs {
-        return (l.k + 1..r.k).all(|k| visit(k, maps, sum).is_some());
-    }
-    if run_holds(panel, maps, steps, curv, &l, &r, sum) {
-        return true;
-    }
-    let Some(m) = visit(l.k + n / 2, maps, sum) else {
-        return false;
-    };
-    inner_steps(panel, maps, steps, curv, l, m, sum)
-        && inner_steps(panel, maps, steps, curv, m, r, sum)
 }
 
 /// Whether, at every step strictly between ends `l` and `r`, the state of `maps` certainly
