@@ -29,7 +29,7 @@ pub(crate) struct Condensed {
 // The kernel coefficients are quoted digit for digit as fdlibm publishes them (they round to the
 // same doubles).
 #[allow(clippy::excessive_precision)]
-#[inline]
+#[inline(always)]
 pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > std::f64::consts::FRAC_PI_4 || x.is_nan() {
         return x.sin_cos();
@@ -62,7 +62,7 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
 
 /// Rotate each track (eq. 3), scale and condense (eq. 5-6). `k` must be symmetric. `None` if
 /// the rotated `Kuu` is not positive definite (or not finite).
-#[inline]
+#[inline(always)]
 pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Condensed> {
     const R: usize = N_ROLLERS;
     // (cos, sin) per track; an aligned track is the identity exactly.

@@ -157,6 +157,7 @@ pub(crate) struct Stretches {
 /// The roller contact problem of one sample: the twist block of the condensed stiffness `s`
 /// (w1..w4, N/m) with its regularising spring, and each roller's two-sided slot (offset
 /// +/- half the clearance, m). Used by the reference and the fast solve alike.
+#[inline(always)]
 pub(crate) fn contact_problem(
     s: &[[f64; 6]; 6],
     x: &SampleInputs,
@@ -398,7 +399,7 @@ impl PanelSolver {
     /// `f` of the sample prepared for the fast path (`stroke.rs`): `None` if the fast path does
     /// not apply to this solver or sample. (A callback rather than a returned `Panel`, which
     /// would be copied.)
-    #[inline]
+    #[inline(always)]
     fn with_fast_panel<R>(
         &self,
         x: &SampleInputs,
@@ -572,14 +573,41 @@ impl PanelSolver {
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
     pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
-        let fast = self.with_fast_panel(x, |panel| match self.contact {
-            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, &mut |_| {}),
-            _ => stroke::walk_linear_summary(panel, &self.steps, &self.stretches),
-        });
-        match fast {
+        match self.fast_summary(x) {
             Some(s) => s,
             None => self.solve_reference(x, |_| {}),
         }
+    }
+
+    /// The fast path's summary (`None`: the fast path gave up), compiled for AVX2 where the CPU
+    /// has it. The same IEEE operations in the same order either way (AVX2 without FMA gives
+    /// the compiler 3-operand and 4-wide instructions, not other arithmetic), so the results are
+    /// bit-identical on every machine; a test holds the two builds to that.
+    #[inline]
+    fn fast_summary(&self, x: &SampleInputs) -> Option<SolveSummary> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the one requirement of the
+            // `target_feature` function.
+            return unsafe { self.fast_summary_avx2(x) };
+        }
+        self.fast_summary_body(x)
+    }
+
+    /// [`PanelSolver::fast_summary_body`] compiled for AVX2 (the whole fast path is inlined).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fast_summary_avx2(&self, x: &SampleInputs) -> Option<SolveSummary> {
+        self.fast_summary_body(x)
+    }
+
+    /// The fast path's summary, for any instruction set.
+    #[inline(always)]
+    fn fast_summary_body(&self, x: &SampleInputs) -> Option<SolveSummary> {
+        self.with_fast_panel(x, |panel| match self.contact {
+            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, &mut |_| {}),
+            _ => stroke::walk_linear_summary(panel, &self.steps, &self.stretches),
+        })
     }
 
     /// The whole force history of one sample (allocates one `Vec`).
@@ -1157,6 +1185,37 @@ mod tests {
                 _ => assert_eq!((summaries, histories), (total, total), "{law:?}"),
             }
         }
+    }
+
+    #[test]
+    fn fast_path_gives_the_same_bits_with_and_without_avx2() {
+        // `solve` takes the AVX2 build where the CPU has it; the body called here directly is
+        // the baseline build. No FMA either way, so IEEE arithmetic makes them bit-identical
+        // (the Debug form of an f64 round-trips, so equal strings are equal bits).
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(7);
+        let laws = [
+            ContactLaw::Linear {
+                stiffness_n_per_m: 2e8,
+            },
+            ContactLaw::Rigid,
+            ContactLaw::PowerLaw {
+                coefficient: 1e13,
+                exponent: 1.5,
+            },
+        ];
+        let mut compared = 0;
+        for law in laws {
+            let solver = flap_solver(law, 0.005);
+            for _ in 0..60 {
+                let mut x = random_sample(&mut rng);
+                x.clearance_m = x.clearance_m.map(|c| c.max(0.0));
+                let (dispatched, body) = (solver.fast_summary(&x), solver.fast_summary_body(&x));
+                assert_eq!(format!("{dispatched:?}"), format!("{body:?}"), "{x:?}");
+                compared += usize::from(body.is_some());
+            }
+        }
+        assert!(compared >= 150, "{compared}");
     }
 
     #[test]

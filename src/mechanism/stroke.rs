@@ -66,13 +66,13 @@ struct Ldlt4 {
 
 impl Ldlt4 {
     /// `None` unless every pivot is positive and finite.
-    #[inline]
+    #[inline(always)]
     fn factor(m: &[[f64; 4]; 4]) -> Option<Ldlt4> {
         Ldlt4::factor_diag(m, &[m[0][0], m[1][1], m[2][2], m[3][3]])
     }
 
     /// [`Ldlt4::factor`] of `m` with its diagonal replaced by `diag`.
-    #[inline]
+    #[inline(always)]
     fn factor_diag(m: &[[f64; 4]; 4], diag: &[f64; 4]) -> Option<Ldlt4> {
         let d0 = diag[0];
         let (t10, t20, t30) = (m[1][0], m[2][0], m[3][0]);
@@ -103,7 +103,7 @@ impl Ldlt4 {
     }
 
     /// Solve in place for `N` right-hand sides; `r[i]` is row `i` (roller `i`) of all of them.
-    #[inline]
+    #[inline(always)]
     fn solve_rows<const N: usize>(&self, r: &mut [[f64; N]; 4]) {
         let Ldlt4 {
             l10,
@@ -137,7 +137,7 @@ impl Ldlt4 {
         *r = [r0, r1, r2, r3];
     }
 
-    #[inline]
+    #[inline(always)]
     fn solve(&self, b: [f64; 4]) -> [f64; 4] {
         let mut r = b.map(|v| [v]);
         self.solve_rows(&mut r);
@@ -218,6 +218,7 @@ struct Maps {
 impl Panel {
     /// Prepare a condensed sample. `scale_steps` are the steps that can set the largest load
     /// magnitude (the rigid law's force tolerance is relative to it).
+    #[inline(always)]
     pub(crate) fn new(
         cd: &Condensed,
         x: &SampleInputs,
@@ -271,6 +272,7 @@ impl Panel {
     }
 
     /// The state each roller starts the stroke in (the reference's cold start).
+    #[inline(always)]
     fn cold(&self) -> [u8; 4] {
         let p = &self.problem;
         std::array::from_fn(|i| {
@@ -283,7 +285,7 @@ impl Panel {
     }
 
     /// The state implied by the unknowns `z` of state `st` (the reference's active-set update).
-    #[inline]
+    #[inline(always)]
     fn next_state(&self, st: &[u8; 4], z: &[f64; 4]) -> [u8; 4] {
         let p = &self.problem;
         match p.law {
@@ -304,6 +306,7 @@ impl Panel {
     /// Factor state `st` into `maps` (with the window it holds in and its per-roller output
     /// coefficients); false if the system is not positive definite. The `z` and output maps are
     /// built later, for a state that holds over more than one step.
+    #[inline(always)]
     fn factor(&self, maps: &mut Maps, st: [u8; 4]) -> bool {
         let p = &self.problem;
         let sw = &p.s;
@@ -399,7 +402,7 @@ impl Panel {
 
     /// [`Panel::factor`] for the linear law (the positions are the unknowns: no roller is held,
     /// the fields `Maps::new` sets stay as they are).
-    #[inline(never)]
+    #[inline(always)]
     fn factor_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64) -> bool {
         let (diag, r0) = self.linear_system(st, k);
         let Some(l) = Ldlt4::factor_diag(&self.problem.s, &diag) else {
@@ -425,7 +428,7 @@ impl Panel {
 
     /// Store the factored linear-law state `st` in `maps`, with its window and per-roller output
     /// coefficients.
-    #[inline]
+    #[inline(always)]
     fn commit_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64, l: Ldlt4, r0: [f64; 4]) {
         let p = &self.problem;
         for i in 0..4 {
@@ -463,7 +466,7 @@ impl Panel {
     }
 
     /// The unknowns of the factored state in `maps` at coefficients `c`, by one direct solve.
-    #[inline]
+    #[inline(always)]
     fn direct(&self, maps: &Maps, c: [f64; 3]) -> [f64; 4] {
         let b = &self.basis;
         let mut rhs = self.rhs(&maps.r0, c);
@@ -496,6 +499,7 @@ impl Panel {
 
     /// Build the `z` map of the factored state in `maps` (four solves with its factors); false
     /// if it is not finite.
+    #[inline(always)]
     fn full(&self, maps: &mut Maps) -> bool {
         let p = &self.problem;
         let b = &self.basis;
@@ -534,7 +538,7 @@ impl Panel {
 
     /// The outputs (w1..w4 reactions, actuator 1, 2; N) of the state in `maps` at unknowns `z`
     /// and coefficients `c`, from its per-roller coefficients.
-    #[inline]
+    #[inline(always)]
     fn y(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
         let mut y = [0.0; 6];
         for j in 0..4 {
@@ -563,6 +567,7 @@ impl Panel {
 
     /// Build the output map of the state in `maps` (for the run bounds; the same affine map as
     /// [`Panel::y`]).
+    #[inline(always)]
     fn outputs(&self, maps: &mut Maps) {
         let mut ot = [[0.0; 6]; 3];
         let mut oc = [[0.0; 6]; 4];
@@ -594,7 +599,7 @@ impl Panel {
     /// state's unknowns; `None` if a state cannot be factored or the iteration does not settle.
     /// A state is tried with one direct solve; its unknowns come from direct solves until its
     /// maps are built (see [`Panel::try_run`]), from its `z` map after.
-    #[inline]
+    #[inline(always)]
     fn settle(&self, maps: &mut Maps, c: [f64; 3], updates: &mut u32) -> Option<[f64; 4]> {
         let mut it = 0;
         let mut z = if maps.full {
@@ -649,7 +654,7 @@ impl Panel {
     /// state without maps yet is checked with a direct solve first, and its maps are built only
     /// if that says it holds (most states that start to hold leave again before the stretch
     /// ends); from then on its unknowns come from its maps. `None` if the maps are not finite.
-    #[inline]
+    #[inline(always)]
     fn try_run(&self, maps: &mut Maps, c: [f64; 3]) -> Option<(bool, [f64; 4])> {
         let st = maps.st;
         let holds = |z: &[f64; 4]| self.next_state(&st, z) == st;
@@ -669,6 +674,7 @@ impl Panel {
 
 impl Maps {
     /// Before the first state is factored: no roller held, positions the unknowns.
+    #[inline(always)]
     fn new() -> Maps {
         Maps {
             alpha: [1.0; 4],
@@ -676,7 +682,7 @@ impl Maps {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn z(&self, c: [f64; 3]) -> [f64; 4] {
         let t = &self.zt;
         let mut z = t[0];
@@ -689,12 +695,13 @@ impl Maps {
     }
 
     /// Roller positions for the unknowns `z`, m.
-    #[inline]
+    #[inline(always)]
     fn positions(&self, z: &[f64; 4]) -> [f64; 4] {
         std::array::from_fn(|i| if self.held[i] { self.pos[i] } else { z[i] })
     }
 
     /// Fold the output map into `yt` (for [`run_holds`]; the output map must be built).
+    #[inline(always)]
     fn fold(&mut self) {
         let mut yt = [self.ot[0], self.ot[1], self.ot[2], [0.0; 6]];
         for (c, row) in yt.iter_mut().enumerate() {
@@ -711,6 +718,7 @@ impl Maps {
 }
 
 /// The stiffness of the linear law, N/m (0 for the others).
+#[inline(always)]
 fn linear_k(law: ContactLaw) -> f64 {
     match law {
         ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
@@ -752,7 +760,7 @@ struct End {
 /// the extremes of that envelope over `1 <= u <= n - 1` are at its vertices or ends. Returns
 /// (lower, upper, magnitude of the terms at coefficients up to `cmax`).
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn run_bounds<const R: usize>(
     t: &[[f64; R]; 4],
     vl: &[f64; R],
@@ -797,6 +805,7 @@ fn run_bounds<const R: usize>(
     (lo, hi, mag)
 }
 
+#[inline(always)]
 fn empty_summary() -> SolveSummary {
     SolveSummary {
         max_actuator_force_n: 0.0,
@@ -813,7 +822,7 @@ fn empty_summary() -> SolveSummary {
 /// Fold one step's outputs (w1..w4 reactions, actuator 1, 2) into the summary. Steps may come
 /// in any order: the peak goes to the first (step, actuator) that attains it, as in the
 /// reference's sequential pass.
-#[inline]
+#[inline(always)]
 fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
     for a in 0..N_ACTUATORS {
         let m = y[4 + a].abs();
@@ -834,12 +843,13 @@ fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn coefficients(l: &StepLoad) -> [f64; 3] {
     [l.stroke_m, l.aero_along_n, l.aero_normal_n]
 }
 
 /// Walk the stroke with rigid or linear contact, step by step; `observe` sees every step.
+#[inline(always)]
 pub(crate) fn walk_linear(
     panel: &Panel,
     steps: &[StepLoad],
@@ -889,6 +899,7 @@ pub(crate) fn walk_linear(
 
 /// The summary of [`walk_linear`], bit-identical, skipping runs of steps over the monotone
 /// `stretches` (see the module documentation).
+#[inline(always)]
 pub(crate) fn walk_linear_summary(
     panel: &Panel,
     steps: &[StepLoad],
@@ -978,7 +989,7 @@ pub(crate) fn walk_linear_summary(
 /// inside it and no output can reach the maxima found so far. False if the state does not hold
 /// at a step inside. Depth first, left part first, without recursion: the pending right ends
 /// are kept as step indices and evaluated again (the same values) when they become current.
-#[inline]
+#[inline(always)]
 fn inner_steps(
     panel: &Panel,
     maps: &mut Maps,
@@ -1050,6 +1061,7 @@ fn inner_steps(
 /// Whether, at every step strictly between ends `l` and `r`, the state of `maps` certainly
 /// holds and no output can reach the maxima in `sum` (bounds of [`run_bounds`] with a rounding
 /// margin).
+#[inline(always)]
 fn run_holds(
     panel: &Panel,
     maps: &mut Maps,
@@ -1122,7 +1134,7 @@ struct Power {
 
 impl Power {
     /// Face force and stiffness at penetration `p > 0`: (N, N/m).
-    #[inline]
+    #[inline(always)]
     fn force_slope(&self, p: f64) -> (f64, f64) {
         if self.hertz {
             let r = p.sqrt();
@@ -1135,7 +1147,7 @@ impl Power {
 }
 
 /// `S w + eps (w - mid) + b`, the track reaction the panel needs (as the reference).
-#[inline]
+#[inline(always)]
 fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
     std::array::from_fn(|i| {
         let mut s = b[i] + pr.eps * (w[i] - pr.mid[i]);
@@ -1150,7 +1162,7 @@ fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
 /// face loads (N), the face stiffnesses (N/m) and the rounding floor of each residual (N: a few
 /// units in the last place of the terms it sums and of the position; below it, no iterate can
 /// be told from the solution).
-#[inline]
+#[inline(always)]
 fn residual(
     pr: &ContactProblem,
     pw: &Power,
@@ -1203,6 +1215,7 @@ fn residual(
 /// overshoot much and at least halves the residual; otherwise bisection finds a step on the
 /// descending side of the minimum along the line (the face force law has no stiffness at first
 /// contact, so a Newton step can run a free roller far into its face).
+#[inline(always)]
 fn newton(
     pr: &ContactProblem,
     pw: &Power,
@@ -1266,6 +1279,7 @@ fn newton(
 }
 
 /// Walk the stroke with the power contact law; `observe` sees every step.
+#[inline(always)]
 pub(crate) fn walk_power(
     panel: &Panel,
     steps: &[StepLoad],
