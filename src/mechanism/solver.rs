@@ -18,7 +18,8 @@
 //! step-by-step solve (this file's `condense` and the general solvers of `contact.rs`). The fast
 //! path falls back to the reference for a sample it cannot handle (a matrix that is not exactly
 //! symmetric, non-finite inputs, a factorisation or iteration that fails), and the tests hold it
-//! to the reference within 1e-9 of the forces.
+//! to the reference within 1e-9 of the forces. [`PanelSolver::solve`] runs an AVX2 build of
+//! the fast path where the CPU has one (chosen at run time; the same bits as the baseline build).
 //!
 //! Sign conventions: `v` positive in the deployment direction, so a positive actuator force pushes
 //! the flap out; `w` positive along the panel normal on the side the aerodynamic load pushes

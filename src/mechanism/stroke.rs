@@ -11,10 +11,14 @@
 //! face loads friction sees are affine within a state too, except for a rigid roller held on
 //! both faces, whose |reaction| is added step by step. A candidate state (the reference's
 //! active-set update) is factored (LDL^t: the system is symmetric positive definite) and tested
-//! with one direct solve at the step's loads; a state that holds gets its `z` map (four solves
-//! with the same factors) and its output map, and at later steps costs one 4-term evaluation of
-//! `z`, a few comparisons and one 4 x 6 product. (At the step where a state starts to hold, its
-//! unknowns are the direct solve's, in both walks below.)
+//! with one direct solve at the step's loads (for the linear law without touching the stored
+//! state: only the state that holds is kept, with its per-roller output coefficients, from
+//! which `y` is evaluated). Most states hold for a step or two, so a state's `z` map (four
+//! solves with the same factors) is built only when a run of steps is tried with it (below):
+//! when a direct solve at the run's far end says the state still holds there. From then on
+//! its unknowns come from the map (one 4-term evaluation), before from direct solves; the
+//! step-by-step walk makes the same tries at the same steps, so both walks take every step's
+//! unknowns from the same place. The output map (a 4 x 6 product) is built for the run bounds.
 //!
 //! When only the summary is wanted, runs of steps are skipped. When the solver is built, the
 //! steps are cut into stretches over which each load coefficient is monotone, and each
@@ -34,6 +38,10 @@
 //! terms that cancel, so a line search on energy differences stalls in rounding); convergence
 //! is the reference's residual tolerance, or the rounding floor of the residual where that is
 //! larger. The Hertz exponent 1.5 uses `p * sqrt(p)` instead of `powf`.
+//!
+//! Everything here is `#[inline(always)]`: the summary walk is compiled inside
+//! `PanelSolver::fast_summary`, once for the baseline instruction set and once for AVX2 (see
+//! there); the run bisection is a loop, not a recursion, so that it can be inlined too.
 //!
 //! Anything unusual (a factorisation that fails, an active-set iteration that does not settle, a
 //! Newton iteration that does not converge) returns `None`, and the caller solves the whole
