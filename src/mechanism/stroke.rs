@@ -11,10 +11,14 @@
 //! face loads friction sees are affine within a state too, except for a rigid roller held on
 //! both faces, whose |reaction| is added step by step. A candidate state (the reference's
 //! active-set update) is factored (LDL^t: the system is symmetric positive definite) and tested
-//! with one direct solve at the step's loads; a state that holds gets its `z` map (four solves
-//! with the same factors) and its output map, and at later steps costs one 4-term evaluation of
-//! `z`, a few comparisons and one 4 x 6 product. (At the step where a state starts to hold, its
-//! unknowns are the direct solve's, in both walks below.)
+//! with one direct solve at the step's loads (for the linear law without touching the stored
+//! state: only the state that holds is kept, with its per-roller output coefficients, from
+//! which `y` is evaluated). Most states hold for a step or two, so a state's `z` map (four
+//! solves with the same factors) is built only when a run of steps is tried with it (below):
+//! when a direct solve at the run's far end says the state still holds there. From then on
+//! its unknowns come from the map (one 4-term evaluation), before from direct solves; the
+//! step-by-step walk makes the same tries at the same steps, so both walks take every step's
+//! unknowns from the same place. The output map (a 4 x 6 product) is built for the run bounds.
 //!
 //! When only the summary is wanted, runs of steps are skipped. When the solver is built, the
 //! steps are cut into stretches over which each load coefficient is monotone, and each
@@ -34,6 +38,10 @@
 //! terms that cancel, so a line search on energy differences stalls in rounding); convergence
 //! is the reference's residual tolerance, or the rounding floor of the residual where that is
 //! larger. The Hertz exponent 1.5 uses `p * sqrt(p)` instead of `powf`.
+//!
+//! Everything here is `#[inline(always)]`: the summary walk is compiled inside
+//! `PanelSolver::fast_summary`, once for the baseline instruction set and once for AVX2 (see
+//! there); the run bisection is a loop, not a recursion, so that it can be inlined too.
 //!
 //! Anything unusual (a factorisation that fails, an active-set iteration that does not settle, a
 //! Newton iteration that does not converge) returns `None`, and the caller solves the whole
@@ -66,22 +74,28 @@ struct Ldlt4 {
 
 impl Ldlt4 {
     /// `None` unless every pivot is positive and finite.
-    #[inline]
+    #[inline(always)]
     fn factor(m: &[[f64; 4]; 4]) -> Option<Ldlt4> {
-        let d0 = m[0][0];
+        Ldlt4::factor_diag(m, &[m[0][0], m[1][1], m[2][2], m[3][3]])
+    }
+
+    /// [`Ldlt4::factor`] of `m` with its diagonal replaced by `diag`.
+    #[inline(always)]
+    fn factor_diag(m: &[[f64; 4]; 4], diag: &[f64; 4]) -> Option<Ldlt4> {
+        let d0 = diag[0];
         let (t10, t20, t30) = (m[1][0], m[2][0], m[3][0]);
         let i0 = 1.0 / d0;
         let (l10, l20, l30) = (t10 * i0, t20 * i0, t30 * i0);
-        let d1 = m[1][1] - l10 * t10;
+        let d1 = diag[1] - l10 * t10;
         let i1 = 1.0 / d1;
         let t21 = m[2][1] - l20 * t10;
         let t31 = m[3][1] - l30 * t10;
         let (l21, l31) = (t21 * i1, t31 * i1);
-        let d2 = m[2][2] - l20 * t20 - l21 * t21;
+        let d2 = diag[2] - l20 * t20 - l21 * t21;
         let i2 = 1.0 / d2;
         let t32 = m[3][2] - l30 * t20 - l31 * t21;
         let l32 = t32 * i2;
-        let d3 = m[3][3] - l30 * t30 - l31 * t31 - l32 * t32;
+        let d3 = diag[3] - l30 * t30 - l31 * t31 - l32 * t32;
         let i3 = 1.0 / d3;
         // A non-positive or non-finite pivot fails one of these (NaN fails every comparison).
         let ok = d0 > 0.0 && d1 > 0.0 && d2 > 0.0 && d3 > 0.0 && (i0 + i1 + i2 + i3).is_finite();
@@ -97,7 +111,7 @@ impl Ldlt4 {
     }
 
     /// Solve in place for `N` right-hand sides; `r[i]` is row `i` (roller `i`) of all of them.
-    #[inline]
+    #[inline(always)]
     fn solve_rows<const N: usize>(&self, r: &mut [[f64; N]; 4]) {
         let Ldlt4 {
             l10,
@@ -131,7 +145,7 @@ impl Ldlt4 {
         *r = [r0, r1, r2, r3];
     }
 
-    #[inline]
+    #[inline(always)]
     fn solve(&self, b: [f64; 4]) -> [f64; 4] {
         let mut r = b.map(|v| [v]);
         self.solve_rows(&mut r);
@@ -154,11 +168,18 @@ pub(crate) struct Panel {
     sa_s: [f64; N_ACTUATORS],
     /// `G_a 1`: actuator share of a unit along-track load at every roller.
     ga_1: [f64; N_ACTUATORS],
+    /// `-G_a 1 / 4`: actuator forces per unit total along-track aero load.
+    ga_q: [f64; N_ACTUATORS],
     /// State decision tolerances of the rigid law (position m, force N).
     tol_w: f64,
     tol_f: f64,
     /// Rolling friction coefficient.
     mu: f64,
+    /// Linear law: `S_ii + eps` (N/m), `eps mid_i` (N), `k lo_i`, `k hi_i` (N), per roller.
+    sd: [f64; 4],
+    emid: [f64; 4],
+    klo: [f64; 4],
+    khi: [f64; 4],
 }
 
 /// A contact state's maps (see the module documentation).
@@ -179,15 +200,23 @@ struct Maps {
     held: [bool; 4],
     any_held: bool,
     pos: [f64; 4],
-    /// Whether `oc`, `ot`, `abs` are built.
+    /// Per roller `j`: position `alpha z_j + beta` (m), track reaction `gamma z_j + delta` (N)
+    /// and rolling friction load `fp z_j + fq` (N; `-mu |z_j|` for an `abs` roller).
+    alpha: [f64; 4],
+    beta: [f64; 4],
+    gamma: [f64; 4],
+    delta: [f64; 4],
+    fp: [f64; 4],
+    fq: [f64; 4],
+    /// Rigid rollers held on both faces with friction: `-mu |z_j| G[:, j]` enters the outputs.
+    abs: [bool; 4],
+    any_abs: bool,
+    /// Whether `oc`, `ot` are built.
     outputs: bool,
     /// `y(z, c) = ot[0] + c0 ot[1] + c1 ot[2] + sum_j z_j oc[j]` (+ friction of `abs` rollers);
     /// rows w1..w4 reactions, actuator 1, 2.
     ot: [[f64; 6]; 3],
     oc: [[f64; 6]; 4],
-    /// Rigid rollers held on both faces with friction: `-mu |z_j| G[:, j]` enters the outputs.
-    abs: [bool; 4],
-    any_abs: bool,
     /// Whether `yt` is built.
     folded: bool,
     /// `y(c)` folded into one affine map, for the run bounds.
@@ -197,6 +226,7 @@ struct Maps {
 impl Panel {
     /// Prepare a condensed sample. `scale_steps` are the steps that can set the largest load
     /// magnitude (the rigid law's force tolerance is relative to it).
+    #[inline(always)]
     pub(crate) fn new(
         cd: &Condensed,
         x: &SampleInputs,
@@ -228,7 +258,6 @@ impl Panel {
             (tol_w, tol_f) = problem.tolerances(load_scale);
         }
         Panel {
-            problem,
             s,
             gt: cd.gt,
             basis,
@@ -236,13 +265,22 @@ impl Panel {
             ga_1: std::array::from_fn(|a| {
                 cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a]
             }),
+            ga_q: std::array::from_fn(|a| {
+                -0.25 * (cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a])
+            }),
             tol_w,
             tol_f,
             mu,
+            sd: std::array::from_fn(|i| problem.s[i][i] + problem.eps),
+            emid: problem.mid.map(|m| problem.eps * m),
+            klo: problem.lo.map(|v| linear_k(law) * v),
+            khi: problem.hi.map(|v| linear_k(law) * v),
+            problem,
         }
     }
 
     /// The state each roller starts the stroke in (the reference's cold start).
+    #[inline(always)]
     fn cold(&self) -> [u8; 4] {
         let p = &self.problem;
         std::array::from_fn(|i| {
@@ -255,7 +293,7 @@ impl Panel {
     }
 
     /// The state implied by the unknowns `z` of state `st` (the reference's active-set update).
-    #[inline]
+    #[inline(always)]
     fn next_state(&self, st: &[u8; 4], z: &[f64; 4]) -> [u8; 4] {
         let p = &self.problem;
         match p.law {
@@ -273,8 +311,10 @@ impl Panel {
         }
     }
 
-    /// Factor state `st` into `maps` (with the window it holds in); false if the system is not
-    /// positive definite. The `z` and output maps are built later, for a state that holds.
+    /// Factor state `st` into `maps` (with the window it holds in and its per-roller output
+    /// coefficients); false if the system is not positive definite. The `z` and output maps are
+    /// built later, for a state that holds over more than one step.
+    #[inline(always)]
     fn factor(&self, maps: &mut Maps, st: [u8; 4]) -> bool {
         let p = &self.problem;
         let sw = &p.s;
@@ -284,30 +324,18 @@ impl Panel {
         let mut pos = [0.0; 4];
         let mut wlo = [f64::NEG_INFINITY; 4];
         let mut whi = [f64::INFINITY; 4];
+        let mut alpha = [1.0; 4];
+        let mut beta = [0.0; 4];
+        let mut gamma = [0.0; 4];
+        let delta = [0.0; 4];
+        let mut fp = [0.0; 4];
+        let fq = [0.0; 4];
+        let mut abs = [false; 4];
+        let mu = self.mu;
         match p.law {
             ContactLaw::Linear {
                 stiffness_n_per_m: k,
-            } => {
-                for i in 0..4 {
-                    let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
-                    let n = u8::from(l) + u8::from(u);
-                    m[i][i] = (m[i][i] + p.eps) + k * f64::from(n);
-                    let mut c0 = p.eps * p.mid[i];
-                    if l {
-                        c0 += k * p.lo[i];
-                        whi[i] = p.lo[i];
-                    } else {
-                        wlo[i] = p.lo[i];
-                    }
-                    if u {
-                        c0 += k * p.hi[i];
-                        wlo[i] = max2(wlo[i], p.hi[i]);
-                    } else {
-                        whi[i] = min2(whi[i], p.hi[i]);
-                    }
-                    r0[i] = c0;
-                }
-            }
+            } => return self.factor_linear(maps, st, k),
             ContactLaw::Rigid => {
                 for i in 0..4 {
                     held[i] = st[i] != FREE;
@@ -319,12 +347,20 @@ impl Panel {
                         LOWER => {
                             pos[i] = p.lo[i];
                             wlo[i] = -self.tol_f;
+                            fp[i] = -mu;
                         }
                         UPPER => {
                             pos[i] = p.hi[i];
                             whi[i] = self.tol_f;
+                            fp[i] = mu;
                         }
-                        _ => pos[i] = p.mid[i],
+                        _ => {
+                            pos[i] = p.mid[i];
+                            abs[i] = mu > 0.0;
+                        }
+                    }
+                    if held[i] {
+                        (alpha[i], beta[i], gamma[i]) = (0.0, pos[i], 1.0);
                     }
                 }
                 for i in 0..4 {
@@ -349,6 +385,7 @@ impl Panel {
         let Some(l) = Ldlt4::factor(&m) else {
             return false;
         };
+        // Field by field: the maps themselves are left as they are (not built).
         maps.st = st;
         maps.wlo = wlo;
         maps.whi = whi;
@@ -357,20 +394,90 @@ impl Panel {
         maps.held = held;
         maps.any_held = held.iter().any(|h| *h);
         maps.pos = pos;
+        maps.alpha = alpha;
+        maps.beta = beta;
+        maps.gamma = gamma;
+        maps.delta = delta;
+        maps.fp = fp;
+        maps.fq = fq;
+        maps.abs = abs;
+        maps.any_abs = abs.iter().any(|a| *a);
         maps.full = false;
         maps.outputs = false;
         maps.folded = false;
         true
     }
 
+    /// [`Panel::factor`] for the linear law (the positions are the unknowns: no roller is held,
+    /// the fields `Maps::new` sets stay as they are).
+    #[inline(always)]
+    fn factor_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64) -> bool {
+        let (diag, r0) = self.linear_system(st, k);
+        let Some(l) = Ldlt4::factor_diag(&self.problem.s, &diag) else {
+            return false;
+        };
+        self.commit_linear(maps, st, k, l, r0);
+        true
+    }
+
+    /// The linear law's system of state `st`: its diagonal (N/m) and the constant part of its
+    /// right-hand side (N), per roller.
+    #[inline(always)]
+    fn linear_system(&self, st: [u8; 4], k: f64) -> ([f64; 4], [f64; 4]) {
+        let mut diag = [0.0; 4];
+        let mut r0 = [0.0; 4];
+        for i in 0..4 {
+            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
+            diag[i] = self.sd[i] + k * (lf + uf);
+            r0[i] = self.emid[i] + (lf * self.klo[i] + uf * self.khi[i]);
+        }
+        (diag, r0)
+    }
+
+    /// Store the factored linear-law state `st` in `maps`, with its window and per-roller output
+    /// coefficients.
+    #[inline(always)]
+    fn commit_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64, l: Ldlt4, r0: [f64; 4]) {
+        let p = &self.problem;
+        for i in 0..4 {
+            // 1.0 where the roller presses the face.
+            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
+            // Face forces at zero penetration; reaction -k n z + delta, face load
+            // k (u - l) z + (l k lo - u k hi).
+            maps.delta[i] = lf * self.klo[i] + uf * self.khi[i];
+            maps.gamma[i] = -(k * (lf + uf));
+            maps.fp[i] = -self.mu * (k * (uf - lf));
+            maps.fq[i] = -self.mu * (lf * self.klo[i] - uf * self.khi[i]);
+        }
+        for i in 0..4 {
+            let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
+            // Free of a face: that face bounds the window; pressing it: the window lies
+            // beyond it.
+            let lo_u = if u { p.hi[i] } else { f64::NEG_INFINITY };
+            let hi_u = if u { f64::INFINITY } else { p.hi[i] };
+            maps.wlo[i] = max2(if l { f64::NEG_INFINITY } else { p.lo[i] }, lo_u);
+            maps.whi[i] = min2(if l { p.lo[i] } else { f64::INFINITY }, hi_u);
+        }
+        maps.st = st;
+        maps.ldlt = l;
+        maps.r0 = r0;
+        maps.full = false;
+        maps.outputs = false;
+        maps.folded = false;
+    }
+
+    /// `r0 - (c0 b0 + c1 b1 + c2 b2)`: a state's right-hand side at coefficients `c`, N.
+    #[inline(always)]
+    fn rhs(&self, r0: &[f64; 4], c: [f64; 3]) -> [f64; 4] {
+        let b = &self.basis;
+        std::array::from_fn(|i| r0[i] - (c[0] * b[0][i] + c[1] * b[1][i] + c[2] * b[2][i]))
+    }
+
     /// The unknowns of the factored state in `maps` at coefficients `c`, by one direct solve.
-    #[inline]
+    #[inline(always)]
     fn direct(&self, maps: &Maps, c: [f64; 3]) -> [f64; 4] {
         let b = &self.basis;
-        let mut rhs = [0.0; 4];
-        for i in 0..4 {
-            rhs[i] = maps.r0[i] - (c[0] * b[0][i] + c[1] * b[1][i] + c[2] * b[2][i]);
-        }
+        let mut rhs = self.rhs(&maps.r0, c);
         if maps.any_held {
             for i in 0..4 {
                 if maps.held[i] {
@@ -400,6 +507,7 @@ impl Panel {
 
     /// Build the `z` map of the factored state in `maps` (four solves with its factors); false
     /// if it is not finite.
+    #[inline(always)]
     fn full(&self, maps: &mut Maps) -> bool {
         let p = &self.problem;
         let b = &self.basis;
@@ -436,76 +544,70 @@ impl Panel {
         sum.is_finite()
     }
 
-    /// Build the output map of the state in `maps`.
+    /// The outputs (w1..w4 reactions, actuator 1, 2; N) of the state in `maps` at unknowns `z`
+    /// and coefficients `c`, from its per-roller coefficients.
+    #[inline(always)]
+    fn y(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
+        let mut y = [0.0; 6];
+        for j in 0..4 {
+            y[j] = maps.gamma[j] * z[j] + maps.delta[j];
+        }
+        let w: [f64; 4] = std::array::from_fn(|j| maps.alpha[j] * z[j] + maps.beta[j]);
+        for a in 0..N_ACTUATORS {
+            let r = &self.s[4 + a];
+            y[4 + a] = (self.sa_s[a] * c[0] + self.ga_q[a] * c[1])
+                + (r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3]);
+        }
+        if self.mu > 0.0 {
+            for j in 0..4 {
+                let f = if maps.abs[j] {
+                    -self.mu * z[j].abs()
+                } else {
+                    maps.fp[j] * z[j] + maps.fq[j]
+                };
+                for r in 0..6 {
+                    y[r] += f * self.gt[j][r];
+                }
+            }
+        }
+        y
+    }
+
+    /// Build the output map of the state in `maps` (for the run bounds; the same affine map as
+    /// [`Panel::y`]).
+    #[inline(always)]
     fn outputs(&self, maps: &mut Maps) {
-        let p = &self.problem;
-        let st = maps.st;
         let mut ot = [[0.0; 6]; 3];
         let mut oc = [[0.0; 6]; 4];
-        let mut abs = [false; 4];
-        // Per roller j: position w_j = alpha z_j + beta, track reaction gamma z_j + delta,
-        // face load (what friction sees) phi z_j + psi.
         for j in 0..4 {
-            let (alpha, beta, gamma, delta, phi, psi) = match p.law {
-                ContactLaw::Linear {
-                    stiffness_n_per_m: k,
-                } => {
-                    let (mut kappa, mut rho, mut phi, mut psi) = (0.0, 0.0, 0.0, 0.0);
-                    if st[j] & LOWER != 0 {
-                        kappa += k;
-                        rho += k * p.lo[j];
-                        phi -= k;
-                        psi += k * p.lo[j];
-                    }
-                    if st[j] & UPPER != 0 {
-                        kappa += k;
-                        rho += k * p.hi[j];
-                        phi += k;
-                        psi -= k * p.hi[j];
-                    }
-                    (1.0, 0.0, -kappa, rho, phi, psi)
-                }
-                _ => match st[j] {
-                    FREE => (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-                    LOWER => (0.0, p.lo[j], 1.0, 0.0, 1.0, 0.0),
-                    UPPER => (0.0, p.hi[j], 1.0, 0.0, -1.0, 0.0),
-                    _ => {
-                        abs[j] = self.mu > 0.0;
-                        (0.0, p.mid[j], 1.0, 0.0, 0.0, 0.0)
-                    }
-                },
-            };
-            oc[j][j] = gamma;
-            ot[0][j] += delta;
+            oc[j][j] = maps.gamma[j];
+            ot[0][j] += maps.delta[j];
             for a in 0..N_ACTUATORS {
-                oc[j][4 + a] = self.s[4 + a][j] * alpha;
-                ot[0][4 + a] += self.s[4 + a][j] * beta;
+                oc[j][4 + a] = self.s[4 + a][j] * maps.alpha[j];
+                ot[0][4 + a] += self.s[4 + a][j] * maps.beta[j];
             }
-            if self.mu > 0.0 && (phi != 0.0 || psi != 0.0) {
-                let (fp, fq) = (-self.mu * phi, -self.mu * psi);
+            if self.mu > 0.0 && !maps.abs[j] {
                 for r in 0..6 {
-                    oc[j][r] += fp * self.gt[j][r];
-                    ot[0][r] += fq * self.gt[j][r];
+                    oc[j][r] += maps.fp[j] * self.gt[j][r];
+                    ot[0][r] += maps.fq[j] * self.gt[j][r];
                 }
             }
         }
         for a in 0..N_ACTUATORS {
             ot[1][4 + a] = self.sa_s[a];
-            ot[2][4 + a] = -0.25 * self.ga_1[a];
+            ot[2][4 + a] = self.ga_q[a];
         }
         maps.ot = ot;
         maps.oc = oc;
-        maps.abs = abs;
-        maps.any_abs = abs.iter().any(|a| *a);
         maps.outputs = true;
     }
 
     /// Settle a step with load coefficients `c`: update the contact state from the one in `maps`
     /// until it holds (the reference's active-set iteration), count the updates, and return the
     /// state's unknowns; `None` if a state cannot be factored or the iteration does not settle.
-    /// A state is tried with one direct solve; at the step where it starts to hold, its unknowns
-    /// are that solve's, and its maps are built for the steps after.
-    #[inline]
+    /// A state is tried with one direct solve; its unknowns come from direct solves until its
+    /// maps are built (see [`Panel::try_run`]), from its `z` map after.
+    #[inline(always)]
     fn settle(&self, maps: &mut Maps, c: [f64; 3], updates: &mut u32) -> Option<[f64; 4]> {
         let mut it = 0;
         let mut z = if maps.full {
@@ -513,6 +615,33 @@ impl Panel {
         } else {
             self.direct(maps, c)
         };
+        if let ContactLaw::Linear {
+            stiffness_n_per_m: k,
+        } = self.problem.law
+        {
+            // The candidates are factored and solved on their own; only the state that holds
+            // goes into `maps`.
+            let (mut st, mut cand) = (maps.st, None);
+            loop {
+                let next = self.next_state(&st, &z);
+                if next == st {
+                    break;
+                }
+                it += 1;
+                if it >= MAX_STATE_UPDATES {
+                    return None;
+                }
+                let (diag, r0) = self.linear_system(next, k);
+                let l = Ldlt4::factor_diag(&self.problem.s, &diag)?;
+                z = l.solve(self.rhs(&r0, c));
+                (st, cand) = (next, Some((l, r0)));
+            }
+            if let Some((l, r0)) = cand {
+                self.commit_linear(maps, st, k, l, r0);
+            }
+            *updates += it;
+            return Some(z);
+        }
         loop {
             let next = self.next_state(&maps.st, &z);
             if next == maps.st {
@@ -524,19 +653,44 @@ impl Panel {
             }
             z = self.direct(maps, c);
         }
-        if !maps.full && !self.full(maps) {
-            return None;
-        }
-        if !maps.outputs {
-            self.outputs(maps);
-        }
         *updates += it;
         Some(z)
+    }
+
+    /// A run try to step `end` at coefficients `c` (both walks make the same tries, at the same
+    /// steps): whether the state of `maps` holds there by its maps, and its unknowns there. A
+    /// state without maps yet is checked with a direct solve first, and its maps are built only
+    /// if that says it holds (most states that start to hold leave again before the stretch
+    /// ends); from then on its unknowns come from its maps. `None` if the maps are not finite.
+    #[inline(always)]
+    fn try_run(&self, maps: &mut Maps, c: [f64; 3]) -> Option<(bool, [f64; 4])> {
+        let st = maps.st;
+        let holds = |z: &[f64; 4]| self.next_state(&st, z) == st;
+        if !maps.full {
+            let z = self.direct(maps, c);
+            if !holds(&z) {
+                return Some((false, z));
+            }
+            if !self.full(maps) {
+                return None;
+            }
+        }
+        let z = maps.z(c);
+        Some((holds(&z), z))
     }
 }
 
 impl Maps {
-    #[inline]
+    /// Before the first state is factored: no roller held, positions the unknowns.
+    #[inline(always)]
+    fn new() -> Maps {
+        Maps {
+            alpha: [1.0; 4],
+            ..Maps::default()
+        }
+    }
+
+    #[inline(always)]
     fn z(&self, c: [f64; 3]) -> [f64; 4] {
         let t = &self.zt;
         let mut z = t[0];
@@ -548,41 +702,14 @@ impl Maps {
         z
     }
 
-    /// The outputs at unknowns `z` and coefficients `c` (the output map must be built).
-    #[inline]
-    fn y(&self, c: [f64; 3], z: &[f64; 4], panel: &Panel) -> [f64; 6] {
-        let (t, o) = (&self.ot, &self.oc);
-        let mut y = t[0];
-        for j in 0..2 {
-            for r in 0..6 {
-                y[r] += c[j] * t[j + 1][r];
-            }
-        }
-        for j in 0..4 {
-            for r in 0..6 {
-                y[r] += z[j] * o[j][r];
-            }
-        }
-        if self.any_abs {
-            for j in 0..4 {
-                if self.abs[j] {
-                    let f = -panel.mu * z[j].abs();
-                    for r in 0..6 {
-                        y[r] += f * panel.gt[j][r];
-                    }
-                }
-            }
-        }
-        y
-    }
-
     /// Roller positions for the unknowns `z`, m.
-    #[inline]
+    #[inline(always)]
     fn positions(&self, z: &[f64; 4]) -> [f64; 4] {
         std::array::from_fn(|i| if self.held[i] { self.pos[i] } else { z[i] })
     }
 
-    /// Fold the output map into `yt` (for [`Maps::below_between`]).
+    /// Fold the output map into `yt` (for [`run_holds`]; the output map must be built).
+    #[inline(always)]
     fn fold(&mut self) {
         let mut yt = [self.ot[0], self.ot[1], self.ot[2], [0.0; 6]];
         for (c, row) in yt.iter_mut().enumerate() {
@@ -595,6 +722,15 @@ impl Maps {
         }
         self.yt = yt;
         self.folded = true;
+    }
+}
+
+/// The stiffness of the linear law, N/m (0 for the others).
+#[inline(always)]
+fn linear_k(law: ContactLaw) -> f64 {
+    match law {
+        ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
+        _ => 0.0,
     }
 }
 
@@ -617,6 +753,8 @@ struct End {
     c: [f64; 3],
     z: [f64; 4],
     y: [f64; 6],
+    /// Whether `z` and `y` are the maps' values (not a direct solve's).
+    mapped: bool,
 }
 
 /// Bounds over the inner steps of a run, strictly between ends `l` and `r` (`n` steps apart, in
@@ -630,7 +768,7 @@ struct End {
 /// the extremes of that envelope over `1 <= u <= n - 1` are at its vertices or ends. Returns
 /// (lower, upper, magnitude of the terms at coefficients up to `cmax`).
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn run_bounds<const R: usize>(
     t: &[[f64; R]; 4],
     vl: &[f64; R],
@@ -675,6 +813,7 @@ fn run_bounds<const R: usize>(
     (lo, hi, mag)
 }
 
+#[inline(always)]
 fn empty_summary() -> SolveSummary {
     SolveSummary {
         max_actuator_force_n: 0.0,
@@ -691,7 +830,7 @@ fn empty_summary() -> SolveSummary {
 /// Fold one step's outputs (w1..w4 reactions, actuator 1, 2) into the summary. Steps may come
 /// in any order: the peak goes to the first (step, actuator) that attains it, as in the
 /// reference's sequential pass.
-#[inline]
+#[inline(always)]
 fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
     for a in 0..N_ACTUATORS {
         let m = y[4 + a].abs();
@@ -712,26 +851,36 @@ fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn coefficients(l: &StepLoad) -> [f64; 3] {
     [l.stroke_m, l.aero_along_n, l.aero_normal_n]
 }
 
 /// Walk the stroke with rigid or linear contact, step by step; `observe` sees every step.
+#[inline(always)]
 pub(crate) fn walk_linear(
     panel: &Panel,
     steps: &[StepLoad],
+    stretches: &Stretches,
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
+    let n = steps.len();
+    let ends = &stretches.ends;
+    let runs = n > 0 && ends.last() == Some(&(n - 1));
     let mut sum = empty_summary();
-    let mut maps = Maps::default();
+    let mut maps = Maps::new();
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
+    // The run tries of `walk_linear_summary`, at the same steps (they decide which states get
+    // their maps, and so where the unknowns come from).
+    let (mut seg, mut tried) = (0, false);
     for (k, load) in steps.iter().enumerate() {
         let c = coefficients(load);
+        let st = maps.st;
         let z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
-        let y = maps.y(c, &z, panel);
+        tried &= maps.st == st;
+        let y = panel.y(&maps, c, &z);
         record(&mut sum, k, load.stroke_m, &y);
         observe(&StepResult {
             step: k,
@@ -741,12 +890,24 @@ pub(crate) fn walk_linear(
             roller_normal_n: [y[0], y[1], y[2], y[3]],
             roller_position_m: maps.positions(&z),
         });
+        if runs && k + 1 < n {
+            while ends[seg] <= k {
+                seg += 1;
+                tried = false;
+            }
+            let end = ends[seg];
+            if !tried && end >= k + 2 {
+                tried = true;
+                panel.try_run(&mut maps, coefficients(&steps[end]))?;
+            }
+        }
     }
     Some(sum)
 }
 
 /// The summary of [`walk_linear`], bit-identical, skipping runs of steps over the monotone
 /// `stretches` (see the module documentation).
+#[inline(always)]
 pub(crate) fn walk_linear_summary(
     panel: &Panel,
     steps: &[StepLoad],
@@ -755,26 +916,27 @@ pub(crate) fn walk_linear_summary(
     let n = steps.len();
     let ends = &stretches.ends;
     if n == 0 || ends.last() != Some(&(n - 1)) {
-        return walk_linear(panel, steps, &mut |_| {});
+        return walk_linear(panel, steps, stretches, &mut |_| {});
     }
     let mut sum = empty_summary();
-    let mut maps = Maps::default();
+    let mut maps = Maps::new();
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
     // Settle step k (the step-by-step walk's step) and record it. The run bounds need the
-    // maps' values at the ends (at the step where a state starts to hold, the recorded values
-    // come from a direct solve).
+    // maps' values at the ends: at the step where a state starts to hold, the recorded values
+    // come from a direct solve, and the maps' values are filled in if a run is tried from it.
     let step = |k: usize, maps: &mut Maps, sum: &mut SolveSummary| -> Option<End> {
         let c = coefficients(&steps[k]);
         let z = panel.settle(maps, c, &mut sum.contact_iterations)?;
-        record(sum, k, steps[k].stroke_m, &maps.y(c, &z, panel));
-        let z = maps.z(c);
+        let y = panel.y(maps, c, &z);
+        record(sum, k, steps[k].stroke_m, &y);
         Some(End {
             k,
             c,
             z,
-            y: maps.y(c, &z, panel),
+            y,
+            mapped: maps.full,
         })
     };
     let mut a = step(0, &mut maps, &mut sum)?;
@@ -790,12 +952,23 @@ pub(crate) fn walk_linear_summary(
         if !tried && end >= a.k + 2 {
             tried = true;
             let c = coefficients(&steps[end]);
-            let z = maps.z(c);
-            if panel.next_state(&maps.st, &z) == maps.st {
-                let y = maps.y(c, &z, panel);
+            let (holds, z) = panel.try_run(&mut maps, c)?;
+            if holds {
+                if !a.mapped {
+                    a.z = maps.z(a.c);
+                    a.y = panel.y(&maps, a.c, &a.z);
+                    a.mapped = true;
+                }
+                let y = panel.y(&maps, c, &z);
                 let before = sum;
                 record(&mut sum, end, steps[end].stroke_m, &y);
-                let b = End { k: end, c, z, y };
+                let b = End {
+                    k: end,
+                    c,
+                    z,
+                    y,
+                    mapped: true,
+                };
                 if inner_steps(
                     panel,
                     &mut maps,
@@ -822,7 +995,9 @@ pub(crate) fn walk_linear_summary(
 /// Record the steps strictly between ends `l` and `r` of a run in the state of `maps` (both
 /// ends are recorded): bisect the run until the bounds of each part show that the state holds
 /// inside it and no output can reach the maxima found so far. False if the state does not hold
-/// at a step inside. (Recursion depth: log2 of the run length.)
+/// at a step inside. Depth first, left part first, without recursion: the pending right ends
+/// are kept as step indices and evaluated again (the same values) when they become current.
+#[inline(always)]
 fn inner_steps(
     panel: &Panel,
     maps: &mut Maps,
@@ -838,31 +1013,65 @@ fn inner_steps(
         if panel.next_state(&maps.st, &z) != maps.st {
             return None;
         }
-        let y = maps.y(c, &z, panel);
+        let y = panel.y(maps, c, &z);
         record(sum, k, steps[k].stroke_m, &y);
-        Some(End { k, c, z, y })
+        Some(End {
+            k,
+            c,
+            z,
+            y,
+            mapped: true,
+        })
     };
-    let n = r.k - l.k;
-    if n < 2 {
-        return true;
+    // Every split halves a part: 64 levels cover any run length.
+    let mut pending = [0usize; 64];
+    let mut top = 0;
+    let (mut l, mut cur) = (l, r);
+    loop {
+        let n = cur.k - l.k;
+        let done = if n < 2 {
+            true
+        } else if n == 2 || maps.any_abs {
+            if !(l.k + 1..cur.k).all(|k| visit(k, maps, sum).is_some()) {
+                return false;
+            }
+            true
+        } else if run_holds(panel, maps, steps, curv, &l, &cur, sum) {
+            true
+        } else {
+            let Some(m) = visit(l.k + n / 2, maps, sum) else {
+                return false;
+            };
+            pending[top] = cur.k;
+            top += 1;
+            cur = m;
+            false
+        };
+        if done {
+            if top == 0 {
+                return true;
+            }
+            top -= 1;
+            l = cur;
+            cur = if pending[top] == r.k {
+                r
+            } else {
+                // Visited before, when it was a midpoint: it holds, with the same values.
+                let Some(e) = visit(pending[top], maps, sum) else {
+                    return false;
+                };
+                e
+            };
+        }
     }
-    if n == 2 || maps.any_abs {
-        return (l.k + 1..r.k).all(|k| visit(k, maps, sum).is_some());
-    }
-    if run_holds(maps, steps, curv, &l, &r, sum) {
-        return true;
-    }
-    let Some(m) = visit(l.k + n / 2, maps, sum) else {
-        return false;
-    };
-    inner_steps(panel, maps, steps, curv, l, m, sum)
-        && inner_steps(panel, maps, steps, curv, m, r, sum)
 }
 
 /// Whether, at every step strictly between ends `l` and `r`, the state of `maps` certainly
 /// holds and no output can reach the maxima in `sum` (bounds of [`run_bounds`] with a rounding
 /// margin).
+#[inline(always)]
 fn run_holds(
+    panel: &Panel,
     maps: &mut Maps,
     steps: &[StepLoad],
     curv: [f64; 3],
@@ -887,6 +1096,9 @@ fn run_holds(
     }
     if !ok {
         return false;
+    }
+    if !maps.outputs {
+        panel.outputs(maps);
     }
     if !maps.folded {
         maps.fold();
@@ -930,7 +1142,7 @@ struct Power {
 
 impl Power {
     /// Face force and stiffness at penetration `p > 0`: (N, N/m).
-    #[inline]
+    #[inline(always)]
     fn force_slope(&self, p: f64) -> (f64, f64) {
         if self.hertz {
             let r = p.sqrt();
@@ -943,7 +1155,7 @@ impl Power {
 }
 
 /// `S w + eps (w - mid) + b`, the track reaction the panel needs (as the reference).
-#[inline]
+#[inline(always)]
 fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
     std::array::from_fn(|i| {
         let mut s = b[i] + pr.eps * (w[i] - pr.mid[i]);
@@ -958,7 +1170,7 @@ fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
 /// face loads (N), the face stiffnesses (N/m) and the rounding floor of each residual (N: a few
 /// units in the last place of the terms it sums and of the position; below it, no iterate can
 /// be told from the solution).
-#[inline]
+#[inline(always)]
 fn residual(
     pr: &ContactProblem,
     pw: &Power,
@@ -1011,6 +1223,7 @@ fn residual(
 /// overshoot much and at least halves the residual; otherwise bisection finds a step on the
 /// descending side of the minimum along the line (the face force law has no stiffness at first
 /// contact, so a Newton step can run a free roller far into its face).
+#[inline(always)]
 fn newton(
     pr: &ContactProblem,
     pw: &Power,
@@ -1074,6 +1287,7 @@ fn newton(
 }
 
 /// Walk the stroke with the power contact law; `observe` sees every step.
+#[inline(always)]
 pub(crate) fn walk_power(
     panel: &Panel,
     steps: &[StepLoad],
