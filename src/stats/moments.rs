@@ -114,42 +114,62 @@ impl Moments {
     /// first-pass mean corrected by the second pass's residual sum. No division per sample.
     /// Non-finite samples are counted and skipped; min/max keep the first of equal values.
     pub fn from_slice(xs: &[f64]) -> Moments {
+        Self::from_slice_with_limits(xs, f64::NEG_INFINITY, f64::INFINITY).0
+    }
+
+    /// [`Moments::from_slice`] plus, in the same first pass, the number of finite samples below
+    /// `lsl` and above `usl` (in the samples' unit; -inf / +inf for a missing limit; NaN
+    /// comparisons are false, so a NaN limit counts nothing). Returns (moments, below, above).
+    ///
+    /// The passes run lane by lane (lane = index mod 4) without branches, so they vectorise;
+    /// the rare cases a branch-free lane cannot decide exactly (a non-finite sample among the
+    /// extremes or the limit counts, a zero extreme whose sign depends on which zero came first)
+    /// are redone by a plain scalar loop. The bits equal those of the one-lane definition.
+    pub fn from_slice_with_limits(xs: &[f64], lsl: f64, usl: f64) -> (Moments, u64, u64) {
         let mut m = Moments::new();
         let Some(first) = xs.iter().position(|x| x.is_finite()) else {
             m.non_finite = xs.len() as u64;
-            return m;
+            return (m, 0, 0);
         };
         let shift = xs[first];
-        let mut n = 0u64;
-        let mut sum = [0.0f64; 4];
-        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-        for (i, &x) in xs.iter().enumerate() {
-            if x.is_finite() {
-                n += 1;
-                sum[i & 3] += x - shift;
+        let p1 = if lsl == f64::NEG_INFINITY && usl == f64::INFINITY {
+            FirstPass::run::<false>(xs, shift, lsl, usl)
+        } else {
+            FirstPass::run::<true>(xs, shift, lsl, usl)
+        };
+        let n: u64 = p1.n.iter().sum();
+        let all_finite = n == xs.len() as u64;
+        let (mut lo, mut hi) = (p1.lo[0], p1.hi[0]);
+        for l in 1..4 {
+            lo = if p1.lo[l] < lo { p1.lo[l] } else { lo };
+            hi = if p1.hi[l] > hi { p1.hi[l] } else { hi };
+        }
+        let (mut below, mut above) = (p1.below.iter().sum(), p1.above.iter().sum());
+        // The lanes compare non-finite samples too (an infinity can become an extreme or be
+        // counted beyond a limit), and their extremes keep the first of equal values per lane,
+        // not over the block (only ±0 are equal with different bits). Either case: redo exactly.
+        if !all_finite || lo == 0.0 || hi == 0.0 {
+            (lo, hi, below, above) = (f64::MAX, f64::MIN, 0, 0);
+            for &x in xs.iter().filter(|x| x.is_finite()) {
                 if x < lo {
                     lo = x;
                 }
                 if x > hi {
                     hi = x;
                 }
+                below += u64::from(x < lsl);
+                above += u64::from(x > usl);
             }
         }
         let nf = n as f64;
+        let sum = p1.sum;
         let mean0 = ((sum[0] + sum[1]) + (sum[2] + sum[3])) / nf;
-        let mut s = [[0.0f64; 4]; 4];
-        for (i, &x) in xs.iter().enumerate() {
-            if x.is_finite() {
-                let d = (x - shift) - mean0;
-                let d2 = d * d;
-                let l = &mut s[i & 3];
-                l[0] += d;
-                l[1] += d2;
-                l[2] += d2 * d;
-                l[3] += d2 * d2;
-            }
-        }
-        let tot = |k: usize| (s[0][k] + s[1][k]) + (s[2][k] + s[3][k]);
+        let s = if all_finite {
+            second_pass::<false>(xs, shift, mean0)
+        } else {
+            second_pass::<true>(xs, shift, mean0)
+        };
+        let tot = |k: usize| (s[k][0] + s[k][1]) + (s[k][2] + s[k][3]);
         let (s1, s2, s3, s4) = (tot(0), tot(1), tot(2), tot(3));
         // Central sums about the corrected mean mean0 + c (c is rounding-sized).
         let c = s1 / nf;
@@ -165,7 +185,7 @@ impl Moments {
         m.m4 = m4.max(0.0);
         m.min = lo;
         m.max = hi;
-        m
+        (m, below, above)
     }
 
     /// Merges `other` into `self` (Pébay 2008, eq. 2.1-2.3). Floating-point results depend on the
@@ -278,6 +298,91 @@ impl Moments {
     pub fn max(&self) -> Option<f64> {
         (self.n > 0).then_some(self.max)
     }
+}
+
+/// Per-lane accumulators of the first pass of [`Moments::from_slice_with_limits`]; lane l
+/// takes the samples with index = l (mod 4).
+struct FirstPass {
+    /// Σ (x - shift) over finite x. Starts at +0 and adds +0 for a non-finite x: a sum that
+    /// starts at +0 never becomes -0, so adding +0 leaves its bits unchanged.
+    sum: [f64; 4],
+    /// Finite samples.
+    n: [u64; 4],
+    /// Smallest / largest sample (non-finite included; see the caller's exact redo).
+    lo: [f64; 4],
+    hi: [f64; 4],
+    /// Samples below the LSL / above the USL (non-finite included).
+    below: [u64; 4],
+    above: [u64; 4],
+}
+
+impl FirstPass {
+    /// Runs the first pass over `xs`; `LIMITS` false skips the limit counts (both infinite).
+    fn run<const LIMITS: bool>(xs: &[f64], shift: f64, lsl: f64, usl: f64) -> FirstPass {
+        let mut p = FirstPass {
+            sum: [0.0; 4],
+            n: [0; 4],
+            lo: [f64::MAX; 4],
+            hi: [f64::MIN; 4],
+            below: [0; 4],
+            above: [0; 4],
+        };
+        let chunks = xs.chunks_exact(4);
+        let tail = chunks.remainder();
+        for c in chunks {
+            for l in 0..4 {
+                p.add::<LIMITS>(l, c[l], shift, lsl, usl);
+            }
+        }
+        for (l, &x) in tail.iter().enumerate() {
+            p.add::<LIMITS>(l, x, shift, lsl, usl);
+        }
+        p
+    }
+
+    #[inline(always)]
+    fn add<const LIMITS: bool>(&mut self, l: usize, x: f64, shift: f64, lsl: f64, usl: f64) {
+        let finite = x.abs() < f64::INFINITY;
+        self.sum[l] += if finite { x - shift } else { 0.0 };
+        self.n[l] += u64::from(finite);
+        self.lo[l] = if x < self.lo[l] { x } else { self.lo[l] };
+        self.hi[l] = if x > self.hi[l] { x } else { self.hi[l] };
+        if LIMITS {
+            self.below[l] += u64::from(x < lsl);
+            self.above[l] += u64::from(x > usl);
+        }
+    }
+}
+
+/// Second pass of [`Moments::from_slice_with_limits`]: per lane, Σd, Σd², Σd³, Σd⁴ with
+/// d = (x - shift) - mean0 over finite x, indexed [power - 1][lane]. `MASK` false when every
+/// sample is finite; with it, a non-finite sample adds d = +0 (bit-neutral, as in [`FirstPass`]).
+fn second_pass<const MASK: bool>(xs: &[f64], shift: f64, mean0: f64) -> [[f64; 4]; 4] {
+    let mut s = [[0.0f64; 4]; 4];
+    let mut add = |l: usize, x: f64| {
+        let d = (x - shift) - mean0;
+        let d = if !MASK || x.abs() < f64::INFINITY {
+            d
+        } else {
+            0.0
+        };
+        let d2 = d * d;
+        s[0][l] += d;
+        s[1][l] += d2;
+        s[2][l] += d2 * d;
+        s[3][l] += d2 * d2;
+    };
+    let chunks = xs.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            add(l, c[l]);
+        }
+    }
+    for (l, &x) in tail.iter().enumerate() {
+        add(l, x);
+    }
+    s
 }
 
 /// Pools subgroup variances into the within-subgroup standard deviation
@@ -416,6 +521,133 @@ mod tests {
         assert_eq!(Moments::from_slice(&[]).count(), 0);
         let nan = Moments::from_slice(&[f64::NAN, f64::NAN]);
         assert_eq!((nan.count(), nan.non_finite()), (0, 2));
+    }
+
+    /// The one-lane definition the block path replaced (kept verbatim as the oracle of its
+    /// bits): a branch per sample, lane i & 3, extremes and limit counts over finite samples.
+    fn one_lane(xs: &[f64], lsl: f64, usl: f64) -> (Moments, u64, u64) {
+        let mut m = Moments::new();
+        let Some(first) = xs.iter().position(|x| x.is_finite()) else {
+            m.non_finite = xs.len() as u64;
+            return (m, 0, 0);
+        };
+        let shift = xs[first];
+        let (mut n, mut below, mut above) = (0u64, 0u64, 0u64);
+        let mut sum = [0.0f64; 4];
+        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+        for (i, &x) in xs.iter().enumerate() {
+            if x.is_finite() {
+                n += 1;
+                sum[i & 3] += x - shift;
+                if x < lo {
+                    lo = x;
+                }
+                if x > hi {
+                    hi = x;
+                }
+                below += u64::from(x < lsl);
+                above += u64::from(x > usl);
+            }
+        }
+        let nf = n as f64;
+        let mean0 = ((sum[0] + sum[1]) + (sum[2] + sum[3])) / nf;
+        let mut s = [[0.0f64; 4]; 4];
+        for (i, &x) in xs.iter().enumerate() {
+            if x.is_finite() {
+                let d = (x - shift) - mean0;
+                let d2 = d * d;
+                let l = &mut s[i & 3];
+                l[0] += d;
+                l[1] += d2;
+                l[2] += d2 * d;
+                l[3] += d2 * d2;
+            }
+        }
+        let tot = |k: usize| (s[0][k] + s[1][k]) + (s[2][k] + s[3][k]);
+        let (s1, s2, s3, s4) = (tot(0), tot(1), tot(2), tot(3));
+        let c = s1 / nf;
+        m.n = n;
+        m.non_finite = xs.len() as u64 - n;
+        m.shift = shift;
+        m.mean = mean0 + c;
+        m.m2 = (s2 - s1 * c).max(0.0);
+        m.m3 = s3 - 3.0 * c * s2 + c * c * (3.0 * s1 - nf * c);
+        m.m4 = (s4 - 4.0 * c * s3 + c * c * (6.0 * s2 - 4.0 * c * s1 + nf * c * c)).max(0.0);
+        m.min = lo;
+        m.max = hi;
+        (m, below, above)
+    }
+
+    /// Every field's bits, so that +0 and -0 (equal under ==) are told apart.
+    fn bits(m: &Moments) -> [u64; 9] {
+        [
+            m.n,
+            m.non_finite,
+            m.shift.to_bits(),
+            m.mean.to_bits(),
+            m.m2.to_bits(),
+            m.m3.to_bits(),
+            m.m4.to_bits(),
+            m.min.to_bits(),
+            m.max.to_bits(),
+        ]
+    }
+
+    // The vectorisable lanes give the bits of the one-lane definition, including the cases
+    // they redo exactly: non-finite samples (NaN, ±inf) anywhere, zero extremes of either sign
+    // in either order, lengths that are not multiples of 4, and limits hit by infinities.
+    #[test]
+    fn block_lanes_match_the_one_lane_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0];
+        let limits = [
+            (f64::NEG_INFINITY, f64::INFINITY),
+            (-0.5, 0.5),
+            (0.0, f64::INFINITY),
+            (f64::NEG_INFINITY, 0.0),
+        ];
+        for trial in 0..400 {
+            let len = [0, 1, 3, 4, 5, 7, 8, 63, 256, 257][trial % 10];
+            let mut xs: Vec<f64> = (0..len)
+                .map(|_| 0.1234 + 1e-5 * rng.sample::<f64, _>(StandardNormal))
+                .collect();
+            // Near zero: values straddle 0 (so zero extremes occur after replacement).
+            if trial % 3 == 0 {
+                xs.iter_mut().for_each(|x| *x -= 0.1234);
+            }
+            let replacements = trial % 7;
+            for _ in 0..replacements.min(len) {
+                let i = rng.random_range(0..len);
+                xs[i] = specials[rng.random_range(0..specials.len())];
+            }
+            if trial % 11 == 0 {
+                // Only zeros of random sign (and the non-finite values): every extreme is a tie.
+                for x in xs.iter_mut().filter(|x| x.is_finite()) {
+                    *x = if x.to_bits() & 1 == 0 { 0.0 } else { -0.0 };
+                }
+            }
+            for (lsl, usl) in limits {
+                let (want, wb, wa) = one_lane(&xs, lsl, usl);
+                let (got, gb, ga) = Moments::from_slice_with_limits(&xs, lsl, usl);
+                assert_eq!(bits(&got), bits(&want), "trial {trial} {xs:?}");
+                assert_eq!((gb, ga), (wb, wa), "trial {trial} limits {lsl} {usl}");
+            }
+            assert_eq!(
+                bits(&Moments::from_slice(&xs)),
+                bits(&one_lane(&xs, 0.0, 0.0).0)
+            );
+        }
+        // Hand-checked: of 1, -inf, 2, 3, NaN, -0.0 with
+        // LSL 1.5 and USL 2.5, the finite values below 1.5 are 1 and -0.0, above 2.5 only 3;
+        // min is -0.0 (the only zero), max 3, mean (1 + 2 + 3 + 0) / 4 = 1.5.
+        let xs = [1.0, f64::NEG_INFINITY, 2.0, 3.0, f64::NAN, -0.0];
+        let (m, b, a) = Moments::from_slice_with_limits(&xs, 1.5, 2.5);
+        assert_eq!((b, a, m.count(), m.non_finite()), (2, 1, 4, 2));
+        assert_eq!(
+            (m.min().map(f64::to_bits), m.max()),
+            (Some((-0.0f64).to_bits()), Some(3.0))
+        );
+        assert!(rel(m.mean(), 1.5) < 1e-15);
     }
 
     #[test]
