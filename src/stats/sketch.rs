@@ -51,22 +51,40 @@ const FLOOR_EXP: i32 = -100;
 const BINADES: u64 = 200;
 /// Bit pattern of the floor 2^-100.
 const FLOOR_BITS: u64 = ((1023 + FLOOR_EXP) as u64) << 52;
+/// Bit-pattern span of the bucketed range [2^-100, 2^100): |d| is bucketed directly when
+/// bits(|d|) - FLOOR_BITS < SPAN_BITS (one unsigned comparison, which also sends the zero
+/// bucket, the top clamp and non-finite deviations to the rare path). Since FLOOR_BITS is a
+/// multiple of 2^52, (bits - FLOOR_BITS) >> (52 - K) is exactly bits >> (52 - K) minus the
+/// floor's index.
+const SPAN_BITS: u64 = BINADES << 52;
+/// The floor 2^-100 and the top clamp 2^100 as values.
+const FLOOR: f64 = f64::from_bits(FLOOR_BITS);
+const TOP: f64 = f64::from_bits(FLOOR_BITS + SPAN_BITS);
 /// Mask clearing the sign bit.
 const ABS_MASK: u64 = !(1u64 << 63);
 /// Zero counters tolerated inside one serialized run before a new run starts.
 const MAX_RUN_GAP: usize = 4;
 
-/// Dense counters for one side (positive or negative deviations), spanning exactly the
-/// bucket range touched so far, so that equal histories give equal representations.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// Dense counters for one side (positive or negative deviations) over a window of buckets that
+/// covers every bucket touched so far. The window may have zero counters at its ends (a window
+/// copied by [`QuantileSketch::empty_like`]); equality and serialization look
+/// only at the non-zero range, so equal histories compare and serialize equal.
+#[derive(Clone, Debug, Default)]
 struct Side {
     /// Bucket number (0 = just above the floor) of `counts[0]`.
     lo: u32,
-    /// Count per bucket from `lo` upwards; first and last entries are non-zero when not empty.
+    /// Count per bucket from `lo` upwards.
     counts: Vec<u64>,
 }
 
+impl PartialEq for Side {
+    fn eq(&self, other: &Side) -> bool {
+        self.trimmed() == other.trimmed()
+    }
+}
+
 impl Side {
+    /// Adds one to `bucket`, growing the window to it when outside.
     #[inline]
     fn increment(&mut self, bucket: u32) {
         let i = bucket.wrapping_sub(self.lo) as usize;
@@ -82,6 +100,18 @@ impl Side {
         self.cover(bucket, bucket);
         let i = (bucket - self.lo) as usize;
         self.counts[i] += 1;
+    }
+
+    /// The non-zero range: first bucket and its counters (`(0, [])` when empty).
+    fn trimmed(&self) -> (u32, &[u64]) {
+        match self.counts.iter().position(|&c| c > 0) {
+            None => (0, &[]),
+            Some(first) => {
+                // `first` is non-zero, so a last non-zero counter exists.
+                let last = self.counts.iter().rposition(|&c| c > 0).unwrap_or(first);
+                (self.lo + first as u32, &self.counts[first..=last])
+            }
+        }
     }
 
     /// Grows the dense range to include buckets `lo..=hi`.
@@ -104,13 +134,13 @@ impl Side {
     }
 
     fn merge(&mut self, other: &Side) {
-        if other.counts.is_empty() {
+        let (other_lo, counts) = other.trimmed();
+        if counts.is_empty() {
             return;
         }
-        let other_hi = other.lo + other.counts.len() as u32 - 1;
-        self.cover(other.lo, other_hi);
-        let start = (other.lo - self.lo) as usize;
-        for (a, b) in self.counts[start..].iter_mut().zip(&other.counts) {
+        self.cover(other_lo, other_lo + counts.len() as u32 - 1);
+        let start = (other_lo - self.lo) as usize;
+        for (a, b) in self.counts[start..].iter_mut().zip(counts) {
             *a += b;
         }
     }
@@ -240,32 +270,128 @@ impl QuantileSketch {
         BINADES << self.bits
     }
 
+    /// An empty sketch with the same reference and resolution whose counter windows already
+    /// span those of `self` (all zero), so that pushes into the range `self` has seen never
+    /// reallocate. It compares and serializes equal to a fresh sketch of the same reference.
+    pub fn empty_like(&self) -> QuantileSketch {
+        let mut s = self.clone();
+        s.zero = 0;
+        s.non_finite = 0;
+        s.min = f64::MAX;
+        s.max = f64::MIN;
+        for side in &mut s.sides {
+            side.counts.fill(0);
+        }
+        s
+    }
+
     /// Adds one sample: bit operations and one increment, no allocation once the bucket range
     /// has been touched.
     #[inline]
     pub fn push(&mut self, x: f64) {
         let d = x - self.reference;
+        let bits = d.to_bits();
+        let t = (bits & ABS_MASK).wrapping_sub(FLOOR_BITS);
+        if t < SPAN_BITS {
+            self.extend_range(x, x);
+            self.sides[(bits >> 63) as usize].increment((t >> self.shift()) as u32);
+        } else {
+            self.push_rare(x);
+        }
+    }
+
+    /// Adds every sample of `xs`, exactly as that many [`QuantileSketch::push`] calls would
+    /// (same counters, same min/max bits), with the sketch's fields held in registers: one
+    /// branch-free bucketing loop, then the extremes in four vectorisable lanes.
+    pub fn push_slice(&mut self, xs: &[f64]) {
+        let reference = self.reference;
+        let shift = self.shift();
+        let mut rare = false;
+        for &x in xs {
+            let d = x - reference;
+            let a = d.abs();
+            // Same test as `t < SPAN_BITS` in `push`, in floating point (NaN fails it).
+            if (FLOOR..TOP).contains(&a) {
+                let t = a.to_bits() - FLOOR_BITS;
+                self.sides[usize::from(d.is_sign_negative())].increment((t >> shift) as u32);
+            } else {
+                rare = true;
+            }
+        }
+        if rare {
+            // Some deviation is zero, clamped or non-finite: the one-sample path, which skips
+            // the bucket already counted above.
+            for &x in xs {
+                let a = (x - reference).abs();
+                if (FLOOR..TOP).contains(&a) {
+                    self.extend_range(x, x);
+                } else {
+                    self.push_rare(x);
+                }
+            }
+            return;
+        }
+        // Every deviation is finite, so every x is: lane extremes, then the lanes in order.
+        let mut lo = [f64::MAX; 4];
+        let mut hi = [f64::MIN; 4];
+        let chunks = xs.chunks_exact(4);
+        let tail = chunks.remainder();
+        for c in chunks {
+            for l in 0..4 {
+                lo[l] = if c[l] < lo[l] { c[l] } else { lo[l] };
+                hi[l] = if c[l] > hi[l] { c[l] } else { hi[l] };
+            }
+        }
+        for (l, &x) in tail.iter().enumerate() {
+            lo[l] = if x < lo[l] { x } else { lo[l] };
+            hi[l] = if x > hi[l] { x } else { hi[l] };
+        }
+        let (mut min, mut max) = (lo[0], hi[0]);
+        for l in 1..4 {
+            min = if lo[l] < min { lo[l] } else { min };
+            max = if hi[l] > max { hi[l] } else { max };
+        }
+        if min == 0.0 || max == 0.0 {
+            // Equal extremes with different bits (±0): the first in sample order wins, which
+            // the lanes cannot tell. Redo in order.
+            for &x in xs {
+                self.extend_range(x, x);
+            }
+        } else {
+            self.extend_range(min, max);
+        }
+    }
+
+    /// Widens min/max to include `lo` and `hi` (strict comparisons keep the first of equal
+    /// values, ±0, so merging in batch order reproduces a single run's bits).
+    #[inline]
+    fn extend_range(&mut self, lo: f64, hi: f64) {
+        if lo < self.min {
+            self.min = lo;
+        }
+        if hi > self.max {
+            self.max = hi;
+        }
+    }
+
+    /// [`QuantileSketch::push`] of a sample outside the common range: a non-finite deviation,
+    /// one in the zero bucket (|d| < 2^-100) or one clamped into the top bucket (|d| ≥ 2^100).
+    #[cold]
+    #[inline(never)]
+    fn push_rare(&mut self, x: f64) {
+        let d = x - self.reference;
         if !d.is_finite() {
             self.non_finite += 1;
             return;
         }
-        // Strict comparisons keep the first of equal values (±0), so merging in batch order
-        // reproduces a single run's bits.
-        if x < self.min {
-            self.min = x;
-        }
-        if x > self.max {
-            self.max = x;
-        }
+        self.extend_range(x, x);
         let bits = d.to_bits();
-        let mag = bits & ABS_MASK;
-        if mag < FLOOR_BITS {
+        if bits & ABS_MASK < FLOOR_BITS {
             self.zero += 1;
             return;
         }
-        let bucket = ((mag >> self.shift()) - self.floor_index()).min(self.buckets() - 1);
-        // bucket < 200 · 2^10, so it fits in u32.
-        self.sides[(bits >> 63) as usize].increment(bucket as u32);
+        // The top bucket: < 200 · 2^10, so it fits in u32.
+        self.sides[(bits >> 63) as usize].increment((self.buckets() - 1) as u32);
     }
 
     /// Adds the counts of `other` (exact integer addition). Both sketches must share the same
@@ -696,6 +822,62 @@ mod tests {
         assert_eq!(one.quantile(0.5), Some(3.0));
         assert_eq!(one.quantile(f64::NAN), None);
         assert_eq!(one.quantile(1.5), None);
+    }
+
+    /// Counters and extremes, with the extremes' bits (±0 compare equal under ==).
+    fn state(s: &QuantileSketch) -> (String, Option<u64>, Option<u64>) {
+        (
+            serde_json::to_string(s).unwrap(),
+            s.min().map(f64::to_bits),
+            s.max().map(f64::to_bits),
+        )
+    }
+
+    // push_slice against one push per sample (the definition), on data that exercises every
+    // path: normal values on both sides, the zero bucket, the top clamp, non-finite samples and
+    // zero extremes of both signs in either order; and empty_like windows against fresh ones.
+    #[test]
+    fn push_slice_equals_single_pushes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let specials = [f64::NAN, f64::INFINITY, -0.0, 0.0, 1e200, -1e200, 1e-200];
+        for trial in 0..200 {
+            let reference = if trial % 2 == 0 { 0.0 } else { 0.1234 };
+            let len = [0, 1, 3, 4, 5, 255, 256][trial % 7];
+            let mut xs: Vec<f64> = (0..len)
+                .map(|_| reference + 1e-5 * rng.sample::<f64, _>(StandardNormal))
+                .collect();
+            for _ in 0..(trial % 4).min(len) {
+                let i = rng.random_range(0..len);
+                xs[i] = specials[rng.random_range(0..specials.len())];
+            }
+            if trial % 9 == 0 {
+                // Only zeros of random sign: every extreme is a tie between ±0.
+                for x in xs.iter_mut() {
+                    *x = if rng.random::<bool>() { 0.0 } else { -0.0 };
+                }
+            }
+            let mut one = QuantileSketch::new(reference).unwrap();
+            // Start from a non-empty sketch half the time, so the extremes merge with old ones.
+            if trial % 4 < 2 {
+                one.push(reference - 0.0);
+                one.push(reference + 3e-5);
+            }
+            let mut slice = one.clone();
+            xs.iter().for_each(|&x| one.push(x));
+            slice.push_slice(&xs);
+            assert_eq!(state(&slice), state(&one), "trial {trial}");
+            assert_eq!(slice, one);
+            // An empty sketch with the same windows: equal to a fresh one, and pushing into it
+            // gives the same sketch as pushing into a fresh one.
+            let like = one.empty_like();
+            assert_eq!(like, QuantileSketch::new(reference).unwrap());
+            assert_eq!(like.count(), 0);
+            let (mut a, mut b) = (like, QuantileSketch::new(reference).unwrap());
+            a.push_slice(&xs);
+            b.push_slice(&xs);
+            assert_eq!(state(&a), state(&b));
+            assert_eq!(a, b);
+        }
     }
 
     #[test]
