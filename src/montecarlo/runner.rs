@@ -157,11 +157,7 @@ impl<M: SampleModel> Plan<'_, M> {
         // (two-pass block moments, no division per sample) and merged in chunk order.
         let chunk = CHUNK.min(n.max(1));
         let mut rows = vec![f64::NAN; if self.keep_rows { n * k } else { chunk * k }];
-        let mut class_of = vec![NO_EVENT; chunk];
-        let mut col = vec![0.0; chunk];
-        let mut classes: Vec<[Moments; 3]> = vec![Default::default(); k];
-        let mut events = EventCounts::default();
-        let mut bad_event = None;
+        let mut acc = BatchAcc::new(k, chunk);
         let mut start = 0;
         while start < n {
             let len = chunk.min(n - start);
@@ -171,65 +167,11 @@ impl<M: SampleModel> Plan<'_, M> {
                 &mut rows[..len * k]
             };
             self.model.sample_rows(&mut rng, &mut scratch, block);
-            for (i, out) in block.chunks_exact(k).enumerate() {
-                class_of[i] = match self.event {
-                    None => NO_EVENT,
-                    Some(e) => {
-                        let y = out[e];
-                        if y == 0.0 {
-                            events.trials += 1;
-                            NO_EVENT
-                        } else if y == 1.0 {
-                            events.trials += 1;
-                            events.events += 1;
-                            EVENT
-                        } else {
-                            events.unknown += 1;
-                            if !y.is_nan() && bad_event.is_none() {
-                                bad_event = Some((range.start + (start + i) as u64, y));
-                            }
-                            UNKNOWN
-                        }
-                    }
-                };
-            }
-            let mut count = [0usize; 3];
-            for &c in &class_of[..len] {
-                count[c] += 1;
-            }
-            let block = &*block;
-            for j in 0..k {
-                let (lsl, usl) = (self.lsl[j], self.usl[j]);
-                let sketch = &mut wave.sketches[j];
-                let (mut below, mut above) = (0u64, 0u64);
-                for i in 0..len {
-                    let x = block[i * k + j];
-                    sketch.push(x);
-                    // Comparisons with NaN are false; infinities are non-finite, not out of spec.
-                    if x.is_finite() {
-                        below += u64::from(x < lsl);
-                        above += u64::from(x > usl);
-                    }
-                }
-                wave.below[j] += below;
-                wave.above[j] += above;
-                for (c, &cnt) in count.iter().enumerate() {
-                    if cnt == 0 {
-                        continue;
-                    }
-                    let mut m = 0;
-                    for i in 0..len {
-                        if class_of[i] == c {
-                            col[m] = block[i * k + j];
-                            m += 1;
-                        }
-                    }
-                    classes[j][c].merge(&Moments::from_slice(&col[..m]));
-                }
-            }
+            acc.chunk(self, block, range.start + start as u64, wave);
             start += len;
         }
-        let outputs = classes
+        let outputs = acc
+            .classes
             .into_iter()
             .zip(&self.reference)
             .map(|([none, event, unknown], &r)| {
@@ -252,9 +194,137 @@ impl<M: SampleModel> Plan<'_, M> {
             first_sample: range.start,
             outputs,
             rows: self.keep_rows.then_some(rows),
-            events,
-            bad_event,
+            events: acc.events,
+            bad_event: acc.bad_event,
         });
+    }
+}
+
+/// The statistics of one batch while its chunks come in, with the chunk buffers they need.
+struct BatchAcc {
+    /// The current chunk, column-major: column j is `cols[j * len..(j + 1) * len]`.
+    cols: Vec<f64>,
+    /// Event class per row of the current chunk (event runs only).
+    class_of: Vec<usize>,
+    /// Rows of each event class in sample order (mixed-class chunks only).
+    members: [Vec<usize>; 3],
+    /// One class's values of one column (mixed-class chunks only).
+    gathered: Vec<f64>,
+    /// Per output, moments per event class.
+    classes: Vec<[Moments; 3]>,
+    events: EventCounts,
+    bad_event: Option<(u64, f64)>,
+}
+
+impl BatchAcc {
+    fn new(k: usize, chunk: usize) -> Self {
+        Self {
+            cols: vec![0.0; chunk * k],
+            class_of: vec![NO_EVENT; chunk],
+            members: Default::default(),
+            gathered: vec![0.0; chunk],
+            classes: vec![Default::default(); k],
+            events: EventCounts::default(),
+            bad_event: None,
+        }
+    }
+
+    /// Takes the statistics of one chunk (`block`, row-major, first sample `first`): event
+    /// classes, then per column the sketch, the limit counts and the per-class moments.
+    /// Not inlined, so that a profile shows the statistics' cost apart from the model's.
+    #[inline(never)]
+    fn chunk<M>(&mut self, plan: &Plan<'_, M>, block: &[f64], first: u64, wave: &mut Wave) {
+        let k = plan.lsl.len();
+        let len = block.len() / k;
+        let mut count = [0usize; 3];
+        match plan.event {
+            None => count[NO_EVENT] = len,
+            Some(e) => {
+                for (i, out) in block.chunks_exact(k).enumerate() {
+                    let y = out[e];
+                    let c = if y == 0.0 {
+                        self.events.trials += 1;
+                        NO_EVENT
+                    } else if y == 1.0 {
+                        self.events.trials += 1;
+                        self.events.events += 1;
+                        EVENT
+                    } else {
+                        self.events.unknown += 1;
+                        if !y.is_nan() && self.bad_event.is_none() {
+                            self.bad_event = Some((first + i as u64, y));
+                        }
+                        UNKNOWN
+                    };
+                    self.class_of[i] = c;
+                    count[c] += 1;
+                }
+            }
+        }
+        // A chunk of one class (every chunk of a run without event output) takes each column
+        // whole; otherwise each class gathers its rows from the column.
+        let single = count.iter().position(|&c| c == len);
+        if single.is_none() {
+            for m in &mut self.members {
+                m.clear();
+            }
+            for (i, &c) in self.class_of[..len].iter().enumerate() {
+                self.members[c].push(i);
+            }
+        }
+        let cols = &mut self.cols[..len * k];
+        transpose(block, k, cols);
+        for (j, column) in cols.chunks_exact(len).enumerate() {
+            let (lsl, usl) = (plan.lsl[j], plan.usl[j]);
+            wave.sketches[j].push_slice(column);
+            let moments = &mut self.classes[j];
+            let (mut below, mut above) = (0, 0);
+            let mut add = |c: usize, xs: &[f64]| {
+                let (m, b, a) = Moments::from_slice_with_limits(xs, lsl, usl);
+                moments[c].merge(&m);
+                below += b;
+                above += a;
+            };
+            match single {
+                Some(c) => add(c, column),
+                None => {
+                    for (c, rows_c) in self.members.iter().enumerate() {
+                        if rows_c.is_empty() {
+                            continue;
+                        }
+                        let gathered = &mut self.gathered[..rows_c.len()];
+                        for (g, &i) in gathered.iter_mut().zip(rows_c) {
+                            *g = column[i];
+                        }
+                        add(c, gathered);
+                    }
+                }
+            }
+            wave.below[j] += below;
+            wave.above[j] += above;
+        }
+    }
+}
+
+/// Writes the row-major `rows` (`k` values per row) column-major into `cols`: column j is
+/// `cols[j * len..(j + 1) * len]` with `len = rows.len() / k`. Two columns per sweep over the
+/// rows: each row gives one contiguous pair, stored into both columns.
+fn transpose(rows: &[f64], k: usize, cols: &mut [f64]) {
+    let len = rows.len() / k;
+    let mut pairs = cols.chunks_exact_mut(2 * len);
+    for (p, pair) in pairs.by_ref().enumerate() {
+        let j = 2 * p;
+        let (c0, c1) = pair.split_at_mut(len);
+        for ((d0, d1), row) in c0.iter_mut().zip(c1.iter_mut()).zip(rows.chunks_exact(k)) {
+            let two = &row[j..j + 2];
+            (*d0, *d1) = (two[0], two[1]);
+        }
+    }
+    if k % 2 == 1 {
+        let last = pairs.into_remainder();
+        for (d, row) in last.iter_mut().zip(rows.chunks_exact(k)) {
+            *d = row[k - 1];
+        }
     }
 }
 
@@ -307,7 +377,7 @@ pub fn run<M: SampleModel>(
     }
     let shard = shard.unwrap_or(Shard { index: 0, count: 1 });
     let groups = layout.shard_groups(shard)?;
-    let template = outputs
+    let mut template = outputs
         .iter()
         .map(|o| {
             QuantileSketch::new(o.reference).map_err(|source| McError::Output {
@@ -412,6 +482,13 @@ pub fn run<M: SampleModel>(
             s.below_lsl += wave.below[j];
             s.above_usl += wave.above[j];
         }
+        // Later waves' sketches start with the counter windows seen so far (zeros), so their
+        // pushes rarely grow a window; counts and extremes are unaffected.
+        template = partial
+            .stats
+            .iter()
+            .map(|s| s.sketch.empty_like())
+            .collect();
         let done = layout.batch_samples(end - 1).end - samples.start;
         observer.progress(done, total);
         next = end;
