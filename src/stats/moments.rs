@@ -133,18 +133,20 @@ impl Moments {
         };
         let shift = xs[first];
         let p1 = if lsl == f64::NEG_INFINITY && usl == f64::INFINITY {
-            FirstPass::run::<false>(xs, shift, lsl, usl)
+            FirstPass::run_fast::<false>(xs, shift, lsl, usl)
         } else {
-            FirstPass::run::<true>(xs, shift, lsl, usl)
+            FirstPass::run_fast::<true>(xs, shift, lsl, usl)
         };
-        let n: u64 = p1.n.iter().sum();
+        // Lane counts are exact integers in f64 (each below 2^53).
+        let n = p1.n.iter().map(|&c| c as u64).sum::<u64>();
         let all_finite = n == xs.len() as u64;
         let (mut lo, mut hi) = (p1.lo[0], p1.hi[0]);
         for l in 1..4 {
             lo = if p1.lo[l] < lo { p1.lo[l] } else { lo };
             hi = if p1.hi[l] > hi { p1.hi[l] } else { hi };
         }
-        let (mut below, mut above) = (p1.below.iter().sum(), p1.above.iter().sum());
+        let count = |c: [f64; 4]| c.iter().map(|&c| c as u64).sum::<u64>();
+        let (mut below, mut above) = (count(p1.below), count(p1.above));
         // The lanes compare non-finite samples too (an infinity can become an extreme or be
         // counted beyond a limit), and their extremes keep the first of equal values per lane,
         // not over the block (only ±0 are equal with different bits). Either case: redo exactly.
@@ -165,9 +167,9 @@ impl Moments {
         let sum = p1.sum;
         let mean0 = ((sum[0] + sum[1]) + (sum[2] + sum[3])) / nf;
         let s = if all_finite {
-            second_pass::<false>(xs, shift, mean0)
+            second_pass_fast::<false>(xs, shift, mean0)
         } else {
-            second_pass::<true>(xs, shift, mean0)
+            second_pass_fast::<true>(xs, shift, mean0)
         };
         let tot = |k: usize| (s[k][0] + s[k][1]) + (s[k][2] + s[k][3]);
         let (s1, s2, s3, s4) = (tot(0), tot(1), tot(2), tot(3));
@@ -301,55 +303,81 @@ impl Moments {
 }
 
 /// Per-lane accumulators of the first pass of [`Moments::from_slice_with_limits`]; lane l
-/// takes the samples with index = l (mod 4).
+/// takes the samples with index = l (mod 4). Counts are kept as f64 (exact below 2^53) so that
+/// every lane operation is a floating-point one, which vectorises.
 struct FirstPass {
     /// Σ (x - shift) over finite x. Starts at +0 and adds +0 for a non-finite x: a sum that
     /// starts at +0 never becomes -0, so adding +0 leaves its bits unchanged.
     sum: [f64; 4],
     /// Finite samples.
-    n: [u64; 4],
+    n: [f64; 4],
     /// Smallest / largest sample (non-finite included; see the caller's exact redo).
     lo: [f64; 4],
     hi: [f64; 4],
     /// Samples below the LSL / above the USL (non-finite included).
-    below: [u64; 4],
-    above: [u64; 4],
+    below: [f64; 4],
+    above: [f64; 4],
 }
 
 impl FirstPass {
+    /// [`FirstPass::run`] in SSE2 (two lanes per register) on x86_64, the portable loop
+    /// elsewhere; the same bits either way (lane-wise IEEE operations).
+    fn run_fast<const LIMITS: bool>(xs: &[f64], shift: f64, lsl: f64, usl: f64) -> FirstPass {
+        // SAFETY: SSE2 is in every x86_64 target's baseline, so the feature is present.
+        #[cfg(target_arch = "x86_64")]
+        return unsafe { sse2::first_pass::<LIMITS>(xs, shift, lsl, usl) };
+        #[cfg(not(target_arch = "x86_64"))]
+        return FirstPass::run::<LIMITS>(xs, shift, lsl, usl);
+    }
+
     /// Runs the first pass over `xs`; `LIMITS` false skips the limit counts (both infinite).
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     fn run<const LIMITS: bool>(xs: &[f64], shift: f64, lsl: f64, usl: f64) -> FirstPass {
-        let mut p = FirstPass {
-            sum: [0.0; 4],
-            n: [0; 4],
-            lo: [f64::MAX; 4],
-            hi: [f64::MIN; 4],
-            below: [0; 4],
-            above: [0; 4],
-        };
+        let mut sum = [0.0f64; 4];
+        let mut n = [0.0f64; 4];
+        let mut lo = [f64::MAX; 4];
+        let mut hi = [f64::MIN; 4];
+        let mut below = [0.0f64; 4];
+        let mut above = [0.0f64; 4];
         let chunks = xs.chunks_exact(4);
         let tail = chunks.remainder();
         for c in chunks {
             for l in 0..4 {
-                p.add::<LIMITS>(l, c[l], shift, lsl, usl);
+                let x = c[l];
+                let finite = x.abs() < f64::INFINITY;
+                sum[l] += if finite { x - shift } else { 0.0 };
+                n[l] += if finite { 1.0 } else { 0.0 };
+                lo[l] = if x < lo[l] { x } else { lo[l] };
+                hi[l] = if x > hi[l] { x } else { hi[l] };
+                if LIMITS {
+                    below[l] += if x < lsl { 1.0 } else { 0.0 };
+                    above[l] += if x > usl { 1.0 } else { 0.0 };
+                }
             }
         }
-        for (l, &x) in tail.iter().enumerate() {
-            p.add::<LIMITS>(l, x, shift, lsl, usl);
-        }
+        let mut p = FirstPass {
+            sum,
+            n,
+            lo,
+            hi,
+            below,
+            above,
+        };
+        p.add_tail(tail, shift, lsl, usl);
         p
     }
 
-    #[inline(always)]
-    fn add<const LIMITS: bool>(&mut self, l: usize, x: f64, shift: f64, lsl: f64, usl: f64) {
-        let finite = x.abs() < f64::INFINITY;
-        self.sum[l] += if finite { x - shift } else { 0.0 };
-        self.n[l] += u64::from(finite);
-        self.lo[l] = if x < self.lo[l] { x } else { self.lo[l] };
-        self.hi[l] = if x > self.hi[l] { x } else { self.hi[l] };
-        if LIMITS {
-            self.below[l] += u64::from(x < lsl);
-            self.above[l] += u64::from(x > usl);
+    /// Adds the last `xs.len() < 4` samples, sample i to lane i (the limits are counted
+    /// whatever `LIMITS`: with both infinite they count nothing).
+    fn add_tail(&mut self, xs: &[f64], shift: f64, lsl: f64, usl: f64) {
+        for (l, &x) in xs.iter().enumerate() {
+            let finite = x.abs() < f64::INFINITY;
+            self.sum[l] += if finite { x - shift } else { 0.0 };
+            self.n[l] += if finite { 1.0 } else { 0.0 };
+            self.lo[l] = if x < self.lo[l] { x } else { self.lo[l] };
+            self.hi[l] = if x > self.hi[l] { x } else { self.hi[l] };
+            self.below[l] += if x < lsl { 1.0 } else { 0.0 };
+            self.above[l] += if x > usl { 1.0 } else { 0.0 };
         }
     }
 }
@@ -357,32 +385,166 @@ impl FirstPass {
 /// Second pass of [`Moments::from_slice_with_limits`]: per lane, Σd, Σd², Σd³, Σd⁴ with
 /// d = (x - shift) - mean0 over finite x, indexed [power - 1][lane]. `MASK` false when every
 /// sample is finite; with it, a non-finite sample adds d = +0 (bit-neutral, as in [`FirstPass`]).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 fn second_pass<const MASK: bool>(xs: &[f64], shift: f64, mean0: f64) -> [[f64; 4]; 4] {
-    let mut s = [[0.0f64; 4]; 4];
-    let mut add = |l: usize, x: f64| {
+    let mut s1 = [0.0f64; 4];
+    let mut s2 = [0.0f64; 4];
+    let mut s3 = [0.0f64; 4];
+    let mut s4 = [0.0f64; 4];
+    let chunks = xs.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            let x = c[l];
+            let d = (x - shift) - mean0;
+            let d = if !MASK || x.abs() < f64::INFINITY {
+                d
+            } else {
+                0.0
+            };
+            let d2 = d * d;
+            s1[l] += d;
+            s2[l] += d2;
+            s3[l] += d2 * d;
+            s4[l] += d2 * d2;
+        }
+    }
+    let mut s = [s1, s2, s3, s4];
+    second_pass_tail(&mut s, tail, shift, mean0);
+    s
+}
+
+/// Adds the last `xs.len() < 4` samples of the second pass, sample i to lane i.
+fn second_pass_tail(s: &mut [[f64; 4]; 4], xs: &[f64], shift: f64, mean0: f64) {
+    for (l, &x) in xs.iter().enumerate() {
         let d = (x - shift) - mean0;
-        let d = if !MASK || x.abs() < f64::INFINITY {
-            d
-        } else {
-            0.0
-        };
+        let d = if x.abs() < f64::INFINITY { d } else { 0.0 };
         let d2 = d * d;
         s[0][l] += d;
         s[1][l] += d2;
         s[2][l] += d2 * d;
         s[3][l] += d2 * d2;
+    }
+}
+
+/// [`second_pass`] in SSE2 on x86_64, the portable loop elsewhere (same bits).
+fn second_pass_fast<const MASK: bool>(xs: &[f64], shift: f64, mean0: f64) -> [[f64; 4]; 4] {
+    // SAFETY: SSE2 is in every x86_64 target's baseline, so the feature is present.
+    #[cfg(target_arch = "x86_64")]
+    return unsafe { sse2::second_pass::<MASK>(xs, shift, mean0) };
+    #[cfg(not(target_arch = "x86_64"))]
+    return second_pass::<MASK>(xs, shift, mean0);
+}
+
+/// The two passes with SSE2 (part of every x86_64 target, so these intrinsics are safe to
+/// call): lanes 0-1 and 2-3 of the portable loops in two registers, the same operation per lane
+/// (`minpd`/`maxpd` are exactly `if x < lo { x } else { lo }` and its mirror, and a mask
+/// AND gives the +0 of the portable selects), so the bits are the portable loops' bits.
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use std::arch::x86_64::{
+        __m128d, _mm_add_pd, _mm_and_pd, _mm_cmpgt_pd, _mm_cmplt_pd, _mm_cvtsd_f64, _mm_max_pd,
+        _mm_min_pd, _mm_mul_pd, _mm_set_pd, _mm_set1_pd, _mm_sub_pd, _mm_unpackhi_pd,
     };
-    let chunks = xs.chunks_exact(4);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for l in 0..4 {
-            add(l, c[l]);
+
+    use super::FirstPass;
+
+    /// The two lanes of `v` in order.
+    #[target_feature(enable = "sse2")]
+    fn lanes(v: __m128d) -> [f64; 2] {
+        [_mm_cvtsd_f64(v), _mm_cvtsd_f64(_mm_unpackhi_pd(v, v))]
+    }
+
+    /// Lanes 0..4 from the two registers.
+    #[target_feature(enable = "sse2")]
+    fn four(a: __m128d, b: __m128d) -> [f64; 4] {
+        let ([a0, a1], [b0, b1]) = (lanes(a), lanes(b));
+        [a0, a1, b0, b1]
+    }
+
+    /// All-ones where the lane is finite (|x| < inf; NaN compares false).
+    #[target_feature(enable = "sse2")]
+    fn finite(x: __m128d) -> __m128d {
+        let abs = _mm_and_pd(x, _mm_set1_pd(f64::from_bits(!(1u64 << 63))));
+        _mm_cmplt_pd(abs, _mm_set1_pd(f64::INFINITY))
+    }
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn first_pass<const LIMITS: bool>(
+        xs: &[f64],
+        shift: f64,
+        lsl: f64,
+        usl: f64,
+    ) -> FirstPass {
+        let (vshift, vlsl, vusl, one) = (
+            _mm_set1_pd(shift),
+            _mm_set1_pd(lsl),
+            _mm_set1_pd(usl),
+            _mm_set1_pd(1.0),
+        );
+        let zero = _mm_set1_pd(0.0);
+        let (mut sum, mut n, mut below, mut above) = ([zero; 2], [zero; 2], [zero; 2], [zero; 2]);
+        let mut lo = [_mm_set1_pd(f64::MAX); 2];
+        let mut hi = [_mm_set1_pd(f64::MIN); 2];
+        let chunks = xs.chunks_exact(4);
+        let tail = chunks.remainder();
+        for c in chunks {
+            for (h, x) in [_mm_set_pd(c[1], c[0]), _mm_set_pd(c[3], c[2])]
+                .into_iter()
+                .enumerate()
+            {
+                let m = finite(x);
+                sum[h] = _mm_add_pd(sum[h], _mm_and_pd(m, _mm_sub_pd(x, vshift)));
+                n[h] = _mm_add_pd(n[h], _mm_and_pd(m, one));
+                lo[h] = _mm_min_pd(x, lo[h]);
+                hi[h] = _mm_max_pd(x, hi[h]);
+                if LIMITS {
+                    below[h] = _mm_add_pd(below[h], _mm_and_pd(_mm_cmplt_pd(x, vlsl), one));
+                    above[h] = _mm_add_pd(above[h], _mm_and_pd(_mm_cmpgt_pd(x, vusl), one));
+                }
+            }
         }
+        let mut p = FirstPass {
+            sum: four(sum[0], sum[1]),
+            n: four(n[0], n[1]),
+            lo: four(lo[0], lo[1]),
+            hi: four(hi[0], hi[1]),
+            below: four(below[0], below[1]),
+            above: four(above[0], above[1]),
+        };
+        p.add_tail(tail, shift, lsl, usl);
+        p
     }
-    for (l, &x) in tail.iter().enumerate() {
-        add(l, x);
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn second_pass<const MASK: bool>(
+        xs: &[f64],
+        shift: f64,
+        mean0: f64,
+    ) -> [[f64; 4]; 4] {
+        let (vshift, vmean) = (_mm_set1_pd(shift), _mm_set1_pd(mean0));
+        let zero = _mm_set1_pd(0.0);
+        let mut s = [[zero; 2]; 4];
+        let chunks = xs.chunks_exact(4);
+        let tail = chunks.remainder();
+        for c in chunks {
+            for (h, x) in [_mm_set_pd(c[1], c[0]), _mm_set_pd(c[3], c[2])]
+                .into_iter()
+                .enumerate()
+            {
+                let d = _mm_sub_pd(_mm_sub_pd(x, vshift), vmean);
+                let d = if MASK { _mm_and_pd(d, finite(x)) } else { d };
+                let d2 = _mm_mul_pd(d, d);
+                s[0][h] = _mm_add_pd(s[0][h], d);
+                s[1][h] = _mm_add_pd(s[1][h], d2);
+                s[2][h] = _mm_add_pd(s[2][h], _mm_mul_pd(d2, d));
+                s[3][h] = _mm_add_pd(s[3][h], _mm_mul_pd(d2, d2));
+            }
+        }
+        let mut out = s.map(|[a, b]| four(a, b));
+        super::second_pass_tail(&mut out, tail, shift, mean0);
+        out
     }
-    s
 }
 
 /// Pools subgroup variances into the within-subgroup standard deviation
