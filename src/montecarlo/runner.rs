@@ -114,6 +114,10 @@ impl Wave {
 
     /// Appends `other` (exact for the sketches and counts; the batches are sorted later).
     fn append(mut self, mut other: Wave) -> Wave {
+        if self.batches.is_empty() {
+            // Nothing pushed into `self` (rayon's identity): its counts are all zero.
+            return other;
+        }
         self.batches.append(&mut other.batches);
         for (a, b) in self.sketches.iter_mut().zip(&other.sketches) {
             // Every sketch of a run is cloned from the same template (same reference and

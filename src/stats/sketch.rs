@@ -138,6 +138,12 @@ impl Side {
         if counts.is_empty() {
             return;
         }
+        if self.counts.is_empty() {
+            // Into an empty side: a copy (of the non-zero range only).
+            self.lo = other_lo;
+            self.counts = counts.to_vec();
+            return;
+        }
         self.cover(other_lo, other_lo + counts.len() as u32 - 1);
         let start = (other_lo - self.lo) as usize;
         for (a, b) in self.counts[start..].iter_mut().zip(counts) {
