@@ -1,7 +1,9 @@
 //! Monte Carlo throughput of the shipped flap on the whole machine (rayon's default pool: both
 //! cores here): geometry and statistics only (issue 3's bar: 1e6 samples/s on 2 cores), and
 //! coupled to the force solver with 21 stroke steps (issue 4's bar: 5e5 samples/s).
-//! One iteration is one run of 65536 samples (one shard group).
+//! One iteration is one run of 200 000 samples, the shipped file's `[study] samples`: the
+//! throughput a user gets from `flapstack run assemblies/fowler_flap.toml` (per-run costs such as
+//! the quantile sketches' first growth included, the report's finishing work excluded).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -11,7 +13,7 @@ use std::time::Duration;
 use flapstack::montecarlo::NoObserver;
 use flapstack::study::run::Study;
 
-const SAMPLES: u64 = 65536;
+const SAMPLES: u64 = 200_000;
 
 fn bench(c: &mut Criterion) {
     let file =
@@ -20,8 +22,8 @@ fn bench(c: &mut Criterion) {
     let coupling = file.coupling.as_ref().expect("coupled mechanism");
     let mut g = c.benchmark_group("study_fowler_flap");
     g.throughput(Throughput::Elements(SAMPLES));
-    g.sample_size(20);
-    g.measurement_time(Duration::from_secs(8));
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(10));
     let geometry = Study::new(asm, None).expect("study");
     g.bench_function("geometry_and_statistics", |b| {
         b.iter(|| {
