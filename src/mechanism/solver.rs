@@ -1189,6 +1189,40 @@ mod tests {
     }
 
     #[test]
+    fn fast_path_equals_the_reference_on_the_benchmark_sample() {
+        // The criterion sample of benches/solver.rs: the shipped flap with all four tracks
+        // slightly misaligned and offset, its 0.27 mm clearance, under the shipped (linear),
+        // rigid and Hertz contact laws and its own friction. Its linear-law history changes
+        // contact state three times; the fast path must find the same states.
+        use super::super::model::Mechanism;
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+        let file = crate::input::load(&path).expect("shipped assembly");
+        let mech = file.mechanism.expect("mechanism section");
+        let mut x = mech.nominal();
+        x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians);
+        x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3];
+        let shipped = mech.spec().contact;
+        assert!(matches!(shipped, ContactLaw::Linear { .. }), "{shipped:?}");
+        let hertz = ContactLaw::PowerLaw {
+            coefficient: 1e13,
+            exponent: 1.5,
+        };
+        for law in [shipped, ContactLaw::Rigid, hertz] {
+            let mut spec = mech.spec().clone();
+            spec.contact = law;
+            let m = Mechanism::new(spec).expect("valid law");
+            let (summary, history) =
+                assert_fast_equals_reference(&m.solver(), &x, m.spec().actuator_limit_n);
+            assert!(summary, "{law:?}");
+            assert!(
+                history || matches!(law, ContactLaw::PowerLaw { .. }),
+                "{law:?}"
+            );
+        }
+    }
+
+    #[test]
     fn fast_path_gives_the_same_bits_with_and_without_avx2() {
         // `solve` takes the AVX2 build where the CPU has it; the body called here directly is
         // the baseline build. No FMA either way, so IEEE arithmetic makes them bit-identical

@@ -16,6 +16,7 @@
 //! which `y` is evaluated). Most states hold for a step or two, so a state's `z` map (four
 //! solves with the same factors) is built only when a run of steps is tried with it (below):
 //! when a direct solve at the run's far end says the state still holds there. From then on
+//! (the step the run is tried from included: its outputs are evaluated after the try, once)
 //! its unknowns come from the map (one 4-term evaluation), before from direct solves; the
 //! step-by-step walk makes the same tries at the same steps, so both walks take every step's
 //! unknowns from the same place. The output map (a 4 x 6 product) is built for the run bounds.
@@ -755,6 +756,8 @@ struct End {
     y: [f64; 6],
     /// Whether `z` and `y` are the maps' values (not a direct solve's).
     mapped: bool,
+    /// Whether `y` is evaluated and recorded in the summary.
+    recorded: bool,
 }
 
 /// Bounds over the inner steps of a run, strictly between ends `l` and `r` (`n` steps apart, in
@@ -878,8 +881,23 @@ pub(crate) fn walk_linear(
     for (k, load) in steps.iter().enumerate() {
         let c = coefficients(load);
         let st = maps.st;
-        let z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
+        let mut z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
         tried &= maps.st == st;
+        // The run try due at this step comes before its outputs: if the run holds, the step's
+        // unknowns are the maps' values (as in the summary walk).
+        if runs && k + 1 < n {
+            while ends[seg] <= k {
+                seg += 1;
+                tried = false;
+            }
+            let end = ends[seg];
+            if !tried && end >= k + 2 {
+                tried = true;
+                if panel.try_run(&mut maps, coefficients(&steps[end]))?.0 {
+                    z = maps.z(c);
+                }
+            }
+        }
         let y = panel.y(&maps, c, &z);
         record(&mut sum, k, load.stroke_m, &y);
         observe(&StepResult {
@@ -890,17 +908,6 @@ pub(crate) fn walk_linear(
             roller_normal_n: [y[0], y[1], y[2], y[3]],
             roller_position_m: maps.positions(&z),
         });
-        if runs && k + 1 < n {
-            while ends[seg] <= k {
-                seg += 1;
-                tried = false;
-            }
-            let end = ends[seg];
-            if !tried && end >= k + 2 {
-                tried = true;
-                panel.try_run(&mut maps, coefficients(&steps[end]))?;
-            }
-        }
     }
     Some(sum)
 }
@@ -923,21 +930,27 @@ pub(crate) fn walk_linear_summary(
     if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
-    // Settle step k (the step-by-step walk's step) and record it. The run bounds need the
-    // maps' values at the ends: at the step where a state starts to hold, the recorded values
-    // come from a direct solve, and the maps' values are filled in if a run is tried from it.
+    // Settle step k (the step-by-step walk's step); it is recorded once the run try due there
+    // (if any) is made, so that a state whose run holds gives the step its maps' values (the
+    // run bounds need them at the ends) without evaluating its outputs twice.
     let step = |k: usize, maps: &mut Maps, sum: &mut SolveSummary| -> Option<End> {
         let c = coefficients(&steps[k]);
         let z = panel.settle(maps, c, &mut sum.contact_iterations)?;
-        let y = panel.y(maps, c, &z);
-        record(sum, k, steps[k].stroke_m, &y);
         Some(End {
             k,
             c,
             z,
-            y,
+            y: [0.0; 6],
             mapped: maps.full,
+            recorded: false,
         })
+    };
+    let finish = |a: &mut End, maps: &Maps, sum: &mut SolveSummary| {
+        if !a.recorded {
+            a.y = panel.y(maps, a.c, &a.z);
+            record(sum, a.k, steps[a.k].stroke_m, &a.y);
+            a.recorded = true;
+        }
     };
     let mut a = step(0, &mut maps, &mut sum)?;
     // `a` is the last settled step; `tried` whether the current state's run to the end of the
@@ -955,10 +968,12 @@ pub(crate) fn walk_linear_summary(
             let (holds, z) = panel.try_run(&mut maps, c)?;
             if holds {
                 if !a.mapped {
+                    // Not recorded yet: a state that starts to hold at `a` is recorded with its
+                    // maps' values from here on (as the step-by-step walk does).
                     a.z = maps.z(a.c);
-                    a.y = panel.y(&maps, a.c, &a.z);
                     a.mapped = true;
                 }
+                finish(&mut a, &maps, &mut sum);
                 let y = panel.y(&maps, c, &z);
                 let before = sum;
                 record(&mut sum, end, steps[end].stroke_m, &y);
@@ -968,6 +983,7 @@ pub(crate) fn walk_linear_summary(
                     z,
                     y,
                     mapped: true,
+                    recorded: true,
                 };
                 if inner_steps(
                     panel,
@@ -985,10 +1001,12 @@ pub(crate) fn walk_linear_summary(
                 sum = before;
             }
         }
+        finish(&mut a, &maps, &mut sum);
         let st = maps.st;
         a = step(a.k + 1, &mut maps, &mut sum)?;
         tried &= maps.st == st;
     }
+    finish(&mut a, &maps, &mut sum);
     Some(sum)
 }
 
@@ -1021,6 +1039,7 @@ fn inner_steps(
             z,
             y,
             mapped: true,
+            recorded: true,
         })
     };
     // Every split halves a part: 64 levels cover any run length.
