@@ -80,7 +80,8 @@ fn cloud(nominal: &SampleInputs, n: usize) -> Vec<SampleInputs> {
         .collect()
 }
 
-/// Counting mode for callgrind: solve `n` samples per selected law, print a checksum.
+/// Counting mode for callgrind: solve `n` samples per selected law, print a checksum and the
+/// mean number of contact-state updates per solve.
 fn count(n: usize) {
     let (mech, x) = setup();
     let law = std::env::var("FLAPSTACK_LAW").unwrap_or_default();
@@ -100,13 +101,16 @@ fn count(n: usize) {
             continue;
         }
         let solver = with_law(&mech, l);
-        let mut sum = 0.0;
+        let (mut sum, mut updates) = (0.0, 0u64);
         for s in &samples {
-            sum += black_box(solver.solve(black_box(s))).max_actuator_force_n;
+            let r = black_box(solver.solve(black_box(s)));
+            sum += r.max_actuator_force_n;
+            updates += u64::from(r.contact_iterations);
         }
         println!(
-            "{name}: {n} solves, mean max actuator force {:.6} N",
-            sum / n as f64
+            "{name}: {n} solves, mean max actuator force {:.6} N, mean contact-state updates {:.3}",
+            sum / n as f64,
+            updates as f64 / n as f64
         );
     }
 }

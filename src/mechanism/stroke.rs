@@ -933,7 +933,15 @@ pub(crate) fn walk_linear_summary(
     // Settle step k (the step-by-step walk's step); it is recorded once the run try due there
     // (if any) is made, so that a state whose run holds gives the step its maps' values (the
     // run bounds need them at the ends) without evaluating its outputs twice.
-    let step = |k: usize, maps: &mut Maps, sum: &mut SolveSummary| -> Option<End> {
+    // (A function rather than a closure: closures are not inlined reliably.)
+    #[inline(always)]
+    fn settle_at(
+        panel: &Panel,
+        steps: &[StepLoad],
+        k: usize,
+        maps: &mut Maps,
+        sum: &mut SolveSummary,
+    ) -> Option<End> {
         let c = coefficients(&steps[k]);
         let z = panel.settle(maps, c, &mut sum.contact_iterations)?;
         Some(End {
@@ -944,14 +952,25 @@ pub(crate) fn walk_linear_summary(
             mapped: maps.full,
             recorded: false,
         })
-    };
-    let finish = |a: &mut End, maps: &Maps, sum: &mut SolveSummary| {
+    }
+    let step =
+        |k: usize, maps: &mut Maps, sum: &mut SolveSummary| settle_at(panel, steps, k, maps, sum);
+    #[inline(always)]
+    fn finish_at(
+        panel: &Panel,
+        steps: &[StepLoad],
+        a: &mut End,
+        maps: &Maps,
+        sum: &mut SolveSummary,
+    ) {
         if !a.recorded {
             a.y = panel.y(maps, a.c, &a.z);
             record(sum, a.k, steps[a.k].stroke_m, &a.y);
             a.recorded = true;
         }
-    };
+    }
+    let finish =
+        |a: &mut End, maps: &Maps, sum: &mut SolveSummary| finish_at(panel, steps, a, maps, sum);
     let mut a = step(0, &mut maps, &mut sum)?;
     // `a` is the last settled step; `tried` whether the current state's run to the end of the
     // stretch was tried.
