@@ -436,16 +436,13 @@ pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
     ]
 }
 
-/// `(sin 2 pi u, cos 2 pi u)` per lane for a fraction of a turn `u` (the angle of a float in
-/// its disc; `u` in [0, 1) as drawn, any finite value works). The turn is reduced exactly to
-/// the nearest quarter (`u - q/4` is exact in binary), the remaining angle of at most pi/4 goes
-/// through the fdlibm sine and cosine kernels (k_sin.c, k_cos.c: error below one unit in the
-/// last place; the same kernels the force solver's condensation uses), and the quarter turns
-/// are exact swaps and sign changes. Unlike a libm call per lane this vectorises.
+/// `(sin x, cos x)` per lane for `|x| <= pi/4`: the fdlibm kernels (k_sin.c, k_cos.c, Sun
+/// Microsystems, freely distributable; as in musl's __sin.c and __cos.c with a zero tail), error
+/// below one unit in the last place. Also the force solver's condensation kernel (one lane).
 // The kernel coefficients are quoted digit for digit as fdlibm publishes them.
 #[allow(clippy::excessive_precision)]
 #[inline(always)]
-pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
+pub(crate) fn sin_cos_kernel<const N: usize>(x: L<N>) -> (L<N>, L<N>) {
     const S1: f64 = -1.666_666_666_666_663_243_48e-1;
     const S2: f64 = 8.333_333_333_322_489_461_24e-3;
     const S3: f64 = -1.984_126_982_985_794_931_34e-4;
@@ -458,17 +455,27 @@ pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
     const C4: f64 = -2.755_731_435_139_066_330_35e-7;
     const C5: f64 = 2.087_572_321_298_174_827_90e-9;
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
-    let q = (u * 4.0).map(f64::round);
-    let x = (u - q * 0.25) * std::f64::consts::TAU;
     let z = x * x;
     let w = z * z;
     let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
     let v = z * x;
     let sin = x + v * (S1 + z * r);
     let rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
-    let hz = z * 0.5;
+    let hz = 0.5 * z;
     let wc = 1.0 - hz;
     let cos = wc + (((1.0 - wc) - hz) + z * rc);
+    (sin, cos)
+}
+
+/// `(sin 2 pi u, cos 2 pi u)` per lane for a fraction of a turn `u` (the angle of a float in
+/// its disc; `u` in [0, 1) as drawn, any finite value works). The turn is reduced exactly to
+/// the nearest quarter (`u - q/4` is exact in binary), the remaining angle of at most pi/4 goes
+/// through [`sin_cos_kernel`], and the quarter turns are exact swaps and sign changes. Unlike a
+/// libm call per lane this vectorises.
+#[inline(always)]
+pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
+    let q = (u * 4.0).map(f64::round);
+    let (sin, cos) = sin_cos_kernel((u - q * 0.25) * std::f64::consts::TAU);
     // Quarter turns: (s, c) -> (c, -s) -> (-s, -c) -> (-c, s).
     let mut s = sin;
     let mut c = cos;

@@ -6,7 +6,7 @@ pub mod distribution;
 mod eval;
 mod fit_lanes;
 pub mod lanerng;
-mod lanes;
+pub(crate) mod lanes;
 pub mod model;
 
 pub use distribution::{Dist, Shape};

@@ -25,39 +25,14 @@ pub(crate) struct Condensed {
 }
 
 /// `(sin x, cos x)`: the fdlibm kernels for `|x| <= pi/4` (error below one unit in the last
-/// place), the standard library beyond.
-// The kernel coefficients are quoted digit for digit as fdlibm publishes them (they round to the
-// same doubles).
-#[allow(clippy::excessive_precision)]
-#[inline(always)]
+/// place; shared with the assembly's lane kernel), the standard library beyond.
+#[inline]
 pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > std::f64::consts::FRAC_PI_4 || x.is_nan() {
         return x.sin_cos();
     }
-    // fdlibm k_sin.c / k_cos.c (Sun Microsystems, freely distributable), as in musl
-    // src/math/__sin.c and __cos.c with a zero tail.
-    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
-    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
-    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
-    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
-    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
-    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
-    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
-    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
-    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
-    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
-    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
-    let z = x * x;
-    let w = z * z;
-    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
-    let v = z * x;
-    let sin = x + v * (S1 + z * r);
-    let rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
-    let hz = 0.5 * z;
-    let wc = 1.0 - hz;
-    let cos = wc + (((1.0 - wc) - hz) + z * rc);
-    (sin, cos)
+    let (s, c) = crate::assembly::lanes::sin_cos_kernel(crate::assembly::lanes::L([x]));
+    (s.0[0], c.0[0])
 }
 
 /// Rotate each track (eq. 3), scale and condense (eq. 5-6). `k` must be symmetric. `None` if

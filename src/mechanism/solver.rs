@@ -406,14 +406,7 @@ impl PanelSolver {
         x: &SampleInputs,
         f: impl FnOnce(&Panel) -> Option<R>,
     ) -> Option<R> {
-        let finite = x
-            .misalign_rad
-            .iter()
-            .chain(&x.offset_m)
-            .chain(&x.clearance_m)
-            .all(|v| v.is_finite())
-            && x.stiffness_scale.is_finite();
-        if !self.fast || !finite {
+        if !self.fast || !Self::finite_inputs(x) {
             return None;
         }
         let cd = condense::condense(&self.k, x)?;
@@ -602,13 +595,34 @@ impl PanelSolver {
         self.fast_summary_body(x)
     }
 
-    /// The fast path's summary, for any instruction set.
+    /// The fast path's summary, for any instruction set. (Written out rather than through
+    /// [`PanelSolver::with_fast_panel`]'s closure, which LLVM kept out of line, so that the
+    /// whole walk is compiled into the AVX2 build.)
+    /// The power law keeps the closure (inlining its Newton walk made it slower).
     #[inline(always)]
     fn fast_summary_body(&self, x: &SampleInputs) -> Option<SolveSummary> {
-        self.with_fast_panel(x, |panel| match self.contact {
-            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, &mut |_| {}),
-            _ => stroke::walk_linear_summary(panel, &self.steps, &self.stretches),
-        })
+        if let ContactLaw::PowerLaw { .. } = self.contact {
+            return self.with_fast_panel(x, |panel| {
+                stroke::walk_power(panel, &self.steps, &mut |_| {})
+            });
+        }
+        if !self.fast || !Self::finite_inputs(x) {
+            return None;
+        }
+        let cd = condense::condense(&self.k, x)?;
+        let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
+        stroke::walk_linear_summary(&panel, &self.steps, &self.stretches)
+    }
+
+    /// Whether every sampled input is finite (else the reference solve decides).
+    #[inline(always)]
+    fn finite_inputs(x: &SampleInputs) -> bool {
+        x.misalign_rad
+            .iter()
+            .chain(&x.offset_m)
+            .chain(&x.clearance_m)
+            .all(|v| v.is_finite())
+            && x.stiffness_scale.is_finite()
     }
 
     /// The whole force history of one sample (allocates one `Vec`).
