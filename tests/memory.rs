@@ -6,12 +6,10 @@
 //! adds a binade of buckets (2 KiB a side) when a sample lands in a new one, so tiny and
 //! extreme deviations of a longer run add a few tens of KiB per sketch (at most 820 KB each).
 //!
-//! In the test profile (opt-level 1) 1e7 samples of the linear stack took 303 s on this
-//! shared 2-core machine (3.3e4 samples/s; 1e5 took 3 s): too long for CI. CI runs the
-//! 1e7-sample check on a one-block assembly written here (same engine path: a tolerance, a
-//! placement, a measure with limits, every statistic; about 30 s), and the linear stack
-//! version is `#[ignore]`d, to run by hand:
-//! `cargo test --release --test memory -- --ignored`.
+//! Both checks run in CI: a one-block assembly written here (the smallest engine path: a
+//! tolerance, a placement, a measure with limits, every statistic) and the shipped linear
+//! stack. In the test profile (opt-level 1) 1e7 samples of the linear stack took 303 s before
+//! the four-lane sampler and 14.5 s since (it was `#[ignore]`d until then).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -112,7 +110,6 @@ fn peak_rss_for_1e7_samples_is_within_10_percent_of_1e5() {
 }
 
 #[test]
-#[ignore = "1e7 samples of the linear stack take minutes in the test profile; run with --release"]
 fn linear_stack_peak_rss_for_1e7_samples_is_within_10_percent_of_1e5() {
     check(
         Path::new("assemblies/linear_stack.toml"),

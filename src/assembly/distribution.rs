@@ -281,6 +281,43 @@ mod tests {
     }
 
     #[test]
+    fn four_lane_draws_match_the_closed_form_sigmas() {
+        // The four-lane sampler of the Monte Carlo against the same closed forms: mean shift,
+        // sigma, and the support [-h, h] of the bounded shapes; 4 x 65536 draws per shape.
+        let h = 0.3e-3;
+        let cases = [
+            (Shape::Normal, 3.0, h / 3.0),
+            (Shape::Uniform, 3.0, h / 3f64.sqrt()),
+            (Shape::Triangular, 3.0, h / 6f64.sqrt()),
+            (Shape::TruncatedNormal, 2.0, h / 2.0 * 0.879_626),
+        ];
+        let mut rng = LaneRng::from_rng(&mut ChaCha8Rng::seed_from_u64(8));
+        for (shape, level, sigma) in cases {
+            let d = Dist::new(shape, h, level, 0.01e-3).unwrap();
+            let xs: Vec<f64> = (0..65536).flat_map(|_| d.sample4(&mut rng)).collect();
+            let n = xs.len() as f64;
+            let m = xs.iter().sum::<f64>() / n;
+            let s = (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            assert!(
+                (m - 0.01e-3).abs() < 5.0 * sigma / n.sqrt(),
+                "{shape:?} mean {m}"
+            );
+            // The sigma's MC error is below 0.0014 sigma for these shapes (n = 262144).
+            assert!(
+                (s - sigma).abs() < 0.01 * sigma,
+                "{shape:?} sigma {s} vs {sigma}"
+            );
+            if shape != Shape::Normal {
+                let (lo, hi) = d.worst_case();
+                assert!(
+                    xs.iter().all(|x| (lo..=hi).contains(x)),
+                    "{shape:?} support"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn inverse_cdf_maps_quantiles() {
         let h = 1.0;
         // u = 0 is the median of every symmetric shape.
