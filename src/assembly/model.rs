@@ -1,4 +1,5 @@
-//! The validated assembly compiled into a flat evaluation plan, and its per-sample evaluation.
+//! The validated assembly compiled into a flat evaluation plan, its scratch memory, its random
+//! draws, and the entry points of its evaluation (the kernel itself is `eval.rs`).
 //!
 //! Everything is resolved to indices at load time: features, inputs, steps and measures refer to
 //! each other by position in flat vectors, so a sample is a few passes over arrays with no map
@@ -775,7 +776,8 @@ impl Assembly {
         Ok(())
     }
 
-    /// Evaluate the four samples stashed with [`Scratch::stash_lane`]; read the results with
+    /// Evaluate the four samples drawn with [`Assembly::draw4`] (or stashed with
+    /// [`Scratch::stash_lane`]); read the results with
     /// [`Scratch::lane_output`]. Lane `i` gets exactly the bits [`Assembly::evaluate`] gives
     /// sample `i`. An error means some lane failed: evaluate those samples one by one.
     pub fn evaluate4(&self, scratch: &mut Scratch) -> Result<(), EvalError> {
