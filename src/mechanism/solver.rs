@@ -44,6 +44,24 @@ pub struct StepLoad {
     pub aero_normal_n: f64,
 }
 
+/// The largest along-track load magnitude any roller sees over `steps`, N: per roller, the sum
+/// of the magnitudes of the step's three load terms through `basis` (rows: stroke, along-track
+/// and normal aerodynamic load), the scale of the rigid-contact tolerances.
+#[inline]
+pub(crate) fn load_scale(basis: &[[f64; 4]; 3], steps: &[StepLoad]) -> f64 {
+    steps.iter().fold(0.0f64, |m, l| {
+        let mut v = 0.0f64;
+        for i in 0..4 {
+            v = v.max(
+                (basis[0][i] * l.stroke_m).abs()
+                    + (basis[1][i] * l.aero_along_n).abs()
+                    + (basis[2][i] * l.aero_normal_n).abs(),
+            );
+        }
+        m.max(v)
+    })
+}
+
 /// What varies from one Monte Carlo sample to the next.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SampleInputs {
@@ -466,18 +484,7 @@ impl PanelSolver {
             basis[1][i] = -0.25 * (cd.g[i][0] + cd.g[i][1] + cd.g[i][2] + cd.g[i][3]);
             basis[2][i] = -0.25;
         }
-        let load_scale = self.steps.iter().fold(0.0f64, |m, l| {
-            let mut v = 0.0f64;
-            for i in 0..4 {
-                v = v.max(
-                    (basis[0][i] * l.stroke_m).abs()
-                        + (basis[1][i] * l.aero_along_n).abs()
-                        + (basis[2][i] * l.aero_normal_n).abs(),
-                );
-            }
-            m.max(v)
-        });
-        let tols = problem.tolerances(load_scale);
+        let tols = problem.tolerances(load_scale(&basis, &self.steps));
         let mut aff = None;
         let mut w = [0.0; 4];
         let mut rw = [0.0; 4];

@@ -50,7 +50,9 @@
 
 use super::condense::Condensed;
 use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
-use super::solver::{SampleInputs, SolveSummary, StepLoad, StepResult, Stretches, contact_problem};
+use super::solver::{
+    SampleInputs, SolveSummary, StepLoad, StepResult, Stretches, contact_problem, load_scale,
+};
 use super::stiffness::{N_ACTUATORS, N_ROLLERS};
 
 /// Active-set updates per step before giving up (as the reference).
@@ -245,18 +247,7 @@ impl Panel {
         }
         let (mut tol_w, mut tol_f) = (0.0, 0.0);
         if matches!(law, ContactLaw::Rigid) {
-            let load_scale = scale_steps.iter().fold(0.0f64, |m, l| {
-                let mut v = 0.0f64;
-                for i in 0..4 {
-                    v = v.max(
-                        (basis[0][i] * l.stroke_m).abs()
-                            + (basis[1][i] * l.aero_along_n).abs()
-                            + (basis[2][i] * l.aero_normal_n).abs(),
-                    );
-                }
-                m.max(v)
-            });
-            (tol_w, tol_f) = problem.tolerances(load_scale);
+            (tol_w, tol_f) = problem.tolerances(load_scale(&basis, scale_steps));
         }
         Panel {
             s,
