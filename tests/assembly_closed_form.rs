@@ -4,17 +4,10 @@
 use flapstack::assembly::Assembly;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
-use std::path::Path;
 
-fn load(name: &str) -> Assembly {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assemblies")
-        .join(name);
-    flapstack::input::load(&p)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .assembly
-        .expect("parts")
-}
+mod common;
+
+use common::load_assembly as load;
 
 /// Sample `n` evaluations; returns per-measure (mean, sigma, min, max).
 fn sample(asm: &Assembly, n: usize, seed: u64) -> Vec<(f64, f64, f64, f64)> {

@@ -9,17 +9,10 @@ use flapstack::assembly::Assembly;
 use flapstack::assembly::model::Effect;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
-use std::path::Path;
 
-fn load(name: &str) -> Assembly {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assemblies")
-        .join(name);
-    flapstack::input::load(&p)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .assembly
-        .expect("parts")
-}
+mod common;
+
+use common::load_assembly as load;
 
 /// Runs `groups` four-sample passes; returns (passes that succeeded, samples that failed alone).
 fn compare(asm: &Assembly, groups: usize, seed: u64) -> (usize, usize) {

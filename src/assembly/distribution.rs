@@ -248,19 +248,26 @@ mod tests {
         (m, v.sqrt())
     }
 
+    /// Half-width of the closed-form cases, m.
+    const H: f64 = 0.3e-3;
+
+    /// (shape, sigma level, known sigma) for a half-width `H`: normal h/3, uniform h/sqrt(3),
+    /// triangular h/sqrt(6), truncated normal at 2 sigma:
+    /// sigma * sqrt(1 - 2*2*phi(2)/(2 Phi(2)-1)) = 0.87962 sigma.
+    fn closed_form_cases() -> [(Shape, f64, f64); 4] {
+        [
+            (Shape::Normal, 3.0, H / 3.0),
+            (Shape::Uniform, 3.0, H / 3f64.sqrt()),
+            (Shape::Triangular, 3.0, H / 6f64.sqrt()),
+            (Shape::TruncatedNormal, 2.0, H / 2.0 * 0.879_626),
+        ]
+    }
+
     #[test]
     fn sigmas_match_closed_forms_and_samples() {
         let n = 200_000;
-        // Known sigmas: normal h/3, uniform h/sqrt(3), triangular h/sqrt(6),
-        // truncated normal at 2 sigma: sigma * sqrt(1 - 2*2*phi(2)/(2 Phi(2)-1)) = 0.87962 sigma.
-        let h = 0.3e-3;
-        let cases = [
-            (Shape::Normal, 3.0, h / 3.0),
-            (Shape::Uniform, 3.0, h / 3f64.sqrt()),
-            (Shape::Triangular, 3.0, h / 6f64.sqrt()),
-            (Shape::TruncatedNormal, 2.0, h / 2.0 * 0.879_626),
-        ];
-        for (shape, level, sigma) in cases {
+        let h = H;
+        for (shape, level, sigma) in closed_form_cases() {
             let d = Dist::new(shape, h, level, 0.01e-3).unwrap();
             assert!(
                 (d.sigma() - sigma).abs() < 1e-6 * sigma,
@@ -284,16 +291,9 @@ mod tests {
     fn four_lane_draws_match_the_closed_form_sigmas() {
         // The four-lane sampler of the Monte Carlo against the same closed forms: mean shift,
         // sigma, and the support [-h, h] of the bounded shapes; 4 x 65536 draws per shape.
-        let h = 0.3e-3;
-        let cases = [
-            (Shape::Normal, 3.0, h / 3.0),
-            (Shape::Uniform, 3.0, h / 3f64.sqrt()),
-            (Shape::Triangular, 3.0, h / 6f64.sqrt()),
-            (Shape::TruncatedNormal, 2.0, h / 2.0 * 0.879_626),
-        ];
         let mut rng = LaneRng::from_rng(&mut ChaCha8Rng::seed_from_u64(8));
-        for (shape, level, sigma) in cases {
-            let d = Dist::new(shape, h, level, 0.01e-3).unwrap();
+        for (shape, level, sigma) in closed_form_cases() {
+            let d = Dist::new(shape, H, level, 0.01e-3).unwrap();
             let xs: Vec<f64> = (0..65536).flat_map(|_| d.sample4(&mut rng)).collect();
             let n = xs.len() as f64;
             let m = xs.iter().sum::<f64>() / n;
