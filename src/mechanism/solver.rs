@@ -157,20 +157,6 @@ pub struct PanelSolver {
     fast: bool,
     /// The steps that can set the largest load magnitude (see [`scale_steps`]).
     scale_steps: Vec<StepLoad>,
-    /// The stretches of steps over which every load coefficient is monotone (see
-    /// [`monotone_runs`]).
-    stretches: Stretches,
-}
-
-/// Stretches of stroke steps over which every load coefficient (stroke, along-track and normal
-/// aero load) is monotone, each in its own direction; consecutive stretches share their end step.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct Stretches {
-    /// Last step of each stretch (empty: no stretches, walk every step).
-    pub ends: Vec<usize>,
-    /// Per stretch, a bound on `|c[k+1] - 2 c[k] + c[k-1]|` of each coefficient over the
-    /// stretch (rounding of the differences included).
-    pub curvature: Vec<[f64; 3]>,
 }
 
 /// The roller contact problem of one sample: the twist block of the condensed stiffness `s`
@@ -205,65 +191,6 @@ pub(crate) fn contact_problem(
 
 /// Relative size of the regularising spring (of the twist stiffness).
 const EPS_REL: f64 = 1e-9;
-
-/// The stretches of steps over which each load coefficient (stroke, along-track and normal
-/// aero load) is monotone, each in its own direction, with the bound on each coefficient's second
-/// differences over each stretch. The summary-only walk bounds affine functions of the
-/// coefficients over runs of steps inside a stretch. No stretches if a coefficient is not finite.
-fn monotone_runs(steps: &[StepLoad]) -> Stretches {
-    let coef = |l: &StepLoad| [l.stroke_m, l.aero_along_n, l.aero_normal_n];
-    if !steps.iter().all(|l| coef(l).iter().all(|v| v.is_finite())) {
-        return Stretches::default();
-    }
-    let sign = |a: f64, b: f64| {
-        if b > a {
-            1i8
-        } else if b < a {
-            -1
-        } else {
-            0
-        }
-    };
-    let mut ends = Vec::new();
-    let mut dir = [0i8; 3];
-    for k in 1..steps.len() {
-        let (c0, c1) = (coef(&steps[k - 1]), coef(&steps[k]));
-        let d: [i8; 3] = std::array::from_fn(|j| sign(c0[j], c1[j]));
-        if (0..3).any(|j| d[j] != 0 && dir[j] != 0 && d[j] != dir[j]) {
-            ends.push(k - 1);
-            dir = d;
-        } else {
-            for j in 0..3 {
-                if d[j] != 0 {
-                    dir[j] = d[j];
-                }
-            }
-        }
-    }
-    ends.push(steps.len().saturating_sub(1));
-    let mut curvature = Vec::with_capacity(ends.len());
-    let mut start = 0;
-    for &end in &ends {
-        let mut m = [0.0f64; 3];
-        let mut big = [0.0f64; 3];
-        for k in start..=end {
-            let c = coef(&steps[k]);
-            for j in 0..3 {
-                big[j] = big[j].max(c[j].abs());
-            }
-            if k > start && k < end {
-                let (a, b) = (coef(&steps[k - 1]), coef(&steps[k + 1]));
-                for j in 0..3 {
-                    m[j] = m[j].max((b[j] - 2.0 * c[j] + a[j]).abs());
-                }
-            }
-        }
-        // The differences are computed in floating point: allow their rounding.
-        curvature.push(std::array::from_fn(|j| m[j] + 8.0 * f64::EPSILON * big[j]));
-        start = end;
-    }
-    Stretches { ends, curvature }
-}
 
 /// The steps not dominated in (|s|, |A|, |N|) by another step. The rigid law's force tolerance
 /// is relative to the largest load magnitude over the stroke, a maximum over steps of sums of
@@ -324,7 +251,6 @@ impl PanelSolver {
         PanelSolver {
             k: a,
             scale_steps: scale_steps(&steps),
-            stretches: monotone_runs(&steps),
             steps,
             contact,
             friction,
@@ -440,7 +366,7 @@ impl PanelSolver {
     ) -> Option<SolveSummary> {
         self.with_fast_panel(x, |panel| match self.contact {
             ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, observe),
-            _ => stroke::walk_linear(panel, &self.steps, &self.stretches, observe),
+            _ => stroke::walk_linear(panel, &self.steps, observe),
         })
     }
 
@@ -618,7 +544,7 @@ impl PanelSolver {
         }
         let cd = condense::condense(&self.k, x)?;
         let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
-        stroke::walk_linear_summary(&panel, &self.steps, &self.stretches)
+        stroke::walk_linear(&panel, &self.steps, &mut |_| {})
     }
 
     /// Whether every sampled input is finite (else the reference solve decides).
@@ -1172,8 +1098,7 @@ mod tests {
             let (mut summaries, mut histories) = (0, 0);
             for mu in [0.0, 0.005] {
                 // The shipped flap (aero load), the paper's case (no aero load) and a steep flap
-                // whose normal aero load falls again near full deflection (two monotone
-                // stretches).
+                // whose normal aero load falls again near full deflection.
                 let solvers = [
                     flap_solver(law, mu),
                     PanelSolver::new(&table1(), stroke_steps(0.4, 21, 0.0, 0.0), law, mu),
@@ -1184,7 +1109,6 @@ mod tests {
                         mu,
                     ),
                 ];
-                assert_eq!(solvers[2].stretches.ends.len(), 2);
                 for _ in 0..n {
                     let mut x = random_sample(&mut rng);
                     if matches!(law, ContactLaw::Rigid) {

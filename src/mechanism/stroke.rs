@@ -9,28 +9,18 @@
 //! `c = (s, A, N)` (stroke, along-track and normal aerodynamic load), and the six outputs `y`
 //! (roller reactions, actuator forces, rolling friction included) are affine in `z` and `c`: the
 //! face loads friction sees are affine within a state too, except for a rigid roller held on
-//! both faces, whose |reaction| is added step by step. A candidate state (the reference's
-//! active-set update) is factored (LDL^t: the system is symmetric positive definite) and tested
-//! with one direct solve at the step's loads (for the linear law without touching the stored
-//! state: only the state that holds is kept, with its per-roller output coefficients, from
-//! which `y` is evaluated). Most states hold for a step or two, so a state's `z` map (four
-//! solves with the same factors) is built only when a run of steps is tried with it (below):
-//! when a direct solve at the run's far end says the state still holds there. From then on
-//! (the step the run is tried from included: its outputs are evaluated after the try, once)
-//! its unknowns come from the map (one 4-term evaluation), before from direct solves; the
-//! step-by-step walk makes the same tries at the same steps, so both walks take every step's
-//! unknowns from the same place. The output map (a 4 x 6 product) is built for the run bounds.
-//!
-//! When only the summary is wanted, runs of steps are skipped. When the solver is built, the
-//! steps are cut into stretches over which each load coefficient is monotone, and each
-//! coefficient's second differences are bounded. Over a run of steps inside a stretch, an
-//! affine function of the coefficients then lies (1) between the sums of its terms' extreme
-//! values, each term being monotone, and (2) within a parabolic envelope of the chord between
-//! its values at the run's ends. Entering a contact state, the walk tries the run to the end of
-//! the stretch: if the state holds at the run's end, its inner steps are bisected until the
-//! bounds of each part show that the state holds inside and that no output can reach the maxima
-//! found so far. Otherwise, or if the state turns out to leave the run, it goes on step by step.
-//! Bounds carry a rounding margin, so the summary is bit-identical to the step-by-step walk.
+//! both faces, whose |reaction| is added step by step. Where the state may change (the first
+//! step, and any step the current state's window does not hold at), the reference's active-set
+//! update settles the state: each candidate is factored (LDL^t: the system is symmetric
+//! positive definite) and tested with one direct solve at the step's loads, and only the state
+//! that holds is kept. If a direct solve at the next step says the state holds there too, its
+//! `z` map (four solves with its factors) and its output map folded through it (`y` as one
+//! affine function of `c`) are built, and the steps from there are scanned with them, a few
+//! vector operations a step (evaluate `z`, test the state's window, evaluate `y`, fold it into
+//! the summary), until a step leaves the window; a state that holds for one step only is
+//! recorded from its direct solve. One walk serves the summary and the full history, so the
+//! two are the same numbers. The per-state cost is a few hundred instructions and a scanned
+//! step a few dozen; a sample of the shipped flap changes state a few times.
 //!
 //! The power law is nonlinear: per step, Newton's method started from the previous step's
 //! solution moved along the tangent (one solve with the last Jacobian). The step length comes
@@ -42,7 +32,7 @@
 //!
 //! Everything here is `#[inline(always)]`: the summary walk is compiled inside
 //! `PanelSolver::fast_summary`, once for the baseline instruction set and once for AVX2 (see
-//! there); the run bisection is a loop, not a recursion, so that it can be inlined too.
+//! there).
 //!
 //! Anything unusual (a factorisation that fails, an active-set iteration that does not settle, a
 //! Newton iteration that does not converge) returns `None`, and the caller solves the whole
@@ -51,17 +41,12 @@
 use super::condense::Condensed;
 use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
 use super::solver::{
-    SampleInputs, SolveSummary, StepLoad, StepResult, Stretches, contact_problem, load_scale,
+    SampleInputs, SolveSummary, StepLoad, StepResult, contact_problem, load_scale,
 };
 use super::stiffness::{N_ACTUATORS, N_ROLLERS};
 
 /// Active-set updates per step before giving up (as the reference).
 const MAX_STATE_UPDATES: u32 = 24;
-
-/// Rounding allowance of the run bounds, relative to the sum of the magnitudes of the terms: the
-/// pointwise evaluations at the run's ends and inside it, and the bound itself, each round at
-/// most a few times 2^-53 of it.
-const BOUND_MARGIN: f64 = 8e-15;
 
 /// LDL^t factors of a symmetric positive definite 4 x 4 matrix (its lower triangle is read).
 #[derive(Debug, Clone, Copy, Default)]
@@ -189,9 +174,11 @@ pub(crate) struct Panel {
 #[derive(Debug, Clone, Copy, Default)]
 struct Maps {
     st: [u8; 4],
-    /// The state holds while every `z` stays inside (wlo, whi).
-    wlo: [f64; 4],
-    whi: [f64; 4],
+    /// The state holds at finite `z` while `wa_i <= z_i <= wb_i` for every roller `i`: the
+    /// reference's state update ([`Panel::next_state`]) as a closed window (a strict bound `<`
+    /// is `<=` the next float down).
+    wa: [f64; 4],
+    wb: [f64; 4],
     /// The factored system and the constant part of its right-hand side per roller.
     ldlt: Ldlt4,
     r0: [f64; 4],
@@ -214,15 +201,8 @@ struct Maps {
     /// Rigid rollers held on both faces with friction: `-mu |z_j| G[:, j]` enters the outputs.
     abs: [bool; 4],
     any_abs: bool,
-    /// Whether `oc`, `ot` are built.
-    outputs: bool,
-    /// `y(z, c) = ot[0] + c0 ot[1] + c1 ot[2] + sum_j z_j oc[j]` (+ friction of `abs` rollers);
-    /// rows w1..w4 reactions, actuator 1, 2.
-    ot: [[f64; 6]; 3],
-    oc: [[f64; 6]; 4],
-    /// Whether `yt` is built.
-    folded: bool,
-    /// `y(c)` folded into one affine map, for the run bounds.
+    /// `y(c) = yt[0] + c0 yt[1] + c1 yt[2] + c2 yt[3]` (+ friction of `abs` rollers): the
+    /// outputs (rows w1..w4 reactions, actuator 1, 2) through the `z` map, N.
     yt: [[f64; 6]; 4],
 }
 
@@ -314,8 +294,6 @@ impl Panel {
         let mut r0 = [0.0; 4];
         let mut held = [false; 4];
         let mut pos = [0.0; 4];
-        let mut wlo = [f64::NEG_INFINITY; 4];
-        let mut whi = [f64::INFINITY; 4];
         let mut alpha = [1.0; 4];
         let mut beta = [0.0; 4];
         let mut gamma = [0.0; 4];
@@ -332,18 +310,13 @@ impl Panel {
                 for i in 0..4 {
                     held[i] = st[i] != FREE;
                     match st[i] {
-                        FREE => {
-                            wlo[i] = p.lo[i] - self.tol_w;
-                            whi[i] = p.hi[i] + self.tol_w;
-                        }
+                        FREE => {}
                         LOWER => {
                             pos[i] = p.lo[i];
-                            wlo[i] = -self.tol_f;
                             fp[i] = -mu;
                         }
                         UPPER => {
                             pos[i] = p.hi[i];
-                            whi[i] = self.tol_f;
                             fp[i] = mu;
                         }
                         _ => {
@@ -379,8 +352,6 @@ impl Panel {
         };
         // Field by field: the maps themselves are left as they are (not built).
         maps.st = st;
-        maps.wlo = wlo;
-        maps.whi = whi;
         maps.ldlt = l;
         maps.r0 = r0;
         maps.held = held;
@@ -395,8 +366,6 @@ impl Panel {
         maps.abs = abs;
         maps.any_abs = abs.iter().any(|a| *a);
         maps.full = false;
-        maps.outputs = false;
-        maps.folded = false;
         true
     }
 
@@ -430,7 +399,6 @@ impl Panel {
     /// coefficients.
     #[inline(always)]
     fn commit_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64, l: Ldlt4, r0: [f64; 4]) {
-        let p = &self.problem;
         for i in 0..4 {
             // 1.0 where the roller presses the face.
             let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
@@ -441,21 +409,10 @@ impl Panel {
             maps.fp[i] = -self.mu * (k * (uf - lf));
             maps.fq[i] = -self.mu * (lf * self.klo[i] - uf * self.khi[i]);
         }
-        for i in 0..4 {
-            let (l, u) = (st[i] & LOWER != 0, st[i] & UPPER != 0);
-            // Free of a face: that face bounds the window; pressing it: the window lies
-            // beyond it.
-            let lo_u = if u { p.hi[i] } else { f64::NEG_INFINITY };
-            let hi_u = if u { f64::INFINITY } else { p.hi[i] };
-            maps.wlo[i] = max2(if l { f64::NEG_INFINITY } else { p.lo[i] }, lo_u);
-            maps.whi[i] = min2(if l { p.lo[i] } else { f64::INFINITY }, hi_u);
-        }
         maps.st = st;
         maps.ldlt = l;
         maps.r0 = r0;
         maps.full = false;
-        maps.outputs = false;
-        maps.folded = false;
     }
 
     /// `r0 - (c0 b0 + c1 b1 + c2 b2)`: a state's right-hand side at coefficients `c`, N.
@@ -536,10 +493,79 @@ impl Panel {
         sum.is_finite()
     }
 
-    /// The outputs (w1..w4 reactions, actuator 1, 2; N) of the state in `maps` at unknowns `z`
-    /// and coefficients `c`, from its per-roller coefficients.
+    /// Prepare the state in `maps`, whose `z` map is built, for the scan along the stroke: its
+    /// window and its output map folded through the `z` map: per roller `j`, position
+    /// `alpha z_j + beta`, reaction `gamma z_j + delta`, friction load `fp z_j + fq`; the
+    /// actuators see the positions through `S_aw` and the loads directly, and every friction
+    /// load through `G`.
     #[inline(always)]
-    fn y(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
+    fn prepare_scan(&self, maps: &mut Maps) {
+        let p = &self.problem;
+        let st = maps.st;
+        let (ninf, inf) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..4 {
+            let (lo, hi) = (p.lo[i], p.hi[i]);
+            (maps.wa[i], maps.wb[i]) = match p.law {
+                // The rigid update leaves a state where `z` crosses a threshold.
+                ContactLaw::Rigid => match st[i] {
+                    FREE => (lo - self.tol_w, hi + self.tol_w),
+                    LOWER => (-self.tol_f, inf),
+                    UPPER => (ninf, self.tol_f),
+                    _ => (ninf, inf),
+                },
+                // The linear law's state is which faces `z` is beyond: `z < lo` (pressing the
+                // lower face) and `z > hi` (the upper), each as set in the state.
+                _ => {
+                    let (a, b) = if st[i] & LOWER != 0 {
+                        (ninf, lo.next_down())
+                    } else {
+                        (lo, inf)
+                    };
+                    let (c, d) = if st[i] & UPPER != 0 {
+                        (hi.next_up(), inf)
+                    } else {
+                        (ninf, hi)
+                    };
+                    (max2(a, c), min2(b, d))
+                }
+            };
+        }
+        // Per coefficient (1, c0, c1, c2): reactions, positions and friction loads per roller
+        // (an `abs` roller has fp = fq = 0: its friction is added per step), then the
+        // actuators through `S_aw` and every friction load through `G`.
+        let mut yt = [[0.0; 6]; 4];
+        for (c, row) in yt.iter_mut().enumerate() {
+            let zc = &maps.zt[c];
+            let e = if c == 0 { 1.0 } else { 0.0 };
+            let w: [f64; 4] = std::array::from_fn(|j| maps.alpha[j] * zc[j] + e * maps.beta[j]);
+            for j in 0..4 {
+                row[j] = maps.gamma[j] * zc[j] + e * maps.delta[j];
+            }
+            for a in 0..N_ACTUATORS {
+                let r = &self.s[4 + a];
+                row[4 + a] = (r[0] * w[0] + r[1] * w[1]) + (r[2] * w[2] + r[3] * w[3]);
+            }
+            if self.mu > 0.0 {
+                let f: [f64; 4] = std::array::from_fn(|j| maps.fp[j] * zc[j] + e * maps.fq[j]);
+                for j in 0..4 {
+                    for r in 0..6 {
+                        row[r] += f[j] * self.gt[j][r];
+                    }
+                }
+            }
+        }
+        for a in 0..N_ACTUATORS {
+            yt[1][4 + a] += self.sa_s[a];
+            yt[2][4 + a] += self.ga_q[a];
+        }
+        maps.yt = yt;
+    }
+
+    /// The outputs (w1..w4 reactions, actuator 1, 2; N) of the state in `maps` at unknowns `z`
+    /// and coefficients `c`, from its per-roller coefficients (for a step taken by a direct
+    /// solve; the scan uses the folded map).
+    #[inline(always)]
+    fn y_direct(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
         let mut y = [0.0; 6];
         for j in 0..4 {
             y[j] = maps.gamma[j] * z[j] + maps.delta[j];
@@ -565,48 +591,43 @@ impl Panel {
         y
     }
 
-    /// Build the output map of the state in `maps` (for the run bounds; the same affine map as
-    /// [`Panel::y`]).
+    /// The outputs of the state in `maps` (prepared for the scan) at coefficients `c`, whose
+    /// unknowns from its `z` map are `z`: its folded output map.
     #[inline(always)]
-    fn outputs(&self, maps: &mut Maps) {
-        let mut ot = [[0.0; 6]; 3];
-        let mut oc = [[0.0; 6]; 4];
-        for j in 0..4 {
-            oc[j][j] = maps.gamma[j];
-            ot[0][j] += maps.delta[j];
-            for a in 0..N_ACTUATORS {
-                oc[j][4 + a] = self.s[4 + a][j] * maps.alpha[j];
-                ot[0][4 + a] += self.s[4 + a][j] * maps.beta[j];
+    fn y_mapped(&self, maps: &Maps, c: [f64; 3], z: &[f64; 4]) -> [f64; 6] {
+        let t = &maps.yt;
+        let mut y = t[0];
+        for j in 0..3 {
+            for r in 0..6 {
+                y[r] += c[j] * t[j + 1][r];
             }
-            if self.mu > 0.0 && !maps.abs[j] {
-                for r in 0..6 {
-                    oc[j][r] += maps.fp[j] * self.gt[j][r];
-                    ot[0][r] += maps.fq[j] * self.gt[j][r];
+        }
+        if maps.any_abs {
+            for j in 0..4 {
+                if maps.abs[j] {
+                    let f = -self.mu * z[j].abs();
+                    for r in 0..6 {
+                        y[r] += f * self.gt[j][r];
+                    }
                 }
             }
         }
-        for a in 0..N_ACTUATORS {
-            ot[1][4 + a] = self.sa_s[a];
-            ot[2][4 + a] = self.ga_q[a];
-        }
-        maps.ot = ot;
-        maps.oc = oc;
-        maps.outputs = true;
+        y
     }
 
-    /// Settle a step with load coefficients `c`: update the contact state from the one in `maps`
-    /// until it holds (the reference's active-set iteration), count the updates, and return the
-    /// state's unknowns; `None` if a state cannot be factored or the iteration does not settle.
-    /// A state is tried with one direct solve; its unknowns come from direct solves until its
-    /// maps are built (see [`Panel::try_run`]), from its `z` map after.
+    /// Settle a step with load coefficients `c`: update the contact state from the one in `maps`,
+    /// whose unknowns there are `z`, until it holds (the reference's active-set iteration),
+    /// count the updates, and return the state's unknowns; `None` if a state cannot be factored
+    /// or the iteration does not settle. Each candidate is tried with one direct solve.
     #[inline(always)]
-    fn settle(&self, maps: &mut Maps, c: [f64; 3], updates: &mut u32) -> Option<[f64; 4]> {
+    fn settle(
+        &self,
+        maps: &mut Maps,
+        c: [f64; 3],
+        mut z: [f64; 4],
+        updates: &mut u32,
+    ) -> Option<[f64; 4]> {
         let mut it = 0;
-        let mut z = if maps.full {
-            maps.z(c)
-        } else {
-            self.direct(maps, c)
-        };
         if let ContactLaw::Linear {
             stiffness_n_per_m: k,
         } = self.problem.law
@@ -648,28 +669,6 @@ impl Panel {
         *updates += it;
         Some(z)
     }
-
-    /// A run try to step `end` at coefficients `c` (both walks make the same tries, at the same
-    /// steps): whether the state of `maps` holds there by its maps, and its unknowns there. A
-    /// state without maps yet is checked with a direct solve first, and its maps are built only
-    /// if that says it holds (most states that start to hold leave again before the stretch
-    /// ends); from then on its unknowns come from its maps. `None` if the maps are not finite.
-    #[inline(always)]
-    fn try_run(&self, maps: &mut Maps, c: [f64; 3]) -> Option<(bool, [f64; 4])> {
-        let st = maps.st;
-        let holds = |z: &[f64; 4]| self.next_state(&st, z) == st;
-        if !maps.full {
-            let z = self.direct(maps, c);
-            if !holds(&z) {
-                return Some((false, z));
-            }
-            if !self.full(maps) {
-                return None;
-            }
-        }
-        let z = maps.z(c);
-        Some((holds(&z), z))
-    }
 }
 
 impl Maps {
@@ -700,21 +699,27 @@ impl Maps {
         std::array::from_fn(|i| if self.held[i] { self.pos[i] } else { z[i] })
     }
 
-    /// Fold the output map into `yt` (for [`run_holds`]; the output map must be built).
+    /// Whether the state holds at unknowns `z` (its window must be prepared).
     #[inline(always)]
-    fn fold(&mut self) {
-        let mut yt = [self.ot[0], self.ot[1], self.ot[2], [0.0; 6]];
-        for (c, row) in yt.iter_mut().enumerate() {
-            for j in 0..4 {
-                let zc = self.zt[c][j];
-                for r in 0..6 {
-                    row[r] += zc * self.oc[j][r];
-                }
-            }
+    fn holds(&self, z: &[f64; 4]) -> bool {
+        let mut ok = true;
+        for i in 0..4 {
+            ok &= (self.wa[i] <= z[i]) & (z[i] <= self.wb[i]);
         }
-        self.yt = yt;
-        self.folded = true;
+        ok
     }
+}
+
+/// `min(a, b)` for non-NaN values (one instruction, unlike `f64::min` with its NaN rule).
+#[inline(always)]
+fn min2(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// `max(a, b)` for non-NaN values; with a NaN `b`, `a`.
+#[inline(always)]
+fn max2(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
 }
 
 /// The stiffness of the linear law, N/m (0 for the others).
@@ -724,87 +729,6 @@ fn linear_k(law: ContactLaw) -> f64 {
         ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
         _ => 0.0,
     }
-}
-
-/// `min(a, b)` for finite values (one instruction, unlike `f64::min` with its NaN rule).
-#[inline(always)]
-fn min2(a: f64, b: f64) -> f64 {
-    if a < b { a } else { b }
-}
-
-/// `max(a, b)` for finite values.
-#[inline(always)]
-fn max2(a: f64, b: f64) -> f64 {
-    if a > b { a } else { b }
-}
-
-/// One end of a run of steps: its index, coefficients, unknowns and outputs.
-#[derive(Debug, Clone, Copy, Default)]
-struct End {
-    k: usize,
-    c: [f64; 3],
-    z: [f64; 4],
-    y: [f64; 6],
-    /// Whether `z` and `y` are the maps' values (not a direct solve's).
-    mapped: bool,
-    /// Whether `y` is evaluated and recorded in the summary.
-    recorded: bool,
-}
-
-/// Bounds over the inner steps of a run, strictly between ends `l` and `r` (`n` steps apart, in
-/// one monotone stretch with second-difference bounds `curv`), of the rows of the affine map
-/// `t[0] + c0 t[1] + c1 t[2] + c2 t[3]` whose values at the ends are `vl`, `vr`: the intersection
-/// of two bounds, each valid on its own. (1) Every term `t[j+1] c_j` is monotone over the
-/// stretch, so it lies between its values at the first and last inner steps `cp`, `cq`. (2) The
-/// deviation of each coefficient from its chord between the ends is at most
-/// `curv_j u (n - u) / 2` at `u` steps from `l` (discrete maximum principle), so a row lies
-/// within `e u (n - u)` of its chord `vl + (vr - vl) u / n`, `e = sum_j |t[j+1]| curv_j / 2`;
-/// the extremes of that envelope over `1 <= u <= n - 1` are at its vertices or ends. Returns
-/// (lower, upper, magnitude of the terms at coefficients up to `cmax`).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn run_bounds<const R: usize>(
-    t: &[[f64; R]; 4],
-    vl: &[f64; R],
-    vr: &[f64; R],
-    cp: [f64; 3],
-    cq: [f64; 3],
-    cmax: [f64; 3],
-    curv: [f64; 3],
-    n: f64,
-) -> ([f64; R], [f64; R], [f64; R]) {
-    let mut lo = t[0];
-    let mut hi = t[0];
-    let mut mag = [0.0; R];
-    let mut e = [0.0; R];
-    for r in 0..R {
-        mag[r] = t[0][r].abs();
-    }
-    for j in 0..3 {
-        for r in 0..R {
-            let a = t[j + 1][r] * cp[j];
-            let b = t[j + 1][r] * cq[j];
-            lo[r] += min2(a, b);
-            hi[r] += max2(a, b);
-            let ta = t[j + 1][r].abs();
-            mag[r] += ta * cmax[j];
-            e[r] += ta * curv[j];
-        }
-    }
-    let inv_n = 1.0 / n;
-    let (u_lo, u_hi) = (1.0, n - 1.0);
-    for r in 0..R {
-        let sigma = (vr[r] - vl[r]) * inv_n;
-        let half = 0.5 * e[r] + f64::MIN_POSITIVE;
-        let shift = sigma / (2.0 * half);
-        let uu = min2(max2(0.5 * n + shift, u_lo), u_hi);
-        let ud = min2(max2(0.5 * n - shift, u_lo), u_hi);
-        let up = vl[r] + sigma * uu + half * uu * (n - uu);
-        let dn = vl[r] + sigma * ud - half * ud * (n - ud);
-        lo[r] = max2(lo[r], dn);
-        hi[r] = min2(hi[r], up);
-    }
-    (lo, hi, mag)
 }
 
 #[inline(always)]
@@ -821,9 +745,8 @@ fn empty_summary() -> SolveSummary {
     }
 }
 
-/// Fold one step's outputs (w1..w4 reactions, actuator 1, 2) into the summary. Steps may come
-/// in any order: the peak goes to the first (step, actuator) that attains it, as in the
-/// reference's sequential pass.
+/// Fold one step's outputs (w1..w4 reactions, actuator 1, 2) into the summary. Steps come in
+/// order: the peak goes to the first (step, actuator) that attains it, as in the reference.
 #[inline(always)]
 fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
     for a in 0..N_ACTUATORS {
@@ -831,9 +754,7 @@ fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
         if m > sum.per_actuator_max_n[a] {
             sum.per_actuator_max_n[a] = m;
         }
-        if m > sum.max_actuator_force_n
-            || (m == sum.max_actuator_force_n && (step, a) < (sum.max_step, sum.max_actuator))
-        {
+        if m > sum.max_actuator_force_n {
             sum.max_actuator_force_n = m;
             sum.max_actuator = a;
             sum.max_step = step;
@@ -850,315 +771,102 @@ fn coefficients(l: &StepLoad) -> [f64; 3] {
     [l.stroke_m, l.aero_along_n, l.aero_normal_n]
 }
 
-/// Walk the stroke with rigid or linear contact, step by step; `observe` sees every step.
+/// Walk the stroke with rigid or linear contact; `observe` sees every step (the summary-only
+/// call passes a no-op, which compiles away). Where the contact state may change (the first
+/// step, and the first step the current state does not hold at), the reference's active-set
+/// iteration settles the state that holds. A state that holds at the next step too gets its
+/// maps, and the steps from there are scanned with them ([`scan`]); one that does not (many
+/// states hold for a single step) is recorded from its direct solve.
 #[inline(always)]
 pub(crate) fn walk_linear(
     panel: &Panel,
     steps: &[StepLoad],
-    stretches: &Stretches,
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
     let n = steps.len();
-    let ends = &stretches.ends;
-    let runs = n > 0 && ends.last() == Some(&(n - 1));
     let mut sum = empty_summary();
     let mut maps = Maps::new();
-    if !panel.factor(&mut maps, panel.cold()) {
+    if n == 0 || !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
-    // The run tries of `walk_linear_summary`, at the same steps (they decide which states get
-    // their maps, and so where the unknowns come from).
-    let (mut seg, mut tried) = (0, false);
-    for (k, load) in steps.iter().enumerate() {
-        let c = coefficients(load);
-        let st = maps.st;
-        let mut z = panel.settle(&mut maps, c, &mut sum.contact_iterations)?;
-        tried &= maps.st == st;
-        // The run try due at this step comes before its outputs: if the run holds, the step's
-        // unknowns are the maps' values (as in the summary walk).
-        if runs && k + 1 < n {
-            while ends[seg] <= k {
-                seg += 1;
-                tried = false;
-            }
-            let end = ends[seg];
-            if !tried && end >= k + 2 {
-                tried = true;
-                if panel.try_run(&mut maps, coefficients(&steps[end]))?.0 {
-                    z = maps.z(c);
-                }
-            }
-        }
-        let y = panel.y(&maps, c, &z);
-        record(&mut sum, k, load.stroke_m, &y);
-        observe(&StepResult {
-            step: k,
-            stroke_m: load.stroke_m,
-            deflection_rad: load.deflection_rad,
-            actuator_n: [y[4], y[5]],
-            roller_normal_n: [y[0], y[1], y[2], y[3]],
-            roller_position_m: maps.positions(&z),
-        });
-    }
-    Some(sum)
-}
-
-/// The summary of [`walk_linear`], bit-identical, skipping runs of steps over the monotone
-/// `stretches` (see the module documentation).
-#[inline(always)]
-pub(crate) fn walk_linear_summary(
-    panel: &Panel,
-    steps: &[StepLoad],
-    stretches: &Stretches,
-) -> Option<SolveSummary> {
-    let n = steps.len();
-    let ends = &stretches.ends;
-    if n == 0 || ends.last() != Some(&(n - 1)) {
-        return walk_linear(panel, steps, stretches, &mut |_| {});
-    }
-    let mut sum = empty_summary();
-    let mut maps = Maps::new();
-    if !panel.factor(&mut maps, panel.cold()) {
-        return None;
-    }
-    // Settle step k (the step-by-step walk's step); it is recorded once the run try due there
-    // (if any) is made, so that a state whose run holds gives the step its maps' values (the
-    // run bounds need them at the ends) without evaluating its outputs twice.
-    // (A function rather than a closure: closures are not inlined reliably.)
-    #[inline(always)]
-    fn settle_at(
-        panel: &Panel,
-        steps: &[StepLoad],
-        k: usize,
-        maps: &mut Maps,
-        sum: &mut SolveSummary,
-    ) -> Option<End> {
+    let mut k = 0;
+    let mut z = panel.direct(&maps, coefficients(&steps[0]));
+    while k < n {
         let c = coefficients(&steps[k]);
-        let z = panel.settle(maps, c, &mut sum.contact_iterations)?;
-        Some(End {
-            k,
-            c,
-            z,
-            y: [0.0; 6],
-            mapped: maps.full,
-            recorded: false,
-        })
-    }
-    let step =
-        |k: usize, maps: &mut Maps, sum: &mut SolveSummary| settle_at(panel, steps, k, maps, sum);
-    #[inline(always)]
-    fn finish_at(
-        panel: &Panel,
-        steps: &[StepLoad],
-        a: &mut End,
-        maps: &Maps,
-        sum: &mut SolveSummary,
-    ) {
-        if !a.recorded {
-            a.y = panel.y(maps, a.c, &a.z);
-            record(sum, a.k, steps[a.k].stroke_m, &a.y);
-            a.recorded = true;
-        }
-    }
-    let finish =
-        |a: &mut End, maps: &Maps, sum: &mut SolveSummary| finish_at(panel, steps, a, maps, sum);
-    let mut a = step(0, &mut maps, &mut sum)?;
-    // `a` is the last settled step; `tried` whether the current state's run to the end of the
-    // stretch was tried.
-    let (mut seg, mut tried) = (0, false);
-    while a.k + 1 < n {
-        while ends[seg] <= a.k {
-            seg += 1;
-            tried = false;
-        }
-        let end = ends[seg];
-        if !tried && end >= a.k + 2 {
-            tried = true;
-            let c = coefficients(&steps[end]);
-            let (holds, z) = panel.try_run(&mut maps, c)?;
-            if holds {
-                if !a.mapped {
-                    // Not recorded yet: a state that starts to hold at `a` is recorded with its
-                    // maps' values from here on (as the step-by-step walk does).
-                    a.z = maps.z(a.c);
-                    a.mapped = true;
+        z = panel.settle(&mut maps, c, z, &mut sum.contact_iterations)?;
+        if !maps.full {
+            // Try the next step with a direct solve before building the state's maps.
+            let next = (k + 1 < n).then(|| panel.direct(&maps, coefficients(&steps[k + 1])));
+            if let Some(z1) = next
+                && panel.next_state(&maps.st, &z1) == maps.st
+            {
+                if !panel.full(&mut maps) {
+                    return None;
                 }
-                finish(&mut a, &maps, &mut sum);
-                let y = panel.y(&maps, c, &z);
-                let before = sum;
-                record(&mut sum, end, steps[end].stroke_m, &y);
-                let b = End {
-                    k: end,
-                    c,
-                    z,
-                    y,
-                    mapped: true,
-                    recorded: true,
-                };
-                if inner_steps(
-                    panel,
-                    &mut maps,
-                    steps,
-                    stretches.curvature[seg],
-                    a,
-                    b,
-                    &mut sum,
-                ) {
-                    a = b;
-                    continue;
-                }
-                // The state leaves the run somewhere inside: forget the run, go step by step.
-                sum = before;
-            }
-        }
-        finish(&mut a, &maps, &mut sum);
-        let st = maps.st;
-        a = step(a.k + 1, &mut maps, &mut sum)?;
-        tried &= maps.st == st;
-    }
-    finish(&mut a, &maps, &mut sum);
-    Some(sum)
-}
-
-/// Record the steps strictly between ends `l` and `r` of a run in the state of `maps` (both
-/// ends are recorded): bisect the run until the bounds of each part show that the state holds
-/// inside it and no output can reach the maxima found so far. False if the state does not hold
-/// at a step inside. Depth first, left part first, without recursion: the pending right ends
-/// are kept as step indices and evaluated again (the same values) when they become current.
-#[inline(always)]
-fn inner_steps(
-    panel: &Panel,
-    maps: &mut Maps,
-    steps: &[StepLoad],
-    curv: [f64; 3],
-    l: End,
-    r: End,
-    sum: &mut SolveSummary,
-) -> bool {
-    let visit = |k: usize, maps: &Maps, sum: &mut SolveSummary| -> Option<End> {
-        let c = coefficients(&steps[k]);
-        let z = maps.z(c);
-        if panel.next_state(&maps.st, &z) != maps.st {
-            return None;
-        }
-        let y = panel.y(maps, c, &z);
-        record(sum, k, steps[k].stroke_m, &y);
-        Some(End {
-            k,
-            c,
-            z,
-            y,
-            mapped: true,
-            recorded: true,
-        })
-    };
-    // Every split halves a part: 64 levels cover any run length.
-    let mut pending = [0usize; 64];
-    let mut top = 0;
-    let (mut l, mut cur) = (l, r);
-    loop {
-        let n = cur.k - l.k;
-        let done = if n < 2 {
-            true
-        } else if n == 2 || maps.any_abs {
-            if !(l.k + 1..cur.k).all(|k| visit(k, maps, sum).is_some()) {
-                return false;
-            }
-            true
-        } else if run_holds(panel, maps, steps, curv, &l, &cur, sum) {
-            true
-        } else {
-            let Some(m) = visit(l.k + n / 2, maps, sum) else {
-                return false;
-            };
-            pending[top] = cur.k;
-            top += 1;
-            cur = m;
-            false
-        };
-        if done {
-            if top == 0 {
-                return true;
-            }
-            top -= 1;
-            l = cur;
-            cur = if pending[top] == r.k {
-                r
+                panel.prepare_scan(&mut maps);
             } else {
-                // Visited before, when it was a midpoint: it holds, with the same values.
-                let Some(e) = visit(pending[top], maps, sum) else {
-                    return false;
-                };
-                e
-            };
+                let y = panel.y_direct(&maps, c, &z);
+                record(&mut sum, k, steps[k].stroke_m, &y);
+                observe(&step_result(&steps[k], k, &y, maps.positions(&z)));
+                k += 1;
+                if let Some(z1) = next {
+                    z = z1;
+                }
+                continue;
+            }
         }
+        k = scan(panel, &maps, steps, k, &mut sum, observe);
+        if k < n {
+            z = maps.z(coefficients(&steps[k]));
+        }
+    }
+    Some(sum)
+}
+
+/// The result of step `k` with outputs `y` and roller positions `w`.
+#[inline(always)]
+fn step_result(load: &StepLoad, k: usize, y: &[f64; 6], w: [f64; 4]) -> StepResult {
+    StepResult {
+        step: k,
+        stroke_m: load.stroke_m,
+        deflection_rad: load.deflection_rad,
+        actuator_n: [y[4], y[5]],
+        roller_normal_n: [y[0], y[1], y[2], y[3]],
+        roller_position_m: w,
     }
 }
 
-/// Whether, at every step strictly between ends `l` and `r`, the state of `maps` certainly
-/// holds and no output can reach the maxima in `sum` (bounds of [`run_bounds`] with a rounding
-/// margin).
+/// Record the steps from `k0` on in the state of `maps` (its maps built and prepared) while it
+/// holds; step `k0` is settled in this state and recorded whatever its window says. Returns the
+/// first step the state does not hold at (`n` if none). The unknowns at a step are
+/// [`Maps::z`]'s, so the step the scan stops at is settled from the same values.
 #[inline(always)]
-fn run_holds(
+fn scan(
     panel: &Panel,
-    maps: &mut Maps,
+    maps: &Maps,
     steps: &[StepLoad],
-    curv: [f64; 3],
-    l: &End,
-    r: &End,
-    sum: &SolveSummary,
-) -> bool {
-    let n = (r.k - l.k) as f64;
-    let cp = coefficients(&steps[l.k + 1]);
-    let cq = coefficients(&steps[r.k - 1]);
-    let mut cmax = [0.0; 3];
-    for j in 0..3 {
-        cmax[j] = max2(l.c[j].abs(), r.c[j].abs());
-    }
-    let (zl, zh, zmag) = run_bounds(&maps.zt, &l.z, &r.z, cp, cq, cmax, curv, n);
-    // The maps and coefficients are finite; finite magnitudes rule out an overflow that the
-    // comparisons below (and `min2`, `max2`) would not see.
-    let mut ok = (zmag[0] + zmag[1] + zmag[2] + zmag[3]).is_finite();
-    for i in 0..4 {
-        let m = BOUND_MARGIN * zmag[i];
-        ok &= zl[i] - m > maps.wlo[i] && zh[i] + m < maps.whi[i];
-    }
-    if !ok {
-        return false;
-    }
-    if !maps.outputs {
-        panel.outputs(maps);
-    }
-    if !maps.folded {
-        maps.fold();
-    }
-    let (yl, yh, ymag) = run_bounds(&maps.yt, &l.y, &r.y, cp, cq, cmax, curv, n);
-    // The pointwise outputs go through z: their rounding is bounded by the magnitudes of the
-    // terms of z and of the output map.
-    let mut m = ymag;
-    for row in 0..6 {
-        m[row] += maps.ot[0][row].abs()
-            + cmax[0] * maps.ot[1][row].abs()
-            + cmax[1] * maps.ot[2][row].abs();
-    }
-    for j in 0..4 {
-        for row in 0..6 {
-            m[row] += maps.oc[j][row].abs() * zmag[j];
+    k0: usize,
+    sum: &mut SolveSummary,
+    observe: &mut impl FnMut(&StepResult),
+) -> usize {
+    let n = steps.len();
+    let mut k = k0;
+    let mut c = coefficients(&steps[k]);
+    let mut z = maps.z(c);
+    loop {
+        let y = panel.y_mapped(maps, c, &z);
+        record(sum, k, steps[k].stroke_m, &y);
+        observe(&step_result(&steps[k], k, &y, maps.positions(&z)));
+        k += 1;
+        if k == n {
+            return k;
+        }
+        c = coefficients(&steps[k]);
+        z = maps.z(c);
+        if !maps.holds(&z) {
+            return k;
         }
     }
-    let cur = [
-        sum.per_roller_max_n[0],
-        sum.per_roller_max_n[1],
-        sum.per_roller_max_n[2],
-        sum.per_roller_max_n[3],
-        sum.per_actuator_max_n[0],
-        sum.per_actuator_max_n[1],
-    ];
-    let mut below = m.iter().sum::<f64>().is_finite();
-    for row in 0..6 {
-        below &= max2(yl[row].abs(), yh[row].abs()) + BOUND_MARGIN * m[row] < cur[row];
-    }
-    below
 }
 
 /// A power contact law with a fast form for the Hertz exponent 1.5.
