@@ -1,7 +1,8 @@
 //! Per-sample cost of the panel force solver on the shipped flap (21 stroke steps, 0.27 mm
 //! clearance, aero load, friction; linear, rigid and Hertz contact), as the Monte Carlo calls it.
 //!
-//! `cargo bench --bench solver` runs the criterion measurements. For load-independent figures
+//! `cargo bench --bench solver` runs the criterion measurements: the fixed sample under each
+//! law, and the linear law over the Monte Carlo-like cloud below. For load-independent figures
 //! (the machine's cores are shared), the same binary has a counting mode for callgrind:
 //! `FLAPSTACK_SOLVES=10000 valgrind --tool=callgrind target/release/deps/solver-<hash>` solves
 //! that many samples per contact law and exits (`FLAPSTACK_LAW=linear|rigid|hertz` picks one
@@ -50,6 +51,16 @@ fn bench(c: &mut Criterion) {
     let rigid = with_law(&mech, ContactLaw::Rigid);
     g.bench_function("fowler_flap_21_steps_clearance_rigid", |b| {
         b.iter(|| black_box(rigid.solve(black_box(&x))))
+    });
+    // The same solver over a Monte Carlo-like cloud (cycled), for the cost averaged over the
+    // contact-state changes a population of samples makes.
+    let samples = cloud(&x, 4096);
+    let mut next = 0;
+    g.bench_function("fowler_flap_21_steps_clearance_linear_cloud", |b| {
+        b.iter(|| {
+            next = (next + 1) % samples.len();
+            black_box(solver.solve(black_box(&samples[next])))
+        })
     });
     let hertz = with_law(&mech, HERTZ);
     g.bench_function("fowler_flap_21_steps_clearance_hertz", |b| {
