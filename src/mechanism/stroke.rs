@@ -786,7 +786,10 @@ pub(crate) fn walk_linear(
     let n = steps.len();
     let mut sum = empty_summary();
     let mut maps = Maps::new();
-    if n == 0 || !panel.factor(&mut maps, panel.cold()) {
+    if n == 0 {
+        return Some(sum);
+    }
+    if !panel.factor(&mut maps, panel.cold()) {
         return None;
     }
     let mut k = 0;
