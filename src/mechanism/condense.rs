@@ -105,10 +105,11 @@ pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Co
     let y3: [f64; 6] =
         std::array::from_fn(|c| (u3[c] - (l30 * y0[c] + l31 * y1[c] + l32 * y2[c])) * i3);
     let sc = x.stiffness_scale;
+    // Whole rows (they vectorise; a triangle does not), then the lower triangle mirrored.
     let mut s = [[0.0; 6]; 6];
     for r in 0..6 {
         let (a0, a1, a2, a3) = (y0[r], y1[r], y2[r], y3[r]);
-        for c in 0..=r {
+        for c in 0..6 {
             let yy = a0 * y0[c] + a1 * y1[c] + a2 * y2[c] + a3 * y3[c];
             s[r][c] = (kp[r][c] - yy) * sc;
         }
