@@ -251,16 +251,17 @@ impl Panel {
         }
     }
 
-    /// The state each roller starts the stroke in (the reference's cold start).
+    /// The state each roller starts the stroke in: the reference's cold start, except that a
+    /// roller with interference under the linear law starts pressing both faces, where the
+    /// reference's first update takes it (at zero load it sits at its slot's middle, inside
+    /// both faces).
     #[inline(always)]
     fn cold(&self) -> [u8; 4] {
         let p = &self.problem;
-        std::array::from_fn(|i| {
-            if p.hi[i] <= p.lo[i] && matches!(p.law, ContactLaw::Rigid) {
-                BOTH
-            } else {
-                FREE
-            }
+        std::array::from_fn(|i| match p.law {
+            ContactLaw::Rigid if p.hi[i] <= p.lo[i] => BOTH,
+            ContactLaw::Linear { .. } if p.hi[i] < p.lo[i] => BOTH,
+            _ => FREE,
         })
     }
 
