@@ -819,10 +819,7 @@ pub(crate) fn walk_linear(
                 continue;
             }
         }
-        k = scan(panel, &maps, steps, k, &mut sum, observe);
-        if k < n {
-            z = maps.z(coefficients(&steps[k]));
-        }
+        (k, z) = scan(panel, &maps, steps, k, &mut sum, observe);
     }
     Some(sum)
 }
@@ -842,8 +839,8 @@ fn step_result(load: &StepLoad, k: usize, y: &[f64; 6], w: [f64; 4]) -> StepResu
 
 /// Record the steps from `k0` on in the state of `maps` (its maps built and prepared) while it
 /// holds; step `k0` is settled in this state and recorded whatever its window says. Returns the
-/// first step the state does not hold at (`n` if none). The unknowns at a step are
-/// [`Maps::z`]'s, so the step the scan stops at is settled from the same values.
+/// first step the state does not hold at (`n` if none) with the unknowns there ([`Maps::z`]'s,
+/// so that step is settled from the same values).
 #[inline(always)]
 fn scan(
     panel: &Panel,
@@ -852,53 +849,25 @@ fn scan(
     k0: usize,
     sum: &mut SolveSummary,
     observe: &mut impl FnMut(&StepResult),
-) -> usize {
+) -> (usize, [f64; 4]) {
     let n = steps.len();
     let mut k = k0;
     let mut c = coefficients(&steps[k]);
     let mut z = maps.z(c);
-    // Running maxima of |reaction| per roller and |force| per actuator (`max2` passes over a
-    // NaN as `f64::max` does), folded into the summary at the end.
-    let mut racc = [0.0f64; 4];
-    let mut aacc = [0.0f64; N_ACTUATORS];
     loop {
         let y = panel.y_mapped(maps, c, &z);
-        for i in 0..4 {
-            racc[i] = max2(racc[i], y[i].abs());
-        }
-        let m = [y[4].abs(), y[5].abs()];
-        aacc = [max2(aacc[0], m[0]), max2(aacc[1], m[1])];
-        if max2(m[0], m[1]) > sum.max_actuator_force_n {
-            // The first (step, actuator) that attains the peak, in order.
-            for (a, v) in m.into_iter().enumerate() {
-                if v > sum.max_actuator_force_n {
-                    sum.max_actuator_force_n = v;
-                    sum.max_actuator = a;
-                    sum.max_step = k;
-                    sum.max_stroke_m = steps[k].stroke_m;
-                }
-            }
-        }
+        record(sum, k, steps[k].stroke_m, &y);
         observe(&step_result(&steps[k], k, &y, maps.positions(&z)));
         k += 1;
         if k == n {
-            break;
+            return (k, z);
         }
         c = coefficients(&steps[k]);
         z = maps.z(c);
         if !maps.holds(&z) {
-            break;
+            return (k, z);
         }
     }
-    for i in 0..4 {
-        sum.per_roller_max_n[i] = sum.per_roller_max_n[i].max(racc[i]);
-    }
-    for a in 0..N_ACTUATORS {
-        if aacc[a] > sum.per_actuator_max_n[a] {
-            sum.per_actuator_max_n[a] = aacc[a];
-        }
-    }
-    k
 }
 
 /// A power contact law with a fast form for the Hertz exponent 1.5.
