@@ -121,6 +121,12 @@ impl Dist {
         Dist::new(self.shape, half_width, self.sigma_level, self.mean_shift)
     }
 
+    /// Standard deviation of the untruncated normal, `half_width / sigma_level`, SI: what a
+    /// normal draw multiplies its standard variate by.
+    pub(crate) fn normal_scale(&self) -> f64 {
+        self.normal_scale
+    }
+
     /// Mean shift, SI.
     pub fn mean_shift(&self) -> f64 {
         self.mean_shift

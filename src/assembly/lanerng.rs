@@ -152,6 +152,160 @@ impl LaneRng {
     }
 }
 
+/// The four generators held in AVX2 registers for a run of draws (the draw loop of
+/// [`crate::assembly::Assembly::draw4`]): the same xoshiro256++ steps and the same ziggurat
+/// rectangle test as [`LaneRng::next4`] and [`LaneRng::normal4`], so the same bits, without the
+/// state's round trip through memory at every draw and with the rotations as shift pairs (AVX2
+/// has no 64-bit rotate, and LLVM split them into scalar code).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use std::arch::x86_64::*;
+
+    use super::{LANES, LaneRng, Ziggurat, layer, ziggurat};
+
+    /// The state words s0..s3 (lane l of word w is `s[w][l]` of the [`LaneRng`]).
+    pub(crate) struct Lanes {
+        s: [__m256i; 4],
+        z: &'static Ziggurat,
+    }
+
+    impl Lanes {
+        /// The state of `rng`, loaded.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(crate) fn load(rng: &LaneRng) -> Lanes {
+            // SAFETY: each word is [u64; 4], 32 bytes: an unaligned 256-bit load reads exactly it.
+            let word = |w: usize| unsafe { _mm256_loadu_si256(rng.s[w].as_ptr().cast()) };
+            Lanes {
+                s: [word(0), word(1), word(2), word(3)],
+                z: ziggurat(),
+            }
+        }
+
+        /// Writes the state back to `rng`.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(crate) fn store(&self, rng: &mut LaneRng) {
+            for (w, v) in rng.s.iter_mut().zip(self.s) {
+                // SAFETY: as in `load`, 32 bytes written into a [u64; 4].
+                unsafe { _mm256_storeu_si256(w.as_mut_ptr().cast(), v) };
+            }
+        }
+
+        /// The next output of every lane ([`LaneRng::next4`]).
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn next(&mut self) -> __m256i {
+            let [mut s0, mut s1, mut s2, mut s3] = self.s;
+            let sum = _mm256_add_epi64(s0, s3);
+            let rot = _mm256_or_si256(_mm256_slli_epi64::<23>(sum), _mm256_srli_epi64::<41>(sum));
+            let out = _mm256_add_epi64(rot, s0);
+            let t = _mm256_slli_epi64::<17>(s1);
+            s2 = _mm256_xor_si256(s2, s0);
+            s3 = _mm256_xor_si256(s3, s1);
+            s1 = _mm256_xor_si256(s1, s2);
+            s0 = _mm256_xor_si256(s0, s3);
+            s2 = _mm256_xor_si256(s2, t);
+            s3 = _mm256_or_si256(_mm256_slli_epi64::<45>(s3), _mm256_srli_epi64::<19>(s3));
+            self.s = [s0, s1, s2, s3];
+            out
+        }
+
+        /// A uniform in [0, 1) per lane ([`LaneRng::unit4`], the same bits): the top 53 bits
+        /// as an integer, converted exactly (AVX2 has no 64-bit integer conversion: the top 52
+        /// bits through the 2^52 exponent trick, doubled, plus the 53rd bit), times 2^-53.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(crate) fn unit(&mut self) -> __m256d {
+            let bits = self.next();
+            let two52 = _mm256_set1_pd(4_503_599_627_370_496.0);
+            let as_f64 = |w: __m256i| {
+                _mm256_sub_pd(
+                    _mm256_castsi256_pd(_mm256_or_si256(w, _mm256_castpd_si256(two52))),
+                    two52,
+                )
+            };
+            let hi = as_f64(_mm256_srli_epi64::<12>(bits));
+            let low = as_f64(_mm256_and_si256(
+                _mm256_srli_epi64::<11>(bits),
+                _mm256_set1_epi64x(1),
+            ));
+            let int = _mm256_add_pd(_mm256_add_pd(hi, hi), low);
+            _mm256_mul_pd(int, _mm256_set1_pd(1.0 / (1u64 << 53) as f64))
+        }
+
+        /// A standard normal per lane by the rectangle test of all four lanes at once
+        /// ([`LaneRng::normal4`] without its rejections): `Ok` with the variates when every
+        /// lane is accepted (about 95 % of draws), else `Err` with what
+        /// [`Lanes::finish_normal`] needs to finish the rejected lanes. No call, so a loop of
+        /// these keeps the state in registers.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(crate) fn try_normal(&mut self) -> Result<__m256d, Rejected> {
+            let bits = self.next();
+            let i = _mm256_and_si256(bits, _mm256_set1_epi64x(0xff));
+            let m = _mm256_or_si256(
+                _mm256_srli_epi64::<12>(bits),
+                _mm256_set1_epi64x(0x3ff0_0000_0000_0000),
+            );
+            let u = _mm256_sub_pd(
+                _mm256_mul_pd(_mm256_set1_pd(2.0), _mm256_castsi256_pd(m)),
+                _mm256_set1_pd(3.0),
+            );
+            let xs = self.z.x.as_ptr();
+            // SAFETY: every index is at most 255 (8 bits), and `x` has 257 entries, so both
+            // x[i] and x[i + 1] are in bounds.
+            let (xi, xi1) = unsafe {
+                (
+                    _mm256_i64gather_pd::<8>(xs, i),
+                    _mm256_i64gather_pd::<8>(xs.add(1), i),
+                )
+            };
+            let x = _mm256_mul_pd(u, xi);
+            let abs = _mm256_and_pd(x, _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX)));
+            let mask = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, xi1));
+            if mask == 0 {
+                Ok(x)
+            } else {
+                Err(Rejected { bits, x, mask })
+            }
+        }
+    }
+
+    /// A four-lane normal draw with rejected lanes: the draw's bits, its rectangle values and
+    /// the mask of the rejected lanes.
+    pub(crate) struct Rejected {
+        bits: __m256i,
+        x: __m256d,
+        mask: i32,
+    }
+
+    /// Finishes the rejected lanes of a [`Lanes::try_normal`] draw, one by one on their own
+    /// streams of `rng` (which must hold the state after that draw): the rest of
+    /// [`LaneRng::normal4`].
+    #[target_feature(enable = "avx2")]
+    #[cold]
+    #[inline(never)]
+    pub(crate) fn finish_normal(rng: &mut LaneRng, r: &Rejected) -> __m256d {
+        let z = ziggurat();
+        let mut b = [0u64; LANES];
+        let mut out = [0.0f64; LANES];
+        // SAFETY: 32-byte stores into [u64; 4] and [f64; 4].
+        unsafe {
+            _mm256_storeu_si256(b.as_mut_ptr().cast(), r.bits);
+            _mm256_storeu_pd(out.as_mut_ptr(), r.x);
+        }
+        for l in 0..LANES {
+            if r.mask & (1 << l) != 0 {
+                let (i, u) = layer(b[l]);
+                out[l] = rng.normal_slow(l, i, u, z);
+            }
+        }
+        // SAFETY: a 32-byte load from [f64; 4].
+        unsafe { _mm256_loadu_pd(out.as_ptr()) }
+    }
+}
+
 /// Layer index (low 8 bits) and uniform in [-1, 1) (top 52 bits) of one draw.
 #[inline(always)]
 fn layer(bits: u64) -> (usize, f64) {

@@ -18,9 +18,11 @@
 use nalgebra::Vector3;
 use rand::rngs::ChaCha8Rng;
 
-use super::distribution::Dist;
+use super::distribution::{Dist, Shape};
 use super::eval::Work;
 use super::lanerng::LaneRng;
+#[cfg(target_arch = "x86_64")]
+use super::lanerng::avx2::{Lanes, finish_normal};
 use super::lanes::{L, Pose64};
 use crate::geometry::Pose;
 
@@ -717,7 +719,67 @@ impl Assembly {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn draw4_avx2(&self, rng: &mut LaneRng, values: &mut [L<4>]) {
-        self.draw4_lanes(rng, values)
+        use std::arch::x86_64::{
+            _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
+        };
+        // The inner loop draws normal inputs (most of them) with the generators in registers;
+        // it stops at a rejected lane or another shape, which the outer loop finishes through
+        // `rng` as the portable loop does. Same draws in the same order, so the same bits.
+        let scaled = |d: &Dist, z| {
+            _mm256_add_pd(
+                _mm256_mul_pd(z, _mm256_set1_pd(d.normal_scale())),
+                _mm256_set1_pd(d.mean_shift()),
+            )
+        };
+        let store = |out: &mut [f64; 4], v| {
+            // SAFETY: a 32-byte store into [f64; 4].
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) }
+        };
+        let drawn = &self.derived.drawn;
+        let mut next = 0;
+        while next < drawn.len() {
+            let mut g = Lanes::load(rng);
+            let mut stop = None;
+            for (n, &k) in drawn.iter().enumerate().skip(next) {
+                let d = &self.inputs[k].dist;
+                let v = match d.shape() {
+                    Shape::Normal => match g.try_normal() {
+                        Ok(z) => scaled(d, z),
+                        Err(r) => {
+                            stop = Some((n, Some(r)));
+                            break;
+                        }
+                    },
+                    Shape::Uniform => {
+                        // h (2 u - 1) + shift, as `Dist::sample4`.
+                        let u = g.unit();
+                        let two_u = _mm256_mul_pd(_mm256_set1_pd(2.0), u);
+                        let centred = _mm256_sub_pd(two_u, _mm256_set1_pd(1.0));
+                        _mm256_add_pd(
+                            _mm256_mul_pd(_mm256_set1_pd(d.half_width()), centred),
+                            _mm256_set1_pd(d.mean_shift()),
+                        )
+                    }
+                    Shape::Triangular | Shape::TruncatedNormal => {
+                        stop = Some((n, None));
+                        break;
+                    }
+                };
+                store(&mut values[k].0, v);
+            }
+            g.store(rng);
+            let Some((n, rejected)) = stop else { break };
+            let k = drawn[n];
+            let d = &self.inputs[k].dist;
+            match rejected {
+                Some(r) => store(&mut values[k].0, scaled(d, finish_normal(rng, &r))),
+                None => values[k].0 = d.sample4(rng),
+            }
+            next = n + 1;
+        }
+        for &k in &self.derived.fixed {
+            values[k] = L::splat(self.inputs[k].dist.mean());
+        }
     }
 
     #[inline(always)]
@@ -795,5 +857,69 @@ impl Assembly {
     #[target_feature(enable = "avx2")]
     fn evaluate4_avx2(&self, work: &mut Work<4>) -> Result<(), EvalError> {
         self.eval_lanes(work)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The shipped flap with its drawn inputs cycled through all four shapes (normal, uniform,
+    /// triangular, truncated normal at 1.5 sigma, so its rejections are frequent).
+    fn flap_with_every_shape() -> Assembly {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+        let file = crate::input::load(&path).expect("shipped assembly");
+        let mut asm = file.assembly.expect("tolerance model");
+        let shapes = [
+            Shape::Normal,
+            Shape::Uniform,
+            Shape::Triangular,
+            Shape::TruncatedNormal,
+            Shape::Normal,
+        ];
+        for (i, input) in asm.inputs.iter_mut().enumerate() {
+            let d = input.dist;
+            let level = if shapes[i % 5] == Shape::TruncatedNormal {
+                1.5
+            } else {
+                3.0
+            };
+            input.dist =
+                Dist::new(shapes[i % 5], d.half_width(), level, d.mean_shift()).expect("valid");
+        }
+        asm
+    }
+
+    #[test]
+    fn avx2_draws_give_the_bits_of_the_portable_draws() {
+        // The dispatching draw (AVX2 on this machine) against the portable loop, from the same
+        // generator state: every value and the generators' final state bit for bit, over
+        // enough passes that the ziggurat's rejected lanes (about 5 % of normal draws), its
+        // tail and the truncated normal's redraws all occur many times.
+        for asm in [flap_with_every_shape(), {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assemblies/fowler_flap.toml");
+            crate::input::load(&path).unwrap().assembly.unwrap()
+        }] {
+            let mut fast = LaneRng::from_rng(&mut ChaCha8Rng::seed_from_u64(3));
+            let mut portable = fast.clone();
+            let mut s = asm.scratch();
+            let mut reference = asm.scratch().four.values;
+            for pass in 0..3000 {
+                asm.draw4(&mut fast, &mut s);
+                asm.draw4_lanes(&mut portable, &mut reference);
+                for (k, (a, b)) in s.four.values.iter().zip(&reference).enumerate() {
+                    assert_eq!(
+                        a.0.map(f64::to_bits),
+                        b.0.map(f64::to_bits),
+                        "pass {pass} input {k} ({:?})",
+                        asm.inputs[k].dist.shape()
+                    );
+                }
+            }
+            assert_eq!(format!("{fast:?}"), format!("{portable:?}"));
+        }
     }
 }
