@@ -4,11 +4,13 @@
 //! batches; each batch draws from its own stream ([`batch_rng`]), allocates the model's scratch
 //! once, and fills small per-batch [`Moments`] (split by event class) per output. The per-batch
 //! results come back tagged with their index and are merged on the calling thread in batch order
-//! into the current group; a finished group is appended to the [`Partial`]. The wave's quantile
-//! sketches are filled directly by the rayon workers (one sketch per rayon split, combined by
-//! exact integer addition), so no per-batch sketch is ever allocated. Memory: the per-batch
-//! results of one wave (plus the rows handed to the sink, when one is given), never anything
-//! proportional to the number of samples.
+//! into the current group; a finished group is appended to the [`Partial`]. The quantile
+//! sketches and limit counts are filled directly by the rayon workers, one set per worker for
+//! the whole run, and summed into the [`Partial`] at the end: exact integer addition, so the
+//! split of samples between workers changes no bit, and no sketch is allocated per batch or per
+//! wave. Memory: one sketch set per worker and the per-batch results of one wave (plus the rows
+//! handed to the sink, when one is given), never anything proportional to the number of
+//! samples.
 
 use rand::rngs::ChaCha8Rng;
 use rayon::prelude::*;
@@ -95,43 +97,67 @@ struct BatchStats {
     bad_event: Option<(u64, f64)>,
 }
 
-/// What the rayon workers of one wave fill: per-batch results and exact accumulators.
+/// What the rayon workers of one wave fill: per-batch results.
 struct Wave {
     batches: Vec<BatchStats>,
+}
+
+impl Wave {
+    fn new() -> Self {
+        Self {
+            batches: Vec::new(),
+        }
+    }
+
+    /// Appends `other` (the batches are sorted later).
+    fn append(mut self, mut other: Wave) -> Wave {
+        if self.batches.is_empty() {
+            return other;
+        }
+        self.batches.append(&mut other.batches);
+        self
+    }
+}
+
+/// The exact accumulators of one rayon worker, kept for the whole run: quantile sketches and
+/// limit counts per output. Their sums are integer additions, so which worker took which
+/// sample changes nothing; keeping them per worker (rather than per wave) saves cloning and
+/// merging some MB of sketch counters every wave and keeps them warm in the worker's cache.
+struct Exact {
     sketches: Vec<QuantileSketch>,
     below: Vec<u64>,
     above: Vec<u64>,
 }
 
-impl Wave {
+impl Exact {
     fn new(template: &[QuantileSketch]) -> Self {
         Self {
-            batches: Vec::new(),
             sketches: template.to_vec(),
             below: vec![0; template.len()],
             above: vec![0; template.len()],
         }
     }
+}
 
-    /// Appends `other` (exact for the sketches and counts; the batches are sorted later).
-    fn append(mut self, mut other: Wave) -> Wave {
-        if self.batches.is_empty() {
-            // Nothing pushed into `self` (rayon's identity): its counts are all zero.
-            return other;
-        }
-        self.batches.append(&mut other.batches);
-        for (a, b) in self.sketches.iter_mut().zip(&other.sketches) {
-            // Every sketch of a run is cloned from the same template (same reference and
-            // resolution), so the merge cannot fail.
-            a.merge(b).expect("sketches share one template");
-        }
-        for (a, b) in self.below.iter_mut().zip(&other.below) {
-            *a += b;
-        }
-        for (a, b) in self.above.iter_mut().zip(&other.above) {
-            *a += b;
-        }
-        self
+/// One [`Exact`] per rayon worker of the pool the run is in, each locked only by its worker
+/// (one uncontended lock per chunk).
+struct PerWorker(Vec<std::sync::Mutex<Exact>>);
+
+impl PerWorker {
+    fn new(template: &[QuantileSketch]) -> Self {
+        let n = rayon::current_num_threads().max(1);
+        Self(
+            (0..n)
+                .map(|_| std::sync::Mutex::new(Exact::new(template)))
+                .collect(),
+        )
+    }
+
+    /// The calling worker's accumulators (a thread outside the pool shares the first).
+    fn mine(&self) -> std::sync::MutexGuard<'_, Exact> {
+        let i = rayon::current_thread_index().unwrap_or(0) % self.0.len();
+        // A poisoned lock means a worker panicked mid-push; the run is lost anyway.
+        self.0[i].lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 
@@ -148,10 +174,12 @@ struct Plan<'a, M> {
     reference: Vec<f64>,
     event: Option<usize>,
     keep_rows: bool,
+    /// Sketches and limit counts, per worker.
+    exact: PerWorker,
 }
 
 impl<M: SampleModel> Plan<'_, M> {
-    /// Runs batch `b`, pushing its samples into the wave's sketches and counts.
+    /// Runs batch `b`, pushing its samples into the worker's sketches and counts.
     fn run_batch(&self, b: u64, wave: &mut Wave) {
         let k = self.lsl.len();
         let range = self.layout.batch_samples(b);
@@ -172,7 +200,7 @@ impl<M: SampleModel> Plan<'_, M> {
                 &mut rows[..len * k]
             };
             self.model.sample_rows(&mut rng, &mut scratch, block);
-            acc.chunk(self, block, range.start + start as u64, wave);
+            acc.chunk(self, block, range.start + start as u64);
             start += len;
         }
         let outputs = acc
@@ -238,7 +266,7 @@ impl BatchAcc {
     /// classes, then per column the sketch, the limit counts and the per-class moments.
     /// Not inlined, so that a profile shows the statistics' cost apart from the model's.
     #[inline(never)]
-    fn chunk<M>(&mut self, plan: &Plan<'_, M>, block: &[f64], first: u64, wave: &mut Wave) {
+    fn chunk<M>(&mut self, plan: &Plan<'_, M>, block: &[f64], first: u64) {
         let k = plan.lsl.len();
         let len = block.len() / k;
         let mut count = [0usize; 3];
@@ -279,9 +307,11 @@ impl BatchAcc {
         }
         let cols = &mut self.cols[..len * k];
         transpose(block, k, cols);
+        let mut exact = plan.exact.mine();
+        let exact = &mut *exact;
         for (j, column) in cols.chunks_exact(len).enumerate() {
             let (lsl, usl) = (plan.lsl[j], plan.usl[j]);
-            wave.sketches[j].push_slice(column);
+            exact.sketches[j].push_slice(column);
             let moments = &mut self.classes[j];
             let (mut below, mut above) = (0, 0);
             let mut add = |c: usize, xs: &[f64]| {
@@ -305,8 +335,8 @@ impl BatchAcc {
                     }
                 }
             }
-            wave.below[j] += below;
-            wave.above[j] += above;
+            exact.below[j] += below;
+            exact.above[j] += above;
         }
     }
 }
@@ -382,7 +412,7 @@ pub fn run<M: SampleModel>(
     }
     let shard = shard.unwrap_or(Shard { index: 0, count: 1 });
     let groups = layout.shard_groups(shard)?;
-    let mut template = outputs
+    let template = outputs
         .iter()
         .map(|o| {
             QuantileSketch::new(o.reference).map_err(|source| McError::Output {
@@ -406,6 +436,7 @@ pub fn run<M: SampleModel>(
         reference: outputs.iter().map(|o| o.reference).collect(),
         event: settings.event_output,
         keep_rows: sink.is_some(),
+        exact: PerWorker::new(&template),
     };
     let event_name = settings.event_output.map(|e| outputs[e].name.clone());
     let mut partial = Partial {
@@ -432,14 +463,11 @@ pub fn run<M: SampleModel>(
         let mut wave = (0..(end - next) as usize)
             .into_par_iter()
             .with_min_len(2)
-            .fold(
-                || Wave::new(&template),
-                |mut w, i| {
-                    plan.run_batch(next + i as u64, &mut w);
-                    w
-                },
-            )
-            .reduce(|| Wave::new(&template), Wave::append);
+            .fold(Wave::new, |mut w, i| {
+                plan.run_batch(next + i as u64, &mut w);
+                w
+            })
+            .reduce(Wave::new, Wave::append);
         // rayon keeps the order of an indexed iterator; sorting makes that independent of it.
         wave.batches.sort_unstable_by_key(|b| b.index);
         for bs in &wave.batches {
@@ -479,24 +507,21 @@ pub fn run<M: SampleModel>(
                 }
             }
         }
-        for (j, s) in partial.stats.iter_mut().enumerate() {
-            // Same template as above: the merge cannot fail.
-            s.sketch
-                .merge(&wave.sketches[j])
-                .expect("sketches share one template");
-            s.below_lsl += wave.below[j];
-            s.above_usl += wave.above[j];
-        }
-        // Later waves' sketches start with the counter windows seen so far (zeros), so their
-        // pushes rarely grow a window; counts and extremes are unaffected.
-        template = partial
-            .stats
-            .iter()
-            .map(|s| s.sketch.empty_like())
-            .collect();
         let done = layout.batch_samples(end - 1).end - samples.start;
         observer.progress(done, total);
         next = end;
+    }
+    for worker in plan.exact.0 {
+        let w = worker.into_inner().unwrap_or_else(|e| e.into_inner());
+        for (j, s) in partial.stats.iter_mut().enumerate() {
+            // Every sketch of the run is cloned from one template (same reference and
+            // resolution), so the merge cannot fail.
+            s.sketch
+                .merge(&w.sketches[j])
+                .expect("sketches share one template");
+            s.below_lsl += w.below[j];
+            s.above_usl += w.above[j];
+        }
     }
     Ok(partial)
 }
