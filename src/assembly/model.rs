@@ -722,9 +722,10 @@ impl Assembly {
         use std::arch::x86_64::{
             _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
         };
-        // The inner loop draws normal inputs (most of them) with the generators in registers;
-        // it stops at a rejected lane or another shape, which the outer loop finishes through
-        // `rng` as the portable loop does. Same draws in the same order, so the same bits.
+        // The inner loop draws normal, uniform and triangular inputs with the generators in
+        // registers; it stops at a rejected normal lane or a truncated normal, which the outer
+        // loop finishes through `rng` as the portable loop does. Same draws in the same order,
+        // so the same bits.
         let scaled = |d: &Dist, z| {
             _mm256_add_pd(
                 _mm256_mul_pd(z, _mm256_set1_pd(d.normal_scale())),
@@ -760,7 +761,16 @@ impl Assembly {
                             _mm256_set1_pd(d.mean_shift()),
                         )
                     }
-                    Shape::Triangular | Shape::TruncatedNormal => {
+                    Shape::Triangular => {
+                        // h (a - b) + shift with a drawn before b, as `Dist::sample4`.
+                        let a = g.unit();
+                        let b = g.unit();
+                        _mm256_add_pd(
+                            _mm256_mul_pd(_mm256_set1_pd(d.half_width()), _mm256_sub_pd(a, b)),
+                            _mm256_set1_pd(d.mean_shift()),
+                        )
+                    }
+                    Shape::TruncatedNormal => {
                         stop = Some((n, None));
                         break;
                     }
