@@ -17,8 +17,7 @@ use super::lanes::{
     norm_sq3, scale3, select, sin_cos_turns, splat3, sub3,
 };
 use super::model::{
-    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Op, Step,
-    Variation,
+    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step, Variation,
 };
 
 /// Working memory of the kernel for `N` lanes, allocated once per batch.
@@ -106,14 +105,18 @@ impl Assembly {
         }
         {
             let dev = s.dev.as_flattened_mut();
-            for (op, &x) in d.ops.iter().zip(&s.values) {
-                match *op {
-                    Op::Dev(k) => dev[k] += x,
-                    Op::Size(f) => s.size[f] += x,
-                    Op::Variation(v) => s.variation[v] += x,
-                    Op::Float(slot) => s.float[slot] = x,
-                    Op::None => {}
-                }
+            let v = &s.values;
+            for &(k, i) in &d.ops.dev {
+                dev[k] += v[i];
+            }
+            for &(f, i) in &d.ops.size {
+                s.size[f] += v[i];
+            }
+            for &(t, i) in &d.ops.variation {
+                s.variation[t] += v[i];
+            }
+            for &(slot, i) in &d.ops.float {
+                s.float[slot] = v[i];
             }
         }
         // Position bonus reads the sampled sizes.

@@ -440,8 +440,9 @@ pub struct Derived {
     /// Per twist variation: (feature, nominal station along the twist axis, m), without the
     /// features a drill step overwrites before any step reads them.
     pub(crate) twist_members: Vec<(usize, Vec<(usize, f64)>)>,
-    /// Per input: where its value goes (input order).
-    pub(crate) ops: Vec<Op>,
+    /// Where each live input's value goes, by kind: (target, input index), in input order
+    /// within each kind (so every target sums its inputs in input order).
+    pub(crate) ops: Ops,
     /// Position-with-bonus inputs, applied after the sizes: (input index, its effect).
     pub(crate) bonus: Vec<(usize, Effect)>,
     /// Features with a deviation of their own (not drilled): (feature, any rotation input).
@@ -480,6 +481,36 @@ pub(crate) enum Op {
     Float(usize),
     /// Read elsewhere (position bonus, drill process) or superseded.
     None,
+}
+
+/// The live inputs' [`Op`]s split by kind, each list in input order: (target, input index).
+/// The kernel runs four tight loops instead of a dispatch per input.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Ops {
+    /// Index into the flat deviation array (`Op::Dev`).
+    pub dev: Vec<(usize, usize)>,
+    /// Feature whose size the input adds to.
+    pub size: Vec<(usize, usize)>,
+    /// Variation source the input adds to.
+    pub variation: Vec<(usize, usize)>,
+    /// Float slot the input sets.
+    pub float: Vec<(usize, usize)>,
+}
+
+impl Ops {
+    fn from_ops(ops: &[Op]) -> Ops {
+        let mut o = Ops::default();
+        for (k, op) in ops.iter().enumerate() {
+            match *op {
+                Op::Dev(t) => o.dev.push((t, k)),
+                Op::Size(t) => o.size.push((t, k)),
+                Op::Variation(t) => o.variation.push((t, k)),
+                Op::Float(t) => o.float.push((t, k)),
+                Op::None => {}
+            }
+        }
+        o
+    }
 }
 
 /// Per-batch working memory of the evaluation.
@@ -640,7 +671,7 @@ impl Assembly {
         }
         self.derived = Derived {
             twist_members: twist,
-            ops,
+            ops: Ops::from_ops(&ops),
             bonus,
             deviated,
             reset,
