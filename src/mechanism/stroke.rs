@@ -152,6 +152,8 @@ pub(crate) struct Panel {
     gt: [[f64; 6]; N_ROLLERS],
     /// Load on the roller normal DOFs per unit stroke, along-track and normal aero load.
     basis: [[f64; 4]; 3],
+    /// Per roller `j`: `S_aw[:, j]` in the actuator rows of a 6-wide output column, N/m.
+    scol: [[f64; 6]; 4],
     /// `S_aa (1, 1)`: actuator forces per unit stroke of both actuators, N/m.
     sa_s: [f64; N_ACTUATORS],
     /// `G_a 1`: actuator share of a unit along-track load at every roller.
@@ -233,6 +235,7 @@ impl Panel {
             s,
             gt: cd.gt,
             basis,
+            scol: std::array::from_fn(|j| [0.0, 0.0, 0.0, 0.0, s[4][j], s[5][j]]),
             sa_s: [s[4][4] + s[4][5], s[5][4] + s[5][5]],
             ga_1: std::array::from_fn(|a| {
                 cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a]
@@ -483,15 +486,20 @@ impl Panel {
                 }
             }
         }
-        let mut sum = 0.0;
+        // Finite iff the sum is (row sums as 4-wide adds).
+        let mut acc = [0.0; 4];
+        for row in &r {
+            for c in 0..4 {
+                acc[c] += row[c];
+            }
+        }
         for c in 0..4 {
             for i in 0..4 {
                 maps.zt[c][i] = r[i][c];
-                sum += r[i][c];
             }
         }
         maps.full = true;
-        sum.is_finite()
+        ((acc[0] + acc[1]) + (acc[2] + acc[3])).is_finite()
     }
 
     /// Prepare the state in `maps`, whose `z` map is built, for the scan along the stroke: its
@@ -531,27 +539,43 @@ impl Panel {
                 }
             };
         }
-        // Per coefficient (1, c0, c1, c2): reactions, positions and friction loads per roller
-        // (an `abs` roller has fp = fq = 0: its friction is added per step), then the
-        // actuators through `S_aw` and every friction load through `G`.
+        // The outputs as an affine function of `z`: `y = b6 + sum_j acol[j] z_j` (the load
+        // terms of the actuators aside; an `abs` roller has fp = fq = 0: its friction is added
+        // per step). Per roller `j`: reaction `gamma z_j + delta`, position `alpha z_j + beta`
+        // (to the actuators through `S_aw`), friction load `fp z_j + fq` (to all through `G`).
+        let mut acol = self.scol;
+        let mut b6 = [0.0; 6];
+        b6[..4].copy_from_slice(&maps.delta);
+        let fric = self.mu > 0.0;
+        for j in 0..4 {
+            if maps.any_held {
+                let al = maps.alpha[j];
+                for r in 0..6 {
+                    acol[j][r] = self.scol[j][r] * al;
+                }
+                for r in 0..6 {
+                    b6[r] += self.scol[j][r] * maps.beta[j];
+                }
+            }
+            if fric {
+                let (fp, fq) = (maps.fp[j], maps.fq[j]);
+                for r in 0..6 {
+                    acol[j][r] += self.gt[j][r] * fp;
+                }
+                for r in 0..6 {
+                    b6[r] += self.gt[j][r] * fq;
+                }
+            }
+            acol[j][j] += maps.gamma[j];
+        }
+        // Through the `z` map, per coefficient (1, c0, c1, c2).
         let mut yt = [[0.0; 6]; 4];
         for (c, row) in yt.iter_mut().enumerate() {
             let zc = &maps.zt[c];
-            let e = if c == 0 { 1.0 } else { 0.0 };
-            let w: [f64; 4] = std::array::from_fn(|j| maps.alpha[j] * zc[j] + e * maps.beta[j]);
+            *row = if c == 0 { b6 } else { [0.0; 6] };
             for j in 0..4 {
-                row[j] = maps.gamma[j] * zc[j] + e * maps.delta[j];
-            }
-            for a in 0..N_ACTUATORS {
-                let r = &self.s[4 + a];
-                row[4 + a] = (r[0] * w[0] + r[1] * w[1]) + (r[2] * w[2] + r[3] * w[3]);
-            }
-            if self.mu > 0.0 {
-                let f: [f64; 4] = std::array::from_fn(|j| maps.fp[j] * zc[j] + e * maps.fq[j]);
-                for j in 0..4 {
-                    for r in 0..6 {
-                        row[r] += f[j] * self.gt[j][r];
-                    }
+                for r in 0..6 {
+                    row[r] += acol[j][r] * zc[j];
                 }
             }
         }
