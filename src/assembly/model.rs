@@ -753,10 +753,11 @@ impl Assembly {
         use std::arch::x86_64::{
             _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
         };
-        // The inner loop draws normal, uniform and triangular inputs with the generators in
-        // registers; it stops at a rejected normal lane or a truncated normal, which the outer
-        // loop finishes through `rng` as the portable loop does. Same draws in the same order,
-        // so the same bits.
+        // The inner loop draws normal and uniform inputs (every input of the shipped files,
+        // floats included) with the generators in registers; it stops at a rejected normal lane
+        // or another shape, which the outer loop finishes through `rng` as the portable loop
+        // does. Same draws in the same order, so the same bits. (A third arm for triangular
+        // inputs cost 140 instructions per sample of the flap, which has none.)
         let scaled = |d: &Dist, z| {
             _mm256_add_pd(
                 _mm256_mul_pd(z, _mm256_set1_pd(d.normal_scale())),
@@ -792,16 +793,7 @@ impl Assembly {
                             _mm256_set1_pd(d.mean_shift()),
                         )
                     }
-                    Shape::Triangular => {
-                        // h (a - b) + shift with a drawn before b, as `Dist::sample4`.
-                        let a = g.unit();
-                        let b = g.unit();
-                        _mm256_add_pd(
-                            _mm256_mul_pd(_mm256_set1_pd(d.half_width()), _mm256_sub_pd(a, b)),
-                            _mm256_set1_pd(d.mean_shift()),
-                        )
-                    }
-                    Shape::TruncatedNormal => {
+                    Shape::Triangular | Shape::TruncatedNormal => {
                         stop = Some((n, None));
                         break;
                     }
