@@ -476,20 +476,16 @@ pub(crate) fn sin_cos_kernel<const N: usize>(x: L<N>) -> (L<N>, L<N>) {
 pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
     let q = (u * 4.0).map(f64::round);
     let (sin, cos) = sin_cos_kernel((u - q * 0.25) * std::f64::consts::TAU);
-    // Quarter turns: (s, c) -> (c, -s) -> (-s, -c) -> (-c, s).
-    let mut s = sin;
-    let mut c = cos;
-    for i in 0..N {
-        let k = (q.0[i] as i64).rem_euclid(4);
-        let (a, b) = (sin.0[i], cos.0[i]);
-        (s.0[i], c.0[i]) = match k {
-            0 => (a, b),
-            1 => (b, -a),
-            2 => (-a, -b),
-            _ => (-b, a),
-        };
-    }
-    (s, c)
+    // Quarter turns k = q mod 4 (exact for an integer q below 2^53; beyond, q is a multiple
+    // of 4): (s, c) -> (c, -s) -> (-s, -c) -> (-c, s). Branch-free lane selects: the quadrant
+    // is random, so a branch per lane mispredicted about half the time.
+    let k = q - (q * 0.25).map(f64::floor) * 4.0;
+    let swap: [bool; N] = std::array::from_fn(|i| k.0[i] == 1.0 || k.0[i] == 3.0);
+    let neg_s: [bool; N] = std::array::from_fn(|i| k.0[i] >= 2.0);
+    let neg_c: [bool; N] = std::array::from_fn(|i| k.0[i] == 1.0 || k.0[i] == 2.0);
+    let s = select(swap, cos, sin);
+    let c = select(swap, sin, cos);
+    (select(neg_s, -s, s), select(neg_c, -c, c))
 }
 
 #[cfg(test)]
