@@ -19,9 +19,13 @@ use super::partial::{EventCounts, OutputStats, VERSION};
 use super::{CoMoment, Layout, McError, OutputSpec, Partial, RunSettings, Shard, batch_rng};
 use crate::stats::{Moments, PooledWithin, QuantileSketch};
 
-/// Batches per rayon thread in one wave: enough to balance the load, few enough to keep the
-/// wave's per-batch results (and sink rows) small.
-const WAVE_BATCHES_PER_THREAD: usize = 4;
+/// Batches per rayon thread in one wave: each wave ends in a barrier (its batches are merged in
+/// order on the calling thread), so waves are long; a wave keeps only per-batch statistics, a
+/// few kB per batch. (16 rather than 4: a run of the shipped 200 000 samples has 2 waves
+/// instead of 7, and ran 1-7 % faster in interleaved runs.)
+const WAVE_BATCHES_PER_THREAD: usize = 16;
+/// The same when a sink is given: each batch of the wave then also keeps its rows (a few MB).
+const WAVE_BATCHES_PER_THREAD_WITH_ROWS: usize = 4;
 
 /// Samples per statistics chunk of a batch: the chunk's outputs (a few tens of kB) stay in cache
 /// between sampling and the column passes.
@@ -452,7 +456,12 @@ pub fn run<M: SampleModel>(
     let batches = layout.group_batches(groups.clone());
     let samples = layout.group_samples(groups);
     let total = samples.end - samples.start;
-    let wave_len = (WAVE_BATCHES_PER_THREAD * rayon::current_num_threads()).max(1) as u64;
+    let per_thread = if plan.keep_rows {
+        WAVE_BATCHES_PER_THREAD_WITH_ROWS
+    } else {
+        WAVE_BATCHES_PER_THREAD
+    };
+    let wave_len = (per_thread * rayon::current_num_threads()).max(1) as u64;
     let mut group: Vec<GroupOutput> = (0..k).map(|_| GroupOutput::default()).collect();
     observer.progress(0, total);
     let mut next = batches.start;
