@@ -22,8 +22,10 @@
 //!   concatenates the group lists;
 //! - the quantile sketches and all counts merge by integer addition, exact in any order.
 //!
-//! Rayon runs the batches of a wave (a few batches per thread) in parallel; their results are
-//! merged on the calling thread in batch order, and nothing is kept per batch beyond the wave.
+//! Rayon runs the batches of a wave (16 batches per thread, 4 when a sink takes the rows) in
+//! parallel; their results are merged on the calling thread in batch order, and nothing is kept
+//! per batch beyond the wave. Each rayon worker fills its own quantile sketches and limit
+//! counts for the whole run; they are summed into the partial at the end.
 //!
 //! Never here: printing, files, panics on bad input.
 //!
