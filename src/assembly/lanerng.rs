@@ -236,9 +236,9 @@ pub(crate) mod avx2 {
 
         /// A standard normal per lane by the rectangle test of all four lanes at once
         /// ([`LaneRng::normal4`] without its rejections): `Ok` with the variates when every
-        /// lane is accepted (about 95 % of draws), else `Err` with what
-        /// [`Lanes::finish_normal`] needs to finish the rejected lanes. No call, so a loop of
-        /// these keeps the state in registers.
+        /// lane is accepted (94 % of the flap's four-lane draws), else `Err` with what
+        /// [`finish_normal`] needs to finish the rejected lanes. No call, so a loop of these
+        /// keeps the state in registers.
         #[target_feature(enable = "avx2")]
         #[inline]
         pub(crate) fn try_normal(&mut self) -> Result<__m256d, Rejected> {

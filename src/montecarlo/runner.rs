@@ -467,11 +467,10 @@ pub fn run<M: SampleModel>(
     let mut next = batches.start;
     while next < batches.end {
         let end = next.saturating_add(wave_len).min(batches.end);
-        // A usize range is an indexed parallel iterator: splits keep batch order, and at least
-        // two batches per split bound the wave's sketches to about two per thread.
+        // A usize range is an indexed parallel iterator: splits keep batch order (a batch is
+        // milliseconds of work, so rayon may split down to single batches).
         let mut wave = (0..(end - next) as usize)
             .into_par_iter()
-            .with_min_len(2)
             .fold(Wave::new, |mut w, i| {
                 plan.run_batch(next + i as u64, &mut w);
                 w
