@@ -714,11 +714,19 @@ impl Assembly {
 
     /// Working memory for one batch.
     pub fn scratch(&self) -> Scratch {
-        Scratch {
+        let mut s = Scratch {
             values: vec![0.0; self.inputs.len()],
             one: self.work(),
             four: self.work(),
+        };
+        // Superseded inputs start at their mean. No step reads them, so the four-sample draw
+        // does not write them.
+        for &k in &self.derived.fixed {
+            let mean = self.inputs[k].dist.mean();
+            s.values[k] = mean;
+            s.four.values[k] = L::splat(mean);
         }
+        s
     }
 
     /// Draw the input values of one sample into `scratch.values`.
@@ -735,7 +743,9 @@ impl Assembly {
     }
 
     /// Draw the input values of the four samples of a pass, lane `i` from stream `i` of `rng`,
-    /// into the four-lane kernel's inputs (evaluate with [`Assembly::evaluate4`]).
+    /// into the four-lane kernel's inputs (evaluate with [`Assembly::evaluate4`]). Superseded
+    /// inputs are not written (no step reads them; [`Assembly::scratch`] sets them to their
+    /// mean).
     pub fn draw4(&self, rng: &mut LaneRng, scratch: &mut Scratch) {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
@@ -810,18 +820,12 @@ impl Assembly {
             }
             next = n + 1;
         }
-        for &k in &self.derived.fixed {
-            values[k] = L::splat(self.inputs[k].dist.mean());
-        }
     }
 
     #[inline(always)]
     fn draw4_lanes(&self, rng: &mut LaneRng, v: &mut [L<4>]) {
         for &k in &self.derived.drawn {
             v[k] = L(self.inputs[k].dist.sample4(rng));
-        }
-        for &k in &self.derived.fixed {
-            v[k] = L::splat(self.inputs[k].dist.mean());
         }
     }
 
