@@ -8,7 +8,7 @@
 
 use nalgebra::Vector3;
 
-use super::lanes::{L, M3, PoseL, V3, add3, dot3, mat_vec, norm_sq3, sub3};
+use super::lanes::{L, M3, PoseL, V3, add3, dot3, mat_vec, norm_sq3, select, sub3};
 use super::model::EvalError;
 use crate::geometry::{FAST_MAX_STEPS, FAST_MIN_GAP, FAST_RESIDUAL};
 
@@ -125,30 +125,30 @@ fn horn_l<const N: usize>(h: &M3<N>, done: &mut [bool; N], rot: &mut M3<N>) {
         let trace = 3.0 * lambda + a;
         let vv = norm_sq3(&v);
         let r = rotation_from_quaternion(&v, vv);
-        for i in 0..N {
-            if !active[i] {
-                continue;
+        // Each active lane: a pivot not positive and finite stops it (not certified); a
+        // residual below the bound stops it, certified when the eigenvalue gap is wide
+        // enough; else a Newton step. Lane masks and selects (no branch per lane), the same
+        // comparisons and arithmetic as the one-sample fit.
+        let pd = |x: L<N>, i: usize| x.0[i].is_finite() && x.0[i] > 0.0;
+        let ok: [bool; N] =
+            std::array::from_fn(|i| active[i] && pd(a00, i) && pd(d1, i) && pd(d2, i));
+        let converged: [bool; N] =
+            std::array::from_fn(|i| ok[i] && f.0[i].abs() <= FAST_RESIDUAL * norm_n.0[i]);
+        let min_gap = norm_n * FAST_MIN_GAP * trace * trace;
+        let certified: [bool; N] = std::array::from_fn(|i| {
+            converged[i] && det.0[i].is_finite() && det.0[i] >= min_gap.0[i]
+        });
+        let step: [bool; N] = std::array::from_fn(|i| ok[i] && !converged[i]);
+        for (row, rrow) in rot.iter_mut().zip(&r) {
+            for (x, y) in row.iter_mut().zip(rrow) {
+                *x = select(certified, *y, *x);
             }
-            let pd = |x: f64| x.is_finite() && x > 0.0;
-            if !(pd(a00.0[i]) && pd(d1.0[i]) && pd(d2.0[i])) {
-                active[i] = false;
-                continue;
-            }
-            if f.0[i].abs() <= FAST_RESIDUAL * norm_n.0[i] {
-                active[i] = false;
-                let (t, d) = (trace.0[i], det.0[i]);
-                if d.is_finite() && d >= FAST_MIN_GAP * norm_n.0[i] * t * t {
-                    done[i] = true;
-                    for (row, rrow) in rot.iter_mut().zip(&r) {
-                        for (x, y) in row.iter_mut().zip(rrow) {
-                            x.0[i] = y.0[i];
-                        }
-                    }
-                }
-                continue;
-            }
-            lambda.0[i] -= f.0[i] / (1.0 + vv.0[i]);
         }
+        for i in 0..N {
+            done[i] |= certified[i];
+        }
+        lambda = select(step, lambda - f / (1.0 + vv), lambda);
+        active = step;
     }
 }
 
