@@ -366,7 +366,10 @@ impl PanelSolver {
     ) -> Option<SolveSummary> {
         self.with_fast_panel(x, |panel| match self.contact {
             ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, observe),
-            _ => stroke::walk_linear(panel, &self.steps, observe),
+            ContactLaw::Linear { .. } => {
+                stroke::spring::portable::walk(panel, &self.steps, observe)
+            }
+            ContactLaw::Rigid => stroke::walk_linear(panel, &self.steps, observe),
         })
     }
 
@@ -518,14 +521,14 @@ impl PanelSolver {
             // `target_feature` function.
             return unsafe { self.fast_summary_avx2(x) };
         }
-        self.fast_summary_body(x)
+        self.fast_summary_body(x, false)
     }
 
     /// [`PanelSolver::fast_summary_body`] compiled for AVX2 (the whole fast path is inlined).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn fast_summary_avx2(&self, x: &SampleInputs) -> Option<SolveSummary> {
-        self.fast_summary_body(x)
+        self.fast_summary_body(x, true)
     }
 
     /// The fast path's summary, for any instruction set. (Written out rather than through
@@ -533,7 +536,7 @@ impl PanelSolver {
     /// whole walk is compiled into the AVX2 build.)
     /// The power law keeps the closure (inlining its Newton walk made it slower).
     #[inline(always)]
-    fn fast_summary_body(&self, x: &SampleInputs) -> Option<SolveSummary> {
+    fn fast_summary_body(&self, x: &SampleInputs, avx2: bool) -> Option<SolveSummary> {
         if let ContactLaw::PowerLaw { .. } = self.contact {
             return self.with_fast_panel(x, |panel| {
                 stroke::walk_power(panel, &self.steps, &mut |_| {})
@@ -544,7 +547,18 @@ impl PanelSolver {
         }
         let cd = condense::condense(&self.k, x)?;
         let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
-        stroke::walk_linear(&panel, &self.steps, &mut |_| {})
+        match self.contact {
+            ContactLaw::Linear { .. } => {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: `avx2` is only set by the AVX2 build, which runs after the CPU
+                    // was checked for AVX2.
+                    return unsafe { stroke::spring::avx2::walk(&panel, &self.steps, &mut |_| {}) };
+                }
+                stroke::spring::portable::walk(&panel, &self.steps, &mut |_| {})
+            }
+            _ => stroke::walk_linear(&panel, &self.steps, &mut |_| {}),
+        }
     }
 
     /// Whether every sampled input is finite (else the reference solve decides).
@@ -1190,7 +1204,8 @@ mod tests {
             for _ in 0..60 {
                 let mut x = random_sample(&mut rng);
                 x.clearance_m = x.clearance_m.map(|c| c.max(0.0));
-                let (dispatched, body) = (solver.fast_summary(&x), solver.fast_summary_body(&x));
+                let (dispatched, body) =
+                    (solver.fast_summary(&x), solver.fast_summary_body(&x, false));
                 assert_eq!(format!("{dispatched:?}"), format!("{body:?}"), "{x:?}");
                 compared += usize::from(body.is_some());
             }

@@ -45,6 +45,9 @@ use super::solver::{
 };
 use super::stiffness::{N_ACTUATORS, N_ROLLERS};
 
+mod quad;
+pub(crate) mod spring;
+
 /// Active-set updates per step before giving up (as the reference).
 const MAX_STATE_UPDATES: u32 = 24;
 

@@ -1,0 +1,507 @@
+//! The fast walk of the linear contact law (the shipped flap's): the same model and the same
+//! active-set rule as the reference (`contact.rs`), arranged so that a contact state costs one
+//! factorisation and a stroke step a few vector operations.
+//!
+//! A state is two 4-bit masks: the rollers pressing their lower face (`z < lo`) and their upper
+//! face (`z > hi`); an interference roller presses both. Its system is `S_ww + eps I + k n_i`
+//! on the diagonal (`n_i` faces pressed) with a constant right-hand side per roller, so the
+//! roller positions are an affine map of the step's load coefficients `c = (s, A, N)`: every
+//! candidate state is factored (LDL^t) and its whole map solved at once (the four right-hand
+//! sides as one 4-wide solve), and the candidate is tested at the step's loads from its map.
+//! The state that holds keeps the map: the following steps evaluate it (three 4-wide products),
+//! test the state (two comparisons), and evaluate the outputs from the positions through the
+//! state's per-roller output columns. A state that holds over many steps folds those columns
+//! through its map first (outputs directly affine in `c`, half the work a step).
+//!
+//! The reference's step-by-step solve and this walk agree to 1e-9 of the largest force (tests
+//! in `solver.rs`); this walk is not bit-identical to it (it evaluates positions from the map,
+//! where the reference solves each step). It is one walk for the summary and the history, and
+//! generic over its lanes ([`Quad`]): the AVX2 build uses explicit AVX instructions, the
+//! baseline the portable lanes, with the same IEEE operations in the same order.
+
+use super::{Ldlt4, MAX_STATE_UPDATES, Panel, coefficients, empty_summary, step_result};
+use crate::mechanism::solver::{SolveSummary, StepLoad, StepResult};
+
+/// Per 4-bit mask, 1.0 for each set bit (roller `i` is bit `i`).
+const BITS: [[f64; 4]; 16] = {
+    let mut t = [[0.0; 4]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut i = 0;
+        while i < 4 {
+            if m & (1 << i) != 0 {
+                t[m][i] = 1.0;
+            }
+            i += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// A state's first steps take its outputs from its columns; from the step after these, if at
+/// least [`FOLD_MIN_LEFT`] steps are left there, from its columns folded through its map (the
+/// fold costs about what eight folded steps save).
+const UNFOLDED: usize = 2;
+const FOLD_MIN_LEFT: usize = 6;
+
+/// The walk for lanes `$q`, every function carrying the attributes `$attr` (the portable build
+/// inlines everything into the solver; the AVX2 build compiles everything for AVX2).
+macro_rules! spring_walk {
+    ($q:ty, $(#[$attr:meta])*) => {
+        use super::*;
+        use crate::mechanism::contact::ContactLaw;
+        type Q = $q;
+
+/// Outputs as two 4-lane halves: the roller reactions (w1..w4) and the actuator forces (lanes 0
+/// and 1; lanes 2 and 3 stay zero), N.
+#[derive(Debug, Clone, Copy)]
+struct Out {
+    r: Q,
+    a: Q,
+}
+
+impl Out {
+    $(#[$attr])*
+    fn add(self, o: Out) -> Out {
+        Out {
+            r: self.r.add(o.r),
+            a: self.a.add(o.a),
+        }
+    }
+
+    $(#[$attr])*
+    fn scale(self, x: Q) -> Out {
+        Out {
+            r: self.r.mul(x),
+            a: self.a.mul(x),
+        }
+    }
+}
+
+/// The sample's data in lanes (rollers in lanes unless said otherwise).
+#[derive(Debug, Clone, Copy)]
+struct Lanes {
+    k: Q,
+    lo: Q,
+    hi: Q,
+    /// `S_ii + eps`, N/m; `eps mid_i`, `k lo_i`, `k hi_i`, N.
+    sd: Q,
+    emid: Q,
+    klo: Q,
+    khi: Q,
+    /// Minus the load basis rows (stroke, along-track and normal aero load).
+    nb: [Q; 3],
+    /// Per roller `j`: column `j` of `G` (rolling friction load to the outputs) and of `S_aw`
+    /// (roller position to the actuators, reaction half zero).
+    g: [Out; 4],
+    saw: [Q; 4],
+    /// Actuator forces per unit stroke and per unit along-track aero load.
+    sa: Q,
+    ga: Q,
+    /// `-mu` (rolling friction), and whether it is non-zero.
+    neg_mu: Q,
+    fric: bool,
+}
+
+impl Lanes {
+    $(#[$attr])*
+    fn new(p: &Panel, k: f64) -> Lanes {
+        let b = &p.basis;
+        let zero = Out {
+            r: Q::zero(),
+            a: Q::zero(),
+        };
+        let (mut g, mut saw) = ([zero; 4], [Q::zero(); 4]);
+        for j in 0..4 {
+            let c = &p.gt[j];
+            g[j] = Out {
+                r: Q::from_array([c[0], c[1], c[2], c[3]]),
+                a: Q::from_array([c[4], c[5], 0.0, 0.0]),
+            };
+            saw[j] = Q::from_array([p.scol[j][4], p.scol[j][5], 0.0, 0.0]);
+        }
+        Lanes {
+            k: Q::splat(k),
+            lo: Q::from_array(p.problem.lo),
+            hi: Q::from_array(p.problem.hi),
+            sd: Q::from_array(p.sd),
+            emid: Q::from_array(p.emid),
+            klo: Q::from_array(p.klo),
+            khi: Q::from_array(p.khi),
+            nb: [
+                Q::zero().sub(Q::from_array(b[0])),
+                Q::zero().sub(Q::from_array(b[1])),
+                Q::zero().sub(Q::from_array(b[2])),
+            ],
+            g,
+            saw,
+            sa: Q::from_array([p.sa_s[0], p.sa_s[1], 0.0, 0.0]),
+            ga: Q::from_array([p.ga_q[0], p.ga_q[1], 0.0, 0.0]),
+            neg_mu: Q::splat(-p.mu),
+            fric: p.mu > 0.0,
+        }
+    }
+}
+
+/// A factored contact state of the linear law with its map and output columns.
+#[derive(Debug, Clone, Copy)]
+struct State {
+    /// Rollers pressing the lower face (bit `i`: roller `i`) and the upper face (bit `4 + i`).
+    key: u8,
+    /// Roller positions `z(c) = zt[0] + c0 zt[1] + c1 zt[2] + c2 zt[3]`, m.
+    zt: [Q; 4],
+}
+
+impl State {
+    /// Factor state (`lower`, `upper`) and solve its map; `None` if the system is not positive
+    /// definite or the map is not finite.
+    $(#[$attr])*
+    fn new(p: &Panel, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
+        let (lf, uf) = (
+            Q::from_array(BITS[usize::from(lower)]),
+            Q::from_array(BITS[usize::from(upper)]),
+        );
+        let diag = ln.sd.add(ln.k.mul(lf.add(uf)));
+        let r0 = ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)));
+        let l = Ldlt4::factor_diag(&p.problem.s, &diag.to_array())?;
+        // Rows per roller, the four right-hand sides (1, c0, c1, c2) in lanes.
+        let [r0, r1, r2, r3] = Q::transpose([r0, ln.nb[0], ln.nb[1], ln.nb[2]]);
+        let s = Q::splat;
+        let r1 = r1.sub(s(l.l10).mul(r0));
+        let r2 = r2.sub(s(l.l20).mul(r0).add(s(l.l21).mul(r1)));
+        let r3 = r3.sub(s(l.l30).mul(r0).add(s(l.l31).mul(r1)).add(s(l.l32).mul(r2)));
+        let r3 = r3.mul(s(l.inv_d[3]));
+        let r2 = r2.mul(s(l.inv_d[2])).sub(s(l.l32).mul(r3));
+        let r1 = r1
+            .mul(s(l.inv_d[1]))
+            .sub(s(l.l21).mul(r2).add(s(l.l31).mul(r3)));
+        let r0 = r0
+            .mul(s(l.inv_d[0]))
+            .sub(s(l.l10).mul(r1).add(s(l.l20).mul(r2)).add(s(l.l30).mul(r3)));
+        let zt = Q::transpose([r0, r1, r2, r3]);
+        let sum = (zt[0].add(zt[1])).add(zt[2].add(zt[3]));
+        sum.all_finite().then_some(State {
+            key: lower | (upper << 4),
+            zt,
+        })
+    }
+
+    $(#[$attr])*
+    fn z(&self, c: &[Q; 3]) -> Q {
+        let t = &self.zt;
+        t[0].add(c[0].mul(t[1]))
+            .add(c[1].mul(t[2]))
+            .add(c[2].mul(t[3]))
+    }
+
+    /// The state the positions `z` imply: which faces each roller is beyond (the reference's
+    /// linear-law state update), as a key.
+    $(#[$attr])*
+    fn implied(ln: &Lanes, z: Q) -> u8 {
+        z.lt_mask(ln.lo) | (ln.hi.lt_mask(z) << 4)
+    }
+}
+
+/// A state's outputs as an affine function of the roller positions:
+/// `y = base + sum_j col[j] z_j` (plus the actuators' direct load terms).
+#[derive(Debug, Clone, Copy)]
+struct Columns {
+    col: [Out; 4],
+    base: Out,
+}
+
+impl Columns {
+    /// Per roller `j`: its reaction `-k n_j z_j + delta_j` (face forces at zero penetration
+    /// `delta`), its position to the actuators through `S_aw`, and its rolling friction load
+    /// `fp_j z_j + fq_j` to every output through `G`.
+    $(#[$attr])*
+    fn new(ln: &Lanes, key: u8) -> Columns {
+        let (lower, upper) = (key & 0xf, key >> 4);
+        let (lf, uf) = (
+            Q::from_array(BITS[usize::from(lower)]),
+            Q::from_array(BITS[usize::from(upper)]),
+        );
+        let gamma = Q::zero().sub(ln.k.mul(lf.add(uf))).to_array();
+        let mut col = [Out {
+            r: Q::zero(),
+            a: Q::zero(),
+        }; 4];
+        for j in 0..4 {
+            let mut e = [0.0; 4];
+            e[j] = gamma[j];
+            col[j] = Out {
+                r: Q::from_array(e),
+                a: ln.saw[j],
+            };
+        }
+        let mut base = Out {
+            r: lf.mul(ln.klo).add(uf.mul(ln.khi)),
+            a: Q::zero(),
+        };
+        if ln.fric {
+            let fp = ln.neg_mu.mul(ln.k.mul(uf.sub(lf))).to_array();
+            let fq = ln.neg_mu.mul(lf.mul(ln.klo).sub(uf.mul(ln.khi))).to_array();
+            for j in 0..4 {
+                col[j] = col[j].add(ln.g[j].scale(Q::splat(fp[j])));
+                base = base.add(ln.g[j].scale(Q::splat(fq[j])));
+            }
+        }
+        Columns { col, base }
+    }
+
+    /// The outputs at positions `z` and load coefficients `c`.
+    $(#[$attr])*
+    fn at(&self, ln: &Lanes, c: &[Q; 3], z: Q) -> Out {
+        let y = self.base.add(self.col[0].scale(z.lane::<0>()));
+        let y = y.add(self.col[1].scale(z.lane::<1>()));
+        let y = y.add(self.col[2].scale(z.lane::<2>()));
+        let mut y = y.add(self.col[3].scale(z.lane::<3>()));
+        y.a = y.a.add(ln.sa.mul(c[0]).add(ln.ga.mul(c[1])));
+        y
+    }
+
+    /// The outputs of state `st` as an affine function of `c`: `yt[0] + c0 yt[1] + c1 yt[2] +
+    /// c2 yt[3]`, the columns folded through its map.
+    $(#[$attr])*
+    fn fold(&self, ln: &Lanes, st: &State) -> [Out; 4] {
+        let mut yt = [Out {
+            r: Q::zero(),
+            a: Q::zero(),
+        }; 4];
+        for (c, row) in yt.iter_mut().enumerate() {
+            let zc = st.zt[c];
+            let y = self.col[0].scale(zc.lane::<0>());
+            let y = y.add(self.col[1].scale(zc.lane::<1>()));
+            let y = y.add(self.col[2].scale(zc.lane::<2>()));
+            let y = y.add(self.col[3].scale(zc.lane::<3>()));
+            *row = if c == 0 { self.base.add(y) } else { y };
+        }
+        yt[1].a = yt[1].a.add(ln.sa);
+        yt[2].a = yt[2].a.add(ln.ga);
+        yt
+    }
+}
+
+/// A step's load coefficients, each in every lane.
+$(#[$attr])*
+fn coef(l: &StepLoad) -> [Q; 3] {
+    let c = coefficients(l);
+    [Q::splat(c[0]), Q::splat(c[1]), Q::splat(c[2])]
+}
+
+/// Folded outputs at `c`.
+$(#[$attr])*
+fn folded_at(yt: &[Out; 4], c: &[Q; 3]) -> Out {
+    yt[0]
+        .add(yt[1].scale(c[0]))
+        .add(yt[2].scale(c[1]))
+        .add(yt[3].scale(c[2]))
+}
+
+/// Running peaks over the steps: |reaction| per roller; |force| per actuator and the first
+/// step it peaks at (`at` is the current step).
+#[derive(Debug, Clone, Copy)]
+struct Peaks {
+    r: Q,
+    a: Q,
+    step: Q,
+    at: Q,
+    one: Q,
+}
+
+impl Peaks {
+    $(#[$attr])*
+    fn record(&mut self, y: &Out) {
+        self.r = y.r.abs().max_of(self.r);
+        let m = y.a.abs();
+        self.step = self.a.lt_select(m, self.at, self.step);
+        self.a = m.max_of(self.a);
+        self.at = self.at.add(self.one);
+    }
+}
+
+/// Where the walk is: the step, its load coefficients, and the positions of the current state
+/// there.
+struct Cursor {
+    step: usize,
+    c: [Q; 3],
+    z: Q,
+}
+
+/// How a scan ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scanned {
+    /// At the end of the stroke.
+    End,
+    /// At a step the state does not hold at.
+    Left,
+    /// At the step limit, where the state still holds.
+    Holds,
+}
+
+/// Record the steps from `cur` on in state `st` (which holds at `cur`), with its outputs
+/// folded (`yt`) or from its columns, until it does not hold or the step `until`.
+#[allow(clippy::too_many_arguments)]
+$(#[$attr])*
+fn scan<const FOLDED: bool>(
+    ln: &Lanes,
+    st: &State,
+    cols: &Columns,
+    yt: &[Out; 4],
+    steps: &[StepLoad],
+    until: usize,
+    cur: &mut Cursor,
+    peaks: &mut Peaks,
+    observe: &mut impl FnMut(&StepResult),
+) -> Scanned {
+    loop {
+        let y = if FOLDED {
+            folded_at(yt, &cur.c)
+        } else {
+            cols.at(ln, &cur.c, cur.z)
+        };
+        peaks.record(&y);
+        observe(&{
+            let (r, a) = (y.r.to_array(), y.a.to_array());
+            step_result(
+                &steps[cur.step],
+                cur.step,
+                &[r[0], r[1], r[2], r[3], a[0], a[1]],
+                cur.z.to_array(),
+            )
+        });
+        cur.step += 1;
+        if cur.step == steps.len() {
+            return Scanned::End;
+        }
+        cur.c = coef(&steps[cur.step]);
+        cur.z = st.z(&cur.c);
+        if State::implied(ln, cur.z) != st.key {
+            return Scanned::Left;
+        }
+        if cur.step == until {
+            return Scanned::Holds;
+        }
+    }
+}
+
+/// Walk the stroke with the linear contact law; `observe` sees every step (the summary-only
+/// call passes a no-op, which compiles away). `None` if a state cannot be factored or a step's
+/// active-set iteration does not settle (the caller then solves with the reference).
+$(#[$attr])*
+pub(crate) fn walk(
+    panel: &Panel,
+    steps: &[StepLoad],
+    observe: &mut impl FnMut(&StepResult),
+) -> Option<SolveSummary> {
+    let ContactLaw::Linear {
+        stiffness_n_per_m: k,
+    } = panel.problem.law
+    else {
+        return None;
+    };
+    let n = steps.len();
+    let mut sum = empty_summary();
+    if n == 0 {
+        return Some(sum);
+    }
+    let ln = Lanes::new(panel, k);
+    // The stroke starts with every interference roller pressing both faces (at zero load it
+    // sits at its slot's middle, inside both) and every other roller free.
+    let both = ln.hi.lt_mask(ln.lo);
+    let mut st = State::new(panel, &ln, both, both)?;
+    let mut cols = Columns::new(&ln, st.key);
+    let mut peaks = Peaks {
+        r: Q::zero(),
+        a: Q::zero(),
+        step: Q::zero(),
+        at: Q::zero(),
+        one: Q::splat(1.0),
+    };
+    let c = coef(&steps[0]);
+    let mut cur = Cursor {
+        step: 0,
+        c,
+        z: st.z(&c),
+    };
+    let unused = [Out {
+        r: Q::zero(),
+        a: Q::zero(),
+    }; 4];
+    loop {
+        // Settle the step: the reference's active-set iteration, each candidate tried at the
+        // step's loads through its own map.
+        let mut it = 0;
+        loop {
+            let key = State::implied(&ln, cur.z);
+            if key == st.key {
+                break;
+            }
+            it += 1;
+            if it >= MAX_STATE_UPDATES {
+                return None;
+            }
+            st = State::new(panel, &ln, key & 0xf, key >> 4)?;
+            cur.z = st.z(&cur.c);
+        }
+        if it > 0 {
+            sum.contact_iterations += it;
+            cols = Columns::new(&ln, st.key);
+        }
+        // The state's first steps from its columns, the rest (if it still holds and enough
+        // steps are left) with its outputs folded.
+        let until = if n - cur.step >= UNFOLDED + FOLD_MIN_LEFT {
+            cur.step + UNFOLDED
+        } else {
+            n
+        };
+        let mut end = scan::<false>(
+            &ln, &st, &cols, &unused, steps, until, &mut cur, &mut peaks, observe,
+        );
+        if end == Scanned::Holds {
+            let yt = cols.fold(&ln, &st);
+            end = scan::<true>(&ln, &st, &cols, &yt, steps, n, &mut cur, &mut peaks, observe);
+        }
+        if end == Scanned::End {
+            break;
+        }
+    }
+    finish(&mut sum, &peaks, steps);
+    Some(sum)
+}
+
+/// Write the peaks into the summary. The peak goes to the first (step, actuator) that attains
+/// it, as in the reference: each actuator's peak step is its first, and a tie between the
+/// actuators goes to the earlier step, then to actuator 1.
+$(#[$attr])*
+fn finish(sum: &mut SolveSummary, peaks: &Peaks, steps: &[StepLoad]) {
+    let (pa, ps) = (peaks.a.to_array(), peaks.step.to_array());
+    let a = usize::from(pa[1] > pa[0] || (pa[1] == pa[0] && ps[1] < ps[0]));
+    let max_step = ps[a] as usize;
+    sum.max_actuator_force_n = pa[a];
+    sum.max_actuator = a;
+    sum.max_step = max_step;
+    sum.max_stroke_m = if pa[a] > 0.0 {
+        steps[max_step].stroke_m
+    } else {
+        0.0
+    };
+    sum.per_actuator_max_n = [pa[0], pa[1]];
+    sum.per_roller_max_n = peaks.r.to_array();
+}
+    };
+}
+
+/// The walk with portable lanes.
+pub(crate) mod portable {
+    use super::super::quad::P4;
+    spring_walk!(P4, #[inline(always)]);
+}
+
+/// The walk compiled for AVX2 with AVX lanes. Its functions may only run on a CPU with AVX2.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use super::super::quad::X4;
+    spring_walk!(X4, #[target_feature(enable = "avx2")] #[inline]);
+}
