@@ -190,7 +190,7 @@ pub(crate) fn contact_problem(
 }
 
 /// Relative size of the regularising spring (of the twist stiffness).
-const EPS_REL: f64 = 1e-9;
+pub(crate) const EPS_REL: f64 = 1e-9;
 
 /// The steps not dominated in (|s|, |A|, |N|) by another step. The rigid law's force tolerance
 /// is relative to the largest load magnitude over the stroke, a maximum over steps of sums of
@@ -364,12 +364,22 @@ impl PanelSolver {
         x: &SampleInputs,
         observe: &mut impl FnMut(&StepResult),
     ) -> Option<SolveSummary> {
+        if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
+            if !self.fast || !Self::finite_inputs(x) {
+                return None;
+            }
+            return stroke::spring::portable::solve(
+                &self.k,
+                x,
+                stiffness_n_per_m,
+                self.friction,
+                &self.steps,
+                observe,
+            );
+        }
         self.with_fast_panel(x, |panel| match self.contact {
             ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, observe),
-            ContactLaw::Linear { .. } => {
-                stroke::spring::portable::walk(panel, &self.steps, observe)
-            }
-            ContactLaw::Rigid => stroke::walk_linear(panel, &self.steps, observe),
+            _ => stroke::walk_linear(panel, &self.steps, observe),
         })
     }
 
@@ -545,31 +555,42 @@ impl PanelSolver {
         if !self.fast || !Self::finite_inputs(x) {
             return None;
         }
+        if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
+            let (k, mu, steps) = (&self.k, self.friction, &self.steps[..]);
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: `avx2` is only set by the AVX2 build, which runs after the CPU was
+                // checked for AVX2.
+                return unsafe {
+                    stroke::spring::avx2::solve(k, x, stiffness_n_per_m, mu, steps, &mut |_| {})
+                };
+            }
+            return stroke::spring::portable::solve(
+                k,
+                x,
+                stiffness_n_per_m,
+                mu,
+                steps,
+                &mut |_| {},
+            );
+        }
         let cd = condense::condense(&self.k, x)?;
         let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
-        match self.contact {
-            ContactLaw::Linear { .. } => {
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: `avx2` is only set by the AVX2 build, which runs after the CPU
-                    // was checked for AVX2.
-                    return unsafe { stroke::spring::avx2::walk(&panel, &self.steps, &mut |_| {}) };
-                }
-                stroke::spring::portable::walk(&panel, &self.steps, &mut |_| {})
-            }
-            _ => stroke::walk_linear(&panel, &self.steps, &mut |_| {}),
-        }
+        stroke::walk_linear(&panel, &self.steps, &mut |_| {})
     }
 
     /// Whether every sampled input is finite (else the reference solve decides).
     #[inline(always)]
     fn finite_inputs(x: &SampleInputs) -> bool {
-        x.misalign_rad
-            .iter()
-            .chain(&x.offset_m)
-            .chain(&x.clearance_m)
-            .all(|v| v.is_finite())
-            && x.stiffness_scale.is_finite()
+        // A NaN or infinite input makes the sum non-finite; a sum that overflows with finite
+        // inputs (far outside any physical sample) only sends the sample to the reference.
+        let mut acc = [x.stiffness_scale, 0.0, 0.0, 0.0];
+        for v in [&x.misalign_rad, &x.offset_m, &x.clearance_m] {
+            for i in 0..4 {
+                acc[i] += v[i];
+            }
+        }
+        ((acc[0] + acc[1]) + (acc[2] + acc[3])).is_finite()
     }
 
     /// The whole force history of one sample (allocates one `Vec`).

@@ -72,7 +72,7 @@ impl Ldlt4 {
 
     /// [`Ldlt4::factor`] of `m` with its diagonal replaced by `diag`.
     #[inline(always)]
-    fn factor_diag(m: &[[f64; 4]; 4], diag: &[f64; 4]) -> Option<Ldlt4> {
+    fn factor_diag<const C: usize>(m: &[[f64; C]], diag: &[f64; 4]) -> Option<Ldlt4> {
         let d0 = diag[0];
         let (t10, t20, t30) = (m[1][0], m[2][0], m[3][0]);
         let i0 = 1.0 / d0;

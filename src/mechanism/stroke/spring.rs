@@ -19,8 +19,10 @@
 //! generic over its lanes ([`Quad`]): the AVX2 build uses explicit AVX instructions, the
 //! baseline the portable lanes, with the same IEEE operations in the same order.
 
-use super::{Ldlt4, MAX_STATE_UPDATES, Panel, coefficients, empty_summary, step_result};
-use crate::mechanism::solver::{SolveSummary, StepLoad, StepResult};
+use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
+use crate::mechanism::condense::{Condensed, condense};
+use crate::mechanism::solver::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
+use crate::mechanism::stiffness::N_DOF;
 
 /// Per 4-bit mask, 1.0 for each set bit (roller `i` is bit `i`).
 const BITS: [[f64; 4]; 16] = {
@@ -50,7 +52,6 @@ const FOLD_MIN_LEFT: usize = 6;
 macro_rules! spring_walk {
     ($q:ty, $(#[$attr:meta])*) => {
         use super::*;
-        use crate::mechanism::contact::ContactLaw;
         type Q = $q;
 
 /// Outputs as two 4-lane halves: the roller reactions (w1..w4) and the actuator forces (lanes 0
@@ -105,41 +106,61 @@ struct Lanes {
 }
 
 impl Lanes {
+    /// The lanes of condensed sample `cd` with inputs `x`, contact stiffness `k` (N/m) and
+    /// rolling friction coefficient `mu`; the same quantities as the reference's contact
+    /// problem (`solver::contact_problem`).
     $(#[$attr])*
-    fn new(p: &Panel, k: f64) -> Lanes {
-        let b = &p.basis;
+    fn new(cd: &Condensed, x: &SampleInputs, k: f64, mu: f64) -> Lanes {
+        let s = &cd.s;
+        let trace = (0..4).map(|i| s[i][i].abs()).sum::<f64>();
+        let eps = EPS_REL * trace.max(1e-300) / 4.0;
+        let (mid, half) = (
+            Q::from_array(x.offset_m),
+            Q::splat(0.5).mul(Q::from_array(x.clearance_m)),
+        );
+        let (lo, hi) = (mid.sub(half), mid.add(half));
+        let kq = Q::splat(k);
         let zero = Out {
             r: Q::zero(),
             a: Q::zero(),
         };
         let (mut g, mut saw) = ([zero; 4], [Q::zero(); 4]);
         for j in 0..4 {
-            let c = &p.gt[j];
+            let c = &cd.gt[j];
             g[j] = Out {
                 r: Q::from_array([c[0], c[1], c[2], c[3]]),
                 a: Q::from_array([c[4], c[5], 0.0, 0.0]),
             };
-            saw[j] = Q::from_array([p.scol[j][4], p.scol[j][5], 0.0, 0.0]);
+            saw[j] = Q::from_array([s[4][j], s[5][j], 0.0, 0.0]);
         }
+        // The load basis: per unit stroke, per unit along-track and normal aero load.
+        let b0 = Q::from_array([
+            s[0][4] + s[0][5],
+            s[1][4] + s[1][5],
+            s[2][4] + s[2][5],
+            s[3][4] + s[3][5],
+        ]);
+        let quarter = Q::splat(-0.25);
+        let gsum = (g[0].add(g[1]).add(g[2])).add(g[3]);
         Lanes {
-            k: Q::splat(k),
-            lo: Q::from_array(p.problem.lo),
-            hi: Q::from_array(p.problem.hi),
-            sd: Q::from_array(p.sd),
-            emid: Q::from_array(p.emid),
-            klo: Q::from_array(p.klo),
-            khi: Q::from_array(p.khi),
+            k: kq,
+            lo,
+            hi,
+            sd: Q::from_array([s[0][0], s[1][1], s[2][2], s[3][3]]).add(Q::splat(eps)),
+            emid: Q::splat(eps).mul(mid),
+            klo: kq.mul(lo),
+            khi: kq.mul(hi),
             nb: [
-                Q::zero().sub(Q::from_array(b[0])),
-                Q::zero().sub(Q::from_array(b[1])),
-                Q::zero().sub(Q::from_array(b[2])),
+                Q::zero().sub(b0),
+                Q::zero().sub(quarter.mul(gsum.r)),
+                Q::zero().sub(quarter),
             ],
             g,
             saw,
-            sa: Q::from_array([p.sa_s[0], p.sa_s[1], 0.0, 0.0]),
-            ga: Q::from_array([p.ga_q[0], p.ga_q[1], 0.0, 0.0]),
-            neg_mu: Q::splat(-p.mu),
-            fric: p.mu > 0.0,
+            sa: Q::from_array([s[4][4] + s[4][5], s[5][4] + s[5][5], 0.0, 0.0]),
+            ga: quarter.mul(gsum.a),
+            neg_mu: Q::splat(-mu),
+            fric: mu > 0.0,
         }
     }
 }
@@ -157,14 +178,14 @@ impl State {
     /// Factor state (`lower`, `upper`) and solve its map; `None` if the system is not positive
     /// definite or the map is not finite.
     $(#[$attr])*
-    fn new(p: &Panel, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
+    fn new(cd: &Condensed, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
         let (lf, uf) = (
             Q::from_array(BITS[usize::from(lower)]),
             Q::from_array(BITS[usize::from(upper)]),
         );
         let diag = ln.sd.add(ln.k.mul(lf.add(uf)));
         let r0 = ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)));
-        let l = Ldlt4::factor_diag(&p.problem.s, &diag.to_array())?;
+        let l = Ldlt4::factor_diag(&cd.s, &diag.to_array())?;
         // Rows per roller, the four right-hand sides (1, c0, c1, c2) in lanes.
         let [r0, r1, r2, r3] = Q::transpose([r0, ln.nb[0], ln.nb[1], ln.nb[2]]);
         let s = Q::splat;
@@ -386,31 +407,31 @@ fn scan<const FOLDED: bool>(
     }
 }
 
-/// Walk the stroke with the linear contact law; `observe` sees every step (the summary-only
-/// call passes a no-op, which compiles away). `None` if a state cannot be factored or a step's
-/// active-set iteration does not settle (the caller then solves with the reference).
+/// Solve sample `x` of panel stiffness `k` (canonical order, N/m) along the stroke with
+/// linear contact of stiffness `k_contact` (N/m) and rolling friction `mu`; `observe` sees
+/// every step (the summary-only call passes a no-op, which compiles away). `None` if the
+/// condensation or a state cannot be factored, or a step's active-set iteration does not
+/// settle (the caller then solves with the reference).
 $(#[$attr])*
-pub(crate) fn walk(
-    panel: &Panel,
+pub(crate) fn solve(
+    k: &[[f64; N_DOF]; N_DOF],
+    x: &SampleInputs,
+    k_contact: f64,
+    mu: f64,
     steps: &[StepLoad],
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
-    let ContactLaw::Linear {
-        stiffness_n_per_m: k,
-    } = panel.problem.law
-    else {
-        return None;
-    };
+    let cd = condense(k, x)?;
     let n = steps.len();
     let mut sum = empty_summary();
     if n == 0 {
         return Some(sum);
     }
-    let ln = Lanes::new(panel, k);
+    let ln = Lanes::new(&cd, x, k_contact, mu);
     // The stroke starts with every interference roller pressing both faces (at zero load it
     // sits at its slot's middle, inside both) and every other roller free.
     let both = ln.hi.lt_mask(ln.lo);
-    let mut st = State::new(panel, &ln, both, both)?;
+    let mut st = State::new(&cd, &ln, both, both)?;
     let mut cols = Columns::new(&ln, st.key);
     let mut peaks = Peaks {
         r: Q::zero(),
@@ -442,7 +463,7 @@ pub(crate) fn walk(
             if it >= MAX_STATE_UPDATES {
                 return None;
             }
-            st = State::new(panel, &ln, key & 0xf, key >> 4)?;
+            st = State::new(&cd, &ln, key & 0xf, key >> 4)?;
             cur.z = st.z(&cur.c);
         }
         if it > 0 {
