@@ -8,13 +8,20 @@
 //! is bit for bit the one-lane evaluation of sample `i`. A check that fails in any lane (sampled
 //! geometry too degenerate to build a frame) fails the pass: the caller evaluates that pass's
 //! samples one by one, which gives each its own result or error.
+//!
+//! The plan also says which columns of each frame's rotation are ever read
+//! ([`Derived::frame_cols`](super::model::Derived), e.g. only the z axis of a datum plane, only
+//! the translation of a roller): wherever the kernel writes a frame or a measured world pose it
+//! computes only those columns, each with the same operations as the whole product would, and
+//! leaves the others stale.
 
 use nalgebra::{Matrix3, Vector3};
 
 use super::fit_lanes::best_fit_l;
 use super::lanes::{
-    L, M3, PoseL, V3, add3, column, cpose_mul, cross3, div3, dot3, dot3c, exp_so3, mat_vec,
-    norm_sq3, scale3, select, sin_cos_turns, splat3, sub3,
+    L, M3, PoseL, V3, add3, cmat_vec, column, cross3, div3, dot3, dot3c, exp_so3, exp_so3_column,
+    mat_mul, mat_vec, norm_sq3, scale3, select, select3, set_column, sin_cos_turns,
+    so3_coefficients, splat3, sub3,
 };
 use super::model::{
     Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step, Variation,
@@ -36,10 +43,22 @@ pub(crate) struct Work<const N: usize> {
     world: Vec<PoseL<N>>,
     variation: Vec<L<N>>,
     float: Vec<L<N>>,
+    /// Track misalignment offsets at full stroke shared by measures
+    /// ([`Derived::delta_slot`](super::model::Derived)), m.
+    delta: Vec<L<N>>,
     /// Best-fit point pairs of all lanes, and one lane's points for the fit.
     pairs: Vec<(V3<N>, V3<N>)>,
     pts_a: Vec<Vector3<f64>>,
     pts_b: Vec<Vector3<f64>>,
+}
+
+/// A datum feature as a datum reference frame reads it: its frame's z column (plane normal or
+/// axis direction) and its origin, m.
+#[derive(Debug, Clone, Copy)]
+struct Datum<const N: usize> {
+    z: V3<N>,
+    t: V3<N>,
+    kind: FeatureKind,
 }
 
 /// Lane `i` of a vector as an nalgebra vector.
@@ -69,13 +88,19 @@ impl Assembly {
             values: vec![L::splat(0.0); self.inputs.len()],
             out: vec![L::splat(0.0); self.measures.len()],
             dev: vec![[L::splat(0.0); 6]; nf],
-            size: vec![L::splat(0.0); nf],
+            size: self.derived.sizes.iter().map(|&x| L::splat(x)).collect(),
             frame: frames.clone(),
             part: vec![PoseL::identity(); self.parts.len()],
             part_identity: vec![true; self.parts.len()],
             world: frames,
-            variation: vec![L::splat(0.0); self.variations.len()],
+            variation: self
+                .derived
+                .variations
+                .iter()
+                .map(|&x| L::splat(x))
+                .collect(),
             float: vec![L::splat(0.5); self.float_slots],
+            delta: vec![L::splat(0.0); self.derived.delta_slots],
             pairs: Vec::with_capacity(8),
             pts_a: Vec::with_capacity(8),
             pts_b: Vec::with_capacity(8),
@@ -86,22 +111,29 @@ impl Assembly {
     #[inline(always)]
     pub(crate) fn eval_lanes<const N: usize>(&self, s: &mut Work<N>) -> Result<(), EvalError> {
         let d = &self.derived;
-        for (z, &x) in s.size.iter_mut().zip(&d.sizes) {
-            *z = L::splat(x);
+        // Sizes and variation values without an input keep the nominal value they start with.
+        for &f in &d.sized {
+            s.size[f] = L::splat(d.sizes[f]);
         }
-        for (z, &x) in s.variation.iter_mut().zip(&d.variations) {
-            *z = L::splat(x);
+        for &v in &d.varied {
+            s.variation[v] = L::splat(d.variations[v]);
         }
         // A part not yet placed sits at its drawn position (its jig).
         for (p, id) in s.part.iter_mut().zip(s.part_identity.iter_mut()) {
             *p = PoseL::identity();
             *id = true;
         }
-        for &(i, _) in &d.deviated {
+        for &(i, _, _) in &d.deviated {
             s.dev[i] = [L::splat(0.0); 6];
         }
-        for &i in &d.reset {
-            s.frame[i] = PoseL::splat(&d.frames[i]);
+        for &(i, cols) in &d.reset {
+            let (f, frame) = (&d.frames[i], &mut s.frame[i]);
+            for j in 0..3 {
+                if cols.has(j) {
+                    set_column(&mut frame.r, j, &splat3(&[f.r[0][j], f.r[1][j], f.r[2][j]]));
+                }
+            }
+            frame.t = splat3(&f.t);
         }
         {
             let dev = s.dev.as_flattened_mut();
@@ -133,21 +165,30 @@ impl Assembly {
                 s.dev[feature][3 + axis] += s.values[k] * (zone + bonus) / zone;
             }
         }
-        for &(i, rotates) in &d.deviated {
+        // The deviated frame f * (exp(w), t) = (R exp(w), R t + p), only the columns read.
+        for &(i, rotates, cols) in &d.deviated {
             let f = &d.frames[i];
             let dv = s.dev[i];
-            let t = [dv[3], dv[4], dv[5]];
-            s.frame[i] = if rotates {
-                let r = exp_so3(&[dv[0], dv[1], dv[2]]);
-                cpose_mul(f, &PoseL { r, t })
+            let frame = &mut s.frame[i];
+            if rotates {
+                let w = [dv[0], dv[1], dv[2]];
+                let (a, b) = so3_coefficients(&w);
+                for j in 0..3 {
+                    if cols.has(j) {
+                        let c = cmat_vec(&f.r, &exp_so3_column(&w, a, b, j));
+                        set_column(&mut frame.r, j, &c);
+                    }
+                }
             } else {
                 // A pure translation in the feature frame: f * (I, t) = (R, R t + p).
-                let rt = super::lanes::cmat_vec(&f.r, &t);
-                PoseL {
-                    r: [splat3(&f.r[0]), splat3(&f.r[1]), splat3(&f.r[2])],
-                    t: [rt[0] + f.t[0], rt[1] + f.t[1], rt[2] + f.t[2]],
+                for j in 0..3 {
+                    if cols.has(j) {
+                        set_column(&mut frame.r, j, &splat3(&[f.r[0][j], f.r[1][j], f.r[2][j]]));
+                    }
                 }
-            };
+            }
+            let rt = cmat_vec(&f.r, &[dv[3], dv[4], dv[5]]);
+            frame.t = [rt[0] + f.t[0], rt[1] + f.t[1], rt[2] + f.t[2]];
         }
         // Twist: a feature at nominal station y along the axis turns by rate * y about the axis.
         for (vi, members) in &d.twist_members {
@@ -160,16 +201,28 @@ impl Assembly {
                 continue;
             }
             let still: [bool; N] = rate.0.map(|r| r == 0.0);
+            let any_still = still.iter().any(|&z| z);
             for &(i, station) in members {
                 let a = rate * station;
                 let r = exp_so3(&[a * axis[0], a * axis[1], a * axis[2]]);
-                let f = s.frame[i];
-                let moved = PoseL {
-                    r: super::lanes::mat_mul(&r, &f.r),
-                    t: add3(&origin, &mat_vec(&r, &sub3(&f.t, &origin))),
-                };
-                s.frame[i] = if still.iter().any(|&z| z) {
-                    PoseL::select(still, &f, &moved)
+                let cols = d.frame_cols[i];
+                let f = &mut s.frame[i];
+                // Column j of r f.r is r times column j of f.r: only the columns read.
+                for j in 0..3 {
+                    if cols.has(j) {
+                        let old = column(&f.r, j);
+                        let moved = mat_vec(&r, &old);
+                        let c = if any_still {
+                            select3(still, &old, &moved)
+                        } else {
+                            moved
+                        };
+                        set_column(&mut f.r, j, &c);
+                    }
+                }
+                let moved = add3(&origin, &mat_vec(&r, &sub3(&f.t, &origin)));
+                f.t = if any_still {
+                    select3(still, &f.t, &moved)
                 } else {
                     moved
                 };
@@ -187,38 +240,43 @@ impl Assembly {
                     targets,
                     floats,
                 } => {
-                    let fk = |i: usize| self.features[i].kind;
                     let [Some(da), Some(db)] = [datums[0], datums[1]] else {
                         return Err(EvalError("locate needs datums A and B".into()));
                     };
                     let [Some(ta), Some(tb)] = [targets[0], targets[1]] else {
                         return Err(EvalError("locate needs targets A and B".into()));
                     };
-                    let mut tbw = self.world_l(s, tb);
-                    let mut tcw = targets[2].map(|t| self.world_l(s, t));
+                    // The datum frames read only the z axes and origins (world ones of the
+                    // targets, the part's own frames of its datums).
+                    let mut tbd = self.world_datum(s, tb);
+                    // A match, not `Option::map`: the closure was not inlined (110 instructions
+                    // per sample with the one below).
+                    #[allow(clippy::manual_map)]
+                    let mut tcd = match targets[2] {
+                        Some(tc) => Some(self.world_datum(s, tc)),
+                        None => None,
+                    };
                     // Floats move the target axes within the clearance (equivalent to moving
                     // the part's datum the other way).
                     for (k, fl) in floats.iter().enumerate() {
                         let Some(fl) = fl else { continue };
-                        let target_pose = if k == 0 {
-                            &mut tbw
-                        } else {
-                            tcw.as_mut().unwrap_or(&mut tbw)
+                        let (feature, target) = match (k, targets[2], tcd.as_mut()) {
+                            (1, Some(tc), Some(p)) => (tc, p),
+                            _ => (tb, &mut tbd),
                         };
-                        let shift = self.float_offset_l(s, fl, &target_pose.r);
-                        target_pose.t = add3(&target_pose.t, &shift);
+                        let shift = self.float_offset_l(s, fl, feature);
+                        target.t = add3(&target.t, &shift);
                     }
-                    let taw = self.world_l(s, ta);
-                    let target = drf_l(
-                        (&taw, fk(ta)),
-                        (&tbw, fk(tb)),
-                        targets[2].zip(tcw.as_ref()).map(|(t, p)| (p, fk(t))),
-                        false,
-                    )?;
+                    let target = drf_l(&self.world_datum(s, ta), &tbd, tcd.as_ref(), false)?;
+                    #[allow(clippy::manual_map)]
+                    let dc = match datums[2] {
+                        Some(dc) => Some(self.own_datum(s, dc)),
+                        None => None,
+                    };
                     let mine = drf_l(
-                        (&s.frame[da], fk(da)),
-                        (&s.frame[db], fk(db)),
-                        datums[2].map(|d| (&s.frame[d], fk(d))),
+                        &self.own_datum(s, da),
+                        &self.own_datum(s, db),
+                        dc.as_ref(),
                         true,
                     )?;
                     s.part[*part] = target.mul(&mine.inverse());
@@ -239,53 +297,118 @@ impl Assembly {
                     through,
                     process,
                 } => {
-                    let tool_world = self.world_l(s, *through);
+                    // The tool's world pose in the host part: host^-1 (part of tool) tool frame,
+                    // column by column (only the columns read: all of them with a process
+                    // deviation, which reads the whole frame); each column and the translation
+                    // read only the tool's own, so this holds even for a feature drilled through
+                    // itself.
                     let host = self.features[*feature].part;
-                    let mut local = if s.part_identity[host] {
-                        tool_world
-                    } else {
-                        s.part[host].inverse().mul(&tool_world)
+                    let inv = (!s.part_identity[host]).then(|| s.part[host].inverse());
+                    let cols = d.frame_cols[*feature];
+                    for j in 0..3 {
+                        if cols.has(j) {
+                            let w = self.world_col(s, *through, j);
+                            let c = match &inv {
+                                Some(inv) => mat_vec(&inv.r, &w),
+                                None => w,
+                            };
+                            set_column(&mut s.frame[*feature].r, j, &c);
+                        }
+                    }
+                    let w = self.world_t(s, *through);
+                    let mut t = match &inv {
+                        Some(inv) => add3(&mat_vec(&inv.r, &w), &inv.t),
+                        None => w,
                     };
                     if let Some([ix, iy]) = process {
                         let shift = [s.values[*ix], s.values[*iy], L::splat(0.0)];
-                        local.t = add3(&mat_vec(&local.r, &shift), &local.t);
+                        t = add3(&mat_vec(&s.frame[*feature].r, &shift), &t);
                     }
-                    s.frame[*feature] = local;
+                    s.frame[*feature].t = t;
                 }
             }
         }
-        for &i in &d.measured {
-            s.world[i] = self.world_l(s, i);
+        for &(i, cols) in &d.measured {
+            for j in 0..3 {
+                if cols.has(j) {
+                    let c = self.world_col(s, i, j);
+                    set_column(&mut s.world[i].r, j, &c);
+                }
+            }
+            s.world[i].t = self.world_t(s, i);
         }
         for k in 0..self.measures.len() {
-            s.out[k] = self.measure_l(s, &self.measures[k].kind)?;
+            s.out[k] = self.measure_l(s, k)?;
         }
         Ok(())
     }
 
-    /// World pose of feature `i` with the current part poses.
+    /// Feature `i` as a target datum: its world z axis and origin. (Methods rather than closures
+    /// here and below: a closure the compiler does not inline is compiled without the kernel's
+    /// AVX2.)
     #[inline(always)]
-    fn world_l<const N: usize>(&self, s: &Work<N>, i: usize) -> PoseL<N> {
-        let p = self.features[i].part;
-        if s.part_identity[p] {
-            s.frame[i]
-        } else {
-            s.part[p].mul(&s.frame[i])
+    fn world_datum<const N: usize>(&self, s: &Work<N>, i: usize) -> Datum<N> {
+        Datum {
+            z: self.world_col(s, i, 2),
+            t: self.world_t(s, i),
+            kind: self.features[i].kind,
         }
     }
 
-    /// The float of a float slot as a shift of the target feature, assembly coordinates, m.
+    /// Feature `i` as a datum of the part being located: its own frame's z axis and origin.
+    #[inline(always)]
+    fn own_datum<const N: usize>(&self, s: &Work<N>, i: usize) -> Datum<N> {
+        Datum {
+            z: column(&s.frame[i].r, 2),
+            t: s.frame[i].t,
+            kind: self.features[i].kind,
+        }
+    }
+
+    /// Column `j` of the world rotation of feature `i` with the current part poses: the part's
+    /// rotation times the frame's column `j` (column `j` of [`PoseL::mul`]'s product, the same
+    /// operations).
+    #[inline(always)]
+    fn world_col<const N: usize>(&self, s: &Work<N>, i: usize, j: usize) -> V3<N> {
+        let p = self.features[i].part;
+        let c = column(&s.frame[i].r, j);
+        if s.part_identity[p] {
+            c
+        } else {
+            mat_vec(&s.part[p].r, &c)
+        }
+    }
+
+    /// The world rotation of feature `i` (all three columns).
+    #[inline(always)]
+    fn world_r<const N: usize>(&self, s: &Work<N>, i: usize) -> M3<N> {
+        let p = self.features[i].part;
+        if s.part_identity[p] {
+            s.frame[i].r
+        } else {
+            mat_mul(&s.part[p].r, &s.frame[i].r)
+        }
+    }
+
+    /// World position of feature `i`'s origin with the current part poses, m.
+    #[inline(always)]
+    fn world_t<const N: usize>(&self, s: &Work<N>, i: usize) -> V3<N> {
+        let p = self.features[i].part;
+        if s.part_identity[p] {
+            s.frame[i].t
+        } else {
+            add3(&mat_vec(&s.part[p].r, &s.frame[i].t), &s.part[p].t)
+        }
+    }
+
+    /// The float of a float slot as a shift of the target feature `target`, assembly
+    /// coordinates, m.
     /// A hole/pin float lies in the plane normal to the target axis; a slot float lies across the
     /// slot, whose direction is taken from the part's own (nominally identity) frame: the error
     /// of that is the float times the part's orientation error, below 1e-7 m for 0.1 mm of float
     /// and 1 mrad.
     #[inline(always)]
-    fn float_offset_l<const N: usize>(
-        &self,
-        s: &Work<N>,
-        fl: &FloatSlot,
-        target_rot: &M3<N>,
-    ) -> V3<N> {
+    fn float_offset_l<const N: usize>(&self, s: &Work<N>, fl: &FloatSlot, target: usize) -> V3<N> {
         let zero = L::splat(0.0);
         match fl.kind {
             FloatKind::Disc {
@@ -302,13 +425,36 @@ impl Assembly {
                 let u2 = s.float[fl.first_slot + 1];
                 let rad = r * u1.sqrt();
                 let (sn, cs) = sin_cos_turns(u2);
-                mat_vec(target_rot, &[rad * cs, rad * sn, zero])
+                mat_vec(&self.world_r(s, target), &[rad * cs, rad * sn, zero])
             }
             FloatKind::Slot { slot, pin } => {
                 let half = (0.5 * (s.size[slot] - s.size[pin])).max(0.0);
                 let u = s.float[fl.first_slot];
                 mat_vec(&s.frame[slot].r, &[zero, half * (2.0 * u - 1.0), zero])
             }
+        }
+    }
+
+    /// The track misalignment offset at full stroke of measure `k`: computed by the first
+    /// measure of its tracks, track and stroke and kept for the others
+    /// ([`Derived::delta_slot`](super::model::Derived)), m.
+    #[inline(always)]
+    fn delta_at_stroke<const N: usize>(
+        &self,
+        s: &mut Work<N>,
+        k: usize,
+        tracks: &[usize; 4],
+        which: usize,
+        stroke: f64,
+    ) -> Result<L<N>, EvalError> {
+        match self.derived.delta_slot.get(k).copied().flatten() {
+            Some((slot, false)) => Ok(s.delta[slot]),
+            Some((slot, true)) => {
+                let d1 = track_delta_l(&s.world, tracks, which, stroke)?;
+                s.delta[slot] = d1;
+                Ok(d1)
+            }
+            None => track_delta_l(&s.world, tracks, which, stroke),
         }
     }
 
@@ -324,13 +470,10 @@ impl Assembly {
         dot3c(&sub3(&s.world[roller].t, &s.world[track].t), &arr(normal))
     }
 
+    /// Measure `k`.
     #[inline(always)]
-    fn measure_l<const N: usize>(
-        &self,
-        s: &Work<N>,
-        kind: &MeasureKind,
-    ) -> Result<L<N>, EvalError> {
-        Ok(match kind {
+    fn measure_l<const N: usize>(&self, s: &mut Work<N>, k: usize) -> Result<L<N>, EvalError> {
+        Ok(match &self.measures[k].kind {
             MeasureKind::Distance {
                 from,
                 to,
@@ -359,28 +502,9 @@ impl Assembly {
                 stroke,
                 angle,
             } => {
-                let delta = |st: f64| -> Result<L<N>, EvalError> {
-                    let pts: [V3<N>; 4] = tracks.map(|t| {
-                        let w = &s.world[t];
-                        add3(&w.t, &scale3c(&column(&w.r, 0), st))
-                    });
-                    let others = match which {
-                        0 => [1, 2, 3],
-                        1 => [0, 2, 3],
-                        2 => [0, 1, 3],
-                        _ => [0, 1, 2],
-                    };
-                    let (point, normal) =
-                        plane_through_l(&pts[others[0]], &pts[others[1]], &pts[others[2]])?;
-                    // Orient the plane normal with the first track's normal.
-                    let nz = column(&s.world[tracks[0]].r, 2);
-                    let flip = dot3(&normal, &nz).0.map(|c| c < 0.0);
-                    let sign = select(flip, L::splat(-1.0), L::splat(1.0));
-                    Ok(sign * dot3(&normal, &sub3(&pts[*which], &point)))
-                };
-                let d1 = delta(*stroke)?;
+                let d1 = self.delta_at_stroke(s, k, tracks, *which, *stroke)?;
                 if *angle {
-                    ((d1 - delta(0.0)?) / *stroke).map(f64::atan)
+                    ((d1 - track_delta_l(&s.world, tracks, *which, 0.0)?) / *stroke).map(f64::atan)
                 } else {
                     d1
                 }
@@ -407,6 +531,37 @@ impl Assembly {
     }
 }
 
+/// Out-of-plane offset of track `which` from the plane of the other three, the tracks followed
+/// along their x axes (world column 0) to station `st`, m; the plane's normal is oriented with
+/// the first track's (world column 2). Inlined: a function of its own is compiled without the
+/// kernel's AVX2 (two lanes per instruction), which cost about 220 instructions per sample.
+#[inline(always)]
+fn track_delta_l<const N: usize>(
+    world: &[PoseL<N>],
+    tracks: &[usize; 4],
+    which: usize,
+    st: f64,
+) -> Result<L<N>, EvalError> {
+    // Written out, not `tracks.map`: that was not inlined either.
+    let at = |k: usize| {
+        let w = &world[tracks[k]];
+        add3(&w.t, &scale3c(&column(&w.r, 0), st))
+    };
+    let pts: [V3<N>; 4] = [at(0), at(1), at(2), at(3)];
+    let others = match which {
+        0 => [1, 2, 3],
+        1 => [0, 2, 3],
+        2 => [0, 1, 3],
+        _ => [0, 1, 2],
+    };
+    let (point, normal) = plane_through_l(&pts[others[0]], &pts[others[1]], &pts[others[2]])?;
+    // Orient the plane normal with the first track's normal.
+    let nz = column(&world[tracks[0]].r, 2);
+    let flip = dot3(&normal, &nz).0.map(|c| c < 0.0);
+    let sign = select(flip, L::splat(-1.0), L::splat(1.0));
+    Ok(sign * dot3(&normal, &sub3(&pts[which], &point)))
+}
+
 /// The plane through three points per lane: (centroid, unit normal), exactly as
 /// [`crate::geometry::Plane::through_points`] computes it (which also gives the error when a
 /// lane's points are not finite or are collinear).
@@ -426,10 +581,16 @@ fn plane_through_l<const N: usize>(
         }
         EvalError("plane points rejected".into())
     };
-    if [a, b, c]
-        .iter()
-        .any(|p| p.iter().any(|x| x.any(|v| !v.is_finite())))
-    {
+    // Any coordinate not finite: x * 0 is NaN exactly for an infinite or NaN x (else a zero),
+    // and a NaN stays NaN through the sum. Nine vector operations instead of a scalar test per
+    // lane and coordinate, which cost about 100 instructions per sample.
+    let mut probe = L::splat(0.0);
+    for p in [a, b, c] {
+        for x in p {
+            probe += *x * 0.0;
+        }
+    }
+    if probe.any(f64::is_nan) {
         return Err(scalar_error());
     }
     let (ab, bc, ca) = (sub3(b, a), sub3(c, b), sub3(a, c));
@@ -445,26 +606,41 @@ fn plane_through_l<const N: usize>(
         cross[k] = select(use_bc, x_bc[k], select(use_ca, x_ca[k], x_ab[k]));
     }
     let len = norm_sq3(&cross).sqrt();
-    let ratio: [f64; N] = std::array::from_fn(|i| {
-        if longest.0[i] > 0.0 {
-            len.0[i] / longest.0[i]
-        } else {
-            0.0
-        }
-    });
-    if ratio.iter().any(|&r| r <= crate::geometry::COLLINEAR_LIMIT) {
+    let positive: [bool; N] = std::array::from_fn(|i| longest.0[i] > 0.0);
+    let ratio = select(positive, len / longest, L::splat(0.0));
+    if ratio.any(|r| r <= crate::geometry::COLLINEAR_LIMIT) {
         return Err(scalar_error());
     }
     let sum = add3(&add3(a, b), c);
     Ok((div3(&sum, L::splat(3.0)), div3(&cross, len)))
 }
 
+/// Where the axis of `f` pierces the plane through `pa` with unit normal `z`, per lane, m.
+/// (A function rather than a closure of [`drf_l`]: the closure was not inlined, so it ran
+/// without the kernel's AVX2, and its calls cost about twice its arithmetic.)
+#[inline(always)]
+fn pierce_l<const N: usize>(f: &Datum<N>, z: &V3<N>, pa: &V3<N>) -> Result<V3<N>, EvalError> {
+    let d = f.z;
+    let cos = dot3(&d, z);
+    if cos.any(|c| c.abs() < 1e-6) {
+        return Err(parallel_axis());
+    }
+    let t = dot3(&sub3(pa, &f.t), z) / cos;
+    Ok(add3(&f.t, &scale3(&d, t)))
+}
+
+/// The error of a datum axis in the primary datum plane.
+#[cold]
+fn parallel_axis() -> EvalError {
+    EvalError("datum axis is parallel to the primary datum plane".into())
+}
+
 /// A datum reference frame built from a feature triple (A, B, C), per lane.
 #[inline(always)]
 fn drf_l<const N: usize>(
-    a: (&PoseL<N>, FeatureKind),
-    b: (&PoseL<N>, FeatureKind),
-    c: Option<(&PoseL<N>, FeatureKind)>,
+    a: &Datum<N>,
+    b: &Datum<N>,
+    c: Option<&Datum<N>>,
     flip_planes: bool,
 ) -> Result<PoseL<N>, EvalError> {
     let sgn = |k: FeatureKind| {
@@ -474,45 +650,34 @@ fn drf_l<const N: usize>(
             1.0
         }
     };
-    let z = scale3c(&column(&a.0.r, 2), sgn(a.1));
-    let pa = a.0.t;
+    let z = scale3c(&a.z, sgn(a.kind));
+    let pa = a.t;
     let proj = |v: V3<N>| sub3(&v, &scale3(&z, dot3(&z, &v)));
-    let pierce = |f: &PoseL<N>| -> Result<V3<N>, EvalError> {
-        let d = column(&f.r, 2);
-        let cos = dot3(&d, &z);
-        if cos.any(|c| c.abs() < 1e-6) {
-            return Err(EvalError(
-                "datum axis is parallel to the primary datum plane".into(),
-            ));
-        }
-        let t = dot3(&sub3(&pa, &f.t), &z) / cos;
-        Ok(add3(&f.t, &scale3(&d, t)))
-    };
-    let (origin, x) = if b.1.is_axis() {
-        let o = pierce(b.0)?;
+    let (origin, x) = if b.kind.is_axis() {
+        let o = pierce_l(b, &z, &pa)?;
         let c = c.ok_or_else(|| {
             EvalError("a datum axis B needs a tertiary datum C to fix rotation".into())
         })?;
-        let x = if c.1.is_axis() {
-            proj(sub3(&pierce(c.0)?, &o))
+        let x = if c.kind.is_axis() {
+            proj(sub3(&pierce_l(c, &z, &pa)?, &o))
         } else {
-            proj(scale3c(&column(&c.0.r, 2), sgn(c.1)))
+            proj(scale3c(&c.z, sgn(c.kind)))
         };
         (o, x)
     } else {
-        let nb = scale3c(&column(&b.0.r, 2), sgn(b.1));
+        let nb = scale3c(&b.z, sgn(b.kind));
         let x = proj(nb);
         let origin = match c {
-            Some(c) if c.1.is_plane() => {
-                let nc = scale3c(&column(&c.0.r, 2), sgn(c.1));
+            Some(c) if c.kind.is_plane() => {
+                let nc = scale3c(&c.z, sgn(c.kind));
                 let mut o = [L::splat(0.0); 3];
                 for i in 0..N {
                     let (zi, nbi, nci) = (lane3(&z, i), lane3(&nb, i), lane3(&nc, i));
                     let m = Matrix3::from_rows(&[zi.transpose(), nbi.transpose(), nci.transpose()]);
                     let rhs = Vector3::new(
                         zi.dot(&lane3(&pa, i)),
-                        nbi.dot(&lane3(&b.0.t, i)),
-                        nci.dot(&lane3(&c.0.t, i)),
+                        nbi.dot(&lane3(&b.t, i)),
+                        nci.dot(&lane3(&c.t, i)),
                     );
                     let p = m.lu().solve(&rhs).ok_or_else(|| {
                         EvalError("datum planes A, B, C do not meet in a point".into())
@@ -523,10 +688,10 @@ fn drf_l<const N: usize>(
                 }
                 o
             }
-            Some(c) => pierce(c.0)?,
+            Some(c) => pierce_l(c, &z, &pa)?,
             None => {
                 // Origin: B's point moved onto plane A.
-                sub3(&b.0.t, &scale3(&z, dot3(&z, &sub3(&b.0.t, &pa))))
+                sub3(&b.t, &scale3(&z, dot3(&z, &sub3(&b.t, &pa))))
             }
         };
         (origin, x)
@@ -544,4 +709,127 @@ fn drf_l<const N: usize>(
         r: [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]],
         t: origin,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assembly::lanes::Cols;
+    use rand::SeedableRng;
+    use rand::rngs::ChaCha8Rng;
+
+    fn flap() -> Assembly {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+        crate::input::load(&path)
+            .expect("shipped assembly")
+            .assembly
+            .expect("tolerance model")
+    }
+
+    /// Sets every rotation column outside `cols` to NaN.
+    fn poison<const N: usize>(p: &mut PoseL<N>, cols: Cols) {
+        for j in (0..3).filter(|&j| !cols.has(j)) {
+            set_column(&mut p.r, j, &[L::splat(f64::NAN); 3]);
+        }
+    }
+
+    #[test]
+    fn the_columns_the_plan_skips_are_never_read() {
+        // The kernel leaves the columns of a frame or world pose that nothing reads stale. Make
+        // them NaN before each pass: a read would turn a result NaN or fail the pass. The
+        // reference is the same pass on fresh memory (whose every column is finite), for the
+        // flap with its deviations as drawn and blown up 30 times (the exact Rodrigues branch).
+        let asm = flap();
+        let d = &asm.derived;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut scratch = asm.scratch();
+        let mut poisoned = asm.work::<4>();
+        let mut checked = 0;
+        for pass in 0..60 {
+            let scale = if pass % 2 == 0 { 1.0 } else { 30.0 };
+            let mut fresh = asm.work::<4>();
+            for lane in 0..4 {
+                asm.draw(&mut rng, &mut scratch);
+                for (k, input) in asm.inputs.iter().enumerate() {
+                    let mean = input.dist.mean();
+                    let v = match input.effect {
+                        crate::assembly::model::Effect::Float { .. } => scratch.values[k],
+                        _ => mean + (scratch.values[k] - mean) * scale,
+                    };
+                    fresh.values[k].0[lane] = v;
+                }
+            }
+            poisoned.values.clone_from(&fresh.values);
+            for (i, &cols) in d.frame_cols.iter().enumerate() {
+                poison(&mut poisoned.frame[i], cols);
+            }
+            for (i, w) in poisoned.world.iter_mut().enumerate() {
+                let cols = d
+                    .measured
+                    .iter()
+                    .find(|m| m.0 == i)
+                    .map_or(Cols::NONE, |m| m.1);
+                poison(w, cols);
+            }
+            let (a, b) = (asm.eval_lanes(&mut fresh), asm.eval_lanes(&mut poisoned));
+            assert_eq!(a, b, "pass {pass}");
+            if a.is_ok() {
+                checked += 1;
+                for (k, (x, y)) in fresh.out.iter().zip(&poisoned.out).enumerate() {
+                    assert_eq!(x.0.map(f64::to_bits), y.0.map(f64::to_bits), "measure {k}");
+                    assert!(x.all(f64::is_finite), "measure {k} of pass {pass}");
+                }
+            }
+        }
+        assert!(checked >= 50, "{checked} passes succeeded");
+    }
+
+    #[test]
+    fn the_plane_through_three_points_matches_the_geometry_plane() {
+        // Closed form: the plane through (0,0,0), (2,0,0), (0,1,0) has normal +z (right-handed
+        // order) and centroid (2/3, 1/3, 0); lanes 1-3 are collinear, non-finite and repeated
+        // points, which Plane::through_points rejects.
+        let p = |v: [[f64; 3]; 4]| -> V3<4> {
+            [0, 1, 2].map(|k| L([v[0][k], v[1][k], v[2][k], v[3][k]]))
+        };
+        let a = p([[0.0; 3]; 4]);
+        let good_b = p([[2.0, 0.0, 0.0]; 4]);
+        let good_c = p([[0.0, 1.0, 0.0]; 4]);
+        let (point, normal) = plane_through_l(&a, &good_b, &good_c).expect("a triangle");
+        for lane in 0..4 {
+            assert_eq!(lane3(&normal, lane), Vector3::new(0.0, 0.0, 1.0));
+            let want = Vector3::new(2.0 / 3.0, 1.0 / 3.0, 0.0);
+            assert!((lane3(&point, lane) - want).norm() < 1e-15);
+        }
+        let c = p([
+            [0.0, 1.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [0.0, f64::INFINITY, 0.0],
+            [0.0, 1.0, 0.0],
+        ]);
+        let b = p([
+            [2.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+        ]);
+        for bad in 1..4 {
+            // Only lane `bad` degenerate: the pass fails with that lane's scalar error.
+            let mut cb = good_c;
+            let mut bb = good_b;
+            for k in 0..3 {
+                cb[k].0[bad] = c[k].0[bad];
+                bb[k].0[bad] = b[k].0[bad];
+            }
+            let err = plane_through_l(&a, &bb, &cb).expect_err("a degenerate lane");
+            let scalar = crate::geometry::Plane::through_points(
+                &lane3(&a, bad),
+                &lane3(&bb, bad),
+                &lane3(&cb, bad),
+            )
+            .expect_err("rejected alone");
+            assert_eq!(err.0, scalar.to_string(), "lane {bad}");
+        }
+    }
 }

@@ -259,17 +259,6 @@ pub fn mat_mul<const N: usize>(a: &M3<N>, b: &M3<N>) -> M3<N> {
     ]
 }
 
-/// `a b` with a constant `a`.
-#[inline(always)]
-pub fn cmat_mul<const N: usize>(a: &[[f64; 3]; 3], b: &M3<N>) -> M3<N> {
-    let e = |i: usize, j: usize| b[0][j] * a[i][0] + b[1][j] * a[i][1] + b[2][j] * a[i][2];
-    [
-        [e(0, 0), e(0, 1), e(0, 2)],
-        [e(1, 0), e(1, 1), e(1, 2)],
-        [e(2, 0), e(2, 1), e(2, 2)],
-    ]
-}
-
 /// `m^T`.
 #[inline(always)]
 pub fn transpose<const N: usize>(m: &M3<N>) -> M3<N> {
@@ -284,6 +273,54 @@ pub fn transpose<const N: usize>(m: &M3<N>) -> M3<N> {
 #[inline(always)]
 pub fn column<const N: usize>(m: &M3<N>, j: usize) -> V3<N> {
     [m[0][j], m[1][j], m[2][j]]
+}
+
+/// Sets column `j` of `m` to `v`.
+#[inline(always)]
+pub fn set_column<const N: usize>(m: &mut M3<N>, j: usize, v: &V3<N>) {
+    for i in 0..3 {
+        m[i][j] = v[i];
+    }
+}
+
+/// A set of columns of a rotation matrix (bit `j`: column `j`): the columns of a frame or pose
+/// that the kernel reads, so the kernel computes only those.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Cols(u8);
+
+impl Cols {
+    /// No column (a pose read for its translation only).
+    pub const NONE: Cols = Cols(0);
+    /// Column 0 (the x axis: a track's or slot's direction).
+    pub const X: Cols = Cols(1);
+    /// Column 2 (the z axis: a plane's normal, an axis's direction).
+    pub const Z: Cols = Cols(4);
+    /// Every column.
+    pub const ALL: Cols = Cols(7);
+
+    /// Whether column `j` (0..3) is in the set.
+    #[inline(always)]
+    pub fn has(self, j: usize) -> bool {
+        self.0 >> j & 1 == 1
+    }
+
+    /// Whether every column of `o` is in the set.
+    pub fn contains(self, o: Cols) -> bool {
+        self.0 & o.0 == o.0
+    }
+}
+
+impl std::ops::BitOr for Cols {
+    type Output = Cols;
+    fn bitor(self, o: Cols) -> Cols {
+        Cols(self.0 | o.0)
+    }
+}
+
+impl std::ops::BitOrAssign for Cols {
+    fn bitor_assign(&mut self, o: Cols) {
+        self.0 |= o.0;
+    }
 }
 
 /// A rigid transform per lane: `x -> r x + t`.
@@ -372,38 +409,15 @@ impl<const N: usize> PoseL<N> {
             self.t[a].0[i] = t[a];
         }
     }
-
-    /// Per-lane choice: `a` where `take_a`, else `b`.
-    #[inline(always)]
-    pub fn select(take_a: [bool; N], a: &PoseL<N>, b: &PoseL<N>) -> PoseL<N> {
-        PoseL {
-            r: [
-                select3(take_a, &a.r[0], &b.r[0]),
-                select3(take_a, &a.r[1], &b.r[1]),
-                select3(take_a, &a.r[2], &b.r[2]),
-            ],
-            t: select3(take_a, &a.t, &b.t),
-        }
-    }
 }
 
-/// `p * o` with a constant `p` (a nominal frame times a deviation).
+/// The Rodrigues coefficients `(sin t / t, (1 - cos t) / t^2)` of the rotation vector `w`
+/// (`t = |w|`), the exact counterpart of [`crate::geometry::exp_so3`]'s lane by lane: the series
+/// below 0.01 rad when every lane is there, else each lane's own branch.
 #[inline(always)]
-pub fn cpose_mul<const N: usize>(p: &Pose64, o: &PoseL<N>) -> PoseL<N> {
-    let rt = cmat_vec(&p.r, &o.t);
-    PoseL {
-        r: cmat_mul(&p.r, &o.r),
-        t: [rt[0] + p.t[0], rt[1] + p.t[1], rt[2] + p.t[2]],
-    }
-}
-
-/// Rotation matrix of the rotation vector `w` (Rodrigues), the exact counterpart of
-/// [`crate::geometry::exp_so3`] lane by lane: the series below 0.01 rad when every lane is there,
-/// else each lane's own branch.
-#[inline(always)]
-pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
+pub fn so3_coefficients<const N: usize>(w: &V3<N>) -> (L<N>, L<N>) {
     let t2 = norm_sq3(w);
-    let (a, b) = if t2.all(|t| t < 1e-4) {
+    if t2.all(|t| t < 1e-4) {
         (
             1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)),
             0.5 - t2 / 24.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)),
@@ -415,24 +429,48 @@ pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
             (a.0[i], b.0[i]) = crate::geometry::exp_so3_coefficients(t2.0[i]);
         }
         (a, b)
-    };
+    }
+}
+
+/// Column `j` of the rotation matrix of `w` with its coefficients `(a, b)` from
+/// [`so3_coefficients`]: each entry is the expression [`exp_so3`] computes for it, so a kernel
+/// that reads only some columns computes only those, with the same bits.
+#[inline(always)]
+pub fn exp_so3_column<const N: usize>(w: &V3<N>, a: L<N>, b: L<N>, j: usize) -> V3<N> {
     let [x, y, z] = *w;
-    [
-        [
+    match j {
+        0 => [
             1.0 - b * (y * y + z * z),
-            b * x * y - a * z,
-            b * x * z + a * y,
-        ],
-        [
             b * x * y + a * z,
-            1.0 - b * (x * x + z * z),
-            b * y * z - a * x,
-        ],
-        [
             b * x * z - a * y,
+        ],
+        1 => [
+            b * x * y - a * z,
+            1.0 - b * (x * x + z * z),
             b * y * z + a * x,
+        ],
+        _ => [
+            b * x * z + a * y,
+            b * y * z - a * x,
             1.0 - b * (x * x + y * y),
         ],
+    }
+}
+
+/// Rotation matrix of the rotation vector `w` (Rodrigues), the exact counterpart of
+/// [`crate::geometry::exp_so3`] lane by lane (see [`so3_coefficients`]).
+#[inline(always)]
+pub fn exp_so3<const N: usize>(w: &V3<N>) -> M3<N> {
+    let (a, b) = so3_coefficients(w);
+    let (c0, c1, c2) = (
+        exp_so3_column(w, a, b, 0),
+        exp_so3_column(w, a, b, 1),
+        exp_so3_column(w, a, b, 2),
+    );
+    [
+        [c0[0], c1[0], c2[0]],
+        [c0[1], c1[1], c2[1]],
+        [c0[2], c1[2], c2[2]],
     ]
 }
 
@@ -492,6 +530,49 @@ pub fn sin_cos_turns<const N: usize>(u: L<N>) -> (L<N>, L<N>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotation_columns_are_the_geometry_rotation_and_rodrigues_closed_form() {
+        // Reference 1 (bits): crate::geometry::exp_so3, the scalar rotation the kernel must
+        // reproduce lane by lane. Reference 2 (value): Rodrigues' closed form
+        // R = I + sin t K + (1 - cos t) K^2 for the unit axis k = w / t, K = [k]x, with std's
+        // sin and cos. Mixed lanes (series and exact branch) and all lanes in the series.
+        let axis = nalgebra::Vector3::new(0.36, -0.48, 0.8);
+        for angles in [[1e-3, 0.5, 2.0, 0.0], [1e-3, 4e-3, 9e-3, 1e-6]] {
+            let w: V3<4> = [0, 1, 2].map(|k| L(angles.map(|t| axis[k] * t)));
+            let (a, b) = so3_coefficients(&w);
+            let full = exp_so3(&w);
+            for lane in 0..4 {
+                let wl = nalgebra::Vector3::new(w[0].0[lane], w[1].0[lane], w[2].0[lane]);
+                let scalar = crate::geometry::exp_so3(&wl);
+                let t = angles[lane];
+                let k = nalgebra::Matrix3::new(
+                    0.0, -axis.z, axis.y, axis.z, 0.0, -axis.x, -axis.y, axis.x, 0.0,
+                );
+                let closed = nalgebra::Matrix3::identity() + k * t.sin() + k * k * (1.0 - t.cos());
+                for j in 0..3 {
+                    let c = exp_so3_column(&w, a, b, j);
+                    for i in 0..3 {
+                        assert_eq!(c[i].0[lane].to_bits(), scalar[(i, j)].to_bits());
+                        assert_eq!(full[i][j].0[lane].to_bits(), scalar[(i, j)].to_bits());
+                        assert!((c[i].0[lane] - closed[(i, j)]).abs() < 1e-15, "t = {t}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn column_sets() {
+        // Bit j stands for column j.
+        let xz = Cols::X | Cols::Z;
+        assert_eq!([0, 1, 2].map(|j| xz.has(j)), [true, false, true]);
+        assert!(Cols::ALL.contains(xz) && xz.contains(Cols::Z) && !xz.contains(Cols::ALL));
+        assert!(Cols::NONE.contains(Cols::NONE) && !Cols::NONE.has(0));
+        let mut c = Cols::NONE;
+        c |= Cols::X;
+        assert_eq!(c, Cols::X);
+    }
 
     #[test]
     fn sin_cos_turns_is_within_two_ulp_of_the_standard_library() {

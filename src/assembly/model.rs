@@ -23,7 +23,7 @@ use super::eval::Work;
 use super::lanerng::LaneRng;
 #[cfg(target_arch = "x86_64")]
 use super::lanerng::avx2::{Lanes, finish_normal};
-use super::lanes::{L, Pose64};
+use super::lanes::{Cols, L, Pose64};
 use crate::geometry::Pose;
 
 /// Kind of a feature.
@@ -445,17 +445,39 @@ pub struct Derived {
     pub(crate) ops: Ops,
     /// Position-with-bonus inputs, applied after the sizes: (input index, its effect).
     pub(crate) bonus: Vec<(usize, Effect)>,
-    /// Features with a deviation of their own (not drilled): (feature, any rotation input).
-    pub(crate) deviated: Vec<(usize, bool)>,
-    /// Features whose frame is reset to nominal before each sample: those without a deviation
-    /// of their own that are twisted, or drilled but read by a step before the drill.
-    pub(crate) reset: Vec<usize>,
+    /// Features with a deviation of their own (not drilled): (feature, any rotation input, the
+    /// rotation columns the deviation writes). Those are the columns read (`frame_cols`) if the
+    /// frame rotates (by its own inputs or a twist), else none: the rotation stays the nominal
+    /// one the kernel's memory starts with.
+    pub(crate) deviated: Vec<(usize, bool, Cols)>,
+    /// Features whose frame is reset to nominal before each sample (their translation and the
+    /// rotation columns read): those without a deviation of their own that are twisted, or
+    /// drilled but read by a step before the drill.
+    pub(crate) reset: Vec<(usize, Cols)>,
+    /// Per feature: the columns of its frame's rotation that are ever read, by a step or a
+    /// measure, of the frame itself or of the world pose built from it (column `j` of a world
+    /// rotation is the part's rotation times column `j` of the frame), or of a frame drilled
+    /// through it. Wherever the kernel writes a frame it computes only these columns; the others
+    /// hold stale values that nothing reads.
+    pub(crate) frame_cols: Vec<Cols>,
+    /// Per measure: for a track misalignment, the kernel's slot for its offset at full stroke
+    /// and whether this measure computes it (false: an earlier measure of the same tracks,
+    /// measured track and stroke did; the flap measures one misalignment as an angle and as an
+    /// offset). `None` for the other measures.
+    pub(crate) delta_slot: Vec<Option<(usize, bool)>>,
+    /// Number of those slots.
+    pub(crate) delta_slots: usize,
     /// Nominal feature sizes, m.
     pub(crate) sizes: Vec<f64>,
+    /// Features with a size input (the others keep their nominal size), in order.
+    pub(crate) sized: Vec<usize>,
+    /// Variation sources with an input (the others keep their nominal value), in order.
+    pub(crate) varied: Vec<usize>,
     /// Nominal variation values.
     pub(crate) variations: Vec<f64>,
-    /// Features the measures read: their world poses are computed once per sample.
-    pub(crate) measured: Vec<usize>,
+    /// Features the measures read, with the columns of their world rotation read: their world
+    /// poses (translation and those columns) are computed once per sample.
+    pub(crate) measured: Vec<(usize, Cols)>,
     /// Per input: whether it changes any result (false for the location tolerances of a drilled
     /// feature, superseded by the tool): dead inputs are not drawn and stay at their mean.
     pub live: Vec<bool>,
@@ -557,17 +579,24 @@ impl Scratch {
 #[error("{0}")]
 pub struct EvalError(pub String);
 
-/// Features whose world pose a measure reads.
-fn measure_reads(kind: &MeasureKind) -> Vec<usize> {
+/// Features whose world pose a measure reads, with the columns of the world rotation it reads
+/// (the translation is always read).
+fn measure_reads(kind: &MeasureKind) -> Vec<(usize, Cols)> {
     match kind {
-        MeasureKind::Distance { from, to, .. } | MeasureKind::Angle { from, to, .. } => {
-            vec![*from, *to]
-        }
-        MeasureKind::Gap { outer, inner, .. } => vec![*outer, *inner],
-        MeasureKind::TrackMisalignment { tracks, .. } => tracks.to_vec(),
-        MeasureKind::TrackAngle { track, .. } => vec![*track],
+        MeasureKind::Distance { from, to, .. } => vec![(*from, Cols::NONE), (*to, Cols::NONE)],
+        MeasureKind::Angle { from, to, .. } => vec![(*from, Cols::Z), (*to, Cols::Z)],
+        MeasureKind::Gap { outer, inner, .. } => vec![(*outer, Cols::NONE), (*inner, Cols::NONE)],
+        // The tracks followed along their x axes; the plane oriented by the first's normal.
+        MeasureKind::TrackMisalignment { tracks, .. } => tracks
+            .iter()
+            .enumerate()
+            .map(|(k, &t)| (t, if k == 0 { Cols::X | Cols::Z } else { Cols::X }))
+            .collect(),
+        MeasureKind::TrackAngle { track, .. } => vec![(*track, Cols::X)],
         MeasureKind::AssemblingDiameter { roller, track, .. }
-        | MeasureKind::Interference { roller, track, .. } => vec![*roller, *track],
+        | MeasureKind::Interference { roller, track, .. } => {
+            vec![(*roller, Cols::NONE), (*track, Cols::NONE)]
+        }
         MeasureKind::Clearance { .. } | MeasureKind::Variation { .. } => vec![],
     }
 }
@@ -643,10 +672,6 @@ impl Assembly {
             ops.push(op);
             live.push(alive);
         }
-        let deviated: Vec<(usize, bool)> = (0..nf)
-            .filter(|&i| has_dev[i])
-            .map(|i| (i, rotates[i]))
-            .collect();
         let twisted: Vec<bool> = {
             let mut t = vec![false; nf];
             for (_, members) in &twist {
@@ -656,26 +681,54 @@ impl Assembly {
             }
             t
         };
+        let mut measured: Vec<(usize, Cols)> = Vec::new();
+        for m in &self.measures {
+            for (i, cols) in measure_reads(&m.kind) {
+                match measured.iter_mut().find(|(f, _)| *f == i) {
+                    Some((_, c)) => *c |= cols,
+                    None => measured.push((i, cols)),
+                }
+            }
+        }
+        let frame_cols = self.frame_columns(&measured);
+        let (delta_slot, delta_slots) = self.delta_slots();
+        let ops = Ops::from_ops(&ops);
+        let targets = |list: &[(usize, usize)]| {
+            let mut t: Vec<usize> = list.iter().map(|&(t, _)| t).collect();
+            t.sort_unstable();
+            t.dedup();
+            t
+        };
+        let (sized, varied) = (targets(&ops.size), targets(&ops.variation));
+        let deviated = (0..nf)
+            .filter(|&i| has_dev[i])
+            .map(|i| {
+                let writes = if rotates[i] || twisted[i] {
+                    frame_cols[i]
+                } else {
+                    Cols::NONE
+                };
+                (i, rotates[i], writes)
+            })
+            .collect();
         // A drilled feature that no step reads before its drill is overwritten before any read,
         // so only twisted ones and drilled ones read earlier need their nominal frame back.
         let reset = (0..nf)
             .filter(|&i| !has_dev[i] && (twisted[i] || (drilled[i] && read_before_drill[i])))
+            .map(|i| (i, frame_cols[i]))
             .collect();
-        let mut measured = Vec::new();
-        for m in &self.measures {
-            for i in measure_reads(&m.kind) {
-                if !measured.contains(&i) {
-                    measured.push(i);
-                }
-            }
-        }
         self.derived = Derived {
             twist_members: twist,
-            ops: Ops::from_ops(&ops),
+            ops,
             bonus,
             deviated,
             reset,
+            frame_cols,
+            delta_slot,
+            delta_slots,
             sizes: self.features.iter().map(|f| f.size).collect(),
+            sized,
+            varied,
             variations: self.variations.iter().map(Variation::nominal).collect(),
             measured,
             frames: self
@@ -687,6 +740,103 @@ impl Assembly {
             fixed: (0..self.inputs.len()).filter(|&k| !live[k]).collect(),
             live,
         };
+    }
+
+    /// Per measure, its track misalignment offset slot (see [`Derived::delta_slot`]), and the
+    /// number of slots.
+    fn delta_slots(&self) -> (Vec<Option<(usize, bool)>>, usize) {
+        let mut keys: Vec<([usize; 4], usize, u64)> = Vec::new();
+        let slots = self
+            .measures
+            .iter()
+            .map(|m| {
+                let MeasureKind::TrackMisalignment {
+                    tracks,
+                    which,
+                    stroke,
+                    ..
+                } = m.kind
+                else {
+                    return None;
+                };
+                let key = (tracks, which, stroke.to_bits());
+                Some(match keys.iter().position(|k| *k == key) {
+                    Some(slot) => (slot, false),
+                    None => {
+                        keys.push(key);
+                        (keys.len() - 1, true)
+                    }
+                })
+            })
+            .collect();
+        (slots, keys.len())
+    }
+
+    /// Per feature, the columns of its frame's rotation that anything reads (see
+    /// [`Derived::frame_cols`]), given the world columns the measures read.
+    fn frame_columns(&self, measured: &[(usize, Cols)]) -> Vec<Cols> {
+        let mut need = vec![Cols::NONE; self.features.len()];
+        // Column j of a world rotation reads column j of the frame.
+        for &(i, cols) in measured {
+            need[i] |= cols;
+        }
+        for step in &self.steps {
+            match step {
+                Step::Locate {
+                    datums,
+                    targets,
+                    floats,
+                    ..
+                } => {
+                    // The datum reference frames read the z axes (and origins).
+                    for &i in datums.iter().chain(targets).flatten() {
+                        need[i] |= Cols::Z;
+                    }
+                    for (k, fl) in floats.iter().enumerate() {
+                        let Some(fl) = fl else { continue };
+                        match fl.kind {
+                            // A disc float turns with the whole target rotation (C's float goes
+                            // to B when there is no C, as in the kernel).
+                            FloatKind::Disc { .. } => {
+                                let target = if k == 1 { targets[2] } else { None };
+                                if let Some(t) = target.or(targets[1]) {
+                                    need[t] = Cols::ALL;
+                                }
+                            }
+                            // A slot float lies along the slot's own frame.
+                            FloatKind::Slot { slot, .. } => need[slot] = Cols::ALL,
+                        }
+                    }
+                }
+                // A process deviation moves the drilled frame by its whole rotation.
+                Step::Drill {
+                    feature,
+                    process: Some(_),
+                    ..
+                } => need[*feature] = Cols::ALL,
+                // Best fits read origins only.
+                Step::Fixed { .. } | Step::BestFit { .. } | Step::Drill { .. } => {}
+            }
+        }
+        // A drilled frame's column j is computed from the tool's column j: the tool needs what
+        // the drilled feature needs, through chains of drills (until nothing changes).
+        loop {
+            let mut changed = false;
+            for step in &self.steps {
+                if let Step::Drill {
+                    feature, through, ..
+                } = step
+                    && !need[*through].contains(need[*feature])
+                {
+                    let add = need[*feature];
+                    need[*through] |= add;
+                    changed = true;
+                }
+            }
+            if !changed {
+                return need;
+            }
+        }
     }
 
     /// Features whose frame a step reads (before it writes anything).
@@ -927,6 +1077,143 @@ mod tests {
                 Dist::new(shapes[i % 5], d.half_width(), level, d.mean_shift()).expect("valid");
         }
         asm
+    }
+
+    /// The shipped flap as loaded.
+    fn flap() -> Assembly {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+        crate::input::load(&path)
+            .expect("shipped assembly")
+            .assembly
+            .expect("tolerance model")
+    }
+
+    #[test]
+    fn the_flap_plan_computes_the_columns_its_steps_and_measures_read() {
+        // Expected columns worked out by hand from assemblies/fowler_flap.toml: the datum frames
+        // read z axes; a hole-on-pin float turns with the whole target pin frame, a slot float
+        // with the whole slot frame; a drill with a process tolerance moves by the whole drilled
+        // frame, and a drilled frame needs of its tool what it needs itself; the misalignment
+        // follows the tracks' x axes with track 1's normal, the track angles read x, and the
+        // rollers are read for their positions only (best fit, misfits, distances).
+        let asm = flap();
+        let d = &asm.derived;
+        let cols = |name: &str| {
+            let i = asm
+                .features
+                .iter()
+                .position(|f| f.name == name)
+                .unwrap_or_else(|| panic!("{name} is a flap feature"));
+            d.frame_cols[i]
+        };
+        let (x, z, all, none) = (Cols::X, Cols::Z, Cols::ALL, Cols::NONE);
+        for (name, want) in [
+            ("wing.tool_plane", z),
+            ("wing.tool_pin1", all),
+            ("wing.tool_pin2", z),
+            ("false_flap.plane", z),
+            ("false_flap.hole1", z),
+            ("false_flap.slot2", all),
+            ("false_flap.pad1", z),
+            ("false_flap.bush1_1", all),
+            ("false_flap.bush1_2", all),
+            ("wing.sup1_face", z),
+            ("wing.sup1_pin1", all),
+            ("wing.sup1_pin2", all),
+            ("track1.base", z),
+            ("track1.hole", z),
+            ("track1.slot", all),
+            ("track1.path", x | z),
+            ("track2.path", x),
+            ("track4.path", x),
+            ("panel.ref_plane", z),
+            ("panel.ref_pin1", all),
+            ("panel.ref_pin2", z),
+            ("false_wing.locator1", none),
+            ("panel.roller1", none),
+            ("panel.roller4", none),
+        ] {
+            assert_eq!(cols(name), want, "{name}");
+        }
+        // The deviations write the read columns of rotating frames only: a track path's
+        // profile and orientation rotate it; a bush's position only moves it.
+        let dev = |name: &str| {
+            let i = asm.features.iter().position(|f| f.name == name).unwrap();
+            d.deviated.iter().find(|e| e.0 == i).map(|e| (e.1, e.2))
+        };
+        assert_eq!(dev("track2.path"), Some((true, x)));
+        assert_eq!(dev("false_flap.pad1"), Some((true, z)));
+        assert_eq!(dev("false_flap.bush1_1"), Some((false, none)));
+        assert_eq!(
+            dev("panel.roller1"),
+            None,
+            "drilled: no deviation of its own"
+        );
+        // The measured world poses: translations, plus the misalignment's and angles' axes.
+        let world = |name: &str| {
+            let i = asm.features.iter().position(|f| f.name == name).unwrap();
+            d.measured.iter().find(|e| e.0 == i).map(|e| e.1)
+        };
+        assert_eq!(world("track1.path"), Some(x | z));
+        assert_eq!(world("track3.path"), Some(x));
+        assert_eq!(world("panel.roller2"), Some(none));
+    }
+
+    #[test]
+    fn misalignment_angle_and_offset_of_the_same_tracks_share_one_offset() {
+        // The flap measures track 4 against tracks 1-3 over 400 mm as an angle (measure 0) and
+        // as an offset (measure 1): one offset at full stroke, computed by the first.
+        let mut asm = flap();
+        assert_eq!(asm.derived.delta_slot[0], Some((0, true)));
+        assert_eq!(asm.derived.delta_slot[1], Some((0, false)));
+        assert_eq!(asm.derived.delta_slots, 1);
+        assert!(asm.derived.delta_slot[2..].iter().all(Option::is_none));
+        // A different stroke is a different offset.
+        if let MeasureKind::TrackMisalignment { stroke, .. } = &mut asm.measures[1].kind {
+            *stroke = 0.3;
+        }
+        asm.prepare();
+        assert_eq!(asm.derived.delta_slot[1], Some((1, true)));
+        assert_eq!(asm.derived.delta_slots, 2);
+    }
+
+    #[test]
+    fn a_tool_needs_the_columns_of_the_frames_drilled_through_it() {
+        // A chain of drills: wing.sup1_face (datum A of track 1: z) drilled through
+        // panel.roller1 instead of false_flap.pad1, the roller drilled through
+        // false_wing.locator1 just before. The z need goes back up the chain to the locator
+        // (read for its translation only in the shipped plan), and the pad needs nothing.
+        let mut asm = flap();
+        let id =
+            |asm: &Assembly, name: &str| asm.features.iter().position(|f| f.name == name).unwrap();
+        let (pad, face) = (id(&asm, "false_flap.pad1"), id(&asm, "wing.sup1_face"));
+        let roller = id(&asm, "panel.roller1");
+        let locator = id(&asm, "false_wing.locator1");
+        let k = asm
+            .steps
+            .iter()
+            .position(|s| matches!(s, Step::Drill { feature, .. } if *feature == face))
+            .unwrap();
+        asm.steps[k] = Step::Drill {
+            feature: face,
+            through: roller,
+            process: None,
+        };
+        asm.steps.insert(
+            k,
+            Step::Drill {
+                feature: roller,
+                through: locator,
+                process: None,
+            },
+        );
+        asm.prepare();
+        assert_eq!(asm.derived.frame_cols[face], Cols::Z);
+        assert_eq!(asm.derived.frame_cols[roller], Cols::Z);
+        assert_eq!(asm.derived.frame_cols[locator], Cols::Z);
+        // The pad no longer feeds anything.
+        assert_eq!(asm.derived.frame_cols[pad], Cols::NONE);
     }
 
     #[test]
