@@ -20,7 +20,7 @@
 //! baseline the portable lanes, with the same IEEE operations in the same order.
 
 use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
-use crate::mechanism::condense::{Condensed, condense};
+use crate::mechanism::condense::sin_cos;
 use crate::mechanism::solver::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
 use crate::mechanism::stiffness::N_DOF;
 
@@ -72,12 +72,158 @@ impl Out {
     }
 
     $(#[$attr])*
+    fn sub(self, o: Out) -> Out {
+        Out {
+            r: self.r.sub(o.r),
+            a: self.a.sub(o.a),
+        }
+    }
+
+    $(#[$attr])*
     fn scale(self, x: Q) -> Out {
         Out {
             r: self.r.mul(x),
             a: self.a.mul(x),
         }
     }
+}
+
+/// The condensed sample (`condense.rs`, the same arithmetic per entry) in lanes: the rows of
+/// `S` over (w1..w4) as numbers (the factorisations read them), the `S_wa` rows (the actuator
+/// columns of each roller's row; lanes 2 and 3 zero), `S_aa` row-major, and the rows of
+/// `X = Kuu^-1 Kup`, scaled by the stiffness scale except `X`.
+struct Cond {
+    sww: [[f64; 4]; 4],
+    swa: [Q; 4],
+    saa: [f64; 4],
+    g: [Out; 4],
+}
+
+/// Rotate each track (eq. 3), scale and condense (eq. 5-6); `None` if the rotated `Kuu` is
+/// not positive definite (or not finite). `k` must be symmetric.
+$(#[$attr])*
+fn condense_lanes(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Cond> {
+    let (mut cs, mut sn) = ([1.0; 4], [0.0; 4]);
+    for i in 0..4 {
+        if x.misalign_rad[i] != 0.0 {
+            (sn[i], cs[i]) = sin_cos(x.misalign_rad[i]);
+        }
+    }
+    let (cq, sq) = (Q::from_array(cs), Q::from_array(sn));
+    // M = K T per row: (v, w, a) column blocks, each track's (v, w) columns mixed.
+    let zero = Out {
+        r: Q::zero(),
+        a: Q::zero(),
+    };
+    let mut mv = [Q::zero(); N_DOF];
+    let mut mw = [zero; N_DOF];
+    for r in 0..N_DOF {
+        let kr = &k[r];
+        let kv = Q::from_array([kr[0], kr[1], kr[2], kr[3]]);
+        let kw = Q::from_array([kr[4], kr[5], kr[6], kr[7]]);
+        mv[r] = cq.mul(kv).sub(sq.mul(kw));
+        mw[r] = Out {
+            r: sq.mul(kv).add(cq.mul(kw)),
+            a: Q::from_array([kr[8], kr[9], 0.0, 0.0]),
+        };
+    }
+    // K' = T^t M: the roller rows (Kuu in `kuv`, Kup in `kup`), the prescribed rows (Kpp).
+    let mut kuv = [[0.0; 4]; 4];
+    let mut kup = [zero; 4];
+    let mut kpp = [zero; 4];
+    for i in 0..4 {
+        let (c, s) = (Q::splat(cs[i]), Q::splat(sn[i]));
+        kuv[i] = c.mul(mv[i]).sub(s.mul(mv[4 + i])).to_array();
+        kup[i] = mw[i].scale(c).sub(mw[4 + i].scale(s));
+        kpp[i] = mw[i].scale(s).add(mw[4 + i].scale(c));
+    }
+    let kaa = [mw[8].a, mw[9].a];
+    // Cholesky of Kuu with reciprocal pivots (lower triangle).
+    let ku = &kuv;
+    let l00 = ku[0][0].sqrt();
+    let i0 = 1.0 / l00;
+    let l10 = ku[1][0] * i0;
+    let l20 = ku[2][0] * i0;
+    let l30 = ku[3][0] * i0;
+    let d1 = ku[1][1] - l10 * l10;
+    let l11 = d1.sqrt();
+    let i1 = 1.0 / l11;
+    let l21 = (ku[2][1] - l20 * l10) * i1;
+    let l31 = (ku[3][1] - l30 * l10) * i1;
+    let d2 = ku[2][2] - l20 * l20 - l21 * l21;
+    let l22 = d2.sqrt();
+    let i2 = 1.0 / l22;
+    let l32 = (ku[3][2] - l30 * l20 - l31 * l21) * i2;
+    let d3 = ku[3][3] - l30 * l30 - l31 * l31 - l32 * l32;
+    let i3 = 1.0 / d3.sqrt();
+    let ok = (ku[0][0] > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0) & (i0 + i1 + i2 + i3).is_finite();
+    if !ok {
+        return None;
+    }
+    // Y = L^-1 Kup; S = (Kpp - Y^t Y) scale; X = L^-t Y.
+    let q = Q::splat;
+    let y0 = kup[0].scale(q(i0));
+    let y1 = kup[1].sub(y0.scale(q(l10))).scale(q(i1));
+    let y2 = kup[2].sub(y0.scale(q(l20)).add(y1.scale(q(l21)))).scale(q(i2));
+    let y3 = kup[3]
+        .sub(y0.scale(q(l30)).add(y1.scale(q(l31))).add(y2.scale(q(l32))))
+        .scale(q(i3));
+    let sc = q(x.stiffness_scale);
+    let mut sww = [[0.0; 4]; 4];
+    let mut swa = [Q::zero(); 4];
+    macro_rules! s_row {
+        ($r:literal) => {{
+            let y = [
+                y0.r.lane::<$r>(),
+                y1.r.lane::<$r>(),
+                y2.r.lane::<$r>(),
+                y3.r.lane::<$r>(),
+            ];
+            let o = kpp[$r].sub(
+                y0.scale(y[0])
+                    .add(y1.scale(y[1]))
+                    .add(y2.scale(y[2]))
+                    .add(y3.scale(y[3])),
+            )
+            .scale(sc);
+            sww[$r] = o.r.to_array();
+            swa[$r] = o.a;
+        }};
+    }
+    s_row!(0);
+    s_row!(1);
+    s_row!(2);
+    s_row!(3);
+    let a0 = kaa[0]
+        .sub(
+            y0.a.mul(y0.a.lane::<0>())
+                .add(y1.a.mul(y1.a.lane::<0>()))
+                .add(y2.a.mul(y2.a.lane::<0>()))
+                .add(y3.a.mul(y3.a.lane::<0>())),
+        )
+        .mul(sc)
+        .to_array();
+    let a1 = kaa[1]
+        .sub(
+            y0.a.mul(y0.a.lane::<1>())
+                .add(y1.a.mul(y1.a.lane::<1>()))
+                .add(y2.a.mul(y2.a.lane::<1>()))
+                .add(y3.a.mul(y3.a.lane::<1>())),
+        )
+        .mul(sc)
+        .to_array();
+    let x3 = y3.scale(q(i3));
+    let x2 = y2.sub(x3.scale(q(l32))).scale(q(i2));
+    let x1 = y1.sub(x2.scale(q(l21)).add(x3.scale(q(l31)))).scale(q(i1));
+    let x0 = y0
+        .sub(x1.scale(q(l10)).add(x2.scale(q(l20))).add(x3.scale(q(l30))))
+        .scale(q(i0));
+    Some(Cond {
+        sww,
+        swa,
+        saa: [a0[0], a0[1], a1[0], a1[1]],
+        g: [x0, x1, x2, x3],
+    })
 }
 
 /// The sample's data in lanes (rollers in lanes unless said otherwise).
@@ -110,8 +256,8 @@ impl Lanes {
     /// rolling friction coefficient `mu`; the same quantities as the reference's contact
     /// problem (`solver::contact_problem`).
     $(#[$attr])*
-    fn new(cd: &Condensed, x: &SampleInputs, k: f64, mu: f64) -> Lanes {
-        let s = &cd.s;
+    fn new(cd: &Cond, x: &SampleInputs, k: f64, mu: f64) -> Lanes {
+        let s = &cd.sww;
         let trace = (0..4).map(|i| s[i][i].abs()).sum::<f64>();
         let eps = EPS_REL * trace.max(1e-300) / 4.0;
         let (mid, half) = (
@@ -120,28 +266,24 @@ impl Lanes {
         );
         let (lo, hi) = (mid.sub(half), mid.add(half));
         let kq = Q::splat(k);
-        let zero = Out {
-            r: Q::zero(),
-            a: Q::zero(),
-        };
-        let (mut g, mut saw) = ([zero; 4], [Q::zero(); 4]);
-        for j in 0..4 {
-            let c = &cd.gt[j];
-            g[j] = Out {
-                r: Q::from_array([c[0], c[1], c[2], c[3]]),
-                a: Q::from_array([c[4], c[5], 0.0, 0.0]),
-            };
-            saw[j] = Q::from_array([s[4][j], s[5][j], 0.0, 0.0]);
-        }
+        let g = cd.g;
+        let saw = cd.swa;
         // The load basis: per unit stroke, per unit along-track and normal aero load.
+        let wa: [[f64; 4]; 4] = [
+            saw[0].to_array(),
+            saw[1].to_array(),
+            saw[2].to_array(),
+            saw[3].to_array(),
+        ];
         let b0 = Q::from_array([
-            s[0][4] + s[0][5],
-            s[1][4] + s[1][5],
-            s[2][4] + s[2][5],
-            s[3][4] + s[3][5],
+            wa[0][0] + wa[0][1],
+            wa[1][0] + wa[1][1],
+            wa[2][0] + wa[2][1],
+            wa[3][0] + wa[3][1],
         ]);
         let quarter = Q::splat(-0.25);
         let gsum = (g[0].add(g[1]).add(g[2])).add(g[3]);
+        let a = &cd.saa;
         Lanes {
             k: kq,
             lo,
@@ -157,7 +299,7 @@ impl Lanes {
             ],
             g,
             saw,
-            sa: Q::from_array([s[4][4] + s[4][5], s[5][4] + s[5][5], 0.0, 0.0]),
+            sa: Q::from_array([a[0] + a[1], a[2] + a[3], 0.0, 0.0]),
             ga: quarter.mul(gsum.a),
             neg_mu: Q::splat(-mu),
             fric: mu > 0.0,
@@ -178,14 +320,14 @@ impl State {
     /// Factor state (`lower`, `upper`) and solve its map; `None` if the system is not positive
     /// definite or the map is not finite.
     $(#[$attr])*
-    fn new(cd: &Condensed, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
+    fn new(cd: &Cond, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
         let (lf, uf) = (
             Q::from_array(BITS[usize::from(lower)]),
             Q::from_array(BITS[usize::from(upper)]),
         );
         let diag = ln.sd.add(ln.k.mul(lf.add(uf)));
         let r0 = ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)));
-        let l = Ldlt4::factor_diag(&cd.s, &diag.to_array())?;
+        let l = Ldlt4::factor_diag(&cd.sww, &diag.to_array())?;
         // Rows per roller, the four right-hand sides (1, c0, c1, c2) in lanes.
         let [r0, r1, r2, r3] = Q::transpose([r0, ln.nb[0], ln.nb[1], ln.nb[2]]);
         let s = Q::splat;
@@ -421,7 +563,7 @@ pub(crate) fn solve(
     steps: &[StepLoad],
     observe: &mut impl FnMut(&StepResult),
 ) -> Option<SolveSummary> {
-    let cd = condense(k, x)?;
+    let cd = condense_lanes(k, x)?;
     let n = steps.len();
     let mut sum = empty_summary();
     if n == 0 {
