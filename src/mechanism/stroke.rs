@@ -1,9 +1,11 @@
 //! The fast solve path: the force history of one sample along the stroke, as the Monte Carlo
 //! calls it. Same model and same contact-state logic as the reference step-by-step solve
 //! (`PanelSolver::solve_reference`, `contact.rs`), arranged so that a stroke step costs a few
-//! dozen floating-point operations.
+//! dozen floating-point operations. The linear law (the shipped flap's) has a walk of its own
+//! in `stroke/spring.rs` (explicit 4-lane arithmetic, `stroke/quad.rs`); this file walks the
+//! rigid law and the power law.
 //!
-//! With rigid or linear contact the roller problem of one contact state is linear. Within a
+//! With rigid contact the roller problem of one contact state is linear. Within a
 //! state, the unknowns `z` that decide whether the state still holds (positions of free rollers,
 //! reactions of held ones) are an affine function of the step's three load coefficients
 //! `c = (s, A, N)` (stroke, along-track and normal aerodynamic load), and the six outputs `y`
@@ -168,11 +170,6 @@ pub(crate) struct Panel {
     tol_f: f64,
     /// Rolling friction coefficient.
     mu: f64,
-    /// Linear law: `S_ii + eps` (N/m), `eps mid_i` (N), `k lo_i`, `k hi_i` (N), per roller.
-    sd: [f64; 4],
-    emid: [f64; 4],
-    klo: [f64; 4],
-    khi: [f64; 4],
 }
 
 /// A contact state's maps (see the module documentation).
@@ -249,24 +246,17 @@ impl Panel {
             tol_w,
             tol_f,
             mu,
-            sd: std::array::from_fn(|i| problem.s[i][i] + problem.eps),
-            emid: problem.mid.map(|m| problem.eps * m),
-            klo: problem.lo.map(|v| linear_k(law) * v),
-            khi: problem.hi.map(|v| linear_k(law) * v),
             problem,
         }
     }
 
-    /// The state each roller starts the stroke in: the reference's cold start, except that a
-    /// roller with interference under the linear law starts pressing both faces, where the
-    /// reference's first update takes it (at zero load it sits at its slot's middle, inside
-    /// both faces).
+    /// The state each roller starts the stroke in: the reference's cold start (a rigid roller
+    /// with no clearance is held on both faces).
     #[inline(always)]
     fn cold(&self) -> [u8; 4] {
         let p = &self.problem;
         std::array::from_fn(|i| match p.law {
             ContactLaw::Rigid if p.hi[i] <= p.lo[i] => BOTH,
-            ContactLaw::Linear { .. } if p.hi[i] < p.lo[i] => BOTH,
             _ => FREE,
         })
     }
@@ -284,9 +274,8 @@ impl Panel {
                 UPPER if z[i] > self.tol_f => FREE,
                 s => s,
             }),
-            _ => {
-                std::array::from_fn(|i| u8::from(z[i] < p.lo[i]) | (u8::from(z[i] > p.hi[i]) << 1))
-            }
+            // The other laws have walks of their own.
+            _ => *st,
         }
     }
 
@@ -310,9 +299,7 @@ impl Panel {
         let mut abs = [false; 4];
         let mu = self.mu;
         match p.law {
-            ContactLaw::Linear {
-                stiffness_n_per_m: k,
-            } => return self.factor_linear(maps, st, k),
+            ContactLaw::Linear { .. } => return false,
             ContactLaw::Rigid => {
                 for i in 0..4 {
                     held[i] = st[i] != FREE;
@@ -374,52 +361,6 @@ impl Panel {
         maps.any_abs = abs.iter().any(|a| *a);
         maps.full = false;
         true
-    }
-
-    /// [`Panel::factor`] for the linear law (the positions are the unknowns: no roller is held,
-    /// the fields `Maps::new` sets stay as they are).
-    #[inline(always)]
-    fn factor_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64) -> bool {
-        let (diag, r0) = self.linear_system(st, k);
-        let Some(l) = Ldlt4::factor_diag(&self.problem.s, &diag) else {
-            return false;
-        };
-        self.commit_linear(maps, st, k, l, r0);
-        true
-    }
-
-    /// The linear law's system of state `st`: its diagonal (N/m) and the constant part of its
-    /// right-hand side (N), per roller.
-    #[inline(always)]
-    fn linear_system(&self, st: [u8; 4], k: f64) -> ([f64; 4], [f64; 4]) {
-        let mut diag = [0.0; 4];
-        let mut r0 = [0.0; 4];
-        for i in 0..4 {
-            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
-            diag[i] = self.sd[i] + k * (lf + uf);
-            r0[i] = self.emid[i] + (lf * self.klo[i] + uf * self.khi[i]);
-        }
-        (diag, r0)
-    }
-
-    /// Store the factored linear-law state `st` in `maps`, with its window and per-roller output
-    /// coefficients.
-    #[inline(always)]
-    fn commit_linear(&self, maps: &mut Maps, st: [u8; 4], k: f64, l: Ldlt4, r0: [f64; 4]) {
-        for i in 0..4 {
-            // 1.0 where the roller presses the face.
-            let (lf, uf) = (f64::from(st[i] & LOWER), f64::from((st[i] & UPPER) >> 1));
-            // Face forces at zero penetration; reaction -k n z + delta, face load
-            // k (u - l) z + (l k lo - u k hi).
-            maps.delta[i] = lf * self.klo[i] + uf * self.khi[i];
-            maps.gamma[i] = -(k * (lf + uf));
-            maps.fp[i] = -self.mu * (k * (uf - lf));
-            maps.fq[i] = -self.mu * (lf * self.klo[i] - uf * self.khi[i]);
-        }
-        maps.st = st;
-        maps.ldlt = l;
-        maps.r0 = r0;
-        maps.full = false;
     }
 
     /// `r0 - (c0 b0 + c1 b1 + c2 b2)`: a state's right-hand side at coefficients `c`, N.
@@ -517,29 +458,12 @@ impl Panel {
         let (ninf, inf) = (f64::NEG_INFINITY, f64::INFINITY);
         for i in 0..4 {
             let (lo, hi) = (p.lo[i], p.hi[i]);
-            (maps.wa[i], maps.wb[i]) = match p.law {
-                // The rigid update leaves a state where `z` crosses a threshold.
-                ContactLaw::Rigid => match st[i] {
-                    FREE => (lo - self.tol_w, hi + self.tol_w),
-                    LOWER => (-self.tol_f, inf),
-                    UPPER => (ninf, self.tol_f),
-                    _ => (ninf, inf),
-                },
-                // The linear law's state is which faces `z` is beyond: `z < lo` (pressing the
-                // lower face) and `z > hi` (the upper), each as set in the state.
-                _ => {
-                    let (a, b) = if st[i] & LOWER != 0 {
-                        (ninf, lo.next_down())
-                    } else {
-                        (lo, inf)
-                    };
-                    let (c, d) = if st[i] & UPPER != 0 {
-                        (hi.next_up(), inf)
-                    } else {
-                        (ninf, hi)
-                    };
-                    (max2(a, c), min2(b, d))
-                }
+            // The rigid update leaves a state where `z` crosses a threshold.
+            (maps.wa[i], maps.wb[i]) = match st[i] {
+                FREE => (lo - self.tol_w, hi + self.tol_w),
+                LOWER => (-self.tol_f, inf),
+                UPPER => (ninf, self.tol_f),
+                _ => (ninf, inf),
             };
         }
         // The outputs as an affine function of `z`: `y = b6 + sum_j acol[j] z_j` (the load
@@ -656,33 +580,6 @@ impl Panel {
         updates: &mut u32,
     ) -> Option<[f64; 4]> {
         let mut it = 0;
-        if let ContactLaw::Linear {
-            stiffness_n_per_m: k,
-        } = self.problem.law
-        {
-            // The candidates are factored and solved on their own; only the state that holds
-            // goes into `maps`.
-            let (mut st, mut cand) = (maps.st, None);
-            loop {
-                let next = self.next_state(&st, &z);
-                if next == st {
-                    break;
-                }
-                it += 1;
-                if it >= MAX_STATE_UPDATES {
-                    return None;
-                }
-                let (diag, r0) = self.linear_system(next, k);
-                let l = Ldlt4::factor_diag(&self.problem.s, &diag)?;
-                z = l.solve(self.rhs(&r0, c));
-                (st, cand) = (next, Some((l, r0)));
-            }
-            if let Some((l, r0)) = cand {
-                self.commit_linear(maps, st, k, l, r0);
-            }
-            *updates += it;
-            return Some(z);
-        }
         loop {
             let next = self.next_state(&maps.st, &z);
             if next == maps.st {
@@ -738,27 +635,6 @@ impl Maps {
     }
 }
 
-/// `min(a, b)` for non-NaN values (one instruction, unlike `f64::min` with its NaN rule).
-#[inline(always)]
-fn min2(a: f64, b: f64) -> f64 {
-    if a < b { a } else { b }
-}
-
-/// `max(a, b)` for non-NaN values; with a NaN `b`, `a`.
-#[inline(always)]
-fn max2(a: f64, b: f64) -> f64 {
-    if b > a { b } else { a }
-}
-
-/// The stiffness of the linear law, N/m (0 for the others).
-#[inline(always)]
-fn linear_k(law: ContactLaw) -> f64 {
-    match law {
-        ContactLaw::Linear { stiffness_n_per_m } => stiffness_n_per_m,
-        _ => 0.0,
-    }
-}
-
 #[inline(always)]
 fn empty_summary() -> SolveSummary {
     SolveSummary {
@@ -799,7 +675,7 @@ fn coefficients(l: &StepLoad) -> [f64; 3] {
     [l.stroke_m, l.aero_along_n, l.aero_normal_n]
 }
 
-/// Walk the stroke with rigid or linear contact; `observe` sees every step (the summary-only
+/// Walk the stroke with rigid contact; `observe` sees every step (the summary-only
 /// call passes a no-op, which compiles away). Where the contact state may change (the first
 /// step, and the first step the current state does not hold at), the reference's active-set
 /// iteration settles the state that holds. A state that holds at the next step too gets its
