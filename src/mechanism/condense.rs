@@ -35,6 +35,56 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     (s.0[0], c.0[0])
 }
 
+/// Cholesky factor `L` of a symmetric positive definite 4 x 4 matrix (the first four columns
+/// of its rows, lower triangle read): the entries below the diagonal and the reciprocal pivots.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Chol4 {
+    pub l10: f64,
+    pub l20: f64,
+    pub l30: f64,
+    pub l21: f64,
+    pub l31: f64,
+    pub l32: f64,
+    pub inv: [f64; 4],
+}
+
+impl Chol4 {
+    /// `None` unless every pivot is positive and finite.
+    #[inline(always)]
+    pub(crate) fn factor<const C: usize>(ku: &[[f64; C]; 4]) -> Option<Chol4> {
+        let l00 = ku[0][0].sqrt();
+        let i0 = 1.0 / l00;
+        let l10 = ku[1][0] * i0;
+        let l20 = ku[2][0] * i0;
+        let l30 = ku[3][0] * i0;
+        let d1 = ku[1][1] - l10 * l10;
+        let l11 = d1.sqrt();
+        let i1 = 1.0 / l11;
+        let l21 = (ku[2][1] - l20 * l10) * i1;
+        let l31 = (ku[3][1] - l30 * l10) * i1;
+        let d2 = ku[2][2] - l20 * l20 - l21 * l21;
+        let l22 = d2.sqrt();
+        let i2 = 1.0 / l22;
+        let l32 = (ku[3][2] - l30 * l20 - l31 * l21) * i2;
+        let d3 = ku[3][3] - l30 * l30 - l31 * l31 - l32 * l32;
+        let i3 = 1.0 / d3.sqrt();
+        let ok = (ku[0][0] > 0.0)
+            & (d1 > 0.0)
+            & (d2 > 0.0)
+            & (d3 > 0.0)
+            & (i0 + i1 + i2 + i3).is_finite();
+        ok.then_some(Chol4 {
+            l10,
+            l20,
+            l30,
+            l21,
+            l31,
+            l32,
+            inv: [i0, i1, i2, i3],
+        })
+    }
+}
+
 /// Rotate each track (eq. 3), scale and condense (eq. 5-6). `k` must be symmetric. `None` if
 /// the rotated `Kuu` is not positive definite (or not finite).
 #[inline(always)]
@@ -74,27 +124,15 @@ pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Co
     }
     kp[4].copy_from_slice(&m[2 * R][R..]);
     kp[5].copy_from_slice(&m[2 * R + 1][R..]);
-    // Cholesky of Kuu with reciprocal pivots (lower triangle).
-    let l00 = ku[0][0].sqrt();
-    let i0 = 1.0 / l00;
-    let l10 = ku[1][0] * i0;
-    let l20 = ku[2][0] * i0;
-    let l30 = ku[3][0] * i0;
-    let d1 = ku[1][1] - l10 * l10;
-    let l11 = d1.sqrt();
-    let i1 = 1.0 / l11;
-    let l21 = (ku[2][1] - l20 * l10) * i1;
-    let l31 = (ku[3][1] - l30 * l10) * i1;
-    let d2 = ku[2][2] - l20 * l20 - l21 * l21;
-    let l22 = d2.sqrt();
-    let i2 = 1.0 / l22;
-    let l32 = (ku[3][2] - l30 * l20 - l31 * l21) * i2;
-    let d3 = ku[3][3] - l30 * l30 - l31 * l31 - l32 * l32;
-    let i3 = 1.0 / d3.sqrt();
-    let ok = ku[0][0] > 0.0 && d1 > 0.0 && d2 > 0.0 && d3 > 0.0 && (i0 + i1 + i2 + i3).is_finite();
-    if !ok {
-        return None;
-    }
+    let Chol4 {
+        l10,
+        l20,
+        l30,
+        l21,
+        l31,
+        l32,
+        inv: [i0, i1, i2, i3],
+    } = Chol4::factor(&ku)?;
     // Y = L^-1 Kup on 6-wide rows; then S = Kpp - Y^t Y (lower triangle, mirrored: exactly
     // symmetric) and X = L^-t Y.
     let up = |r: usize| -> [f64; 6] { std::array::from_fn(|c| ku[r][R + c]) };

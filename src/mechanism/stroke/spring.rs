@@ -20,7 +20,7 @@
 //! baseline the portable lanes, with the same IEEE operations in the same order.
 
 use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
-use crate::mechanism::condense::sin_cos;
+use crate::mechanism::condense::{Chol4, sin_cos};
 use crate::mechanism::solver::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
 use crate::mechanism::stiffness::N_DOF;
 
@@ -138,28 +138,15 @@ fn condense_lanes(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Cond> {
         kpp[i] = mw[i].scale(s).add(mw[4 + i].scale(c));
     }
     let kaa = [mw[8].a, mw[9].a];
-    // Cholesky of Kuu with reciprocal pivots (lower triangle).
-    let ku = &kuv;
-    let l00 = ku[0][0].sqrt();
-    let i0 = 1.0 / l00;
-    let l10 = ku[1][0] * i0;
-    let l20 = ku[2][0] * i0;
-    let l30 = ku[3][0] * i0;
-    let d1 = ku[1][1] - l10 * l10;
-    let l11 = d1.sqrt();
-    let i1 = 1.0 / l11;
-    let l21 = (ku[2][1] - l20 * l10) * i1;
-    let l31 = (ku[3][1] - l30 * l10) * i1;
-    let d2 = ku[2][2] - l20 * l20 - l21 * l21;
-    let l22 = d2.sqrt();
-    let i2 = 1.0 / l22;
-    let l32 = (ku[3][2] - l30 * l20 - l31 * l21) * i2;
-    let d3 = ku[3][3] - l30 * l30 - l31 * l31 - l32 * l32;
-    let i3 = 1.0 / d3.sqrt();
-    let ok = (ku[0][0] > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0) & (i0 + i1 + i2 + i3).is_finite();
-    if !ok {
-        return None;
-    }
+    let Chol4 {
+        l10,
+        l20,
+        l30,
+        l21,
+        l31,
+        l32,
+        inv: [i0, i1, i2, i3],
+    } = Chol4::factor(&kuv)?;
     // Y = L^-1 Kup; S = (Kpp - Y^t Y) scale; X = L^-t Y.
     let q = Q::splat;
     let y0 = kup[0].scale(q(i0));
