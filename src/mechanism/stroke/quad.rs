@@ -53,6 +53,14 @@ impl P4 {
         P4(r)
     }
     #[inline(always)]
+    pub(crate) fn div(self, o: Self) -> Self {
+        let mut r = self.0;
+        for i in 0..4 {
+            r[i] /= o.0[i];
+        }
+        P4(r)
+    }
+    #[inline(always)]
     pub(crate) fn abs(self) -> Self {
         P4(self.0.map(f64::abs))
     }
@@ -149,6 +157,11 @@ mod avx {
         }
         #[target_feature(enable = "avx2")]
         #[inline]
+        pub(crate) fn div(self, o: Self) -> Self {
+            X4(_mm256_div_pd(self.0, o.0))
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
         pub(crate) fn lane<const J: usize>(self) -> Self {
             X4(match J {
                 0 => _mm256_permute4x64_pd::<0x00>(self.0),
@@ -235,6 +248,8 @@ mod tests {
             assert_eq!(bits(pa.add(pb).0), bits(xa.add(xb).to_array()));
             assert_eq!(bits(pa.sub(pb).0), bits(xa.sub(xb).to_array()));
             assert_eq!(bits(pa.mul(pb).0), bits(xa.mul(xb).to_array()));
+            assert_eq!(bits(pa.div(pb).0), bits(xa.div(xb).to_array()));
+            assert_eq!(bits(pb.div(pa).0), bits(xb.div(xa).to_array()));
             assert_eq!(bits(pa.abs().0), bits(xa.abs().to_array()));
             let pc = P4(rows[2]);
             let xc = X4::from_array(rows[2]);

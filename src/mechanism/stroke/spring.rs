@@ -1,13 +1,15 @@
 //! The fast walk of the linear contact law (the shipped flap's): the same model and the same
 //! active-set rule as the reference (`contact.rs`), arranged so that a contact state costs one
-//! factorisation and a stroke step a few vector operations.
+//! 4-wide triangular solve and a stroke step a few vector operations.
 //!
 //! A state is two 4-bit masks: the rollers pressing their lower face (`z < lo`) and their upper
 //! face (`z > hi`); an interference roller presses both. Its system is `S_ww + eps I + k n_i`
 //! on the diagonal (`n_i` faces pressed) with a constant right-hand side per roller, so the
-//! roller positions are an affine map of the step's load coefficients `c = (s, A, N)`: every
-//! candidate state is factored (LDL^t) and its whole map solved at once (the four right-hand
-//! sides as one 4-wide solve), and the candidate is tested at the step's loads from its map.
+//! roller positions are an affine map of the step's load coefficients `c = (s, A, N)`. Each
+//! roller's diagonal takes one of two values, so a sample has 16 systems: their LDL^t factors
+//! are computed once per sample, row by row for all of them in lanes (`Factors`), and a
+//! candidate state takes its factors from there and solves its whole map at once (the four
+//! right-hand sides as one 4-wide solve); it is tested at the step's loads from its map.
 //! The state that holds keeps the map: the following steps evaluate it (three 4-wide products),
 //! test the state (two comparisons), and evaluate the outputs from the positions through the
 //! state's per-roller output columns. A state that holds over many steps folds those columns
@@ -236,6 +238,9 @@ struct Lanes {
     /// `-mu` (rolling friction), and whether it is non-zero.
     neg_mu: Q,
     fric: bool,
+    /// The interference rollers (slot narrower than the roller: `hi < lo`), which always press
+    /// one face or both.
+    base: u8,
 }
 
 impl Lanes {
@@ -290,7 +295,111 @@ impl Lanes {
             ga: quarter.mul(gsum.a),
             neg_mu: Q::splat(-mu),
             fric: mu > 0.0,
+            base: hi.lt_mask(lo),
         }
+    }
+}
+
+/// The LDL^t factors of every system a sample's contact states can have. Roller `i`'s
+/// diagonal is `S_ii + eps + k n_i` with `n_i` its pressed faces, 0 or 1 (1 or 2 for an
+/// interference roller); bit `i` of a *combination* says which. Row `i` of the factors depends
+/// on the bits `0..=i` only, so each row is computed once for all its combinations, in lanes:
+/// rows 0 and 1 in one vector (lane `b0 + 2 b1`; row 0 ignores `b1`), row 2 in two (`b2`), row
+/// 3 in four (`b2 + 2 b3`). Per lane these are the operations of [`Ldlt4::factor_diag`] in its
+/// order, so a state's factors have the bits of its own factorisation; the 16 systems cost
+/// eight 4-wide divisions in a chain four deep, and a state none.
+struct Factors {
+    /// Row 0 and row 1 entries, indexed by bits 0 and 1 of the combination.
+    l10: [f64; 4],
+    l20: [f64; 4],
+    l30: [f64; 4],
+    i0: [f64; 4],
+    l21: [f64; 4],
+    l31: [f64; 4],
+    i1: [f64; 4],
+    /// Row 2, indexed by bits 0..3.
+    l32: [f64; 8],
+    i2: [f64; 8],
+    /// Row 3, indexed by the combination.
+    i3: [f64; 16],
+    /// The combinations whose pivots are all positive and whose reciprocal pivots are finite
+    /// (the test of [`Ldlt4::factor_diag`]).
+    valid: u16,
+}
+
+impl Factors {
+    $(#[$attr])*
+    fn new(cd: &Cond, ln: &Lanes) -> Factors {
+        let m = &cd.sww;
+        let q = Q::splat;
+        // The two diagonals per roller (the state's `sd + k n` as in `State::new`).
+        let n_lo = Q::from_array(BITS[usize::from(ln.base)]);
+        let dl = ln.sd.add(ln.k.mul(n_lo)).to_array();
+        let dh = ln.sd.add(ln.k.mul(n_lo.add(q(1.0)))).to_array();
+        let (t10, t20, t30) = (q(m[1][0]), q(m[2][0]), q(m[3][0]));
+        let (one, zero, inf) = (q(1.0), Q::zero(), q(f64::INFINITY));
+        let d0 = Q::from_array([dl[0], dh[0], dl[0], dh[0]]);
+        let i0 = one.div(d0);
+        let (l10, l20, l30) = (t10.mul(i0), t20.mul(i0), t30.mul(i0));
+        let d1 = Q::from_array([dl[1], dl[1], dh[1], dh[1]]).sub(l10.mul(t10));
+        let i1 = one.div(d1);
+        let t21 = q(m[2][1]).sub(l20.mul(t10));
+        let t31 = q(m[3][1]).sub(l30.mul(t10));
+        let (l21, l31) = (t21.mul(i1), t31.mul(i1));
+        let t32 = q(m[3][2]).sub(l30.mul(t20)).sub(l31.mul(t21));
+        let (p20, p21) = (l20.mul(t20), l21.mul(t21));
+        let d2 = [q(dl[2]).sub(p20).sub(p21), q(dh[2]).sub(p20).sub(p21)];
+        let i2 = [one.div(d2[0]), one.div(d2[1])];
+        let l32 = [t32.mul(i2[0]), t32.mul(i2[1])];
+        let (p30, p31) = (l30.mul(t30), l31.mul(t31));
+        let ok01 = zero.lt_mask(d0) & zero.lt_mask(d1);
+        let mut i3 = [0.0; 16];
+        let mut valid = 0u16;
+        for v in 0..4 {
+            let (b2, b3) = (v & 1, v >> 1);
+            let d3 = q(if b3 == 0 { dl[3] } else { dh[3] })
+                .sub(p30)
+                .sub(p31)
+                .sub(l32[b2].mul(t32));
+            let i = one.div(d3);
+            let sum = i0.add(i1).add(i2[b2]).add(i);
+            let ok = ok01 & zero.lt_mask(d2[b2]) & zero.lt_mask(d3) & sum.abs().lt_mask(inf);
+            valid |= u16::from(ok) << (4 * v);
+            i3[4 * v..4 * v + 4].copy_from_slice(&i.to_array());
+        }
+        let halves = |h: [Q; 2]| {
+            let (a, b) = (h[0].to_array(), h[1].to_array());
+            [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]]
+        };
+        Factors {
+            l10: l10.to_array(),
+            l20: l20.to_array(),
+            l30: l30.to_array(),
+            i0: i0.to_array(),
+            l21: l21.to_array(),
+            l31: l31.to_array(),
+            i1: i1.to_array(),
+            l32: halves(l32),
+            i2: halves(i2),
+            i3,
+            valid,
+        }
+    }
+
+    /// The factors of state `key`, `None` if its system is not positive definite.
+    #[inline(always)]
+    fn of(&self, ln: &Lanes, key: u8) -> Option<Ldlt4> {
+        let c = usize::from((key & 0xf) ^ (key >> 4) ^ ln.base);
+        let (a, b) = (c & 3, c & 7);
+        (self.valid & (1 << c) != 0).then(|| Ldlt4 {
+            l10: self.l10[a],
+            l20: self.l20[a],
+            l30: self.l30[a],
+            l21: self.l21[a],
+            l31: self.l31[a],
+            l32: self.l32[b],
+            inv_d: [self.i0[a], self.i1[a], self.i2[b], self.i3[c]],
+        })
     }
 }
 
@@ -304,17 +413,17 @@ struct State {
 }
 
 impl State {
-    /// Factor state (`lower`, `upper`) and solve its map; `None` if the system is not positive
-    /// definite or the map is not finite.
+    /// State `key` with its factors from `f`, and its map; `None` if the system is not
+    /// positive definite or the map is not finite.
     $(#[$attr])*
-    fn new(cd: &Cond, ln: &Lanes, lower: u8, upper: u8) -> Option<State> {
+    fn new(f: &Factors, ln: &Lanes, key: u8) -> Option<State> {
+        let (lower, upper) = (key & 0xf, key >> 4);
         let (lf, uf) = (
             Q::from_array(BITS[usize::from(lower)]),
             Q::from_array(BITS[usize::from(upper)]),
         );
-        let diag = ln.sd.add(ln.k.mul(lf.add(uf)));
         let r0 = ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)));
-        let l = Ldlt4::factor_diag(&cd.sww, &diag.to_array())?;
+        let l = f.of(ln, key)?;
         // Rows per roller, the four right-hand sides (1, c0, c1, c2) in lanes.
         let [r0, r1, r2, r3] = Q::transpose([r0, ln.nb[0], ln.nb[1], ln.nb[2]]);
         let s = Q::splat;
@@ -331,10 +440,7 @@ impl State {
             .sub(s(l.l10).mul(r1).add(s(l.l20).mul(r2)).add(s(l.l30).mul(r3)));
         let zt = Q::transpose([r0, r1, r2, r3]);
         let sum = (zt[0].add(zt[1])).add(zt[2].add(zt[3]));
-        sum.all_finite().then_some(State {
-            key: lower | (upper << 4),
-            zt,
-        })
+        sum.all_finite().then_some(State { key, zt })
     }
 
     $(#[$attr])*
@@ -560,8 +666,6 @@ pub(crate) fn solve(
     // The stroke starts with every interference roller pressing both faces (at zero load it
     // sits at its slot's middle, inside both) and every other roller free.
     let both = ln.hi.lt_mask(ln.lo);
-    let mut st = State::new(&cd, &ln, both, both)?;
-    let mut cols = Columns::new(&ln, st.key);
     let mut peaks = Peaks {
         r: Q::zero(),
         a: Q::zero(),
@@ -569,36 +673,38 @@ pub(crate) fn solve(
         at: Q::zero(),
         one: Q::splat(1.0),
     };
-    let c = coef(&steps[0]);
     let mut cur = Cursor {
         step: 0,
-        c,
-        z: st.z(&c),
+        c: coef(&steps[0]),
+        z: Q::zero(),
     };
     let unused = [Out {
         r: Q::zero(),
         a: Q::zero(),
     }; 4];
+    let factors = Factors::new(&cd, &ln);
+    // The state to try next, and the updates at this step so far.
+    let (mut key, mut it) = (both | (both << 4), 0);
+    let mut st: State;
     loop {
         // Settle the step: the reference's active-set iteration, each candidate tried at the
-        // step's loads through its own map.
-        let mut it = 0;
+        // step's loads through its own map. (One call site of `State::new`, so that it is
+        // inlined.)
         loop {
-            let key = State::implied(&ln, cur.z);
-            if key == st.key {
+            st = State::new(&factors, &ln, key)?;
+            cur.z = st.z(&cur.c);
+            let next = State::implied(&ln, cur.z);
+            if next == key {
                 break;
             }
             it += 1;
             if it >= MAX_STATE_UPDATES {
                 return None;
             }
-            st = State::new(&cd, &ln, key & 0xf, key >> 4)?;
-            cur.z = st.z(&cur.c);
+            key = next;
         }
-        if it > 0 {
-            sum.contact_iterations += it;
-            cols = Columns::new(&ln, st.key);
-        }
+        sum.contact_iterations += it;
+        let cols = Columns::new(&ln, st.key);
         // The state's first steps from its columns, the rest (if it still holds and enough
         // steps are left) with its outputs folded.
         let until = if n - cur.step >= UNFOLDED + FOLD_MIN_LEFT {
@@ -616,6 +722,9 @@ pub(crate) fn solve(
         if end == Scanned::End {
             break;
         }
+        // The state does not hold at this step: the first update.
+        let next = State::implied(&ln, cur.z);
+        (key, it) = (next, 1);
     }
     finish(&mut sum, &peaks, steps);
     Some(sum)
