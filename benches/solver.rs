@@ -112,14 +112,22 @@ fn count(n: usize) {
             continue;
         }
         let solver = with_law(&mech, l);
-        let (mut sum, mut updates) = (0.0, 0u64);
+        let (mut sum, mut updates, mut hash) = (0.0, 0u64, 0xcbf2_9ce4_8422_2325u64);
         for s in &samples {
             let r = black_box(solver.solve(black_box(s)));
             sum += r.max_actuator_force_n;
             updates += u64::from(r.contact_iterations);
+            // FNV-1a over the summary's forces' bits, to compare two builds' results exactly.
+            let forces = [r.max_actuator_force_n, r.max_stroke_m]
+                .into_iter()
+                .chain(r.per_actuator_max_n)
+                .chain(r.per_roller_max_n);
+            for v in forces.map(f64::to_bits).chain([r.max_step as u64]) {
+                hash = (hash ^ v).wrapping_mul(0x100_0000_01b3);
+            }
         }
         println!(
-            "{name}: {n} solves, mean max actuator force {:.6} N, mean contact-state updates {:.3}",
+            "{name}: {n} solves, mean max actuator force {:.6} N, mean contact-state updates {:.3}, summary bits hash {hash:016x}",
             sum / n as f64,
             updates as f64 / n as f64
         );

@@ -7,9 +7,11 @@
 //! on the diagonal (`n_i` faces pressed) with a constant right-hand side per roller, so the
 //! roller positions are an affine map of the step's load coefficients `c = (s, A, N)`. Each
 //! roller's diagonal takes one of two values, so a sample has 16 systems: their LDL^t factors
-//! are computed once per sample, row by row for all of them in lanes (`Factors`), and a
-//! candidate state takes its factors from there and solves its whole map at once (the four
-//! right-hand sides as one 4-wide solve); it is tested at the step's loads from its map.
+//! are computed once per sample, row by row for all of them in lanes (`Factors`), with the
+//! explicit inverse `W` of each unit triangle. A candidate state is tested at the step's loads
+//! through `W` (two rounds of independent 4-wide products, where the triangular solves are a
+//! chain of six); the state that holds solves its whole map with its factors (the four
+//! right-hand sides as one 4-wide solve), and the step's positions come from the map.
 //! The state that holds keeps the map: the following steps evaluate it (three 4-wide products),
 //! test the state (two comparisons), and evaluate the outputs from the positions through the
 //! state's per-roller output columns. A state that holds over many steps folds those columns
@@ -322,6 +324,11 @@ struct Factors {
     i2: [f64; 8],
     /// Row 3, indexed by the combination.
     i3: [f64; 16],
+    /// The entries of `W = L^-1` that are not an entry of `L` negated: `W_20` (by bits 0
+    /// and 1), `W_31` and `W_30` (by bits 0..3).
+    w20: [f64; 4],
+    w31: [f64; 8],
+    w30: [f64; 8],
     /// The combinations whose pivots are all positive and whose reciprocal pivots are finite
     /// (the test of [`Ldlt4::factor_diag`]).
     valid: u16,
@@ -352,6 +359,13 @@ impl Factors {
         let i2 = [one.div(d2[0]), one.div(d2[1])];
         let l32 = [t32.mul(i2[0]), t32.mul(i2[1])];
         let (p30, p31) = (l30.mul(t30), l31.mul(t31));
+        let w20 = l21.mul(l10).sub(l20);
+        let w10 = zero.sub(l10);
+        let w31 = [l32[0].mul(l21).sub(l31), l32[1].mul(l21).sub(l31)];
+        let w30 = [
+            zero.sub(l30.add(l31.mul(w10)).add(l32[0].mul(w20))),
+            zero.sub(l30.add(l31.mul(w10)).add(l32[1].mul(w20))),
+        ];
         let ok01 = zero.lt_mask(d0) & zero.lt_mask(d1);
         let mut i3 = [0.0; 16];
         let mut valid = 0u16;
@@ -382,8 +396,47 @@ impl Factors {
             l32: halves(l32),
             i2: halves(i2),
             i3,
+            w20: w20.to_array(),
+            w31: halves(w31),
+            w30: halves(w30),
             valid,
         }
+    }
+
+    /// The positions of state `key` at the load part `p = sum_j c_j nb_j` of its right-hand
+    /// side, for the test of the state: `z = W^t D^-1 W b` with the explicit `W = L^-1`, as
+    /// two rounds of three independent 4-wide products (the triangular solves are a chain of
+    /// six), so within rounding of the map's positions ([`State::z`]) but not their bits.
+    /// `None` if the state's system is not positive definite.
+    $(#[$attr])*
+    fn positions(&self, ln: &Lanes, key: u8, p: Q) -> Option<Q> {
+        let c = usize::from((key & 0xf) ^ (key >> 4) ^ ln.base);
+        if self.valid & (1 << c) == 0 {
+            return None;
+        }
+        let (a, b) = (c & 3, c & 7);
+        let (w10, w20, w30) = (-self.l10[a], self.w20[a], self.w30[b]);
+        let (w21, w31, w32) = (-self.l21[a], self.w31[b], -self.l32[b]);
+        let inv = Q::from_array([self.i0[a], self.i1[a], self.i2[b], self.i3[c]]);
+        let rhs = State::rhs(ln, key).add(p);
+        // y = W rhs (W unit lower triangular), by columns of W.
+        let y = rhs
+            .add(Q::from_array([0.0, w10, w20, w30]).mul(rhs.lane::<0>()))
+            .add(
+                Q::from_array([0.0, 0.0, w21, w31])
+                    .mul(rhs.lane::<1>())
+                    .add(Q::from_array([0.0, 0.0, 0.0, w32]).mul(rhs.lane::<2>())),
+            );
+        // z = W^t u with u = D^-1 y, by rows of W.
+        let u = y.mul(inv);
+        Some(
+            u.add(Q::from_array([w10, 0.0, 0.0, 0.0]).mul(u.lane::<1>()))
+                .add(
+                    Q::from_array([w20, w21, 0.0, 0.0])
+                        .mul(u.lane::<2>())
+                        .add(Q::from_array([w30, w31, w32, 0.0]).mul(u.lane::<3>())),
+                ),
+        )
     }
 
     /// The factors of state `key`, `None` if its system is not positive definite.
@@ -417,12 +470,7 @@ impl State {
     /// positive definite or the map is not finite.
     $(#[$attr])*
     fn new(f: &Factors, ln: &Lanes, key: u8) -> Option<State> {
-        let (lower, upper) = (key & 0xf, key >> 4);
-        let (lf, uf) = (
-            Q::from_array(BITS[usize::from(lower)]),
-            Q::from_array(BITS[usize::from(upper)]),
-        );
-        let r0 = ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)));
+        let r0 = State::rhs(ln, key);
         let l = f.of(ln, key)?;
         // Rows per roller, the four right-hand sides (1, c0, c1, c2) in lanes.
         let [r0, r1, r2, r3] = Q::transpose([r0, ln.nb[0], ln.nb[1], ln.nb[2]]);
@@ -441,6 +489,17 @@ impl State {
         let zt = Q::transpose([r0, r1, r2, r3]);
         let sum = (zt[0].add(zt[1])).add(zt[2].add(zt[3]));
         sum.all_finite().then_some(State { key, zt })
+    }
+
+    /// The constant part of state `key`'s right-hand side: `eps mid_i` plus `k lo_i` or `k hi_i`
+    /// per face pressed, N.
+    $(#[$attr])*
+    fn rhs(ln: &Lanes, key: u8) -> Q {
+        let (lf, uf) = (
+            Q::from_array(BITS[usize::from(key & 0xf)]),
+            Q::from_array(BITS[usize::from(key >> 4)]),
+        );
+        ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)))
     }
 
     $(#[$attr])*
@@ -685,15 +744,17 @@ pub(crate) fn solve(
     let factors = Factors::new(&cd, &ln);
     // The state to try next, and the updates at this step so far.
     let (mut key, mut it) = (both | (both << 4), 0);
-    let mut st: State;
     loop {
         // Settle the step: the reference's active-set iteration, each candidate tried at the
-        // step's loads through its own map. (One call site of `State::new`, so that it is
-        // inlined.)
+        // step's loads (its positions through `W`); the state that holds gets its map, and
+        // the step's positions from there.
+        let p = (ln.nb[0].mul(cur.c[0]).add(ln.nb[1].mul(cur.c[1]))).add(ln.nb[2].mul(cur.c[2]));
         loop {
-            st = State::new(&factors, &ln, key)?;
-            cur.z = st.z(&cur.c);
-            let next = State::implied(&ln, cur.z);
+            let z = factors.positions(&ln, key, p)?;
+            if !z.all_finite() {
+                return None;
+            }
+            let next = State::implied(&ln, z);
             if next == key {
                 break;
             }
@@ -703,6 +764,8 @@ pub(crate) fn solve(
             }
             key = next;
         }
+        let st = State::new(&factors, &ln, key)?;
+        cur.z = st.z(&cur.c);
         sum.contact_iterations += it;
         let cols = Columns::new(&ln, st.key);
         // The state's first steps from its columns, the rest (if it still holds and enough
