@@ -93,6 +93,13 @@ impl P4 {
             if self.0[i] < o.0[i] { a.0[i] } else { b.0[i] }
         }))
     }
+    /// `x` where `self < o`, +0 elsewhere.
+    #[inline(always)]
+    pub(crate) fn lt_and(self, o: Self, x: Self) -> Self {
+        P4(std::array::from_fn(|i| {
+            if self.0[i] < o.0[i] { x.0[i] } else { 0.0 }
+        }))
+    }
     #[inline(always)]
     pub(crate) fn all_finite(self) -> bool {
         self.0.iter().all(|v| v.is_finite())
@@ -199,6 +206,12 @@ mod avx {
                 _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0),
             ))
         }
+        /// The comparison's lanes are all ones where it holds, all zeros elsewhere.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        pub(crate) fn lt_and(self, o: Self, x: Self) -> Self {
+            X4(_mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0), x.0))
+        }
         /// `x - x` is 0 for finite x, NaN otherwise.
         #[target_feature(enable = "avx2")]
         #[inline]
@@ -267,6 +280,11 @@ mod tests {
                 bits(xa.lt_select(xb, xc, xb).to_array())
             );
             assert_eq!(bits(pa.lt_select(pb, pc, pb).0), bits([1.5, 5.0, 1.0, 7.0]));
+            assert_eq!(
+                bits(pa.lt_and(pb, pc).0),
+                bits(xa.lt_and(xb, xc).to_array())
+            );
+            assert_eq!(bits(pa.lt_and(pb, pc).0), bits([0.0, 5.0, 0.0, 7.0]));
             assert_eq!((pa.all_finite(), pb.all_finite()), (false, false));
             assert!(X4::splat(2.0).all_finite() && !xb.all_finite() && !xa.all_finite());
             let pt = P4::transpose(rows.map(P4));

@@ -403,13 +403,13 @@ impl Factors {
         }
     }
 
-    /// The positions of state `key` at the load part `p = sum_j c_j nb_j` of its right-hand
-    /// side, for the test of the state: `z = W^t D^-1 W b` with the explicit `W = L^-1`, as
-    /// two rounds of three independent 4-wide products (the triangular solves are a chain of
-    /// six), so within rounding of the map's positions ([`State::z`]) but not their bits.
-    /// `None` if the state's system is not positive definite.
+    /// The positions of state `key` with right-hand side `rhs`, for the test of the state:
+    /// `z = W^t D^-1 W rhs` with the explicit `W = L^-1`, as two rounds of three independent
+    /// 4-wide products (the triangular solves are a chain of six), so within rounding of the
+    /// map's positions ([`State::z`]) but not their bits. `None` if the state's system is not
+    /// positive definite.
     $(#[$attr])*
-    fn positions(&self, ln: &Lanes, key: u8, p: Q) -> Option<Q> {
+    fn positions(&self, ln: &Lanes, key: u8, rhs: Q) -> Option<Q> {
         let c = usize::from((key & 0xf) ^ (key >> 4) ^ ln.base);
         if self.valid & (1 << c) == 0 {
             return None;
@@ -418,7 +418,6 @@ impl Factors {
         let (w10, w20, w30) = (-self.l10[a], self.w20[a], self.w30[b]);
         let (w21, w31, w32) = (-self.l21[a], self.w31[b], -self.l32[b]);
         let inv = Q::from_array([self.i0[a], self.i1[a], self.i2[b], self.i3[c]]);
-        let rhs = State::rhs(ln, key).add(p);
         // y = W rhs (W unit lower triangular), by columns of W.
         let y = rhs
             .add(Q::from_array([0.0, w10, w20, w30]).mul(rhs.lane::<0>()))
@@ -491,15 +490,21 @@ impl State {
         sum.all_finite().then_some(State { key, zt })
     }
 
-    /// The constant part of state `key`'s right-hand side: `eps mid_i` plus `k lo_i` or `k hi_i`
-    /// per face pressed, N.
+    /// The constant part of state `key`'s right-hand side: `eps mid_i` plus its face terms
+    /// ([`State::faces`]), N.
     $(#[$attr])*
     fn rhs(ln: &Lanes, key: u8) -> Q {
+        ln.emid.add(State::faces(ln, key))
+    }
+
+    /// `k lo_i` or `k hi_i` per face roller `i` presses in state `key`, N.
+    $(#[$attr])*
+    fn faces(ln: &Lanes, key: u8) -> Q {
         let (lf, uf) = (
             Q::from_array(BITS[usize::from(key & 0xf)]),
             Q::from_array(BITS[usize::from(key >> 4)]),
         );
-        ln.emid.add(lf.mul(ln.klo).add(uf.mul(ln.khi)))
+        lf.mul(ln.klo).add(uf.mul(ln.khi))
     }
 
     $(#[$attr])*
@@ -748,9 +753,14 @@ pub(crate) fn solve(
         // Settle the step: the reference's active-set iteration, each candidate tried at the
         // step's loads (its positions through `W`); the state that holds gets its map, and
         // the step's positions from there.
+        // A candidate's right-hand side is `emid + p` (`p` the step's load part) plus `k lo`
+        // or `k hi` at the rollers pressing a face: from the key for the first, from the
+        // comparisons that made it for the others.
         let p = (ln.nb[0].mul(cur.c[0]).add(ln.nb[1].mul(cur.c[1]))).add(ln.nb[2].mul(cur.c[2]));
+        let emid_p = ln.emid.add(p);
+        let mut faces = State::faces(&ln, key);
         loop {
-            let z = factors.positions(&ln, key, p)?;
+            let z = factors.positions(&ln, key, emid_p.add(faces))?;
             if !z.all_finite() {
                 return None;
             }
@@ -763,6 +773,7 @@ pub(crate) fn solve(
                 return None;
             }
             key = next;
+            faces = z.lt_and(ln.lo, ln.klo).add(ln.hi.lt_and(z, ln.khi));
         }
         let st = State::new(&factors, &ln, key)?;
         cur.z = st.z(&cur.c);
