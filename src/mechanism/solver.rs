@@ -1169,6 +1169,48 @@ mod tests {
     }
 
     #[test]
+    fn linear_law_factor_table_holds_each_states_own_factors() {
+        // Every one of the 16 contact systems of a sample, interference rollers included (a
+        // fifth of the random clearances are negative), takes from the walk's factor table
+        // the bits of its own factorisation, and the table's inverse triangles invert.
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(11);
+        let k_contact = 2e8;
+        let solver = flap_solver(
+            ContactLaw::Linear {
+                stiffness_n_per_m: k_contact,
+            },
+            0.0,
+        );
+        let (mut checked, mut interference) = (0, 0);
+        for _ in 0..400 {
+            let x = random_sample(&mut rng);
+            let portable = super::super::stroke::spring::portable::factor_table_matches(
+                &solver.k, &x, k_contact, 1e-12,
+            );
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                let avx2 = unsafe {
+                    super::super::stroke::spring::avx2::factor_table_matches(
+                        &solver.k, &x, k_contact, 1e-12,
+                    )
+                };
+                assert_eq!(avx2, portable, "{x:?}");
+            }
+            if let Some(ok) = portable {
+                assert!(ok, "{x:?}");
+                checked += 1;
+                interference += usize::from(x.clearance_m.iter().any(|&c| c < 0.0));
+            }
+        }
+        assert!(
+            checked > 350 && interference > 150,
+            "{checked} {interference}"
+        );
+    }
+
+    #[test]
     fn fast_path_equals_the_reference_on_the_benchmark_sample() {
         // The criterion sample of benches/solver.rs: the shipped flap with all four tracks
         // slightly misaligned and offset, its 0.27 mm clearance, under the shipped (linear),

@@ -804,6 +804,65 @@ pub(crate) fn solve(
     Some(sum)
 }
 
+/// For tests: whether the factor table of sample `x` (contact stiffness `k_contact`, N/m)
+/// gives every combination the bits of its state's own factorisation
+/// ([`Ldlt4::factor_diag`], the same validity), and `W L = I` to `tol` (relative to the
+/// products' magnitudes) where it is valid; `None` if the sample does not condense.
+#[cfg(test)]
+$(#[$attr])*
+pub(crate) fn factor_table_matches(
+    k: &[[f64; N_DOF]; N_DOF],
+    x: &SampleInputs,
+    k_contact: f64,
+    tol: f64,
+) -> Option<bool> {
+    let cd = condense_lanes(k, x)?;
+    let ln = Lanes::new(&cd, x, k_contact, 0.0);
+    let f = Factors::new(&cd, &ln);
+    let bits = |l: &Ldlt4| {
+        [l.l10, l.l20, l.l30, l.l21, l.l31, l.l32, l.inv_d[0], l.inv_d[1], l.inv_d[2], l.inv_d[3]]
+            .map(f64::to_bits)
+    };
+    let mut ok = true;
+    for c in 0..16usize {
+        // A state of combination `c`: a roller of bit 1 presses its lower face (both faces if
+        // it is an interference roller), one of bit 0 none (its lower face if interference).
+        let (b, i) = (c as u8, ln.base);
+        let (lower, upper) = ((b | i) & 0xf, b & i);
+        let key = lower | (upper << 4);
+        let n = Q::from_array(BITS[usize::from(lower)]).add(Q::from_array(BITS[usize::from(upper)]));
+        let want = Ldlt4::factor_diag(&cd.sww, &ln.sd.add(ln.k.mul(n)).to_array());
+        match (want, f.of(&ln, key)) {
+            (None, None) => {}
+            (Some(w), Some(g)) => {
+                ok &= bits(&w) == bits(&g);
+                let l = [
+                    [1.0, 0.0, 0.0, 0.0],
+                    [g.l10, 1.0, 0.0, 0.0],
+                    [g.l20, g.l21, 1.0, 0.0],
+                    [g.l30, g.l31, g.l32, 1.0],
+                ];
+                let wm = [
+                    [1.0, 0.0, 0.0, 0.0],
+                    [-g.l10, 1.0, 0.0, 0.0],
+                    [f.w20[c & 3], -g.l21, 1.0, 0.0],
+                    [f.w30[c & 7], f.w31[c & 7], -g.l32, 1.0],
+                ];
+                for r in 0..4 {
+                    for col in 0..4 {
+                        let p: f64 = (0..4).map(|m| wm[r][m] * l[m][col]).sum();
+                        let size: f64 = (0..4).map(|m| (wm[r][m] * l[m][col]).abs()).sum();
+                        let eye = if r == col { 1.0 } else { 0.0 };
+                        ok &= (p - eye).abs() <= tol * size.max(1.0);
+                    }
+                }
+            }
+            _ => ok = false,
+        }
+    }
+    Some(ok)
+}
+
 /// Write the peaks into the summary. The peak goes to the first (step, actuator) that attains
 /// it, as in the reference: each actuator's peak step is its first, and a tie between the
 /// actuators goes to the earlier step, then to actuator 1.
