@@ -410,14 +410,11 @@ impl Factors {
     /// positive definite.
     $(#[$attr])*
     fn positions(&self, ln: &Lanes, key: u8, rhs: Q) -> Option<Q> {
-        let c = usize::from((key & 0xf) ^ (key >> 4) ^ ln.base);
-        if self.valid & (1 << c) == 0 {
-            return None;
-        }
-        let (a, b) = (c & 3, c & 7);
-        let (w10, w20, w30) = (-self.l10[a], self.w20[a], self.w30[b]);
-        let (w21, w31, w32) = (-self.l21[a], self.w31[b], -self.l32[b]);
-        let inv = Q::from_array([self.i0[a], self.i1[a], self.i2[b], self.i3[c]]);
+        let l = self.of(ln, key)?;
+        let c = Factors::combination(ln, key);
+        let (w10, w20, w30) = (-l.l10, self.w20[c & 3], self.w30[c & 7]);
+        let (w21, w31, w32) = (-l.l21, self.w31[c & 7], -l.l32);
+        let inv = Q::from_array(l.inv_d);
         // y = W rhs (W unit lower triangular), by columns of W.
         let y = rhs
             .add(Q::from_array([0.0, w10, w20, w30]).mul(rhs.lane::<0>()))
@@ -438,10 +435,17 @@ impl Factors {
         )
     }
 
+    /// The combination of state `key`: bit `i` set where roller `i` presses one face more
+    /// than it must (any face; the second face for an interference roller).
+    #[inline(always)]
+    fn combination(ln: &Lanes, key: u8) -> usize {
+        usize::from((key & 0xf) ^ (key >> 4) ^ ln.base)
+    }
+
     /// The factors of state `key`, `None` if its system is not positive definite.
     #[inline(always)]
     fn of(&self, ln: &Lanes, key: u8) -> Option<Ldlt4> {
-        let c = usize::from((key & 0xf) ^ (key >> 4) ^ ln.base);
+        let c = Factors::combination(ln, key);
         let (a, b) = (c & 3, c & 7);
         (self.valid & (1 << c) != 0).then(|| Ldlt4 {
             l10: self.l10[a],
@@ -727,9 +731,6 @@ pub(crate) fn solve(
         return Some(sum);
     }
     let ln = Lanes::new(&cd, x, k_contact, mu);
-    // The stroke starts with every interference roller pressing both faces (at zero load it
-    // sits at its slot's middle, inside both) and every other roller free.
-    let both = ln.hi.lt_mask(ln.lo);
     let mut peaks = Peaks {
         r: Q::zero(),
         a: Q::zero(),
@@ -747,8 +748,10 @@ pub(crate) fn solve(
         a: Q::zero(),
     }; 4];
     let factors = Factors::new(&cd, &ln);
-    // The state to try next, and the updates at this step so far.
-    let (mut key, mut it) = (both | (both << 4), 0);
+    // The state to try next, and the updates at this step so far. The stroke starts with
+    // every interference roller pressing both faces (at zero load it sits at its slot's
+    // middle, inside both) and every other roller free.
+    let (mut key, mut it) = (ln.base | (ln.base << 4), 0);
     loop {
         // Settle the step: the reference's active-set iteration, each candidate tried at the
         // step's loads (its positions through `W`); the state that holds gets its map, and
