@@ -23,8 +23,8 @@ fn setup() -> (Mechanism, SampleInputs) {
         flapstack::input::load(Path::new("assemblies/fowler_flap.toml")).expect("shipped assembly");
     let mech = file.mechanism.expect("mechanism section");
     let mut x = mech.nominal();
-    x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians);
-    x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3];
+    x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
+    x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
     (mech, x)
 }
 
@@ -120,8 +120,8 @@ fn count(n: usize) {
             // FNV-1a over the summary's forces' bits, to compare two builds' results exactly.
             let forces = [r.max_actuator_force_n, r.max_stroke_m]
                 .into_iter()
-                .chain(r.per_actuator_max_n)
-                .chain(r.per_roller_max_n);
+                .chain(r.per_actuator_max_n.iter().copied())
+                .chain(r.per_roller_max_n.iter().copied());
             for v in forces.map(f64::to_bits).chain([r.max_step as u64]) {
                 hash = (hash ^ v).wrapping_mul(0x100_0000_01b3);
             }

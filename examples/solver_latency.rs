@@ -33,8 +33,8 @@ fn main() {
     let solver = mech.solver();
     // The criterion bench's sample (benches/solver.rs).
     let mut x = mech.nominal();
-    x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians);
-    x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3];
+    x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
+    x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
     let mut per_solve_ns = Vec::with_capacity(batches);
     let mut check = 0.0;
     for _ in 0..batches.max(1) {

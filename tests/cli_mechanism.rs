@@ -233,10 +233,43 @@ fn each_bad_mechanism_field_has_its_own_error() {
             "two roles",
         ),
         (
-            g.replace("actuators = [\"v7\", \"v8\"]", "actuators = [\"v7\"]"),
+            g.replace("actuators = [\"v7\", \"v8\"]", "actuators = []"),
             "actuators",
             "mechanism.actuators",
-            "exactly 2",
+            "1 to 4 DOFs",
+        ),
+        (
+            g.replace(
+                "roller_normal = [\"w1\", \"w2\", \"w3\", \"w4\"]",
+                "roller_normal = [\"w1\", \"w2\", \"w3\"]",
+            ),
+            "roller_normal",
+            "mechanism.roller_normal",
+            "each roller has one",
+        ),
+        (
+            g.replace(
+                "clearance = \"0.27 mm\"",
+                "clearance = [\"0.27 mm\", \"0.2 mm\"]",
+            ),
+            "clearance = ",
+            "mechanism.clearance",
+            "exactly 4",
+        ),
+        (
+            g.replace("friction = 0.0", "friction = 0.0\naero_weights = [1, 1, 1]"),
+            "aero_weights",
+            "mechanism.aero_weights",
+            "4 rollers",
+        ),
+        (
+            g.replace(
+                "friction = 0.0",
+                "friction = 0.0\ntrack = { shape = \"arc\" }",
+            ),
+            "track = ",
+            "mechanism.track.radius",
+            "needs `radius`",
         ),
         (
             g.replace("unit = \"kN/m\"", "unit = \"kN\""),

@@ -3,21 +3,45 @@
 use flapstack::units::{Dim, parse_quantity};
 
 /// `ROLLER=QUANTITY`, roller 1..4.
-pub(crate) fn roller_value(s: &str, dim: Dim) -> Result<(usize, f64), String> {
-    let (r, v) = s
-        .split_once('=')
-        .ok_or_else(|| format!("`{s}`: write ROLLER=VALUE, e.g. 1=45deg"))?;
-    let r: usize = r
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{r}` is not a roller number (1..4)"))?;
-    if !(1..=4).contains(&r) {
-        return Err(format!(
-            "roller {r} does not exist: rollers are 1 left-front, 2 right-front, 3 right-aft, 4 left-aft"
-        ));
+pub(crate) fn roller_value(s: &str, dim: Dim) -> Result<(String, f64), String> {
+    let (r, v) = s.split_once('=').ok_or_else(|| {
+        format!("`{s}`: write ROLLER=VALUE, e.g. 1=45deg (a roller number or one of its DOF names)")
+    })?;
+    let r = r.trim();
+    if r.is_empty() {
+        return Err(format!("`{s}`: the roller before `=` is missing"));
     }
     let v = parse_quantity(v, dim).map_err(|e| e.to_string())?;
-    Ok((r - 1, v))
+    Ok((r.to_string(), v))
+}
+
+/// The 0-based roller that `key` names: a 1-based roller number, or the name of the roller's
+/// along-track or normal DOF.
+pub(crate) fn resolve_roller(
+    mech: &flapstack::mechanism::Mechanism,
+    key: &str,
+) -> Result<usize, String> {
+    let n = mech.rollers();
+    let names = mech.spec().stiffness.names();
+    if let Ok(r) = key.parse::<usize>() {
+        if (1..=n).contains(&r) {
+            return Ok(r - 1);
+        }
+        return Err(format!(
+            "roller {r} does not exist: the panel has rollers 1..{n} (in the order of \
+             `roller_normal`: {})",
+            names[n..2 * n].join(", ")
+        ));
+    }
+    (0..n)
+        .find(|&i| names[i] == key || names[n + i] == key)
+        .ok_or_else(|| {
+            format!(
+                "`{key}` is neither a roller number (1..{n}) nor a roller DOF; the roller DOFs \
+                 are {}",
+                names[..2 * n].join(", ")
+            )
+        })
 }
 
 /// An angle with unit.
@@ -36,12 +60,12 @@ pub(crate) fn force(s: &str) -> Result<f64, String> {
 }
 
 /// `ROLLER=ANGLE`.
-pub(crate) fn roller_angle(s: &str) -> Result<(usize, f64), String> {
+pub(crate) fn roller_angle(s: &str) -> Result<(String, f64), String> {
     roller_value(s, Dim::ANGLE)
 }
 
 /// `ROLLER=LENGTH`.
-pub(crate) fn roller_length(s: &str) -> Result<(usize, f64), String> {
+pub(crate) fn roller_length(s: &str) -> Result<(String, f64), String> {
     roller_value(s, Dim::LENGTH)
 }
 

@@ -13,12 +13,13 @@ use super::args;
 pub(crate) struct SolveArgs {
     /// Assembly file with a [mechanism] section.
     file: PathBuf,
-    /// Track misalignment at a roller, e.g. `1=45deg` (repeatable; rollers 1..4).
-    #[arg(long, value_parser = args::roller_angle)]
-    misalign: Vec<(usize, f64)>,
+    /// Track misalignment at a roller, e.g. `1=45deg` or `101:3=0.5deg` (repeatable; a roller
+    /// number in the order of `roller_normal`, or one of the roller's DOF names).
+    #[arg(long, value_parser = args::roller_angle, allow_hyphen_values = true)]
+    misalign: Vec<(String, f64)>,
     /// Track normal offset at a roller, e.g. `4=0.5mm` (repeatable).
-    #[arg(long, value_parser = args::roller_length)]
-    offset: Vec<(usize, f64)>,
+    #[arg(long, value_parser = args::roller_length, allow_hyphen_values = true)]
+    offset: Vec<(String, f64)>,
     /// Roller/track clearance for all rollers, e.g. `0.27mm` (negative: interference).
     #[arg(long, value_parser = args::length, allow_hyphen_values = true)]
     clearance: Option<f64>,
@@ -47,13 +48,15 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
     };
     let mut x = mech.nominal();
     for (r, v) in &a.misalign {
-        x.misalign_rad[*r] = *v;
+        let i = args::resolve_roller(&mech, r).map_err(|e| anyhow!("--misalign {r}: {e}"))?;
+        x.misalign_rad[i] = *v;
     }
     for (r, v) in &a.offset {
-        x.offset_m[*r] = *v;
+        let i = args::resolve_roller(&mech, r).map_err(|e| anyhow!("--offset {r}: {e}"))?;
+        x.offset_m[i] = *v;
     }
     if let Some(c) = a.clearance {
-        x.clearance_m = [c; 4];
+        x.clearance_m = flapstack::mechanism::PerRoller::filled(mech.rollers(), c);
     }
     if let Some(k) = a.stiffness_scale {
         if !(k > 0.0 && k.is_finite()) {
@@ -71,17 +74,18 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
     let solver = mech.solver();
     let (hist, sum) = solver.history(&x);
     let limit = mech.actuator_limit_n();
-    let names = mech.spec().stiffness.names().clone();
+    let names = mech.spec().stiffness.names().to_vec();
+    let (n, m) = (mech.rollers(), mech.actuators());
     let last = hist.last().ok_or_else(|| anyhow!("no stroke steps"))?;
-    let prescribed: Vec<(String, f64, f64)> = (0..4)
+    let prescribed: Vec<(String, f64, f64)> = (0..n)
         .map(|i| {
             (
-                names[4 + i].clone(),
+                names[n + i].clone(),
                 last.roller_position_m[i],
                 last.roller_normal_n[i],
             )
         })
-        .chain((0..2).map(|k| (names[8 + k].clone(), last.stroke_m, last.actuator_n[k])))
+        .chain((0..m).map(|k| (names[2 * n + k].clone(), last.stroke_m, last.actuator_n[k])))
         .collect();
     let jam = sum.jams(limit);
     if a.json {
@@ -108,7 +112,9 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
             "forces_N": forces,
             "displacements_m": disp,
             "max_actuator_force_N": sum.max_actuator_force_n,
-            "max_actuator": names[8 + sum.max_actuator],
+            "max_actuator": names[2 * n + sum.max_actuator],
+            "rollers": names[n..2 * n],
+            "actuators": names[2 * n..2 * n + m],
             "max_at_stroke_m": sum.max_stroke_m,
             "actuator_limit_N": limit,
             "jam": jam,
@@ -130,12 +136,16 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         s.friction,
         x.stiffness_scale
     );
-    outln!(out, "track   misalign [deg]   offset [mm]   clearance [mm]");
-    for i in 0..4 {
+    outln!(
+        out,
+        "track  roller DOF   misalign [deg]   offset [mm]   clearance [mm]"
+    );
+    for i in 0..n {
         outln!(
             out,
-            "  {}     {:>12.4}   {:>11.4}   {:>14.4}",
+            "  {:<4} {:<10} {:>14.4}   {:>11.4}   {:>14.4}",
             i + 1,
+            names[n + i],
             x.misalign_rad[i].to_degrees(),
             x.offset_m[i] * 1e3,
             x.clearance_m[i] * 1e3
@@ -151,36 +161,28 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         outln!(out, "  {n:<5} {d:>16.6}   {:>10.3}", f / 1e3);
     }
     outln!(out, "\nforce history along the stroke:");
-    outln!(
-        out,
-        "  step  stroke [mm]  defl [deg]  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}   (kN)",
-        names[8],
-        names[9],
-        names[4],
-        names[5],
-        names[6],
-        names[7]
-    );
+    let mut header = "  step  stroke [mm]  defl [deg]".to_string();
+    for name in names[2 * n..2 * n + m].iter().chain(&names[n..2 * n]) {
+        header.push_str(&format!("  {name:>9}"));
+    }
+    outln!(out, "{header}   (kN)");
     for h in &hist {
-        outln!(
-            out,
-            "  {:>4}  {:>11.1}  {:>10.2}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}  {:>9.4}",
+        let mut row = format!(
+            "  {:>4}  {:>11.1}  {:>10.2}",
             h.step,
             h.stroke_m * 1e3,
-            h.deflection_rad.to_degrees(),
-            h.actuator_n[0] / 1e3,
-            h.actuator_n[1] / 1e3,
-            h.roller_normal_n[0] / 1e3,
-            h.roller_normal_n[1] / 1e3,
-            h.roller_normal_n[2] / 1e3,
-            h.roller_normal_n[3] / 1e3
+            h.deflection_rad.to_degrees()
         );
+        for f in h.actuator_n.iter().chain(h.roller_normal_n.iter()) {
+            row.push_str(&format!("  {:>9.4}", f / 1e3));
+        }
+        outln!(out, "{row}");
     }
     outln!(
         out,
         "\nmax |actuator force| {:.4} kN on {} at {:.1} mm; limit {:.3} kN per actuator: {}",
         sum.max_actuator_force_n / 1e3,
-        names[8 + sum.max_actuator],
+        names[2 * n + sum.max_actuator],
         sum.max_stroke_m * 1e3,
         limit / 1e3,
         if jam { "JAMS" } else { "operates" }

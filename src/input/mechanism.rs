@@ -5,10 +5,14 @@ use std::path::Path;
 use super::error::{InputError, InputWarning, Source};
 use super::quantity::{per_roller, quantity};
 use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
-use crate::mechanism::stiffness::{Matrix10, N_DOF, StiffnessError};
+use crate::mechanism::stiffness::{Layout, StiffnessError};
 use crate::mechanism::sweep::SweepSettings;
-use crate::mechanism::{ContactLaw, Mechanism, MechanismSpec, PanelStiffness, SampleInputs};
+use crate::mechanism::{
+    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerRoller, SampleInputs,
+};
+use crate::mechanism::{MAX_ACTUATORS, MAX_ROLLERS, TrackShape};
 use crate::units::{Dim, unit_factor};
+use nalgebra::DMatrix;
 
 /// Where each matrix entry was written, to point errors at it.
 struct MatrixSource {
@@ -191,6 +195,7 @@ fn role_list(
     field: &str,
     default: &[&str],
     span: &std::ops::Range<usize>,
+    max: usize,
 ) -> Result<Vec<(String, std::ops::Range<usize>)>, InputError> {
     let out: Vec<_> = match list {
         Some(l) => l
@@ -203,17 +208,12 @@ fn role_list(
             .map(|s| (s.to_string(), span.clone()))
             .collect(),
     };
-    if out.len() != default.len() {
+    if !(1..=max).contains(&out.len()) {
         let sp = list.as_ref().map(|l| l.span()).unwrap_or(span.clone());
         return Err(src.error(
             &sp,
             field,
-            format!(
-                "flapstack models a panel on 4 rollers with 2 actuators: `{field}` must name \
-                 exactly {} DOFs, found {}",
-                default.len(),
-                out.len()
-            ),
+            format!("`{field}` must name 1 to {max} DOFs, found {}", out.len()),
         ));
     }
     Ok(out)
@@ -257,17 +257,6 @@ fn stiffness(
             ));
         }
     }
-    if fm.names.len() != N_DOF {
-        return Err(fm.at.src.error(
-            &fm.names.first().map(|n| n.1.clone()).unwrap_or(0..0),
-            "mechanism.stiffness.dofs",
-            format!(
-                "the matrix has {} DOFs; flapstack needs 10: 4 roller along-track, 4 roller \
-                 normal, 2 actuator",
-                fm.names.len()
-            ),
-        ));
-    }
     let mspan = raw.stiffness.span();
     let along = role_list(
         src,
@@ -275,6 +264,7 @@ fn stiffness(
         "mechanism.roller_along",
         &["v1", "v2", "v3", "v4"],
         &mspan,
+        MAX_ROLLERS,
     )?;
     let normal = role_list(
         src,
@@ -282,6 +272,7 @@ fn stiffness(
         "mechanism.roller_normal",
         &["w1", "w2", "w3", "w4"],
         &mspan,
+        MAX_ROLLERS,
     )?;
     let act = role_list(
         src,
@@ -289,9 +280,26 @@ fn stiffness(
         "mechanism.actuators",
         &["v7", "v8"],
         &mspan,
+        MAX_ACTUATORS,
     )?;
-    let mut order = Vec::with_capacity(N_DOF);
-    let mut field_of = Vec::new();
+    if along.len() != normal.len() {
+        let sp = raw
+            .roller_normal
+            .as_ref()
+            .map(|l| l.span())
+            .unwrap_or(mspan.clone());
+        return Err(src.error(
+            &sp,
+            "mechanism.roller_normal",
+            format!(
+                "`roller_along` names {} rollers and `roller_normal` {}: each roller has one \
+                 along-track and one normal DOF, in the same order",
+                along.len(),
+                normal.len()
+            ),
+        ));
+    }
+    let mut order = Vec::with_capacity(fm.names.len());
     for (list, field) in [
         (&along, "mechanism.roller_along"),
         (&normal, "mechanism.roller_normal"),
@@ -323,11 +331,19 @@ fn stiffness(
                 ));
             }
             order.push(idx);
-            field_of.push(field);
         }
     }
-    let k = Matrix10::from_fn(|r, c| fm.values[order[r]][order[c]]);
-    let names: [String; N_DOF] = std::array::from_fn(|i| fm.names[order[i]].0.clone());
+    // Every other DOF of the matrix is free (a fitting or attachment point without a role).
+    let extras: Vec<usize> = (0..fm.names.len()).filter(|i| !order.contains(i)).collect();
+    order.extend(&extras);
+    let layout = Layout {
+        rollers: along.len(),
+        actuators: act.len(),
+        extras: extras.len(),
+    };
+    let nd = order.len();
+    let k = DMatrix::from_fn(nd, nd, |r, c| fm.values[order[r]][order[c]]);
+    let names: Vec<String> = order.iter().map(|&i| fm.names[i].0.clone()).collect();
     let entry_err = |r: usize, c: usize, msg: String| {
         let (fr, fc) = (order[r], order[c]);
         fm.at.src.error(
@@ -336,7 +352,7 @@ fn stiffness(
             format!("entry ({}, {}): {msg}", fm.names[fr].0, fm.names[fc].0),
         )
     };
-    let (stiff, warns) = PanelStiffness::new(k, names).map_err(|e| match &e {
+    let (stiff, warns) = PanelStiffness::new(k, names, layout).map_err(|e| match &e {
         StiffnessError::NotFinite { row, col } => entry_err(*row, *col, e.to_string()),
         StiffnessError::NotSymmetric { row, col, .. } => entry_err(*row, *col, e.to_string()),
         _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
@@ -430,13 +446,61 @@ pub(crate) fn mechanism(
             None => Ok(default),
         }
     };
+    let n = stiffness.layout().rollers;
     let opt4 =
-        |v: &Option<super::raw::SValue>, field: &str, dim: Dim| -> Result<[f64; 4], InputError> {
+        |v: &Option<super::raw::SValue>, field: &str, dim: Dim| -> Result<PerRoller, InputError> {
             match v {
-                Some(v) => per_roller(src, v, field, dim),
-                None => Ok([0.0; 4]),
+                Some(v) => Ok(PerRoller::from_slice(&per_roller(src, v, field, dim, n)?)),
+                None => Ok(PerRoller::zeros(n)),
             }
         };
+    let aero_weights = m.aero_weights.as_ref().map(|w| {
+        w.get_ref()
+            .iter()
+            .map(|x| *x.get_ref())
+            .collect::<Vec<f64>>()
+    });
+    let track = match &m.track {
+        None => TrackShape::Straight,
+        Some(t) => {
+            let rt = t.get_ref();
+            match rt.shape.get_ref().as_str() {
+                "straight" => {
+                    if let Some(r) = &rt.radius {
+                        return Err(src.error(
+                            &r.span(),
+                            "mechanism.track.radius",
+                            "a straight track has no radius; give `shape = \"arc\"` for a \
+                             circular track",
+                        ));
+                    }
+                    TrackShape::Straight
+                }
+                "arc" => {
+                    let Some(r) = &rt.radius else {
+                        return Err(src.error(
+                            &t.span(),
+                            "mechanism.track.radius",
+                            "an arc track needs `radius` (a length, e.g. \"1.2 m\")",
+                        ));
+                    };
+                    TrackShape::Arc {
+                        radius_m: quantity(src, r, "mechanism.track.radius", Dim::LENGTH)?,
+                    }
+                }
+                other => {
+                    return Err(src.error(
+                        &rt.shape.span(),
+                        "mechanism.track.shape",
+                        format!(
+                            "unknown track shape `{other}`; valid: {}",
+                            super::raw::TRACK_SHAPES.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+    };
     let steps = *m.steps.get_ref();
     let spec = MechanismSpec {
         stiffness,
@@ -449,6 +513,8 @@ pub(crate) fn mechanism(
             0.0,
         )?,
         aero_load_n: opt(&m.aero_load, "mechanism.aero_load", Dim::FORCE, 0.0)?,
+        aero_weights,
+        track,
         contact: contact(src, &m.contact)?,
         friction: opt(&m.friction, "mechanism.friction", Dim::NONE, 0.0)?,
         actuator_limit_n: quantity(
@@ -489,6 +555,12 @@ pub(crate) fn mechanism(
             "misalign" => m.misalign.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "offset" => m.offset.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "clearance" => m.clearance.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "aero_weights" => match (&m.aero_weights, e.index) {
+                (Some(w), Some(i)) => w.get_ref()[i].span(),
+                (Some(w), None) => w.span(),
+                (None, _) => raw.span(),
+            },
+            f if f.starts_with("track") => m.track.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             f if f.starts_with("contact") => {
                 m.contact.as_ref().map(|v| v.span()).unwrap_or(raw.span())
             }

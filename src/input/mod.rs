@@ -199,14 +199,23 @@ fn coupling(
                 )
             })
     };
+    let rollers = mech.rollers();
     let four = |v: &Option<raw::SNames>,
                 field: &str,
                 unit: &str|
-     -> Result<[Option<usize>; 4], InputError> {
-        let mut out = [None; 4];
+     -> Result<Vec<Option<usize>>, InputError> {
+        let mut out = vec![None; rollers];
         if let Some(list) = v {
-            if list.get_ref().len() != 4 {
-                return Err(src.error(&list.span(), field, "name four measures, rollers 1..4"));
+            if list.get_ref().len() != rollers {
+                return Err(src.error(
+                    &list.span(),
+                    field,
+                    format!(
+                        "`{field}` names {} measures; the panel has {rollers} rollers (the \
+                         `roller_normal` list): name one measure per roller, in that order",
+                        list.get_ref().len()
+                    ),
+                ));
             }
             for (i, n) in list.get_ref().iter().enumerate() {
                 let k = find(n, field)?;
@@ -266,12 +275,14 @@ fn coupling(
                 return Err(src.error(&n.span(), "mechanism.inputs.flight_misalign", "the in-flight misalignment must be an angle measure (a scalar variation with unit = \"deg\")"));
             }
             let roller = match roller {
-                Some(v) if (1..=4).contains(v.get_ref()) => (*v.get_ref() - 1) as usize,
+                Some(v) if (1..=rollers as i64).contains(v.get_ref()) => {
+                    (*v.get_ref() - 1) as usize
+                }
                 Some(v) => {
                     return Err(src.error(
                         &v.span(),
                         "mechanism.inputs.flight_roller",
-                        "roller must be 1..4",
+                        format!("roller must be 1..{rollers} (the panel has {rollers} rollers)"),
                     ));
                 }
                 None => 0,
@@ -292,7 +303,7 @@ fn coupling(
         solver: mech.solver(),
         base: mech.nominal(),
         limit_n: mech.actuator_limit_n(),
-        clearance_shift_m: [0.0; 4],
+        clearance_shift_m: crate::mechanism::PerRoller::zeros(rollers),
         stiffness_factor: 1.0,
     })
 }

@@ -79,21 +79,22 @@ pub(crate) fn per_roller(
     v: &SValue,
     field: &str,
     dim: Dim,
-) -> Result<[f64; 4], InputError> {
+    rollers: usize,
+) -> Result<Vec<f64>, InputError> {
     match v.get_ref() {
         toml::Value::Array(items) => {
-            if items.len() != 4 {
+            if items.len() != rollers {
                 return Err(src.error(
                     &v.span(),
                     field,
                     format!(
-                        "give one value for all rollers or an array of exactly 4 (rollers 1..4), \
-                         found {} values",
+                        "give one value for all rollers or an array of exactly {rollers} (one per \
+                         roller, in the order of `roller_normal`), found {} values",
                         items.len()
                     ),
                 ));
             }
-            let mut out = [0.0; 4];
+            let mut out = vec![0.0; rollers];
             for (i, item) in items.iter().enumerate() {
                 out[i] = scalar(src, item, &v.span(), &format!("{field}[{i}]"), dim)?;
             }
@@ -101,7 +102,7 @@ pub(crate) fn per_roller(
         }
         _ => {
             let x = quantity(src, v, field, dim)?;
-            Ok([x; 4])
+            Ok(vec![x; rollers])
         }
     }
 }

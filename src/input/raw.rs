@@ -405,14 +405,16 @@ pub(crate) struct RawMechanism {
     /// The panel stiffness matrix: a CSV file or inline DOF names and rows.
     #[schemars(with = "RawStiffness")]
     pub stiffness: Spanned<RawStiffness>,
-    /// The 4 roller along-track DOF names, rollers 1..4 (default v1..v4).
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// The roller along-track DOF names, one per roller (1 to 8 rollers; default v1..v4, the
+    /// paper's Table 1). The roller order of every per-roller list follows this one.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub roller_along: Option<Spanned<Vec<Spanned<String>>>>,
-    /// The 4 roller normal DOF names, rollers 1..4 (default w1..w4).
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// The roller normal DOF names, in the same roller order (default w1..w4).
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub roller_normal: Option<Spanned<Vec<Spanned<String>>>>,
-    /// The 2 actuator DOF names (default v7, v8).
-    #[schemars(with = "Option<Vec<String>>", length(min = 2, max = 2))]
+    /// The actuator DOF names, 1 to 4 actuators (default v7, v8). Matrix DOFs named in none
+    /// of the three lists are free (hinge fittings, extra attachment points) and condensed out.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 4))]
     pub actuators: Option<Spanned<Vec<Spanned<String>>>>,
     /// Actuator stroke (length, positive).
     #[schemars(with = "s::Length")]
@@ -426,11 +428,20 @@ pub(crate) struct RawMechanism {
     /// Total aerodynamic load at full deployment (force; default 0).
     #[schemars(with = "Option<s::Force>")]
     pub aero_load: Option<SValue>,
+    /// Share of the aerodynamic load taken at each roller: dimensionless numbers >= 0, one per
+    /// roller, normalised to sum to 1 (default: equal shares).
+    #[schemars(with = "Option<Vec<f64>>")]
+    pub aero_weights: Option<Spanned<Vec<Spanned<f64>>>>,
+    /// Track shape: `{ shape = "straight" }` (default) or `{ shape = "arc", radius = "1.2 m" }`
+    /// (circular-arc tracks about one common spanwise axis, e.g. a slat; the stroke is then
+    /// the arc length at the rollers).
+    #[schemars(with = "Option<RawTrack>")]
+    pub track: Option<Spanned<RawTrack>>,
     /// Roller-track contact law (default rigid).
     #[schemars(with = "Option<RawContact>")]
     pub contact: Option<Spanned<RawContact>>,
-    /// Roller clearance in its track (length, >= 0): one for all rollers or 4 values,
-    /// rollers 1..4 (default 0).
+    /// Roller clearance in its track (length; negative is an interference): one for all
+    /// rollers or one value per roller (default 0).
     #[schemars(with = "Option<s::PerRollerLength>")]
     pub clearance: Option<SValue>,
     /// Rolling friction coefficient (dimensionless number; default 0).
@@ -442,10 +453,10 @@ pub(crate) struct RawMechanism {
     /// Actuator force limit: above it the flap jams (force, positive).
     #[schemars(with = "s::Force")]
     pub actuator_limit: SValue,
-    /// Nominal track misalignment (angle): one for all rollers or 4 values (default 0).
+    /// Nominal track misalignment (angle): one for all rollers or one per roller (default 0).
     #[schemars(with = "Option<s::PerRollerAngle>")]
     pub misalign: Option<SValue>,
-    /// Nominal track normal offset (length): one for all rollers or 4 values (default 0).
+    /// Nominal track normal offset (length): one for all rollers or one per roller (default 0).
     #[schemars(with = "Option<s::PerRollerLength>")]
     pub offset: Option<SValue>,
     /// `[mechanism.inputs]`: measures that feed the force solver per sample.
@@ -453,18 +464,33 @@ pub(crate) struct RawMechanism {
     pub inputs: Option<Spanned<RawCoupling>>,
 }
 
-/// `[mechanism.inputs]`: which measures feed the force solver, per roller 1..4.
+/// `[mechanism.track]`.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTrack {
+    /// `straight` or `arc`.
+    #[schemars(with = "s::TrackShape")]
+    pub shape: Spanned<String>,
+    /// Arc radius (length, positive; with `shape = "arc"`).
+    #[schemars(with = "Option<s::Length>")]
+    pub radius: Option<SValue>,
+}
+
+/// The valid track shapes.
+pub(crate) const TRACK_SHAPES: &[&str] = &["straight", "arc"];
+
+/// `[mechanism.inputs]`: which measures feed the force solver, one per roller in roller order.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawCoupling {
-    /// 4 angle measures giving the track misalignments, rollers 1..4.
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// Angle measures giving the track misalignments, one per roller.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub misalign: Option<SNames>,
-    /// 4 length measures giving the track normal offsets, rollers 1..4.
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// Length measures giving the track normal offsets, one per roller.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub offset: Option<SNames>,
-    /// 4 length measures giving the roller clearances, rollers 1..4.
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// Length measures giving the roller clearances, one per roller.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub clearance: Option<SNames>,
     /// A dimensionless measure (positive at nominal) scaling the stiffness matrix.
     #[schemars(with = "Option<String>")]
@@ -472,8 +498,8 @@ pub(crate) struct RawCoupling {
     /// An angle measure: the in-flight misalignment load case added to one track.
     #[schemars(with = "Option<String>")]
     pub flight_misalign: Option<Spanned<String>>,
-    /// The roller (1..4) whose track takes `flight_misalign` (default 1).
-    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
+    /// The roller (1-based, in roller order) whose track takes `flight_misalign` (default 1).
+    #[schemars(with = "Option<i64>", range(min = 1, max = 8))]
     pub flight_roller: Option<Spanned<i64>>,
 }
 
@@ -518,8 +544,9 @@ pub(crate) struct RawContact {
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSweep {
-    /// The misaligned roller, 1..4 (1 left-front, 2 right-front, 3 right-aft, 4 left-aft).
-    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
+    /// The misaligned roller, 1-based in roller order (for the paper's panel: 1 left-front,
+    /// 2 right-front, 3 right-aft, 4 left-aft), or its along-track or normal DOF name.
+    #[schemars(with = "Option<i64>", range(min = 1, max = 8))]
     pub roller: Option<Spanned<i64>>,
     /// Largest misalignment swept (angle).
     #[schemars(with = "Option<s::Angle>")]

@@ -139,10 +139,10 @@ fn per_roller(generator: &mut SchemaGenerator, one: Schema, what: &str) -> Schem
     json_schema!({
         "anyOf": [
             one.clone(),
-            { "type": "array", "items": one, "minItems": 4, "maxItems": 4 }
+            { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ROLLERS }
         ],
-        "description": format!("{what}: one value for all four rollers, or an array of four \
-                                (rollers 1..4: 1 left-front, 2 right-front, 3 right-aft, 4 left-aft).")
+        "description": format!("{what}: one value for all rollers, or an array with one value \
+                                per roller, in the order of `roller_normal`.")
     })
 }
 
@@ -199,6 +199,11 @@ choice!(
     ContactModel,
     raw::CONTACT_MODELS,
     "Roller-track contact law."
+);
+choice!(
+    TrackShape,
+    raw::TRACK_SHAPES,
+    "Track shape along the stroke."
 );
 
 /// The keys one kind needs: (kind, required keys).

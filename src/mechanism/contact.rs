@@ -8,12 +8,12 @@
 //! squeezed, which stiffens the contact but adds no net force (net preload comes from a position
 //! misfit `d`, see `SampleInputs::offset_m`).
 //!
-//! Given the condensed normal stiffness `S_ww` of the panel (4 x 4, positive semi-definite: only
+//! Given the condensed normal stiffness `S_ww` of the panel (N x N, positive semi-definite: only
 //! the panel twist stores energy) and the load vector `b`, the roller positions minimise
 //! `E(w) = 1/2 w'S w + b'w + sum_i Phi_i(w_i)` with `Phi_i` the contact energy. The track reaction
 //! on the panel is `r = S w + b`. Rigid contact turns this into a box-constrained QP, solved by a
 //! primal-dual active set iteration warm-started from the previous stroke step, with exhaustive
-//! enumeration of the 3^4 contact states as a fallback; linear contact is piecewise linear and
+//! enumeration of the contact states (3 or 4 per roller) as a fallback; linear contact is piecewise linear and
 //! solved the same way; the power law (Hertz-like) is solved by Newton's method with an energy line
 //! search. A tiny spring `eps` to the track centre (1e-9 of the twist stiffness) makes the free
 //! rigid-body modes of a floating panel well-posed without changing any force by more than
@@ -91,18 +91,18 @@ impl ContactLaw {
 
 /// A contact state's solution as an affine function of three load coefficients.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Affine {
-    state: [u8; 4],
-    w0: [f64; 4],
-    wb: [[f64; 4]; 3],
-    f0: [f64; 4],
-    fb: [[f64; 4]; 3],
+pub(crate) struct Affine<const N: usize> {
+    state: [u8; N],
+    w0: [f64; N],
+    wb: [[f64; N]; 3],
+    f0: [f64; N],
+    fb: [[f64; N]; 3],
 }
 
-impl Affine {
+impl<const N: usize> Affine<N> {
     #[inline]
-    fn eval_into(&self, c: [f64; 3], w: &mut [f64; 4], f: &mut [f64; 4]) {
-        for i in 0..4 {
+    fn eval_into(&self, c: [f64; 3], w: &mut [f64; N], f: &mut [f64; N]) {
+        for i in 0..N {
             w[i] = self.w0[i] + c[0] * self.wb[0][i] + c[1] * self.wb[1][i] + c[2] * self.wb[2][i];
             f[i] = self.f0[i] + c[0] * self.fb[0][i] + c[1] * self.fb[1][i] + c[2] * self.fb[2][i];
         }
@@ -111,10 +111,10 @@ impl Affine {
 
 /// `sum_j c_j basis_j`.
 #[inline]
-fn combine(basis: &[[f64; 4]; 3], c: [f64; 3]) -> [f64; 4] {
-    let mut b = [0.0; 4];
+fn combine<const N: usize>(basis: &[[f64; N]; 3], c: [f64; 3]) -> [f64; N] {
+    let mut b = [0.0; N];
     for j in 0..3 {
-        for i in 0..4 {
+        for i in 0..N {
             b[i] += c[j] * basis[j][i];
         }
     }
@@ -128,19 +128,19 @@ pub(crate) const LOWER: u8 = 1;
 pub(crate) const UPPER: u8 = 2;
 pub(crate) const BOTH: u8 = 3;
 
-/// LU factors of a 4 x 4 matrix with partial pivoting.
+/// LU factors of an N x N matrix with partial pivoting.
 #[derive(Debug, Clone, Copy)]
-struct Lu4 {
-    lu: [[f64; 4]; 4],
-    piv: [usize; 4],
+struct Lu<const N: usize> {
+    lu: [[f64; N]; N],
+    piv: [usize; N],
 }
 
-impl Lu4 {
-    fn factor(mut a: [[f64; 4]; 4]) -> Option<Lu4> {
-        let mut piv = [0, 1, 2, 3];
-        for k in 0..4 {
+impl<const N: usize> Lu<N> {
+    fn factor(mut a: [[f64; N]; N]) -> Option<Lu<N>> {
+        let mut piv: [usize; N] = std::array::from_fn(|i| i);
+        for k in 0..N {
             let mut p = k;
-            for i in (k + 1)..4 {
+            for i in (k + 1)..N {
                 if a[i][k].abs() > a[p][k].abs() {
                     p = i;
                 }
@@ -150,30 +150,30 @@ impl Lu4 {
             }
             a.swap(k, p);
             piv.swap(k, p);
-            for i in (k + 1)..4 {
+            for i in (k + 1)..N {
                 let f = a[i][k] / a[k][k];
                 a[i][k] = f;
-                for j in (k + 1)..4 {
+                for j in (k + 1)..N {
                     a[i][j] -= f * a[k][j];
                 }
             }
         }
-        Some(Lu4 { lu: a, piv })
+        Some(Lu { lu: a, piv })
     }
 
-    fn solve(&self, b: &[f64; 4]) -> [f64; 4] {
-        let mut y = [0.0; 4];
-        for i in 0..4 {
+    fn solve(&self, b: &[f64; N]) -> [f64; N] {
+        let mut y = [0.0; N];
+        for i in 0..N {
             let mut s = b[self.piv[i]];
             for (j, yj) in y.iter().enumerate().take(i) {
                 s -= self.lu[i][j] * yj;
             }
             y[i] = s;
         }
-        let mut x = [0.0; 4];
-        for i in (0..4).rev() {
+        let mut x = [0.0; N];
+        for i in (0..N).rev() {
             let mut s = y[i];
-            for j in (i + 1)..4 {
+            for j in (i + 1)..N {
                 s -= self.lu[i][j] * x[j];
             }
             x[i] = s / self.lu[i][i];
@@ -184,50 +184,50 @@ impl Lu4 {
 
 /// The normal-contact problem of one sample: condensed normal stiffness and the bands.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ContactProblem {
+pub(crate) struct ContactProblem<const N: usize> {
     /// `S_ww`, N/m.
-    pub s: [[f64; 4]; 4],
+    pub s: [[f64; N]; N],
     /// Regularising spring to the track centre, N/m.
     pub eps: f64,
     /// Lower face position per roller, m.
-    pub lo: [f64; 4],
+    pub lo: [f64; N],
     /// Upper face position per roller, m.
-    pub hi: [f64; 4],
+    pub hi: [f64; N],
     /// Track centre per roller, m.
-    pub mid: [f64; 4],
+    pub mid: [f64; N],
     /// Contact law.
     pub law: ContactLaw,
 }
 
 /// Warm-start state carried from one stroke step to the next within a sample.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ContactWarm {
-    state: [u8; 4],
+pub(crate) struct ContactWarm<const N: usize> {
+    state: [u8; N],
     /// Roller normal positions of the last step, m.
-    pub w: [f64; 4],
-    cached: Option<([u8; 4], Lu4)>,
+    pub w: [f64; N],
+    cached: Option<([u8; N], Lu<N>)>,
     /// Whether `w` is a converged solution of an earlier step (power-law warm start).
     started: bool,
 }
 
 /// Result of one contact solve.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ContactSolution {
+pub(crate) struct ContactSolution<const N: usize> {
     /// Roller normal positions, m.
-    pub w: [f64; 4],
+    pub w: [f64; N],
     /// Net track reaction on the panel per roller, N (positive along +w).
-    pub r: [f64; 4],
+    pub r: [f64; N],
     /// True if the iteration needed the exhaustive fallback.
     pub fallback: bool,
     /// Linear solves (active-set iterations or Newton steps) used.
     pub iterations: u32,
 }
 
-impl ContactProblem {
+impl<const N: usize> ContactProblem<N> {
     /// A warm start with every roller centred in its band.
-    pub fn cold(&self) -> ContactWarm {
-        let mut state = [FREE; 4];
-        for i in 0..4 {
+    pub fn cold(&self) -> ContactWarm<N> {
+        let mut state = [FREE; N];
+        for i in 0..N {
             if self.fixed(i) {
                 state[i] = BOTH;
             }
@@ -247,11 +247,11 @@ impl ContactProblem {
 
     /// `S w + eps (w - mid) + b`: the track reaction the panel needs at positions `w`.
     #[inline]
-    fn panel_force(&self, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
-        let mut f = [0.0; 4];
-        for i in 0..4 {
+    fn panel_force(&self, w: &[f64; N], b: &[f64; N]) -> [f64; N] {
+        let mut f = [0.0; N];
+        for i in 0..N {
             let mut s = b[i] + self.eps * (w[i] - self.mid[i]);
-            for j in 0..4 {
+            for j in 0..N {
                 s += self.s[i][j] * w[j];
             }
             f[i] = s;
@@ -261,22 +261,22 @@ impl ContactProblem {
 
     /// Matrix of the linear system for a contact state (rigid: held rows are identity rows;
     /// compliant: the face stiffness is added on the diagonal).
-    fn system(&self, state: &[u8; 4]) -> [[f64; 4]; 4] {
+    fn system(&self, state: &[u8; N]) -> [[f64; N]; N] {
         let mut m = self.s;
-        for i in 0..4 {
+        for i in 0..N {
             m[i][i] += self.eps;
         }
         match self.law {
             ContactLaw::Rigid => {
-                for i in 0..4 {
+                for i in 0..N {
                     if state[i] != FREE {
-                        m[i] = [0.0; 4];
+                        m[i] = [0.0; N];
                         m[i][i] = 1.0;
                     }
                 }
             }
             ContactLaw::Linear { stiffness_n_per_m } => {
-                for i in 0..4 {
+                for i in 0..N {
                     let n = (state[i] & LOWER) + ((state[i] & UPPER) >> 1);
                     m[i][i] += stiffness_n_per_m * f64::from(n);
                 }
@@ -286,9 +286,9 @@ impl ContactProblem {
         m
     }
 
-    fn rhs(&self, state: &[u8; 4], b: &[f64; 4]) -> [f64; 4] {
-        let mut r = [0.0; 4];
-        for i in 0..4 {
+    fn rhs(&self, state: &[u8; N], b: &[f64; N]) -> [f64; N] {
+        let mut r = [0.0; N];
+        for i in 0..N {
             r[i] = -b[i] + self.eps * self.mid[i];
             match self.law {
                 ContactLaw::Rigid => match state[i] {
@@ -315,14 +315,14 @@ impl ContactProblem {
 
     fn solve_state(
         &self,
-        warm: &mut ContactWarm,
-        state: [u8; 4],
-        b: &[f64; 4],
-    ) -> Option<[f64; 4]> {
+        warm: &mut ContactWarm<N>,
+        state: [u8; N],
+        b: &[f64; N],
+    ) -> Option<[f64; N]> {
         let lu = match warm.cached {
             Some((s, lu)) if s == state => lu,
             _ => {
-                let lu = Lu4::factor(self.system(&state))?;
+                let lu = Lu::factor(self.system(&state))?;
                 warm.cached = Some((state, lu));
                 lu
             }
@@ -334,14 +334,14 @@ impl ContactProblem {
     #[inline]
     fn next_state(
         &self,
-        state: &[u8; 4],
-        w: &[f64; 4],
-        f: &[f64; 4],
+        state: &[u8; N],
+        w: &[f64; N],
+        f: &[f64; N],
         tol_w: f64,
         tol_f: f64,
-    ) -> [u8; 4] {
+    ) -> [u8; N] {
         let mut next = *state;
-        for i in 0..4 {
+        for i in 0..N {
             match self.law {
                 ContactLaw::Rigid => {
                     next[i] = match state[i] {
@@ -371,13 +371,13 @@ impl ContactProblem {
     /// Whether positions `w` with panel forces `f` satisfy the contact conditions of `state`.
     fn consistent(
         &self,
-        state: &[u8; 4],
-        w: &[f64; 4],
-        f: &[f64; 4],
+        state: &[u8; N],
+        w: &[f64; N],
+        f: &[f64; N],
         tol_w: f64,
         tol_f: f64,
     ) -> bool {
-        (0..4).all(|i| match self.law {
+        (0..N).all(|i| match self.law {
             ContactLaw::Rigid => match state[i] {
                 FREE => w[i] >= self.lo[i] - tol_w && w[i] <= self.hi[i] + tol_w,
                 LOWER => f[i] >= -tol_f,
@@ -400,7 +400,7 @@ impl ContactProblem {
         })
     }
 
-    fn finish(&self, w: [f64; 4], b: &[f64; 4], fallback: bool) -> ContactSolution {
+    fn finish(&self, w: [f64; N], b: &[f64; N], fallback: bool) -> ContactSolution<N> {
         let f = self.panel_force(&w, b);
         ContactSolution {
             w,
@@ -412,9 +412,9 @@ impl ContactProblem {
 
     /// Sum of the face force magnitudes per roller (what rolling friction sees), N.
     #[inline]
-    pub fn face_loads(&self, w: &[f64; 4], f: &[f64; 4]) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        for i in 0..4 {
+    pub fn face_loads(&self, w: &[f64; N], f: &[f64; N]) -> [f64; N] {
+        let mut out = [0.0; N];
+        for i in 0..N {
             out[i] = match self.law {
                 ContactLaw::Rigid => f[i].abs(),
                 law => {
@@ -427,10 +427,10 @@ impl ContactProblem {
     }
 
     /// Solve for the roller positions under panel load `b`, warm-started.
-    pub fn solve(&self, warm: &mut ContactWarm, b: &[f64; 4]) -> ContactSolution {
+    pub fn solve(&self, warm: &mut ContactWarm<N>, b: &[f64; N]) -> ContactSolution<N> {
         let scale_b = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
         let tol_f = 1e-9 * scale_b;
-        let band = (0..4).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
+        let band = (0..N).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
         let tol_w = 1e-12 * band.max(self.mid.iter().fold(0.0f64, |m, x| m.max(x.abs())));
         if let ContactLaw::PowerLaw { .. } = self.law {
             let mut fallback = false;
@@ -471,7 +471,7 @@ impl ContactProblem {
             state = next;
         }
         // Exhaustive fallback over all contact states (3 per roller that can move).
-        let mut best: Option<([u8; 4], [f64; 4])> = None;
+        let mut best: Option<([u8; N], [f64; N])> = None;
         let options = |i: usize| -> &'static [u8] {
             if self.fixed(i) {
                 &[BOTH]
@@ -481,21 +481,32 @@ impl ContactProblem {
                 &[FREE, LOWER, UPPER, BOTH]
             }
         };
-        'outer: for &s0 in options(0) {
-            for &s1 in options(1) {
-                for &s2 in options(2) {
-                    for &s3 in options(3) {
-                        let st = [s0, s1, s2, s3];
-                        warm.cached = None;
-                        if let Some(w) = self.solve_state(warm, st, b) {
-                            let f = self.panel_force(&w, b);
-                            if self.consistent(&st, &w, &f, tol_w * 1e3, tol_f * 1e3) {
-                                best = Some((st, w));
-                                break 'outer;
-                            }
-                        }
-                    }
+        // Every combination in lexicographic order (roller 0 slowest), as an odometer.
+        let mut idx = [0usize; N];
+        loop {
+            let st: [u8; N] = std::array::from_fn(|i| options(i)[idx[i]]);
+            warm.cached = None;
+            if let Some(w) = self.solve_state(warm, st, b) {
+                let f = self.panel_force(&w, b);
+                if self.consistent(&st, &w, &f, tol_w * 1e3, tol_f * 1e3) {
+                    best = Some((st, w));
+                    break;
                 }
+            }
+            let mut i = N;
+            loop {
+                if i == 0 {
+                    break;
+                }
+                i -= 1;
+                idx[i] += 1;
+                if idx[i] < options(i).len() {
+                    break;
+                }
+                idx[i] = 0;
+            }
+            if idx.iter().all(|&k| k == 0) {
+                break;
             }
         }
         let (st, w) = best.unwrap_or((warm.state, warm.w));
@@ -510,35 +521,35 @@ impl ContactProblem {
     /// serves every stroke step until the state changes.
     pub fn affine(
         &self,
-        warm: &mut ContactWarm,
-        state: [u8; 4],
-        basis: &[[f64; 4]; 3],
-    ) -> Option<Affine> {
+        warm: &mut ContactWarm<N>,
+        state: [u8; N],
+        basis: &[[f64; N]; 3],
+    ) -> Option<Affine<N>> {
         let lu = match warm.cached {
             Some((s, lu)) if s == state => lu,
             _ => {
-                let lu = Lu4::factor(self.system(&state))?;
+                let lu = Lu::factor(self.system(&state))?;
                 warm.cached = Some((state, lu));
                 lu
             }
         };
-        let zero = [0.0; 4];
+        let zero = [0.0; N];
         let r0 = self.rhs(&state, &zero);
         let w0 = lu.solve(&r0);
         // f = (S + eps) w - eps mid + b
         let f0 = self.panel_force(&w0, &zero);
-        let mut wb = [[0.0; 4]; 3];
-        let mut fb = [[0.0; 4]; 3];
+        let mut wb = [[0.0; N]; 3];
+        let mut fb = [[0.0; N]; 3];
         for j in 0..3 {
             let rj = self.rhs(&state, &basis[j]);
-            let mut lin = [0.0; 4];
-            for i in 0..4 {
+            let mut lin = [0.0; N];
+            for i in 0..N {
                 lin[i] = rj[i] - r0[i];
             }
             wb[j] = lu.solve(&lin);
-            for i in 0..4 {
+            for i in 0..N {
                 let mut v = basis[j][i] + self.eps * wb[j][i];
-                for k in 0..4 {
+                for k in 0..N {
                     v += self.s[i][k] * wb[j][k];
                 }
                 fb[j][i] = v;
@@ -559,7 +570,7 @@ impl ContactProblem {
     /// Tolerances for state decisions given the largest load magnitude, (position m, force N).
     pub fn tolerances(&self, load_scale: f64) -> (f64, f64) {
         let tol_f = 1e-9 * load_scale.max(1.0);
-        let band = (0..4).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
+        let band = (0..N).fold(1e-6f64, |m, i| m.max((self.hi[i] - self.lo[i]).abs()));
         let tol_w = 1e-12 * band.max(self.mid.iter().fold(0.0f64, |m, x| m.max(x.abs())));
         (tol_w, tol_f)
     }
@@ -572,13 +583,13 @@ impl ContactProblem {
     #[inline]
     pub fn step(
         &self,
-        warm: &mut ContactWarm,
-        aff: &mut Option<Affine>,
-        basis: &[[f64; 4]; 3],
+        warm: &mut ContactWarm<N>,
+        aff: &mut Option<Affine<N>>,
+        basis: &[[f64; N]; 3],
         c: [f64; 3],
         (tol_w, tol_f): (f64, f64),
-        w: &mut [f64; 4],
-        f: &mut [f64; 4],
+        w: &mut [f64; N],
+        f: &mut [f64; N],
     ) -> (bool, u32) {
         if let ContactLaw::PowerLaw { .. } = self.law {
             let sol = self.solve(warm, &combine(basis, c));
@@ -618,11 +629,11 @@ impl ContactProblem {
         (true, sol.iterations)
     }
 
-    fn energy(&self, w: &[f64; 4], b: &[f64; 4]) -> f64 {
+    fn energy(&self, w: &[f64; N], b: &[f64; N]) -> f64 {
         let mut e = 0.0;
-        for i in 0..4 {
+        for i in 0..N {
             let mut sw = 0.0;
-            for j in 0..4 {
+            for j in 0..N {
                 sw += self.s[i][j] * w[j];
             }
             let dm = w[i] - self.mid[i];
@@ -633,9 +644,9 @@ impl ContactProblem {
         e
     }
 
-    fn residual(&self, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    fn residual(&self, w: &[f64; N], b: &[f64; N]) -> [f64; N] {
         let mut f = self.panel_force(w, b);
-        for i in 0..4 {
+        for i in 0..N {
             f[i] -= self.law.force((self.lo[i] - w[i]).max(0.0));
             f[i] += self.law.force((w[i] - self.hi[i]).max(0.0));
         }
@@ -644,7 +655,7 @@ impl ContactProblem {
 
     /// A starting point for Newton: the rigid-contact solution, with each contacting roller
     /// pushed into its face by the penetration its rigid reaction would need.
-    pub(crate) fn rigid_start(&self, b: &[f64; 4]) -> [f64; 4] {
+    pub(crate) fn rigid_start(&self, b: &[f64; N]) -> [f64; N] {
         let rigid = ContactProblem {
             law: ContactLaw::Rigid,
             ..*self
@@ -652,7 +663,7 @@ impl ContactProblem {
         let mut warm = rigid.cold();
         let sol = rigid.solve(&mut warm, b);
         let mut w = sol.w;
-        for i in 0..4 {
+        for i in 0..N {
             let r = sol.r[i];
             if r == 0.0 || rigid.fixed(i) {
                 continue;
@@ -675,7 +686,7 @@ impl ContactProblem {
 
     /// Damped Newton on the convex contact energy (power-law contact); returns the positions
     /// and whether the residual met the tolerance.
-    fn newton(&self, mut w: [f64; 4], b: &[f64; 4], tol_f: f64) -> ([f64; 4], bool) {
+    fn newton(&self, mut w: [f64; N], b: &[f64; N], tol_f: f64) -> ([f64; N], bool) {
         let mut e = self.energy(&w, b);
         for _ in 0..60 {
             let g = self.residual(&w, b);
@@ -683,23 +694,18 @@ impl ContactProblem {
                 return (w, true);
             }
             let mut j = self.s;
-            for i in 0..4 {
+            for i in 0..N {
                 j[i][i] += self.eps
                     + self.law.slope((self.lo[i] - w[i]).max(0.0))
                     + self.law.slope((w[i] - self.hi[i]).max(0.0));
             }
-            let Some(lu) = Lu4::factor(j) else { break };
+            let Some(lu) = Lu::factor(j) else { break };
             let dx = lu.solve(&g);
-            let slope: f64 = (0..4).map(|i| -g[i] * dx[i]).sum();
+            let slope: f64 = (0..N).map(|i| -g[i] * dx[i]).sum();
             let mut t = 1.0;
             let mut accepted = false;
             for _ in 0..40 {
-                let trial = [
-                    w[0] - t * dx[0],
-                    w[1] - t * dx[1],
-                    w[2] - t * dx[2],
-                    w[3] - t * dx[3],
-                ];
+                let trial: [f64; N] = std::array::from_fn(|i| w[i] - t * dx[i]);
                 let et = self.energy(&trial, b);
                 if et <= e + 1e-4 * t * slope || t < 1e-12 {
                     w = trial;

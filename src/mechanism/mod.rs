@@ -3,6 +3,7 @@
 
 mod condense;
 pub mod contact;
+pub mod dims;
 pub mod model;
 pub mod solver;
 pub mod stiffness;
@@ -10,6 +11,11 @@ mod stroke;
 pub mod sweep;
 
 pub use contact::ContactLaw;
+pub use dims::{Fixed, MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};
 pub use model::{FieldError, Mechanism, MechanismSpec};
-pub use solver::{PanelSolver, SampleInputs, SolveSummary, StepLoad, StepResult, stroke_steps};
-pub use stiffness::{PanelStiffness, StiffnessDiagnostics, StiffnessError, StiffnessWarning};
+pub use solver::{
+    PanelSolver, SampleInputs, SolveSummary, StepLoad, StepResult, TrackShape, stroke_steps,
+};
+pub use stiffness::{
+    Layout, PanelStiffness, StiffnessDiagnostics, StiffnessError, StiffnessWarning,
+};

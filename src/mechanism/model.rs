@@ -5,8 +5,8 @@
 //! input layer can point at the file position.
 
 use super::contact::ContactLaw;
-use super::solver::{PanelSolver, SampleInputs, stroke_steps};
-use super::stiffness::{N_ROLLERS, PanelStiffness};
+use super::solver::{PanelSolver, SampleInputs, TrackShape, stroke_steps};
+use super::stiffness::PanelStiffness;
 
 /// Everything about the mechanism, as written in the file but in SI units, before checks.
 #[derive(Debug, Clone)]
@@ -19,8 +19,13 @@ pub struct MechanismSpec {
     pub steps: usize,
     /// Flap deflection at full stroke, rad.
     pub deflection_full_rad: f64,
-    /// Total aerodynamic load at full deflection, N, normal to the panel, in four equal points.
+    /// Total aerodynamic load at full deflection, N, normal to the panel.
     pub aero_load_n: f64,
+    /// Share of the aerodynamic load at each roller (one per roller, >= 0, not all zero;
+    /// normalised by the solver); equal shares when `None`.
+    pub aero_weights: Option<Vec<f64>>,
+    /// Straight or circular-arc tracks.
+    pub track: TrackShape,
     /// Roller/track contact law.
     pub contact: ContactLaw,
     /// Rolling friction coefficient (along-track resistance per unit normal load).
@@ -37,7 +42,7 @@ pub struct MechanismSpec {
 pub struct FieldError {
     /// Field name within `[mechanism]` (e.g. `stroke`, `clearance`, `contact.stiffness`).
     pub field: &'static str,
-    /// Index within an array field (roller 0..3), if any.
+    /// Index within an array field (roller, 0-based), if any.
     pub index: Option<usize>,
     /// What is wrong and what is valid.
     pub message: String,
@@ -159,7 +164,71 @@ impl Mechanism {
                 }
             }
         }
-        for i in 0..N_ROLLERS {
+        let n = s.stiffness.layout().rollers;
+        for (field, len) in [
+            ("misalign", s.nominal.misalign_rad.len()),
+            ("offset", s.nominal.offset_m.len()),
+            ("clearance", s.nominal.clearance_m.len()),
+        ] {
+            if len != n {
+                return Err(err(
+                    field,
+                    None,
+                    format!("`{field}` has {len} values; the panel has {n} rollers, one each"),
+                ));
+            }
+        }
+        if let Some(w) = &s.aero_weights {
+            if w.len() != n {
+                return Err(err(
+                    "aero_weights",
+                    None,
+                    format!(
+                        "`aero_weights` has {} values; the panel has {n} rollers, one each",
+                        w.len()
+                    ),
+                ));
+            }
+            if let Some(i) = w.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(err(
+                    "aero_weights",
+                    Some(i),
+                    format!(
+                        "an aerodynamic load share must be finite and >= 0, got {}",
+                        w[i]
+                    ),
+                ));
+            }
+            if w.iter().sum::<f64>() <= 0.0 {
+                return Err(err(
+                    "aero_weights",
+                    None,
+                    "the aerodynamic load shares are all zero; give at least one positive share"
+                        .to_string(),
+                ));
+            }
+        }
+        if let TrackShape::Arc { radius_m } = s.track {
+            if !(radius_m > 0.0 && radius_m.is_finite()) {
+                return Err(err(
+                    "track.radius",
+                    None,
+                    format!("an arc track's radius must be a positive length, got {radius_m} m"),
+                ));
+            }
+            if s.stroke_m > std::f64::consts::PI * radius_m {
+                return Err(err(
+                    "stroke",
+                    None,
+                    format!(
+                        "the stroke ({} m) is more than half the circle of the arc track (radius \
+                         {radius_m} m)",
+                        s.stroke_m
+                    ),
+                ));
+            }
+        }
+        for i in 0..n {
             let th = s.nominal.misalign_rad[i];
             if !(th.is_finite() && th.abs() < std::f64::consts::FRAC_PI_2) {
                 return Err(err(
@@ -209,6 +278,16 @@ impl Mechanism {
         self.spec.nominal
     }
 
+    /// Number of rollers.
+    pub fn rollers(&self) -> usize {
+        self.spec.stiffness.layout().rollers
+    }
+
+    /// Number of actuators.
+    pub fn actuators(&self) -> usize {
+        self.spec.stiffness.layout().actuators
+    }
+
     /// Actuator force limit per actuator, N.
     pub fn actuator_limit_n(&self) -> f64 {
         self.spec.actuator_limit_n
@@ -225,11 +304,16 @@ impl Mechanism {
     /// A solver prepared for this mechanism.
     pub fn solver(&self) -> PanelSolver {
         let s = &self.spec;
-        PanelSolver::new(
-            s.stiffness.matrix(),
+        let solver = PanelSolver::new(
+            &s.stiffness,
             stroke_steps(s.stroke_m, s.steps, s.deflection_full_rad, s.aero_load_n),
             s.contact,
             s.friction,
         )
+        .with_track(s.track);
+        match &s.aero_weights {
+            Some(w) => solver.with_aero_weights(w),
+            None => solver,
+        }
     }
 }

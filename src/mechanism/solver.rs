@@ -28,7 +28,8 @@
 
 use super::condense;
 use super::contact::{ContactLaw, ContactProblem, ContactWarm};
-use super::stiffness::{N_ACTUATORS, N_DOF, N_ROLLERS};
+use super::dims::{MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};
+use super::stiffness::{N_ACTUATORS, N_DOF, N_ROLLERS, PanelStiffness};
 use super::stroke::{self, Panel};
 
 /// The aerodynamic and kinematic state at one stroke step.
@@ -44,14 +45,45 @@ pub struct StepLoad {
     pub aero_normal_n: f64,
 }
 
+/// The shape of the tracks along the stroke.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum TrackShape {
+    /// Straight tracks: the panel translates along them.
+    Straight,
+    /// Circular-arc tracks about one common axis (a slat): the panel rotates about the axis,
+    /// each roller follows its arc and the track normal turns with the panel, so in the
+    /// panel's frame a track that is aligned stays where it is. The stroke is the arc length
+    /// at the rollers. A track misaligned by `theta` (its arc rotated in its plane about the
+    /// retracted roller) departs from the panel's arc by `R sin(theta) sin(s / R)` at stroke
+    /// `s`, not by `s sin(theta)` as a straight track: the solver adds the difference to the
+    /// track's position at every step.
+    Arc {
+        /// Arc radius, m.
+        radius_m: f64,
+    },
+}
+
+impl TrackShape {
+    /// The shift of a track misaligned by `theta` (rad) at stroke `s` (m), along its normal in
+    /// the rotated frame, relative to a straight track with the same misalignment, m.
+    #[inline]
+    pub fn arc_shift(&self, theta: f64, s: f64) -> f64 {
+        match *self {
+            TrackShape::Straight => 0.0,
+            TrackShape::Arc { radius_m } => theta.tan() * (s - radius_m * (s / radius_m).sin()),
+        }
+    }
+}
+
 /// The largest along-track load magnitude any roller sees over `steps`, N: per roller, the sum
 /// of the magnitudes of the step's three load terms through `basis` (rows: stroke, along-track
 /// and normal aerodynamic load), the scale of the rigid-contact tolerances.
 #[inline]
-pub(crate) fn load_scale(basis: &[[f64; 4]; 3], steps: &[StepLoad]) -> f64 {
+pub(crate) fn load_scale<const N: usize>(basis: &[[f64; N]; 3], steps: &[StepLoad]) -> f64 {
     steps.iter().fold(0.0f64, |m, l| {
         let mut v = 0.0f64;
-        for i in 0..4 {
+        for i in 0..N {
             v = v.max(
                 (basis[0][i] * l.stroke_m).abs()
                     + (basis[1][i] * l.aero_along_n).abs()
@@ -62,31 +94,37 @@ pub(crate) fn load_scale(basis: &[[f64; 4]; 3], steps: &[StepLoad]) -> f64 {
     })
 }
 
-/// What varies from one Monte Carlo sample to the next.
+/// What varies from one Monte Carlo sample to the next: one value per roller (track) for the
+/// track state, in roller order.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SampleInputs {
-    /// Rotation of each track in its (v, w) plane, rad (roller order 1..4).
-    pub misalign_rad: [f64; N_ROLLERS],
+    /// Rotation of each track in its (v, w) plane, rad.
+    pub misalign_rad: PerRoller,
     /// Normal position of each track centre line relative to the roller's nominal position, m.
     /// A twist pattern in these offsets is a position misfit that the panel must be forced into:
     /// the assembly pretension of the paper's section 4.
-    pub offset_m: [f64; N_ROLLERS],
+    pub offset_m: PerRoller,
     /// Total roller/track clearance (slot width minus roller diameter) per roller, m; negative is
     /// an interference (the roller is squeezed by both faces).
-    pub clearance_m: [f64; N_ROLLERS],
+    pub clearance_m: PerRoller,
     /// Multiplier on the panel stiffness matrix (ratio of moduli of elasticity), > 0.
     pub stiffness_scale: f64,
 }
 
 impl SampleInputs {
-    /// Aligned tracks, no offset, no clearance, nominal stiffness.
-    pub fn aligned() -> SampleInputs {
+    /// `rollers` aligned tracks, no offset, no clearance, nominal stiffness.
+    pub fn aligned(rollers: usize) -> SampleInputs {
         SampleInputs {
-            misalign_rad: [0.0; N_ROLLERS],
-            offset_m: [0.0; N_ROLLERS],
-            clearance_m: [0.0; N_ROLLERS],
+            misalign_rad: PerRoller::zeros(rollers),
+            offset_m: PerRoller::zeros(rollers),
+            clearance_m: PerRoller::zeros(rollers),
             stiffness_scale: 1.0,
         }
+    }
+
+    /// The number of rollers.
+    pub fn rollers(&self) -> usize {
+        self.misalign_rad.len()
     }
 }
 
@@ -100,17 +138,17 @@ pub struct StepResult {
     /// Flap deflection angle, rad.
     pub deflection_rad: f64,
     /// Force each actuator applies to the panel, N (positive pushes towards deployment).
-    pub actuator_n: [f64; N_ACTUATORS],
+    pub actuator_n: PerActuator,
     /// Net normal reaction of each track on its roller's panel attachment, N.
-    pub roller_normal_n: [f64; N_ROLLERS],
+    pub roller_normal_n: PerRoller,
     /// Normal position of each roller (panel attachment), m.
-    pub roller_position_m: [f64; N_ROLLERS],
+    pub roller_position_m: PerRoller,
 }
 
 /// Peak figures of one sample over the stroke.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SolveSummary {
-    /// Largest |actuator force| over the stroke and both actuators, N.
+    /// Largest |actuator force| over the stroke and all actuators, N.
     pub max_actuator_force_n: f64,
     /// Actuator (0-based) where it occurs.
     pub max_actuator: usize,
@@ -119,9 +157,9 @@ pub struct SolveSummary {
     /// Stroke position where it occurs, m.
     pub max_stroke_m: f64,
     /// Largest |force| per actuator over the stroke, N.
-    pub per_actuator_max_n: [f64; N_ACTUATORS],
+    pub per_actuator_max_n: PerActuator,
     /// Largest |normal reaction| per roller over the stroke, N.
-    pub per_roller_max_n: [f64; N_ROLLERS],
+    pub per_roller_max_n: PerRoller,
     /// Number of steps whose contact solve needed the exhaustive fallback (the reference
     /// solve's count; 0 when the fast path solved the sample).
     pub fallback_steps: u32,
@@ -137,54 +175,84 @@ impl SolveSummary {
     }
 }
 
-/// The per-sample condensed panel.
+/// Largest number of prescribed DOFs after condensation (roller normals and actuators).
+const MAX_P: usize = MAX_ROLLERS + MAX_ACTUATORS;
+/// Largest number of attachment DOFs (`2N + M`).
+const MAX_ATT: usize = 2 * MAX_ROLLERS + MAX_ACTUATORS;
+
+/// The per-sample condensed panel of `N` rollers (and the solver's `M` actuators).
 #[derive(Debug, Clone, Copy)]
-struct Condensed {
-    /// Condensed stiffness over (w1..w4, a1, a2), N/m.
-    s: [[f64; 6]; 6],
+pub(crate) struct Condensed<const N: usize> {
+    /// Condensed stiffness over (w1..wN, a1..aM) in its top-left corner, N/m.
+    pub(crate) s: [[f64; MAX_P]; MAX_P],
     /// Load transfer `Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs.
-    g: [[f64; 4]; 6],
+    pub(crate) g: [[f64; N]; MAX_P],
 }
 
 /// A mechanism prepared for fast repeated solves.
 #[derive(Debug, Clone)]
 pub struct PanelSolver {
+    /// Rollers and actuators.
+    n: usize,
+    m: usize,
+    /// The attachment matrix (extras condensed out), `2N + M` square, row-major, N/m.
+    kg: Vec<f64>,
+    /// The same matrix as the 4-roller, 2-actuator fast path reads it (zero for other layouts).
     k: [[f64; N_DOF]; N_DOF],
     steps: Vec<StepLoad>,
     contact: ContactLaw,
     friction: f64,
-    /// Whether the fast path applies (it needs an exactly symmetric matrix).
+    /// Share of the aerodynamic load at each roller (sums to 1).
+    weights: PerRoller,
+    /// Whether every share is the same (the fast path's load split).
+    uniform: bool,
+    track: TrackShape,
+    /// Whether the specialised fast path applies: the paper's layout (4 rollers, 2 actuators),
+    /// equal load shares, straight tracks and an exactly symmetric matrix.
     fast: bool,
     /// The steps that can set the largest load magnitude (see [`scale_steps`]).
     scale_steps: Vec<StepLoad>,
 }
 
-/// The roller contact problem of one sample: the twist block of the condensed stiffness `s`
-/// (w1..w4, N/m) with its regularising spring, and each roller's two-sided slot (offset
-/// +/- half the clearance, m). Used by the reference and the fast solve alike.
+/// The roller contact problem of one sample of the paper's layout (see [`contact_problem_n`]),
+/// from the condensed stiffness over (w1..w4, a1, a2).
 #[inline(always)]
 pub(crate) fn contact_problem(
     s: &[[f64; 6]; 6],
     x: &SampleInputs,
     law: ContactLaw,
-) -> ContactProblem {
+) -> ContactProblem<4> {
     let mut sww = [[0.0; 4]; 4];
     for i in 0..4 {
         sww[i].copy_from_slice(&s[i][..4]);
     }
-    let trace = (0..4).map(|i| sww[i][i].abs()).sum::<f64>();
-    let mut lo = [0.0; 4];
-    let mut hi = [0.0; 4];
-    for i in 0..4 {
+    contact_problem_n(sww, x, law)
+}
+
+/// The roller contact problem of one sample: the roller block `S_ww` of the condensed
+/// stiffness (N/m) with its regularising spring, and each roller's two-sided slot (offset
+/// +/- half the clearance, m). Used by the reference and the fast solve alike.
+#[inline(always)]
+pub(crate) fn contact_problem_n<const N: usize>(
+    sww: [[f64; N]; N],
+    x: &SampleInputs,
+    law: ContactLaw,
+) -> ContactProblem<N> {
+    let trace = (0..N).map(|i| sww[i][i].abs()).sum::<f64>();
+    let mut lo = [0.0; N];
+    let mut hi = [0.0; N];
+    let mut mid = [0.0; N];
+    for i in 0..N {
         lo[i] = x.offset_m[i] - 0.5 * x.clearance_m[i];
         hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
+        mid[i] = x.offset_m[i];
     }
     ContactProblem {
         s: sww,
-        eps: EPS_REL * trace.max(1e-300) / 4.0,
+        eps: EPS_REL * trace.max(1e-300) / N as f64,
         lo,
         hi,
-        mid: x.offset_m,
+        mid,
         law,
     }
 }
@@ -232,30 +300,92 @@ fn scale_steps(steps: &[StepLoad]) -> Vec<StepLoad> {
     kept
 }
 
+/// Calls `$f::<N>($args)` for the solver's roller count `N` (1..=8, checked when the
+/// mechanism is read).
+macro_rules! by_rollers {
+    ($n:expr, $f:ident, $($args:expr),*) => {
+        match $n {
+            1 => $f::<1>($($args),*),
+            2 => $f::<2>($($args),*),
+            3 => $f::<3>($($args),*),
+            4 => $f::<4>($($args),*),
+            5 => $f::<5>($($args),*),
+            6 => $f::<6>($($args),*),
+            7 => $f::<7>($($args),*),
+            8 => $f::<8>($($args),*),
+            n => unreachable!("{n} rollers (the mechanism reader allows 1..={MAX_ROLLERS})"),
+        }
+    };
+}
+
 impl PanelSolver {
-    /// A solver for a stiffness matrix (canonical order, N/m), the stroke steps, a contact law
-    /// and a rolling friction coefficient (along-track resistance per unit normal load).
+    /// A solver for a validated stiffness, the stroke steps, a contact law and a rolling
+    /// friction coefficient (along-track resistance per unit normal load); the aerodynamic
+    /// load is shared equally by the rollers and the tracks are straight until
+    /// [`PanelSolver::with_aero_weights`] and [`PanelSolver::with_track`] say otherwise.
     pub fn new(
-        k: &super::stiffness::Matrix10,
+        stiffness: &PanelStiffness,
         steps: Vec<StepLoad>,
         contact: ContactLaw,
         friction: f64,
     ) -> PanelSolver {
-        let mut a = [[0.0; N_DOF]; N_DOF];
-        for (r, row) in a.iter_mut().enumerate() {
-            for (c, x) in row.iter_mut().enumerate() {
-                *x = k[(r, c)];
+        let layout = stiffness.layout();
+        let (n, m) = (layout.rollers, layout.actuators);
+        let r = stiffness.reduced();
+        let d = layout.attached();
+        let kg: Vec<f64> = (0..d * d).map(|i| r[(i / d, i % d)]).collect();
+        let symmetric = (0..d).all(|i| (0..i).all(|j| kg[i * d + j] == kg[j * d + i]));
+        let mut k = [[0.0; N_DOF]; N_DOF];
+        let paper = layout.rollers == N_ROLLERS && layout.actuators == N_ACTUATORS;
+        if paper {
+            for (i, row) in k.iter_mut().enumerate() {
+                for (j, x) in row.iter_mut().enumerate() {
+                    *x = kg[i * d + j];
+                }
             }
         }
-        let fast = (0..N_DOF).all(|r| (0..r).all(|c| a[r][c] == a[c][r]));
         PanelSolver {
-            k: a,
+            n,
+            m,
+            kg,
+            k,
             scale_steps: scale_steps(&steps),
             steps,
             contact,
             friction,
-            fast,
+            weights: PerRoller::filled(n, 1.0 / n as f64),
+            uniform: true,
+            track: TrackShape::Straight,
+            fast: paper && symmetric,
         }
+    }
+
+    /// The same solver with the aerodynamic load shared by the rollers in proportion to
+    /// `weights` (one per roller, >= 0, not all zero; normalised to sum to 1).
+    pub fn with_aero_weights(mut self, weights: &[f64]) -> PanelSolver {
+        assert_eq!(weights.len(), self.n, "one aerodynamic weight per roller");
+        let total: f64 = weights.iter().sum();
+        let w: Vec<f64> = weights.iter().map(|x| x / total).collect();
+        self.uniform = w.iter().all(|x| *x == w[0]);
+        self.weights = PerRoller::from_slice(&w);
+        self.update_fast();
+        self
+    }
+
+    /// The same solver with another track shape.
+    pub fn with_track(mut self, track: TrackShape) -> PanelSolver {
+        self.track = track;
+        self.update_fast();
+        self
+    }
+
+    fn update_fast(&mut self) {
+        let d = 2 * self.n + self.m;
+        self.fast = self.n == N_ROLLERS
+            && self.m == N_ACTUATORS
+            && self.uniform
+            && self.track == TrackShape::Straight
+            && (0..d).all(|i| (0..i).all(|j| self.kg[i * d + j] == self.kg[j * d + i]));
     }
 
     /// The stroke steps.
@@ -263,18 +393,43 @@ impl PanelSolver {
         &self.steps
     }
 
-    /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled.
-    fn condense(&self, x: &SampleInputs) -> Condensed {
-        let mut k = self.k;
-        for i in 0..N_ROLLERS {
+    /// Number of rollers.
+    pub fn rollers(&self) -> usize {
+        self.n
+    }
+
+    /// Number of actuators.
+    pub fn actuators(&self) -> usize {
+        self.m
+    }
+
+    /// Share of the aerodynamic load at each roller.
+    pub fn aero_weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// The track shape.
+    pub fn track(&self) -> TrackShape {
+        self.track
+    }
+
+    /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled, for `N` rollers.
+    fn condense<const N: usize>(&self, x: &SampleInputs) -> Condensed<N> {
+        let m = self.m;
+        let d = 2 * N + m;
+        let mut k = [[0.0; MAX_ATT]; MAX_ATT];
+        for (r, row) in k.iter_mut().enumerate().take(d) {
+            row[..d].copy_from_slice(&self.kg[r * d..(r + 1) * d]);
+        }
+        for i in 0..N {
             let th = x.misalign_rad[i];
             if th == 0.0 {
                 continue;
             }
             let (s, c) = th.sin_cos();
-            let (vi, wi) = (i, N_ROLLERS + i);
+            let (vi, wi) = (i, N + i);
             // K T: columns vi, wi.
-            for row in k.iter_mut() {
+            for row in k.iter_mut().take(d) {
                 let kv = row[vi];
                 let kw = row[wi];
                 row[vi] = c * kv - s * kw;
@@ -283,19 +438,20 @@ impl PanelSolver {
             // T^t (K T): rows vi, wi.
             let rv = k[vi];
             let rw = k[wi];
-            for col in 0..N_DOF {
+            for col in 0..d {
                 k[vi][col] = c * rv[col] - s * rw[col];
                 k[wi][col] = s * rv[col] + c * rw[col];
             }
         }
         let sc = x.stiffness_scale;
-        // Cholesky of Kuu (4 x 4), positive definite by validation.
-        let mut l = [[0.0; 4]; 4];
-        for i in 0..4 {
+        let p = N + m;
+        // Cholesky of Kuu (N x N), positive definite by validation.
+        let mut l = [[0.0; N]; N];
+        for i in 0..N {
             for j in 0..=i {
                 let mut sum = k[i][j];
-                for p in 0..j {
-                    sum -= l[i][p] * l[j][p];
+                for q in 0..j {
+                    sum -= l[i][q] * l[j][q];
                 }
                 if i == j {
                     l[i][i] = sum.max(f64::MIN_POSITIVE).sqrt();
@@ -304,38 +460,38 @@ impl PanelSolver {
                 }
             }
         }
-        // X = Kuu^-1 Kup (4 x 6), column by column.
-        let mut xm = [[0.0; 6]; 4];
-        for c in 0..6 {
-            let mut y = [0.0; 4];
-            for i in 0..4 {
-                let mut sum = k[i][4 + c];
-                for p in 0..i {
-                    sum -= l[i][p] * y[p];
+        // X = Kuu^-1 Kup (N x P), column by column.
+        let mut xm = [[0.0; MAX_P]; N];
+        for c in 0..p {
+            let mut y = [0.0; N];
+            for i in 0..N {
+                let mut sum = k[i][N + c];
+                for q in 0..i {
+                    sum -= l[i][q] * y[q];
                 }
                 y[i] = sum / l[i][i];
             }
-            for i in (0..4).rev() {
+            for i in (0..N).rev() {
                 let mut sum = y[i];
-                for p in (i + 1)..4 {
-                    sum -= l[p][i] * xm[p][c];
+                for q in (i + 1)..N {
+                    sum -= l[q][i] * xm[q][c];
                 }
                 xm[i][c] = sum / l[i][i];
             }
         }
-        let mut s = [[0.0; 6]; 6];
-        let mut g = [[0.0; 4]; 6];
-        for r in 0..6 {
-            for c in 0..6 {
-                let mut sum = k[4 + r][4 + c];
-                for p in 0..4 {
-                    sum -= k[4 + r][p] * xm[p][c];
+        let mut s = [[0.0; MAX_P]; MAX_P];
+        let mut g = [[0.0; N]; MAX_P];
+        for r in 0..p {
+            for c in 0..p {
+                let mut sum = k[N + r][N + c];
+                for q in 0..N {
+                    sum -= k[N + r][q] * xm[q][c];
                 }
                 s[r][c] = sum * sc;
             }
-            for p in 0..4 {
+            for q in 0..N {
                 // G = Kpu Kuu^-1 = X^t (Kuu symmetric); independent of the stiffness scale.
-                g[r][p] = xm[p][r];
+                g[r][q] = xm[q][r];
             }
         }
         Condensed { s, g }
@@ -392,7 +548,8 @@ impl PanelSolver {
     ) -> SolveSummary {
         // A dry run first, so that a sample the fast path gives up on mid-stroke is observed once,
         // by the reference; the fast path is deterministic, so the second run succeeds too.
-        if self.solve_fast(x, &mut |_| {}).is_some()
+        if self.fast
+            && self.solve_fast(x, &mut |_| {}).is_some()
             && let Some(s) = self.solve_fast(x, &mut observe)
         {
             return s;
@@ -400,83 +557,132 @@ impl PanelSolver {
         self.solve_reference(x, observe)
     }
 
-    /// The reference solve: condensation, then the contact problem step by step with the
-    /// general active-set and Newton solvers of `contact.rs`. Slower than [`PanelSolver::solve`]
-    /// and equal to it within rounding; kept as the fast path's fallback and as the oracle of its
-    /// tests.
+    /// The reference solve, for any number of rollers and actuators: condensation, then the
+    /// contact problem step by step with the general active-set and Newton solvers of
+    /// `contact.rs`. The solve of every layout but the paper's; for the paper's layout slower
+    /// than [`PanelSolver::solve`]'s fast path and equal to it within rounding, kept as its
+    /// fallback and as the oracle of its tests. Allocation-free.
     #[doc(hidden)]
     pub fn solve_reference(
         &self,
         x: &SampleInputs,
         mut observe: impl FnMut(&StepResult),
     ) -> SolveSummary {
-        let cd = self.condense(x);
-        let problem = contact_problem(&cd.s, x, self.contact);
-        let mut warm: ContactWarm = problem.cold();
+        debug_assert_eq!(
+            x.rollers(),
+            self.n,
+            "sample inputs for another roller count"
+        );
+        fn go<const N: usize>(
+            s: &PanelSolver,
+            x: &SampleInputs,
+            o: &mut dyn FnMut(&StepResult),
+        ) -> SolveSummary {
+            s.solve_general::<N>(x, o)
+        }
+        by_rollers!(self.n, go, self, x, &mut observe)
+    }
+
+    fn solve_general<const N: usize>(
+        &self,
+        x: &SampleInputs,
+        observe: &mut dyn FnMut(&StepResult),
+    ) -> SolveSummary {
+        let (n, m) = (N, self.m);
+        let cd = self.condense::<N>(x);
+        let mut sww = [[0.0; N]; N];
+        for i in 0..N {
+            sww[i].copy_from_slice(&cd.s[i][..N]);
+        }
+        let mut problem = contact_problem_n(sww, x, self.contact);
+        let mut warm: ContactWarm<N> = problem.cold();
         // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
         // stroke s, total along-track aero load A and total normal aero load N:
-        // beta_s = S_wa 1 (both actuators move by s), beta_a = -G_w 1 / 4 (the along-track load,
-        // a quarter at each roller, opposing deployment), beta_n = -1/4 (the normal load).
-        let mut basis = [[0.0; 4]; 3];
-        for i in 0..4 {
-            basis[0][i] = cd.s[i][4] + cd.s[i][5];
-            basis[1][i] = -0.25 * (cd.g[i][0] + cd.g[i][1] + cd.g[i][2] + cd.g[i][3]);
-            basis[2][i] = -0.25;
+        // beta_s = S_wa 1 (every actuator moves by s), beta_a = -G_w q (the along-track load,
+        // shared by the rollers in proportions q, opposing deployment), beta_n = -q (the normal
+        // load).
+        let q = &self.weights;
+        let mut basis = [[0.0; N]; 3];
+        for i in 0..N {
+            let mut bs = cd.s[i][n];
+            for a in 1..m {
+                bs += cd.s[i][n + a];
+            }
+            basis[0][i] = bs;
+            basis[1][i] = -self.shared(&cd.g[i]);
+            basis[2][i] = -q[i];
         }
         let tols = problem.tolerances(load_scale(&basis, &self.steps));
         let mut aff = None;
-        let mut w = [0.0; 4];
-        let mut rw = [0.0; 4];
-        let sa_s = [cd.s[4][4] + cd.s[4][5], cd.s[5][4] + cd.s[5][5]];
-        let ga_1 = [
-            cd.g[4][0] + cd.g[4][1] + cd.g[4][2] + cd.g[4][3],
-            cd.g[5][0] + cd.g[5][1] + cd.g[5][2] + cd.g[5][3],
-        ];
+        let mut w = [0.0; N];
+        let mut rw = [0.0; N];
+        let mut sa_s = [0.0; MAX_ACTUATORS];
+        let mut ga_q = [0.0; MAX_ACTUATORS];
+        for a in 0..m {
+            let mut v = cd.s[n + a][n];
+            for b in 1..m {
+                v += cd.s[n + a][n + b];
+            }
+            sa_s[a] = v;
+            ga_q[a] = self.shared(&cd.g[n + a]);
+        }
         let mut summary = SolveSummary {
             max_actuator_force_n: 0.0,
             max_actuator: 0,
             max_step: 0,
             max_stroke_m: 0.0,
-            per_actuator_max_n: [0.0; N_ACTUATORS],
-            per_roller_max_n: [0.0; N_ROLLERS],
+            per_actuator_max_n: PerActuator::zeros(m),
+            per_roller_max_n: PerRoller::zeros(n),
             fallback_steps: 0,
             contact_iterations: 0,
         };
+        let arc = self.track != TrackShape::Straight;
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
+            if arc {
+                // The track positions move along the stroke: the state's affine map (built
+                // for other face positions) does not carry over.
+                for i in 0..N {
+                    let d = x.offset_m[i] + self.track.arc_shift(x.misalign_rad[i], s);
+                    problem.mid[i] = d;
+                    problem.lo[i] = d - 0.5 * x.clearance_m[i];
+                    problem.hi[i] = d + 0.5 * x.clearance_m[i];
+                }
+                aff = None;
+            }
             let c = [s, load.aero_along_n, load.aero_normal_n];
             let (fallback, iterations) =
                 problem.step(&mut warm, &mut aff, &basis, c, tols, &mut w, &mut rw);
-            // Actuator forces: r_a = S_aw w + S_aa (s, s) + G_a f_u, with f_u = -A/4 per roller
-            // plus rolling friction below.
-            let mut act = [0.0; N_ACTUATORS];
-            for (a, f) in act.iter_mut().enumerate() {
-                let r = 4 + a;
-                let mut v = sa_s[a] * s - 0.25 * ga_1[a] * load.aero_along_n;
-                for i in 0..4 {
+            // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u = -A q plus
+            // rolling friction below.
+            let mut act = PerActuator::zeros(m);
+            for a in 0..m {
+                let r = n + a;
+                let mut v = sa_s[a] * s - ga_q[a] * load.aero_along_n;
+                for i in 0..N {
                     v += cd.s[r][i] * w[i];
                 }
-                *f = v;
+                act[a] = v;
             }
             if self.friction > 0.0 {
                 // Rolling friction from the frictionless face loads, one explicit pass: the extra
                 // along-track load reaches the actuators through G_a and changes the normal
-                // reactions through G_w (Table 1's tiny v-w coupling); its effect on the roller
+                // reactions through G_w (the panel's v-w coupling); its effect on the roller
                 // positions is second order and neglected.
                 let face = problem.face_loads(&w, &rw);
-                let mut df = [0.0; 4];
-                for j in 0..4 {
+                let mut df = [0.0; N];
+                for j in 0..N {
                     df[j] = -self.friction * face[j];
                 }
-                for (r, row) in cd.g.iter().enumerate() {
+                for (r, row) in cd.g.iter().enumerate().take(n + m) {
                     let mut v = 0.0;
-                    for j in 0..4 {
+                    for j in 0..N {
                         v += row[j] * df[j];
                     }
-                    if r < 4 {
+                    if r < n {
                         rw[r] += v;
                     } else {
-                        act[r - 4] += v;
+                        act[r - n] += v;
                     }
                 }
             }
@@ -485,18 +691,18 @@ impl PanelSolver {
             }
             summary.contact_iterations += iterations;
             for (a, f) in act.iter().enumerate() {
-                let m = f.abs();
-                if m > summary.per_actuator_max_n[a] {
-                    summary.per_actuator_max_n[a] = m;
+                let mag = f.abs();
+                if mag > summary.per_actuator_max_n[a] {
+                    summary.per_actuator_max_n[a] = mag;
                 }
-                if m > summary.max_actuator_force_n {
-                    summary.max_actuator_force_n = m;
+                if mag > summary.max_actuator_force_n {
+                    summary.max_actuator_force_n = mag;
                     summary.max_actuator = a;
                     summary.max_step = step;
                     summary.max_stroke_m = s;
                 }
             }
-            for i in 0..4 {
+            for i in 0..N {
                 summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(rw[i].abs());
             }
             observe(&StepResult {
@@ -504,19 +710,37 @@ impl PanelSolver {
                 stroke_m: s,
                 deflection_rad: load.deflection_rad,
                 actuator_n: act,
-                roller_normal_n: rw,
-                roller_position_m: w,
+                roller_normal_n: PerRoller::from_slice(&rw),
+                roller_position_m: PerRoller::from_slice(&w),
             });
         }
         summary
     }
 
+    /// `sum_j q_j row_j` for the load shares `q` (with equal shares `q_0 sum_j row_j`, the
+    /// fast path's order of operations).
+    #[inline(always)]
+    fn shared(&self, row: &[f64]) -> f64 {
+        let q = &self.weights;
+        if self.uniform {
+            let mut v = row[0];
+            for r in &row[1..q.len()] {
+                v += r;
+            }
+            q[0] * v
+        } else {
+            (0..q.len()).map(|j| q[j] * row[j]).sum()
+        }
+    }
+
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
     pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
-        match self.fast_summary(x) {
-            Some(s) => s,
-            None => self.solve_reference(x, |_| {}),
+        if self.fast
+            && let Some(s) = self.fast_summary(x)
+        {
+            return s;
         }
+        self.solve_reference(x, |_| {})
     }
 
     /// The fast path's summary (`None`: the fast path gave up), compiled for AVX2 where the CPU
@@ -633,12 +857,12 @@ pub fn stroke_steps(
 
 #[cfg(test)]
 mod tests {
-    use super::super::stiffness::tests::table1;
+    use super::super::stiffness::tests::table1_stiffness;
     use super::*;
 
     fn rigid_solver(stroke: f64, steps: usize) -> PanelSolver {
         PanelSolver::new(
-            &table1(),
+            &table1_stiffness(),
             stroke_steps(stroke, steps, 0.0, 0.0),
             ContactLaw::Rigid,
             0.0,
@@ -646,7 +870,7 @@ mod tests {
     }
 
     fn at_roller1(theta: f64) -> SampleInputs {
-        let mut x = SampleInputs::aligned();
+        let mut x = SampleInputs::aligned(4);
         x.misalign_rad[0] = theta;
         x
     }
@@ -675,7 +899,7 @@ mod tests {
     /// The shipped flap's mechanism: paper Table 1, 0.4 m stroke, 22 deg, 20 kN aero load.
     fn flap_solver(contact: ContactLaw, friction: f64) -> PanelSolver {
         PanelSolver::new(
-            &table1(),
+            &table1_stiffness(),
             stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
             contact,
             friction,
@@ -684,7 +908,7 @@ mod tests {
 
     fn with(theta_deg: f64, clearance: f64) -> SampleInputs {
         let mut x = at_roller1(theta_deg.to_radians());
-        x.clearance_m = [clearance; 4];
+        x.clearance_m = [clearance; 4].into();
         x
     }
 
@@ -701,8 +925,8 @@ mod tests {
             0.13191148,
         ];
         let solver = rigid_solver(0.25, 2);
-        let mut x = SampleInputs::aligned();
-        x.misalign_rad = [1.5f64, -2.0, 0.7, 3.1].map(f64::to_radians);
+        let mut x = SampleInputs::aligned(4);
+        x.misalign_rad = [1.5f64, -2.0, 0.7, 3.1].map(f64::to_radians).into();
         x.stiffness_scale = 1.3;
         let (h, _) = solver.history(&x);
         let last = h.last().unwrap();
@@ -788,7 +1012,7 @@ mod tests {
         let mut drops = Vec::new();
         for aero in [0.0, 20e3] {
             let solver = PanelSolver::new(
-                &table1(),
+                &table1_stiffness(),
                 stroke_steps(0.4, 21, 22f64.to_radians(), aero),
                 ContactLaw::Rigid,
                 0.0,
@@ -889,7 +1113,7 @@ mod tests {
     /// +/-0.5 mm, clearances -0.1..0.4 mm, stiffness scale 0.7..1.3.
     fn random_sample(rng: &mut rand::rngs::ChaCha8Rng) -> SampleInputs {
         use rand::RngExt;
-        let mut x = SampleInputs::aligned();
+        let mut x = SampleInputs::aligned(4);
         for i in 0..4 {
             x.misalign_rad[i] = rng.random_range(-6.0f64..6.0).to_radians();
             x.offset_m[i] = rng.random_range(-0.5e-3..0.5e-3);
@@ -901,7 +1125,7 @@ mod tests {
 
     /// The loads on the roller normal DOFs at each step from the reference condensation: b for
     /// every step, N.
-    fn loads(solver: &PanelSolver, cd: &Condensed) -> Vec<[f64; 4]> {
+    fn loads(solver: &PanelSolver, cd: &Condensed<4>) -> Vec<[f64; 4]> {
         solver
             .steps()
             .iter()
@@ -918,7 +1142,7 @@ mod tests {
 
     /// The largest load on a roller normal DOF over the stroke, N.
     fn load_scale(solver: &PanelSolver, x: &SampleInputs) -> f64 {
-        let cd = solver.condense(x);
+        let cd = solver.condense::<4>(x);
         loads(solver, &cd)
             .iter()
             .flatten()
@@ -943,7 +1167,7 @@ mod tests {
         else {
             panic!("equilibrium check is for the power law");
         };
-        let cd = solver.condense(x);
+        let cd = solver.condense::<4>(x);
         let trace: f64 = (0..4).map(|i| cd.s[i][i].abs()).sum();
         let eps = EPS_REL * trace / 4.0;
         let force = |p: f64| {
@@ -1136,9 +1360,14 @@ mod tests {
                 // whose normal aero load falls again near full deflection.
                 let solvers = [
                     flap_solver(law, mu),
-                    PanelSolver::new(&table1(), stroke_steps(0.4, 21, 0.0, 0.0), law, mu),
                     PanelSolver::new(
-                        &table1(),
+                        &table1_stiffness(),
+                        stroke_steps(0.4, 21, 0.0, 0.0),
+                        law,
+                        mu,
+                    ),
+                    PanelSolver::new(
+                        &table1_stiffness(),
                         stroke_steps(0.4, 33, 80f64.to_radians(), 20e3),
                         law,
                         mu,
@@ -1222,8 +1451,8 @@ mod tests {
         let file = crate::input::load(&path).expect("shipped assembly");
         let mech = file.mechanism.expect("mechanism section");
         let mut x = mech.nominal();
-        x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians);
-        x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3];
+        x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
+        x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
         let shipped = mech.spec().contact;
         assert!(matches!(shipped, ContactLaw::Linear { .. }), "{shipped:?}");
         let hertz = ContactLaw::PowerLaw {

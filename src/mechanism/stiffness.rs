@@ -1,33 +1,97 @@
 //! The panel stiffness matrix condensed to the attachment degrees of freedom (paper section 2,
 //! Table 1), validated once at load time.
 //!
-//! Canonical DOF order inside flapstack: the four roller along-track DOFs `v1..v4`, the four roller
-//! normal DOFs `w1..w4`, then the two actuator DOFs (`v7`, `v8` in the paper). Values are N/m.
-//! Rollers are numbered as in the paper: 1 left-front, 2 right-front, 3 right-aft, 4 left-aft;
-//! actuator 1 (paper `v7`) sits on the left side with rollers 1 and 4.
+//! A mechanism has `N` rollers and `M` actuators ([`Layout`]), and the matrix may hold further
+//! DOFs that are neither (hinge fittings, extra attachment points): those are free (no external
+//! force) and are condensed out here, once, so the solver works on the `2N + M` attachment DOFs.
+//! Condensing them first is exact: a track rotation mixes only a roller's own along-track and
+//! normal DOFs, so it commutes with the static condensation of the extras.
+//!
+//! Canonical DOF order inside flapstack: the `N` roller along-track DOFs, the `N` roller normal
+//! DOFs, the `M` actuator DOFs, then the extras. Values are N/m. For the paper's panel (Table 1)
+//! that is `v1..v4`, `w1..w4`, `v7, v8`: rollers 1 left-front, 2 right-front, 3 right-aft,
+//! 4 left-aft; actuator 1 (paper `v7`) on the left side with rollers 1 and 4.
 
-use nalgebra::{SMatrix, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-/// Number of rollers (and tracks) of the panel.
+use super::dims::{MAX_ACTUATORS, MAX_ROLLERS};
+
+/// Number of rollers of the paper's panel (the layout of its specialised fast path).
 pub const N_ROLLERS: usize = 4;
-/// Number of actuators.
+/// Number of actuators of the paper's panel.
 pub const N_ACTUATORS: usize = 2;
-/// Number of attachment DOFs: along-track and normal per roller, one per actuator.
+/// Number of attachment DOFs of the paper's panel.
 pub const N_DOF: usize = 2 * N_ROLLERS + N_ACTUATORS;
 
-/// A 10 x 10 matrix in canonical DOF order.
-pub type Matrix10 = SMatrix<f64, N_DOF, N_DOF>;
+/// A 10 x 10 matrix in the paper's canonical DOF order.
+pub type Matrix10 = nalgebra::SMatrix<f64, N_DOF, N_DOF>;
 
 /// Relative asymmetry (of the largest entry) above which a matrix is rejected.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-6;
 /// Relative negative eigenvalue (of the largest) above which a matrix is rejected.
 pub const NEGATIVE_EIGEN_TOLERANCE: f64 = 1e-6;
-/// Condition number of the free (along-track) block above which a warning is given.
+/// Condition number of the free block above which a warning is given.
 pub const KUU_CONDITION_WARNING: f64 = 1e8;
+
+/// How many DOFs of each role a panel matrix has, in canonical order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Layout {
+    /// Rollers (one per track): an along-track and a normal DOF each.
+    pub rollers: usize,
+    /// Actuators: one DOF each, along the deployment direction.
+    pub actuators: usize,
+    /// Free DOFs that are neither (condensed out at load time).
+    pub extras: usize,
+}
+
+impl Layout {
+    /// The paper's panel: 4 rollers, 2 actuators, no extras.
+    pub const PAPER: Layout = Layout {
+        rollers: N_ROLLERS,
+        actuators: N_ACTUATORS,
+        extras: 0,
+    };
+
+    /// All DOFs of the matrix.
+    pub fn dofs(&self) -> usize {
+        2 * self.rollers + self.actuators + self.extras
+    }
+
+    /// The attachment DOFs the solver works on (`2N + M`).
+    pub fn attached(&self) -> usize {
+        2 * self.rollers + self.actuators
+    }
+
+    /// Canonical index of roller `i`'s along-track DOF.
+    pub fn along(&self, i: usize) -> usize {
+        i
+    }
+
+    /// Canonical index of roller `i`'s normal DOF.
+    pub fn normal(&self, i: usize) -> usize {
+        self.rollers + i
+    }
+
+    /// Canonical index of actuator `a`'s DOF.
+    pub fn actuator(&self, a: usize) -> usize {
+        2 * self.rollers + a
+    }
+
+    /// Canonical indices of the free set condensed per sample and at load time: the
+    /// along-track roller DOFs and the extras.
+    fn free(&self) -> Vec<usize> {
+        (0..self.rollers)
+            .chain(self.attached()..self.dofs())
+            .collect()
+    }
+}
 
 /// Why a stiffness matrix is not usable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StiffnessError {
+    /// The roles do not describe a mechanism flapstack can solve.
+    #[error("{0}")]
+    Layout(String),
     /// An entry is NaN or infinite.
     #[error("entry ({row}, {col}) is not a finite number")]
     NotFinite {
@@ -71,15 +135,20 @@ pub enum StiffnessError {
         /// Tolerance used.
         tol: f64,
     },
-    /// The along-track block (the DOFs condensed out) is singular.
+    /// The free block (roller along-track DOFs and extras, condensed out) is singular.
     #[error(
-        "the along-track block Kuu (v1..v4) is singular or not positive definite (smallest \
-         eigenvalue {min_eig:.4e} N/m): the rollers' along-track motion must be restrained by the \
-         panel through the actuators"
+        "the free block (the roller along-track DOFs and the extra DOFs, which the solver \
+         condenses out) is singular or not positive definite (smallest eigenvalue {min_eig:.4e} \
+         N/m): the panel has a mode that moves {} with no stiffness while the actuators are \
+         held; every along-track motion must be restrained by the panel through the actuators, \
+         and every extra DOF by the panel",
+        dofs.join(", ")
     )]
-    SingularKuu {
-        /// Smallest eigenvalue of Kuu, N/m.
+    SingularFree {
+        /// Smallest eigenvalue of the free block, N/m.
         min_eig: f64,
+        /// DOF names that the zero-stiffness mode moves.
+        dofs: Vec<String>,
     },
 }
 
@@ -90,29 +159,34 @@ pub struct StiffnessDiagnostics {
     pub max_abs_entry_n_per_m: f64,
     /// Largest |K_ij - K_ji|, N/m (the matrix is symmetrised after the check).
     pub symmetry_error_n_per_m: f64,
-    /// Largest |K r| for r = a unit rigid translation along the tracks (all v DOFs = 1 m), N/m
-    /// times 1 m = N. Zero for an exact stiffness matrix; non-zero from rounding of a table.
+    /// Largest |K r| for r = a unit rigid translation along the tracks (all along-track and
+    /// actuator DOFs = 1 m, extras condensed out), N. Zero for an exact stiffness matrix;
+    /// non-zero from rounding of a table.
     pub along_track_residual_n: f64,
     /// Canonical index of the DOF where the along-track residual is largest.
     pub along_track_residual_dof: usize,
-    /// Largest |K r| for r = a unit rigid translation normal to the panel (all w DOFs = 1 m), N.
+    /// Largest |K r| for r = a unit rigid translation normal to the panel (all roller normal
+    /// DOFs = 1 m, extras condensed out), N.
     pub normal_residual_n: f64,
     /// Smallest eigenvalue of K, N/m (slightly negative for a rounded table).
     pub min_eigenvalue_n_per_m: f64,
     /// Largest eigenvalue of K, N/m.
     pub max_eigenvalue_n_per_m: f64,
-    /// Condition number of the along-track block Kuu that static condensation inverts.
+    /// Condition number of the free block (along-track DOFs and extras) that static
+    /// condensation inverts.
     pub kuu_condition: f64,
-    /// Numerical rank of the roller-normal block Kww (1 for a panel whose only normal energy is
-    /// twist, as the paper's Table 1).
+    /// Numerical rank of the roller-normal block Kww after the extras are condensed out (1 for
+    /// a panel whose only normal energy is twist, as the paper's Table 1).
     pub kww_rank: usize,
 }
 
 /// A validated panel stiffness matrix in canonical DOF order, N/m, symmetric.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PanelStiffness {
-    k: Matrix10,
-    names: [String; N_DOF],
+    k: DMatrix<f64>,
+    names: Vec<String>,
+    layout: Layout,
+    reduced: DMatrix<f64>,
     diagnostics: StiffnessDiagnostics,
 }
 
@@ -123,14 +197,49 @@ pub struct StiffnessWarning {
     pub message: String,
 }
 
+fn eig_min_max(m: &DMatrix<f64>) -> (f64, f64) {
+    let e = SymmetricEigen::new(m.clone()).eigenvalues;
+    (
+        e.iter().cloned().fold(f64::INFINITY, f64::min),
+        e.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+fn sub(k: &DMatrix<f64>, rows: &[usize], cols: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(rows.len(), cols.len(), |r, c| k[(rows[r], cols[c])])
+}
+
 impl PanelStiffness {
-    /// Validate a matrix in canonical order (N/m) with the DOF names as written in the file.
+    /// Validate a matrix in canonical order (N/m) for `layout`, with the DOF names as written
+    /// in the file.
     pub fn new(
-        k: Matrix10,
-        names: [String; N_DOF],
+        k: DMatrix<f64>,
+        names: Vec<String>,
+        layout: Layout,
     ) -> Result<(PanelStiffness, Vec<StiffnessWarning>), StiffnessError> {
-        for r in 0..N_DOF {
-            for c in 0..N_DOF {
+        if !(1..=MAX_ROLLERS).contains(&layout.rollers) {
+            return Err(StiffnessError::Layout(format!(
+                "a mechanism has 1 to {MAX_ROLLERS} rollers, got {}",
+                layout.rollers
+            )));
+        }
+        if !(1..=MAX_ACTUATORS).contains(&layout.actuators) {
+            return Err(StiffnessError::Layout(format!(
+                "a mechanism has 1 to {MAX_ACTUATORS} actuators, got {}",
+                layout.actuators
+            )));
+        }
+        let n = layout.dofs();
+        if k.nrows() != n || k.ncols() != n || names.len() != n {
+            return Err(StiffnessError::Layout(format!(
+                "the matrix is {} x {} with {} names, the layout needs {n} DOFs",
+                k.nrows(),
+                k.ncols(),
+                names.len()
+            )));
+        }
+        for r in 0..n {
+            for c in 0..n {
                 if !k[(r, c)].is_finite() {
                     return Err(StiffnessError::NotFinite { row: r, col: c });
                 }
@@ -141,8 +250,8 @@ impl PanelStiffness {
             return Err(StiffnessError::Zero);
         }
         let mut sym_err = 0.0f64;
-        for r in 0..N_DOF {
-            for c in (r + 1)..N_DOF {
+        for r in 0..n {
+            for c in (r + 1)..n {
                 let d = (k[(r, c)] - k[(c, r)]).abs();
                 if d > SYMMETRY_TOLERANCE * max_abs {
                     return Err(StiffnessError::NotSymmetric {
@@ -157,10 +266,8 @@ impl PanelStiffness {
                 sym_err = sym_err.max(d);
             }
         }
-        let k = (k + k.transpose()) * 0.5;
-        let eig = SymmetricEigen::new(k).eigenvalues;
-        let min_eig = eig.iter().cloned().fold(f64::INFINITY, f64::min);
-        let max_eig = eig.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let k = (&k + k.transpose()) * 0.5;
+        let (min_eig, max_eig) = eig_min_max(&k);
         if min_eig < -NEGATIVE_EIGEN_TOLERANCE * max_eig {
             return Err(StiffnessError::Indefinite {
                 value: min_eig,
@@ -168,31 +275,66 @@ impl PanelStiffness {
                 tol: NEGATIVE_EIGEN_TOLERANCE,
             });
         }
-        let kuu = k.fixed_view::<N_ROLLERS, N_ROLLERS>(0, 0).into_owned();
-        let kuu_eig = SymmetricEigen::new(kuu).eigenvalues;
-        let kuu_min = kuu_eig.iter().cloned().fold(f64::INFINITY, f64::min);
-        let kuu_max = kuu_eig.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let free = layout.free();
+        let kff = sub(&k, &free, &free);
+        let fe = SymmetricEigen::new(kff.clone());
+        let (imin, kuu_min) = fe.eigenvalues.iter().cloned().enumerate().fold(
+            (0, f64::INFINITY),
+            |(bi, bv), (i, v)| if v < bv { (i, v) } else { (bi, bv) },
+        );
+        let kuu_max = fe
+            .eigenvalues
+            .iter()
+            .cloned()
+            .fold(f64::NEG_INFINITY, f64::max);
         if kuu_min <= 1e-12 * max_eig {
-            return Err(StiffnessError::SingularKuu { min_eig: kuu_min });
+            let v = fe.eigenvectors.column(imin);
+            let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let dofs = free
+                .iter()
+                .zip(v.iter())
+                .filter(|(_, x)| x.abs() >= 0.1 * vmax)
+                .map(|(i, _)| names[*i].clone())
+                .collect();
+            return Err(StiffnessError::SingularFree {
+                min_eig: kuu_min,
+                dofs,
+            });
         }
-        let kww = k
-            .fixed_view::<N_ROLLERS, N_ROLLERS>(N_ROLLERS, N_ROLLERS)
-            .into_owned();
+        // The extras condensed out once: K_rr - K_re K_ee^-1 K_er over the attachment DOFs.
+        let att: Vec<usize> = (0..layout.attached()).collect();
+        let mut reduced = sub(&k, &att, &att);
+        if layout.extras > 0 {
+            let ext: Vec<usize> = (layout.attached()..n).collect();
+            let kee = sub(&k, &ext, &ext);
+            let kre = sub(&k, &att, &ext);
+            let chol =
+                nalgebra::Cholesky::new(kee).ok_or_else(|| StiffnessError::SingularFree {
+                    min_eig: kuu_min,
+                    dofs: ext.iter().map(|i| names[*i].clone()).collect(),
+                })?;
+            let x = chol.solve(&kre.transpose());
+            reduced -= &kre * x;
+            reduced = (&reduced + reduced.transpose()) * 0.5;
+        }
+        let nr = layout.rollers;
+        let kww = reduced.view((nr, nr), (nr, nr)).into_owned();
         let kww_eig = SymmetricEigen::new(kww).eigenvalues;
         let kww_max = kww_eig.iter().cloned().fold(0.0f64, f64::max);
         let kww_rank = kww_eig.iter().filter(|e| **e > 1e-9 * kww_max).count();
 
-        let mut along = nalgebra::SVector::<f64, N_DOF>::zeros();
-        let mut normal = nalgebra::SVector::<f64, N_DOF>::zeros();
-        for i in 0..N_ROLLERS {
-            along[i] = 1.0;
-            normal[N_ROLLERS + i] = 1.0;
+        let na = layout.attached();
+        let mut along = DVector::<f64>::zeros(na);
+        let mut normal = DVector::<f64>::zeros(na);
+        for i in 0..nr {
+            along[layout.along(i)] = 1.0;
+            normal[layout.normal(i)] = 1.0;
         }
-        for a in 0..N_ACTUATORS {
-            along[2 * N_ROLLERS + a] = 1.0;
+        for a in 0..layout.actuators {
+            along[layout.actuator(a)] = 1.0;
         }
-        let ra = k * along;
-        let rn = k * normal;
+        let ra = &reduced * along;
+        let rn = &reduced * normal;
         let (along_dof, along_res) = ra.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, v)| {
             if v.abs() > bv { (i, v.abs()) } else { (bi, bv) }
         });
@@ -251,7 +393,7 @@ impl PanelStiffness {
         if kuu_max / kuu_min > KUU_CONDITION_WARNING {
             warnings.push(StiffnessWarning {
                 message: format!(
-                    "the along-track block Kuu is ill-conditioned (condition number {:.3e})",
+                    "the free block (along-track DOFs and extras) is ill-conditioned (condition number {:.3e})",
                     kuu_max / kuu_min
                 ),
             });
@@ -260,41 +402,39 @@ impl PanelStiffness {
             PanelStiffness {
                 k,
                 names,
+                layout,
+                reduced,
                 diagnostics,
             },
             warnings,
         ))
     }
 
-    /// The symmetric matrix in canonical order, N/m.
-    pub fn matrix(&self) -> &Matrix10 {
+    /// The symmetric matrix in canonical order, N/m (extras included).
+    pub fn matrix(&self) -> &DMatrix<f64> {
         &self.k
     }
 
+    /// The matrix over the attachment DOFs (`2N + M`, canonical order) with the extras
+    /// condensed out, N/m: what the solver works on.
+    pub fn reduced(&self) -> &DMatrix<f64> {
+        &self.reduced
+    }
+
     /// DOF names as written in the file, in canonical order.
-    pub fn names(&self) -> &[String; N_DOF] {
+    pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The DOF roles.
+    pub fn layout(&self) -> Layout {
+        self.layout
     }
 
     /// The load-time figures of this matrix.
     pub fn diagnostics(&self) -> &StiffnessDiagnostics {
         &self.diagnostics
     }
-}
-
-/// Canonical index of roller `i`'s along-track DOF (0-based roller index).
-pub const fn along(i: usize) -> usize {
-    i
-}
-
-/// Canonical index of roller `i`'s normal DOF (0-based roller index).
-pub const fn normal(i: usize) -> usize {
-    N_ROLLERS + i
-}
-
-/// Canonical index of actuator `a`'s DOF (0-based).
-pub const fn actuator(a: usize) -> usize {
-    2 * N_ROLLERS + a
 }
 
 #[cfg(test)]
@@ -335,13 +475,28 @@ pub(crate) mod tests {
         Matrix10::from_fn(|r, c| TABLE1_KN_PER_M[r][c] * 1e3)
     }
 
-    pub(crate) fn names() -> [String; N_DOF] {
-        ["v1", "v2", "v3", "v4", "w1", "w2", "w3", "w4", "v7", "v8"].map(String::from)
+    pub(crate) fn names() -> Vec<String> {
+        ["v1", "v2", "v3", "v4", "w1", "w2", "w3", "w4", "v7", "v8"]
+            .map(String::from)
+            .to_vec()
+    }
+
+    fn dm(k: Matrix10) -> DMatrix<f64> {
+        DMatrix::from_fn(N_DOF, N_DOF, |r, c| k[(r, c)])
+    }
+
+    fn new10(k: Matrix10) -> Result<(PanelStiffness, Vec<StiffnessWarning>), StiffnessError> {
+        PanelStiffness::new(dm(k), names(), Layout::PAPER)
+    }
+
+    /// The paper's Table 1 as a validated stiffness.
+    pub(crate) fn table1_stiffness() -> PanelStiffness {
+        new10(table1()).unwrap().0
     }
 
     #[test]
     fn table1_is_accepted_with_its_rounding_reported() {
-        let (k, warnings) = PanelStiffness::new(table1(), names()).unwrap();
+        let (k, warnings) = new10(table1()).unwrap();
         let d = k.diagnostics();
         // Row v1 of Table 1 sums to -0.1 kN/m (its along-track translation residual).
         assert!((d.along_track_residual_n - 100.0).abs() < 1e-6, "{d:?}");
@@ -366,21 +521,18 @@ pub(crate) mod tests {
         let mut k = table1();
         k[(0, 9)] += 1.0e3;
         assert!(matches!(
-            PanelStiffness::new(k, names()),
+            new10(k),
             Err(StiffnessError::NotSymmetric { row: 0, col: 9, .. })
         ));
         let mut k = table1();
         k[(3, 3)] = f64::NAN;
         assert!(matches!(
-            PanelStiffness::new(k, names()),
+            new10(k),
             Err(StiffnessError::NotFinite { row: 3, col: 3 })
         ));
         let mut k = table1();
         k[(4, 4)] = -297.6e3;
-        assert!(matches!(
-            PanelStiffness::new(k, names()),
-            Err(StiffnessError::Indefinite { .. })
-        ));
+        assert!(matches!(new10(k), Err(StiffnessError::Indefinite { .. })));
         let mut k = table1();
         for i in 0..4 {
             for j in 0..10 {
@@ -388,12 +540,9 @@ pub(crate) mod tests {
                 k[(j, i)] = 0.0;
             }
         }
+        assert!(matches!(new10(k), Err(StiffnessError::SingularFree { .. })));
         assert!(matches!(
-            PanelStiffness::new(k, names()),
-            Err(StiffnessError::SingularKuu { .. })
-        ));
-        assert!(matches!(
-            PanelStiffness::new(Matrix10::zeros(), names()),
+            new10(Matrix10::zeros()),
             Err(StiffnessError::Zero)
         ));
     }

@@ -150,7 +150,7 @@ impl Ldlt4 {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Panel {
     /// The roller normal contact problem (`S_ww`, regularising spring, bands, law).
-    problem: ContactProblem,
+    problem: ContactProblem<4>,
     /// Condensed stiffness, N/m.
     s: [[f64; 6]; 6],
     /// Column `j` of the load transfer `G` (rows w1..w4, a1, a2).
@@ -642,8 +642,8 @@ fn empty_summary() -> SolveSummary {
         max_actuator: 0,
         max_step: 0,
         max_stroke_m: 0.0,
-        per_actuator_max_n: [0.0; N_ACTUATORS],
-        per_roller_max_n: [0.0; N_ROLLERS],
+        per_actuator_max_n: [0.0; N_ACTUATORS].into(),
+        per_roller_max_n: [0.0; N_ROLLERS].into(),
         fallback_steps: 0,
         contact_iterations: 0,
     }
@@ -734,9 +734,9 @@ fn step_result(load: &StepLoad, k: usize, y: &[f64; 6], w: [f64; 4]) -> StepResu
         step: k,
         stroke_m: load.stroke_m,
         deflection_rad: load.deflection_rad,
-        actuator_n: [y[4], y[5]],
-        roller_normal_n: [y[0], y[1], y[2], y[3]],
-        roller_position_m: w,
+        actuator_n: [y[4], y[5]].into(),
+        roller_normal_n: [y[0], y[1], y[2], y[3]].into(),
+        roller_position_m: w.into(),
     }
 }
 
@@ -797,7 +797,7 @@ impl Power {
 
 /// `S w + eps (w - mid) + b`, the track reaction the panel needs (as the reference).
 #[inline(always)]
-fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+fn panel_force(pr: &ContactProblem<4>, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
     std::array::from_fn(|i| {
         let mut s = b[i] + pr.eps * (w[i] - pr.mid[i]);
         for j in 0..4 {
@@ -813,7 +813,7 @@ fn panel_force(pr: &ContactProblem, w: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
 /// be told from the solution).
 #[inline(always)]
 fn residual(
-    pr: &ContactProblem,
+    pr: &ContactProblem<4>,
     pw: &Power,
     w: &[f64; 4],
     b: &[f64; 4],
@@ -866,7 +866,7 @@ fn residual(
 /// contact, so a Newton step can run a free roller far into its face).
 #[inline(always)]
 fn newton(
-    pr: &ContactProblem,
+    pr: &ContactProblem<4>,
     pw: &Power,
     mut w: [f64; 4],
     b: &[f64; 4],
@@ -1000,9 +1000,9 @@ pub(crate) fn walk_power(
             step: k,
             stroke_m: load.stroke_m,
             deflection_rad: load.deflection_rad,
-            actuator_n: act,
-            roller_normal_n: rw,
-            roller_position_m: w,
+            actuator_n: act.into(),
+            roller_normal_n: rw.into(),
+            roller_position_m: w.into(),
         });
     }
     Some(sum)

@@ -13,17 +13,18 @@ pub mod trade;
 
 use crate::assembly::lanerng::LANES;
 use crate::assembly::{Assembly, LaneRng, Scratch};
-use crate::mechanism::{PanelSolver, SampleInputs};
+use crate::mechanism::{PanelSolver, PerRoller, SampleInputs};
 
-/// Which measures feed the force solver (declared in `[mechanism.inputs]`).
+/// Which measures feed the force solver (declared in `[mechanism.inputs]`): one entry per
+/// roller, in roller order.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CouplingMap {
     /// Measure index of each track's angle (deviation from nominal is the misalignment, rad).
-    pub misalign: [Option<usize>; 4],
+    pub misalign: Vec<Option<usize>>,
     /// Measure index of each roller's track offset (deviation from nominal, m).
-    pub offset: [Option<usize>; 4],
+    pub offset: Vec<Option<usize>>,
     /// Measure index of each roller's clearance (absolute, m).
-    pub clearance: [Option<usize>; 4],
+    pub clearance: Vec<Option<usize>>,
     /// Measure index of the panel stiffness scale (absolute).
     pub stiffness_scale: Option<usize>,
     /// In-flight load-case misalignment (wing torsion under flight loads) added to one roller's
@@ -31,18 +32,30 @@ pub struct CouplingMap {
     pub flight: Option<(usize, usize)>,
 }
 
-/// Names of the coupled outputs that follow the measures, with their units.
-pub const COUPLED_OUTPUTS: [(&str, &str); 9] = [
-    ("max_actuator_force", "N"),
-    ("actuator1_max_force", "N"),
-    ("actuator2_max_force", "N"),
-    ("peak_stroke", "m"),
-    ("roller1_max_reaction", "N"),
-    ("roller2_max_reaction", "N"),
-    ("roller3_max_reaction", "N"),
-    ("roller4_max_reaction", "N"),
-    ("jam", "1"),
-];
+impl CouplingMap {
+    /// A map of `rollers` rollers that feeds nothing.
+    pub fn empty(rollers: usize) -> CouplingMap {
+        CouplingMap {
+            misalign: vec![None; rollers],
+            offset: vec![None; rollers],
+            clearance: vec![None; rollers],
+            stiffness_scale: None,
+            flight: None,
+        }
+    }
+}
+
+/// Names and units of the coupled outputs that follow the measures, for `rollers` rollers and
+/// `actuators` actuators: the largest actuator force, each actuator's largest force, the
+/// stroke of the peak, each roller's largest reaction, and the jam indicator (always last).
+pub fn coupled_outputs(rollers: usize, actuators: usize) -> Vec<(String, &'static str)> {
+    let mut v = vec![("max_actuator_force".to_string(), "N")];
+    v.extend((1..=actuators).map(|a| (format!("actuator{a}_max_force"), "N")));
+    v.push(("peak_stroke".to_string(), "m"));
+    v.extend((1..=rollers).map(|r| (format!("roller{r}_max_reaction"), "N")));
+    v.push(("jam".to_string(), "1"));
+    v
+}
 
 /// The coupled mechanism of a study.
 #[derive(Debug, Clone)]
@@ -57,19 +70,39 @@ pub struct Coupling {
     pub limit_n: f64,
     /// Shift added to each mapped roller clearance, m: 0 from the file; a trade study sets it
     /// to move the nominal clearance (as if the slots were machined wider).
-    pub clearance_shift_m: [f64; 4],
+    pub clearance_shift_m: PerRoller,
     /// Factor on the mapped panel stiffness scale: 1 from the file; a trade study sets it to
     /// move the nominal stiffness (a different modulus of elasticity).
     pub stiffness_factor: f64,
 }
 
 impl Coupling {
+    /// Number of rollers.
+    pub fn rollers(&self) -> usize {
+        self.solver.rollers()
+    }
+
+    /// Number of actuators.
+    pub fn actuators(&self) -> usize {
+        self.solver.actuators()
+    }
+
+    /// Number of coupled outputs (see [`coupled_outputs`]).
+    pub fn output_count(&self) -> usize {
+        self.rollers() + self.actuators() + 3
+    }
+
+    /// Names and units of the coupled outputs.
+    pub fn output_names(&self) -> Vec<(String, &'static str)> {
+        coupled_outputs(self.rollers(), self.actuators())
+    }
+
     /// Solver inputs of one sample from its measure values and the measures' nominals.
     #[inline]
     pub fn inputs(&self, measures: &[f64], nominal: &[f64]) -> SampleInputs {
         let mut x = self.base;
         let m = &self.map;
-        for i in 0..4 {
+        for i in 0..x.rollers() {
             if let Some(k) = m.misalign[i] {
                 x.misalign_rad[i] = self.base.misalign_rad[i] + measures[k] - nominal[k];
             }
@@ -89,26 +122,26 @@ impl Coupling {
         x
     }
 
-    /// Write the coupled outputs (see [`COUPLED_OUTPUTS`]) for solver inputs `x`.
+    /// Write the coupled outputs (see [`coupled_outputs`]) for solver inputs `x`.
     #[inline]
     pub fn outputs(&self, x: &SampleInputs, out: &mut [f64]) {
         if x.stiffness_scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
             || x.misalign_rad
                 .iter()
-                .chain(&x.offset_m)
-                .chain(&x.clearance_m)
+                .chain(x.offset_m.iter())
+                .chain(x.clearance_m.iter())
                 .any(|v| !v.is_finite())
         {
             out.iter_mut().for_each(|o| *o = f64::NAN);
             return;
         }
+        let (n, m) = (self.rollers(), self.actuators());
         let s = self.solver.solve(x);
         out[0] = s.max_actuator_force_n;
-        out[1] = s.per_actuator_max_n[0];
-        out[2] = s.per_actuator_max_n[1];
-        out[3] = s.max_stroke_m;
-        out[4..8].copy_from_slice(&s.per_roller_max_n);
-        out[8] = if s.jams(self.limit_n) { 1.0 } else { 0.0 };
+        out[1..1 + m].copy_from_slice(&s.per_actuator_max_n);
+        out[1 + m] = s.max_stroke_m;
+        out[2 + m..2 + m + n].copy_from_slice(&s.per_roller_max_n);
+        out[2 + m + n] = if s.jams(self.limit_n) { 1.0 } else { 0.0 };
     }
 }
 
@@ -126,12 +159,7 @@ pub struct StudyModel<'a> {
 impl<'a> StudyModel<'a> {
     /// Number of outputs: the measures, then the coupled outputs.
     pub fn output_count(&self) -> usize {
-        self.assembly.measures.len()
-            + if self.coupling.is_some() {
-                COUPLED_OUTPUTS.len()
-            } else {
-                0
-            }
+        self.assembly.measures.len() + self.coupling.map_or(0, Coupling::output_count)
     }
 
     /// Evaluate every output for the input values in `scratch.values`; non-finite on a

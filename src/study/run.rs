@@ -7,7 +7,7 @@ use super::result::{
     Contributor, Envelope, Histogram, MeasureResult, MechanismResult, PretensionResult,
     StudyResult, Timing,
 };
-use super::{COUPLED_OUTPUTS, Coupling, StudyModel};
+use super::{Coupling, StudyModel};
 use crate::assembly::Assembly;
 use crate::montecarlo::{self, McError, Observer, OutputSpec, Partial, RunSettings, Shard, Sink};
 use crate::stats::{SpecLimits, clopper_pearson};
@@ -80,7 +80,7 @@ impl<'a> Study<'a> {
             let mut out = vec![0.0; model.output_count()];
             model.evaluate(&mut scratch, &mut out);
             let m = assembly.measures.len();
-            for (k, (name, _)) in COUPLED_OUTPUTS.iter().enumerate() {
+            for (k, (name, _)) in c.output_names().iter().enumerate() {
                 let limits = if k == 0 {
                     SpecLimits::new(None, Some(c.limit_n))
                         .map_err(|e| StudyError::Limits(name.to_string(), e.to_string()))?
@@ -126,8 +126,8 @@ impl<'a> Study<'a> {
         let mut s = RunSettings::new(seed, samples);
         // Groups of 16 batches (65536 samples) are the unit of sharding.
         s.group_batches = GROUP_BATCHES;
-        if self.coupling.is_some() {
-            s.event_output = Some(self.assembly.measures.len() + COUPLED_OUTPUTS.len() - 1);
+        if let Some(c) = self.coupling {
+            s.event_output = Some(self.assembly.measures.len() + c.output_count() - 1);
         }
         s
     }
@@ -392,9 +392,9 @@ pub fn finish(
                 actuator_limit_n: c.limit_n,
                 stroke_steps: c.solver.steps().len(),
                 max_force: o[m].clone(),
-                actuator_max: vec![o[m + 1].clone(), o[m + 2].clone()],
-                peak_stroke: o[m + 3].clone(),
-                roller_max: o[m + 4..m + 8].to_vec(),
+                actuator_max: o[m + 1..m + 1 + c.actuators()].to_vec(),
+                peak_stroke: o[m + 1 + c.actuators()].clone(),
+                roller_max: o[m + 2 + c.actuators()..m + 2 + c.actuators() + c.rollers()].to_vec(),
                 jam: jam.clone(),
                 drivers,
                 envelope: envelope(

@@ -574,13 +574,13 @@ impl<'a> Trade<'a> {
         let c = with.coupling;
         let (param, dim, unit, file_value) = match name {
             "clearance" => {
-                let v: Vec<f64> = (0..4)
+                let v: Vec<f64> = (0..c.rollers())
                     .map(|i| match c.map.clearance[i] {
                         Some(k) => asm.measures[k].nominal,
                         None => c.base.clearance_m[i],
                     })
                     .collect();
-                let mean = v.iter().sum::<f64>() / 4.0;
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
                 (Param::Clearance, Dim::LENGTH, "mm".to_string(), Some(mean))
             }
             "limit" => (Param::Limit, Dim::FORCE, "kN".to_string(), Some(c.limit_n)),
@@ -828,7 +828,7 @@ impl<'a> Trade<'a> {
             let v = a.values[i];
             match &a.param {
                 Param::Clearance => {
-                    for r in 0..4 {
+                    for r in 0..c.rollers() {
                         match c.map.clearance[r] {
                             Some(k) => c.clearance_shift_m[r] = v - asm.measures[k].nominal,
                             None => c.base.clearance_m[r] = v,
@@ -1281,7 +1281,7 @@ mod tests {
         assert!((c.inputs(&m, &nominal).clearance_m[2] - 0.15e-3).abs() < 1e-18);
         // The file's own coupling is unchanged: shifts 0, factor 1.
         let base = f.coupling.as_ref().unwrap();
-        assert_eq!(base.clearance_shift_m, [0.0; 4]);
+        assert_eq!(&*base.clearance_shift_m, &[0.0; 4]);
         assert_eq!(base.stiffness_factor, 1.0);
     }
 

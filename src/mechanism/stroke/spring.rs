@@ -255,8 +255,8 @@ impl Lanes {
         let trace = (0..4).map(|i| s[i][i].abs()).sum::<f64>();
         let eps = EPS_REL * trace.max(1e-300) / 4.0;
         let (mid, half) = (
-            Q::from_array(x.offset_m),
-            Q::splat(0.5).mul(Q::from_array(x.clearance_m)),
+            Q::from_array(x.offset_m.head()),
+            Q::splat(0.5).mul(Q::from_array(x.clearance_m.head())),
         );
         let (lo, hi) = (mid.sub(half), mid.add(half));
         let kq = Q::splat(k);
@@ -882,8 +882,8 @@ fn finish(sum: &mut SolveSummary, peaks: &Peaks, steps: &[StepLoad]) {
     } else {
         0.0
     };
-    sum.per_actuator_max_n = [pa[0], pa[1]];
-    sum.per_roller_max_n = peaks.r.to_array();
+    sum.per_actuator_max_n = [pa[0], pa[1]].into();
+    sum.per_roller_max_n = peaks.r.to_array().into();
 }
     };
 }
