@@ -25,9 +25,10 @@ pub(crate) struct SweepArgs {
     /// Actuator force limit, e.g. `3kN` (repeatable; default: the file's).
     #[arg(long, value_parser = args::force)]
     limit: Vec<f64>,
-    /// Roller whose track is misaligned (1..4).
+    /// Roller whose track is misaligned: its number (1-based, in the order of
+    /// `roller_normal`) or one of its DOF names.
     #[arg(long)]
-    roller: Option<usize>,
+    roller: Option<String>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -57,13 +58,11 @@ pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
     if !a.limit.is_empty() {
         s.limits_n = a.limit.clone();
     }
-    if let Some(r) = a.roller {
-        if !(1..=4).contains(&r) {
-            return Err(anyhow!("--roller must be 1..4, got {r}"));
-        }
-        s.roller = r - 1;
+    if let Some(r) = &a.roller {
+        s.roller = super::args::resolve_roller(mech, r).map_err(|e| anyhow!("--roller: {e}"))?;
     }
-    s.validate().map_err(|m| anyhow!("sweep settings: {m}"))?;
+    s.validate(mech.rollers())
+        .map_err(|m| anyhow!("sweep settings: {m}"))?;
     let result = sweep::run(mech, &s);
     let mut out = String::new();
     outln!(

@@ -585,8 +585,16 @@ pub(crate) fn sweep(
     let r = raw.get_ref();
     if let Some(roller) = &r.roller {
         let v = *roller.get_ref();
-        if !(1..=4).contains(&v) {
-            return Err(src.error(&roller.span(), "sweep.roller", format!("roller must be 1, 2, 3 or 4 (1 left-front, 2 right-front, 3 right-aft, 4 left-aft), got {v}")));
+        let n = mech.rollers() as i64;
+        if !(1..=n).contains(&v) {
+            return Err(src.error(
+                &roller.span(),
+                "sweep.roller",
+                format!(
+                    "roller must be 1..{n} (the panel's rollers in the order of `roller_normal`), \
+                     got {v}"
+                ),
+            ));
         }
         s.roller = (v - 1) as usize;
     }
@@ -614,7 +622,7 @@ pub(crate) fn sweep(
             .map(|l| quantity(src, l, "sweep.limits", Dim::FORCE))
             .collect::<Result<_, _>>()?;
     }
-    s.validate()
+    s.validate(mech.rollers())
         .map_err(|msg| src.error(&raw.span(), "sweep", msg))?;
     Ok(s)
 }

@@ -545,7 +545,7 @@ pub(crate) struct RawContact {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSweep {
     /// The misaligned roller, 1-based in roller order (for the paper's panel: 1 left-front,
-    /// 2 right-front, 3 right-aft, 4 left-aft), or its along-track or normal DOF name.
+    /// 2 right-front, 3 right-aft, 4 left-aft).
     #[schemars(with = "Option<i64>", range(min = 1, max = 8))]
     pub roller: Option<Spanned<i64>>,
     /// Largest misalignment swept (angle).

@@ -546,4 +546,74 @@ pub(crate) mod tests {
             Err(StiffnessError::Zero)
         ));
     }
+
+    #[test]
+    fn extras_are_condensed_out_exactly_and_a_free_mode_is_named() {
+        // Table 1 with one extra DOF x tied to w1 by a spring of 1000 kN/m: condensing x out
+        // adds the series spring k_s k_x / (k_s + k_x) on w1 (k_x its ground spring).
+        let (ks, kx) = (1e6, 3e6);
+        let mut k = DMatrix::zeros(11, 11);
+        let t = table1();
+        for r in 0..10 {
+            for c in 0..10 {
+                k[(r, c)] = t[(r, c)];
+            }
+        }
+        k[(4, 4)] += ks;
+        k[(4, 10)] = -ks;
+        k[(10, 4)] = -ks;
+        k[(10, 10)] = ks + kx;
+        let mut names = names();
+        names.push("x".into());
+        let layout = Layout {
+            extras: 1,
+            ..Layout::PAPER
+        };
+        let (p, _) = PanelStiffness::new(k.clone(), names.clone(), layout).unwrap();
+        assert_eq!(p.reduced().nrows(), 10);
+        let series = ks * kx / (ks + kx);
+        let mut expect = dm(t);
+        expect[(4, 4)] += series;
+        assert!((p.reduced() - expect).amax() < 1e-6, "{}", p.reduced());
+        // Without its ground spring x floats with w1 held: a zero-stiffness mode of the free
+        // block that moves x alone.
+        k[(10, 10)] = ks;
+        k[(4, 4)] = t[(4, 4)] + ks;
+        let mut loose = k.clone();
+        loose[(4, 10)] = 0.0;
+        loose[(10, 4)] = 0.0;
+        loose[(10, 10)] = 0.0;
+        loose[(4, 4)] = t[(4, 4)];
+        match PanelStiffness::new(loose, names, layout) {
+            Err(e @ StiffnessError::SingularFree { .. }) => {
+                let StiffnessError::SingularFree { dofs, .. } = &e else {
+                    unreachable!()
+                };
+                assert_eq!(dofs, &["x".to_string()]);
+                assert!(e.to_string().contains("moves x with no stiffness"), "{e}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn layouts_outside_the_limits_are_refused() {
+        let k = DMatrix::identity(3, 3);
+        let names: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
+        let bad = Layout {
+            rollers: 1,
+            actuators: 0,
+            extras: 1,
+        };
+        assert!(matches!(
+            PanelStiffness::new(k.clone(), names.clone(), bad),
+            Err(StiffnessError::Layout(m)) if m.contains("1 to 4 actuators")
+        ));
+        let one = Layout {
+            rollers: 1,
+            actuators: 1,
+            extras: 0,
+        };
+        assert!(PanelStiffness::new(k, names, one).is_ok());
+    }
 }

@@ -37,10 +37,13 @@ impl SweepSettings {
         }
     }
 
-    /// Check the settings; the message says what is valid.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.roller > 3 {
-            return Err("roller must be 1..4".into());
+    /// Check the settings for a panel of `rollers` rollers; the message says what is valid.
+    pub fn validate(&self, rollers: usize) -> Result<(), String> {
+        if self.roller >= rollers {
+            return Err(format!(
+                "roller must be 1..{rollers} (the panel has {rollers} rollers), got {}",
+                self.roller + 1
+            ));
         }
         if !(self.misalign_max_rad > 0.0 && self.misalign_max_rad < std::f64::consts::FRAC_PI_2) {
             return Err(format!(

@@ -1015,7 +1015,7 @@ fn pretension(r: &StudyResult) -> PretensionView {
     PretensionView {
         definition: "Paper section 4: the roller diameter that always assembles is the \
                      diameter that fits the gap left by the sampled track positions, with the \
-                     rigid panel best-fitted on its four rollers, in 99.865 % of assemblies \
+                     rigid panel best-fitted on its rollers, in 99.865 % of assemblies \
                      (the 0.135 % quantile of the assembling diameter). Pretension = roller \
                      minimum diameter − that diameter. When it is positive the roller is \
                      larger than its gap: the interference is carried by the system as a \
