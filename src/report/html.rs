@@ -1097,7 +1097,8 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     )];
     for (i, o) in m.actuator_max.iter().enumerate() {
         let d = Disp::new("kN", 1e-3, o.capability.sigma_overall, o.capability.mean);
-        outputs.push(output_row(&format!("actuator {} max force", i + 1), o, &d));
+        let dof = m.actuator_dofs.get(i).map(|n| format!(" ({n})")).unwrap_or_default();
+        outputs.push(output_row(&format!("actuator {}{dof} max force", i + 1), o, &d));
     }
     outputs.push(output_row(
         "stroke at the peak force",
@@ -1112,7 +1113,11 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     for (i, o) in m.roller_max.iter().enumerate() {
         let d = Disp::new("kN", 1e-3, o.capability.sigma_overall, o.capability.mean);
         outputs.push(output_row(
-            &format!("roller {} max normal reaction", i + 1),
+            &format!(
+                "roller {}{} max normal reaction",
+                i + 1,
+                m.roller_dofs.get(i).map(|n| format!(" ({n})")).unwrap_or_default()
+            ),
             o,
             &d,
         ));

@@ -74,6 +74,10 @@ pub struct Coupling {
     /// Factor on the mapped panel stiffness scale: 1 from the file; a trade study sets it to
     /// move the nominal stiffness (a different modulus of elasticity).
     pub stiffness_factor: f64,
+    /// Each roller's normal DOF name as the file gives it, in roller order.
+    pub roller_dofs: Vec<String>,
+    /// Each actuator's DOF name as the file gives it.
+    pub actuator_dofs: Vec<String>,
 }
 
 impl Coupling {

@@ -105,7 +105,12 @@ pub struct MechanismResult {
     pub actuator_limit_n: f64,
     /// Stroke steps per sample.
     pub stroke_steps: usize,
-    /// Max |actuator force| over the stroke and both actuators, N.
+    /// Each roller's normal DOF name as the file gives it, in roller order (the order of
+    /// `roller_max` and of every per-roller list).
+    pub roller_dofs: Vec<String>,
+    /// Each actuator's DOF name as the file gives it (the order of `actuator_max`).
+    pub actuator_dofs: Vec<String>,
+    /// Max |actuator force| over the stroke and all actuators, N.
     pub max_force: OutputSummary,
     /// Per actuator max |force|, N.
     pub actuator_max: Vec<OutputSummary>,

@@ -391,6 +391,8 @@ pub fn finish(
             Some(MechanismResult {
                 actuator_limit_n: c.limit_n,
                 stroke_steps: c.solver.steps().len(),
+                roller_dofs: c.roller_dofs.clone(),
+                actuator_dofs: c.actuator_dofs.clone(),
                 max_force: o[m].clone(),
                 actuator_max: o[m + 1..m + 1 + c.actuators()].to_vec(),
                 peak_stroke: o[m + 1 + c.actuators()].clone(),
