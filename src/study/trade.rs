@@ -22,8 +22,10 @@ use super::result::Timing;
 use super::run::{Study, StudyError};
 use crate::assembly::model::{Effect, Variation};
 use crate::assembly::{Assembly, Dist};
-use crate::montecarlo::{self, EventSummary, NoObserver};
+use crate::montecarlo::{self, EventSummary, NoObserver, Partial, Shard};
 use crate::units::{Dim, UnitError, parse_quantity, unit_factor};
+
+pub mod shard;
 
 /// Largest number of grid points of one trade (a guard against a mistyped STEPS).
 pub const MAX_POINTS: usize = 10_000;
@@ -869,10 +871,34 @@ impl<'a> Trade<'a> {
         seed: u64,
         confidence: f64,
     ) -> Result<TradePoint, TradeError> {
+        let partial = self.point_partial(point, samples, seed, None)?;
+        self.point_of(point, &partial, confidence)
+    }
+
+    /// The Monte Carlo of grid point `point` (or one shard of it): the partial result that
+    /// [`Trade::point_of`] summarizes; the shards of a point merge into exactly the unsharded
+    /// partial (`montecarlo::merge`).
+    pub fn point_partial(
+        &self,
+        point: usize,
+        samples: u64,
+        seed: u64,
+        shard: Option<Shard>,
+    ) -> Result<Partial, TradeError> {
         let (asm, c) = self.model_at(point)?;
         let study = Study::new(&asm, Some(&c))?;
-        let partial = study.run(samples, seed, None, None, &NoObserver)?;
-        let s = montecarlo::summarize(&partial, confidence).map_err(StudyError::from)?;
+        Ok(study.run(samples, seed, shard, None, &NoObserver)?)
+    }
+
+    /// The result of grid point `point` from its complete partial.
+    pub fn point_of(
+        &self,
+        point: usize,
+        partial: &Partial,
+        confidence: f64,
+    ) -> Result<TradePoint, TradeError> {
+        let (asm, c) = self.model_at(point)?;
+        let s = montecarlo::summarize(partial, confidence).map_err(StudyError::from)?;
         let m = asm.measures.len();
         let jam = s.event.clone().ok_or(TradeError::NoJam)?;
         let f = &s.outputs.get(m).ok_or(TradeError::NoJam)?.capability;
@@ -932,11 +958,22 @@ impl<'a> Trade<'a> {
             observer.point_done(i, n, &p);
             points.push(p);
         }
+        Ok(self.result(points, samples, seed, confidence))
+    }
+
+    /// The whole trade from its points in grid order (target crossings and notes added).
+    pub fn result(
+        &self,
+        points: Vec<TradePoint>,
+        samples: u64,
+        seed: u64,
+        confidence: f64,
+    ) -> TradeResult {
         let target = self.with.assembly.study.jam_target;
         let crossings = target
             .map(|t| crossings(&self.axes, &points, t))
             .unwrap_or_default();
-        Ok(TradeResult {
+        TradeResult {
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
             assembly: self.with.name.to_string(),
             file_fingerprint: self.with.fingerprint.to_string(),
@@ -949,7 +986,7 @@ impl<'a> Trade<'a> {
             crossings,
             notes: self.notes(),
             timing: None,
-        })
+        }
     }
 
     /// What the numbers mean, in words.
