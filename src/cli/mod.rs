@@ -16,6 +16,7 @@ mod check;
 mod run;
 mod schema;
 mod solve;
+mod submit;
 mod sweep;
 mod trade;
 
@@ -60,6 +61,10 @@ enum Command {
     /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
     /// trade.json and trade.svg.
     Trade(trade::TradeArgs),
+    /// Submit a run or a trade to Slurm: an array job of N tasks (shards) and a merge job after
+    /// them; writes the job scripts into the report folder, prints the job ids; `--wait` waits
+    /// and fails when a task failed.
+    Submit(submit::SubmitArgs),
 }
 
 /// Run the command line; the exit code is non-zero on any failure.
@@ -74,6 +79,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Schema(a) => schema::schema(a),
         Command::Convert(a) => schema::convert(a),
         Command::Trade(a) => trade::run(a),
+        Command::Submit(a) => submit::run(a),
     }
 }
 

@@ -18,29 +18,31 @@ use flapstack::study::run::{Provenance, Study, finish};
 #[derive(Debug, Args)]
 pub(crate) struct RunArgs {
     /// Assembly file.
-    file: PathBuf,
+    pub(crate) file: PathBuf,
     /// Monte Carlo samples (default: the file's [study] samples).
     #[arg(long)]
-    samples: Option<u64>,
+    pub(crate) samples: Option<u64>,
     /// Random seed (default: the file's).
     #[arg(long)]
     seed: Option<u64>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// Run only shard I of N (1-based, e.g. `2/3`) and write a partial result to merge later.
-    #[arg(long, value_parser = parse_shard)]
-    shard: Option<Shard>,
+    /// Run only shard I of N (1-based, e.g. `2/3`) and write a partial result to merge later;
+    /// `auto` takes I and N from the Slurm array job (SLURM_ARRAY_TASK_ID and the array's
+    /// task count).
+    #[arg(long, value_parser = super::submit::parse_shard_arg, value_name = "I/N|auto")]
+    pub(crate) shard: Option<super::submit::ShardArg>,
     /// Also write every sample's outputs to this CSV file (memory and disk grow with samples).
     #[arg(long)]
-    samples_out: Option<PathBuf>,
+    pub(crate) samples_out: Option<PathBuf>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Also estimate a rare event: `is` (FORM + importance sampling) or `subset` (subset
     /// simulation). The event is the jam, or `--event`.
     #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
-    method: String,
+    pub(crate) method: String,
     /// The event for `--method`: a measure name (beyond its USL, or below its LSL when it has
     /// only one) or `max_actuator_force` (above the actuator limit, the jam).
     #[arg(long)]
@@ -59,7 +61,7 @@ pub(crate) struct MergeArgs {
     out: Option<PathBuf>,
 }
 
-fn parse_shard(s: &str) -> Result<Shard, String> {
+pub(crate) fn parse_shard(s: &str) -> Result<Shard, String> {
     let (i, n) = s
         .split_once('/')
         .ok_or_else(|| format!("`{s}`: write I/N, e.g. 2/3"))?;
@@ -155,7 +157,13 @@ pub(crate) fn now_utc() -> String {
     format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
 }
 
+/// The file name of shard `index` (1-based) of `count`'s partial result.
+pub(crate) fn partial_name(index: u32, count: u32) -> String {
+    format!("partial-{index}-of-{count}.json")
+}
+
 pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
+    let shard = a.shard.map(|s| s.resolve()).transpose()?;
     let file = super::load(&a.file)?;
     let study = study_of(&file)?;
     let asm = study.assembly;
@@ -195,7 +203,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         } else {
             None
         };
-        study.run(samples, seed, a.shard, sink, &obs)
+        study.run(samples, seed, shard, sink, &obs)
     })?;
     let elapsed = t0.elapsed().as_secs_f64();
     if let Some(pb) = &obs.0 {
@@ -206,8 +214,8 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     if let (Some(p), Some(buf)) = (&a.samples_out, csv) {
         files.push((p.clone(), buf));
     }
-    if let Some(sh) = a.shard {
-        let path = dir.join(format!("partial-{}-of-{}.json", sh.index + 1, sh.count));
+    if let Some(sh) = shard {
+        let path = dir.join(partial_name(sh.index + 1, sh.count));
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));

@@ -10,6 +10,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
 use flapstack::study::result::Timing;
+use flapstack::study::trade::shard::{TradePartial, TradeShardError};
 use flapstack::study::trade::{
     AxisSpec, Param, Threshold, Trade, TradeObserver, TradePoint, TradeResult, Variant,
 };
@@ -22,7 +23,7 @@ that keeps P(jam) below the file's jam_target:\n  flapstack trade assemblies/fow
 )]
 pub(crate) struct TradeArgs {
     /// Assembly file with a coupled mechanism ([mechanism.inputs]).
-    file: PathBuf,
+    pub(crate) file: PathBuf,
     /// A parameter and its grid: NAME=LO..HI[:STEPS] (STEPS values including LO and HI,
     /// default 5) or NAME=V1,V2,...; repeat for a cartesian grid.
     ///
@@ -52,7 +53,7 @@ pub(crate) struct TradeArgs {
     vary: Vec<String>,
     /// Monte Carlo samples per grid point (default: the file's [study] samples).
     #[arg(long)]
-    samples: Option<u64>,
+    pub(crate) samples: Option<u64>,
     /// Random seed of every grid point (default: the file's).
     #[arg(long)]
     seed: Option<u64>,
@@ -61,7 +62,21 @@ pub(crate) struct TradeArgs {
     threads: Option<usize>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
+    /// Run only task I of N of the trade (1-based, e.g. `2/4`; `auto` in a Slurm array job)
+    /// and write `trade-partial-I-of-N.json` to merge later with `--merge`. The N tasks share
+    /// the grid points, each point split into ceil(N / points) shards.
+    #[arg(long, value_parser = super::submit::parse_shard_arg, value_name = "I/N|auto")]
+    pub(crate) shard: Option<super::submit::ShardArg>,
+    /// Merge the trade partials of every task (`trade-partial-I-of-N.json`) into trade.csv,
+    /// trade.json and trade.svg: the same files as the one-process trade.
+    #[arg(long, num_args = 1.., value_name = "PARTIAL", conflicts_with = "shard")]
+    pub(crate) merge: Vec<PathBuf>,
+}
+
+/// The file name of task `index` (1-based) of `count`'s trade partial.
+pub(crate) fn partial_name(index: u32, count: u32) -> String {
+    format!("trade-partial-{index}-of-{count}.json")
 }
 
 /// One line per finished grid point on stderr, when it is a terminal.
@@ -88,7 +103,16 @@ impl TradeObserver for Progress {
     }
 }
 
-pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
+/// A validated trade of the arguments, with its file, samples and seed.
+pub(crate) struct Setup<'a> {
+    pub(crate) file: &'a flapstack::input::AssemblyFile,
+    pub(crate) trade: &'a Trade<'a>,
+    pub(crate) samples: u64,
+    pub(crate) seed: u64,
+}
+
+/// Load and validate the trade of `a` and call `f` with it.
+pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -> Result<R> {
     let specs = a
         .vary
         .iter()
@@ -143,12 +167,127 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
         coupling,
     };
     let trade = Trade::new(with, without, &specs)?;
+    f(Setup {
+        file: &file,
+        trade: &trade,
+        samples,
+        seed,
+    })
+}
+
+pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
+    let shard = a.shard.map(|s| s.resolve()).transpose()?;
+    with_trade(&a, |s| match shard {
+        Some(task) => run_task(&a, s, task),
+        None if !a.merge.is_empty() => merge(&a, s),
+        None => run_all(&a, s),
+    })
+}
+
+/// One task of a split trade: its units, written as a trade partial.
+fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Result<ExitCode> {
+    let (_, pool) = super::thread_pool(a.threads)?;
+    let t0 = Instant::now();
+    let verbose = std::io::stderr().is_terminal();
+    let partial = pool.install(|| {
+        s.trade
+            .run_task(s.samples, s.seed, task, &|point, shard, shards| {
+                if verbose {
+                    eprintln!("point {} shard {}/{} done", point + 1, shard + 1, shards);
+                }
+            })
+    })?;
+    let dir = super::report_dir(&a.out, &s.file.name);
+    let path = dir.join(partial_name(task.index + 1, task.count));
+    let mut bytes = serde_json::to_vec(&partial)?;
+    bytes.push(b'\n');
+    super::write_files(&[(path, bytes)])?;
+    eprintln!(
+        "task {}/{}: {} units of {} points x {} shards in {:.2} s; merge every task with `flapstack trade {} --vary ... --merge <partials>`",
+        task.index + 1,
+        task.count,
+        partial.units.len(),
+        s.trade.len(),
+        partial.point_shards,
+        t0.elapsed().as_secs_f64(),
+        a.file.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The trade from the partials of every task.
+fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
+    let t0 = Instant::now();
+    let mut parts: Vec<TradePartial> = Vec::new();
+    for p in &a.merge {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        parts.push(
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a flapstack trade partial", p.display()))?,
+        );
+    }
+    let confidence = s.trade_confidence();
+    let mut result = s.trade.merge_tasks(&parts, confidence).map_err(|e| {
+        let hint = match &e {
+            TradeShardError::Missing { missing, tasks } => format!(
+                " ({}); rerun them with `flapstack submit --shards {tasks} --only {} trade ...`",
+                missing
+                    .iter()
+                    .map(|&i| partial_name(i, *tasks))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                missing
+                    .iter()
+                    .map(|i| i.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ),
+            _ => String::new(),
+        };
+        anyhow!("merging the trade of {}: {e}{hint}", a.file.display())
+    })?;
+    for (what, given, got) in [
+        ("--samples", a.samples, result.samples),
+        ("--seed", a.seed, result.seed),
+    ] {
+        if given.is_some_and(|g| g != got) {
+            return Err(anyhow!(
+                "{what} {} differs from the partials' {got}; drop it or give {got}",
+                given.unwrap_or_default()
+            ));
+        }
+    }
+    let elapsed = t0.elapsed().as_secs_f64();
+    result.timing = Some(Timing {
+        elapsed_s: elapsed,
+        samples_per_s: 0.0,
+        threads: 1,
+        date: super::run::now_utc(),
+        peak_rss_bytes: super::run::peak_rss_bytes(),
+    });
+    report(a, s.file, &result)
+}
+
+impl Setup<'_> {
+    fn trade_confidence(&self) -> f64 {
+        self.file
+            .assembly
+            .as_ref()
+            .map_or(0.95, |asm| asm.study.confidence)
+    }
+}
+
+/// The whole trade in this process.
+fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
+    let (samples, seed, trade) = (s.samples, s.seed, s.trade);
+    let confidence = s.trade_confidence();
     let (threads, pool) = super::thread_pool(a.threads)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
     let t0 = Instant::now();
-    let mut result = pool.install(|| trade.run(samples, seed, asm.study.confidence, &progress))?;
+    let mut result = pool.install(|| trade.run(samples, seed, confidence, &progress))?;
     let elapsed = t0.elapsed().as_secs_f64();
     result.timing = Some(Timing {
         elapsed_s: elapsed,
@@ -157,20 +296,29 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
         date: super::run::now_utc(),
         peak_rss_bytes: super::run::peak_rss_bytes(),
     });
-    super::emit(&terminal(&result))?;
+    report(a, s.file, &result)
+}
+
+/// Print the table and write trade.csv, trade.json and trade.svg.
+fn report(
+    a: &TradeArgs,
+    file: &flapstack::input::AssemblyFile,
+    result: &TradeResult,
+) -> Result<ExitCode> {
+    super::emit(&terminal(result))?;
     let dir = super::report_dir(&a.out, &file.name);
     let files = vec![
         (
             dir.join("trade.csv"),
-            flapstack::report::trade::render_csv(&result),
+            flapstack::report::trade::render_csv(result),
         ),
         (
             dir.join("trade.json"),
-            flapstack::report::trade::render_json(&result),
+            flapstack::report::trade::render_json(result),
         ),
         (
             dir.join("trade.svg"),
-            flapstack::report::trade::render_svg(&result),
+            flapstack::report::trade::render_svg(result),
         ),
     ];
     super::write_files(&files)?;
