@@ -69,3 +69,35 @@ fn clearance_stiffness_and_limit_move_it_as_the_paper_says() {
     let strong = jam(base_text.replace("actuator_limit = \"5 kN\"", "actuator_limit = \"5.2 kN\""));
     assert_lower(strong, base, "stronger actuator");
 }
+
+#[test]
+fn samples_without_a_force_solution_are_counted_and_bound_the_jam_probability() {
+    // The panel modulus at +/-1.5 (3 sigma) about 1.0: the sampled stiffness scale is at or
+    // below zero in P(Z < -2) = 2.275 % of the samples, which have no force solution.
+    let t = text("fowler_flap.toml")
+        .replace("nominal = 1.0\nvalue = 0.06", "nominal = 1.0\nvalue = 1.5");
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/variant.toml");
+    let file = flapstack::input::parse(&p, t).unwrap_or_else(|e| panic!("{e}"));
+    let asm = file.assembly.as_ref().unwrap();
+    let c = file.coupling.as_ref().unwrap();
+    let study = Study::new(asm, Some(c)).unwrap();
+    let n = 20_000u64;
+    let partial = study
+        .run(n, 7, None, None, &flapstack::montecarlo::NoObserver)
+        .unwrap();
+    let s = flapstack::montecarlo::summarize(&partial, 0.95).unwrap();
+    let j = s.event.expect("jam event");
+    assert_eq!(j.trials + j.unknown, n);
+    let expect = 0.02275 * n as f64;
+    let sd = (expect * (1.0 - 0.02275)).sqrt();
+    assert!(
+        (j.unknown as f64 - expect).abs() < 5.0 * sd,
+        "{} unknown, expected {expect} +/- {sd}",
+        j.unknown
+    );
+    let [lo, hi] = j.bounds_with_unknown.expect("bounds");
+    assert_eq!(lo, j.events as f64 / n as f64);
+    assert_eq!(hi, (j.events + j.unknown) as f64 / n as f64);
+    let p = j.probability.unwrap().value;
+    assert!(lo <= p && p <= hi);
+}

@@ -480,6 +480,15 @@ fn terminal(r: &StudyResult) -> String {
             ),
             None => outln!(out, "jam probability: not available ({} samples)", j.trials),
         }
+        if let Some([a, b]) = j.bounds_with_unknown {
+            outln!(
+                out,
+                "warning: {} samples have no force solution (a sampled stiffness scale at or \
+                 below zero, or non-finite solver inputs) and are left out of the jam \
+                 probability; counted as not jamming and as jamming they give [{a:.3e}, {b:.3e}]",
+                j.unknown
+            );
+        }
     }
     if let Some(ev) = &r.rare_event {
         let x = &ev.result;

@@ -76,6 +76,12 @@ pub struct EventSummary {
     /// Monte Carlo standard error sqrt(p(1 - p)/trials) of the probability; `None` without
     /// trials.
     pub se_probability: Option<f64>,
+    /// With samples of unknown indicator: the event fraction over all samples with them counted
+    /// as not events and as events, `[events / n, (events + unknown) / n]` for
+    /// `n = trials + unknown` (the range the excluded samples could move the probability
+    /// over); absent when every indicator is known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds_with_unknown: Option<[f64; 2]>,
 }
 
 /// An output's statistics conditional on the event.
@@ -228,6 +234,10 @@ pub fn summarize(p: &Partial, confidence: f64) -> Result<RunSummary, McError> {
             unknown: c.unknown,
             probability,
             se_probability: se,
+            bounds_with_unknown: (c.unknown > 0).then(|| {
+                let n = (c.trials + c.unknown) as f64;
+                [c.events as f64 / n, (c.events + c.unknown) as f64 / n]
+            }),
         }
     });
     Ok(RunSummary {

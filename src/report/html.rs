@@ -473,8 +473,13 @@ fn verdict(r: &StudyResult) -> Verdict {
             );
             if j.unknown > 0 {
                 counts.push_str(&format!(
-                    " ({} samples with no solution excluded)",
-                    fmt::count(j.unknown)
+                    " ({} samples with no force solution, e.g. a sampled stiffness scale at or \
+                     below zero, are left out of the probability; counted as not jamming and as \
+                     jamming they would give {})",
+                    fmt::count(j.unknown),
+                    j.bounds_with_unknown
+                        .map(|[a, b]| fmt::interval(a, b, fmt::probability))
+                        .unwrap_or_default()
                 ));
             }
             match &j.probability {
@@ -1097,8 +1102,16 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     )];
     for (i, o) in m.actuator_max.iter().enumerate() {
         let d = Disp::new("kN", 1e-3, o.capability.sigma_overall, o.capability.mean);
-        let dof = m.actuator_dofs.get(i).map(|n| format!(" ({n})")).unwrap_or_default();
-        outputs.push(output_row(&format!("actuator {}{dof} max force", i + 1), o, &d));
+        let dof = m
+            .actuator_dofs
+            .get(i)
+            .map(|n| format!(" ({n})"))
+            .unwrap_or_default();
+        outputs.push(output_row(
+            &format!("actuator {}{dof} max force", i + 1),
+            o,
+            &d,
+        ));
     }
     outputs.push(output_row(
         "stroke at the peak force",
@@ -1116,7 +1129,10 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
             &format!(
                 "roller {}{} max normal reaction",
                 i + 1,
-                m.roller_dofs.get(i).map(|n| format!(" ({n})")).unwrap_or_default()
+                m.roller_dofs
+                    .get(i)
+                    .map(|n| format!(" ({n})"))
+                    .unwrap_or_default()
             ),
             o,
             &d,

@@ -325,6 +325,7 @@ mod tests {
                             upper: hi,
                         }),
                         se_probability: None,
+                        bounds_with_unknown: None,
                     },
                     max_force: ForceStats {
                         mean_n: 4000.0,
