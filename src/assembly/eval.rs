@@ -24,7 +24,8 @@ use super::lanes::{
     so3_coefficients, splat3, sub3,
 };
 use super::model::{
-    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step, Variation,
+    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step,
+    TrackReference, Variation,
 };
 
 /// Working memory of the kernel for `N` lanes, allocated once per batch.
@@ -84,6 +85,16 @@ impl Assembly {
     pub(crate) fn work<const N: usize>(&self) -> Work<N> {
         let nf = self.features.len();
         let frames: Vec<PoseL<N>> = self.derived.frames.iter().map(PoseL::splat).collect();
+        // The largest best fit's pairs: the scratch it fills never grows.
+        let fit = self
+            .steps
+            .iter()
+            .map(|st| match st {
+                Step::BestFit { pairs, .. } => pairs.len(),
+                _ => 0,
+            })
+            .max()
+            .unwrap_or(0);
         Work {
             values: vec![L::splat(0.0); self.inputs.len()],
             out: vec![L::splat(0.0); self.measures.len()],
@@ -101,9 +112,9 @@ impl Assembly {
                 .collect(),
             float: vec![L::splat(0.5); self.float_slots],
             delta: vec![L::splat(0.0); self.derived.delta_slots],
-            pairs: Vec::with_capacity(8),
-            pts_a: Vec::with_capacity(8),
-            pts_b: Vec::with_capacity(8),
+            pairs: Vec::with_capacity(fit),
+            pts_a: Vec::with_capacity(fit),
+            pts_b: Vec::with_capacity(fit),
         }
     }
 
@@ -282,14 +293,14 @@ impl Assembly {
                     s.part[*part] = target.mul(&mine.inverse());
                     s.part_identity[*part] = false;
                 }
-                Step::BestFit { part, pairs } => {
+                Step::BestFit { part, pairs, line } => {
                     s.pairs.clear();
                     for &(pf, tf) in pairs {
                         let host = &s.part[self.features[tf].part];
                         let w = add3(&mat_vec(&host.r, &s.frame[tf].t), &host.t);
                         s.pairs.push((s.frame[pf].t, w));
                     }
-                    s.part[*part] = best_fit_l(&s.pairs, &mut s.pts_a, &mut s.pts_b)?;
+                    s.part[*part] = best_fit_l(&s.pairs, *line, &mut s.pts_a, &mut s.pts_b)?;
                     s.part_identity[*part] = false;
                 }
                 Step::Drill {
@@ -443,18 +454,19 @@ impl Assembly {
         &self,
         s: &mut Work<N>,
         k: usize,
-        tracks: &[usize; 4],
+        tracks: &[usize],
         which: usize,
+        reference: TrackReference,
         stroke: f64,
     ) -> Result<L<N>, EvalError> {
         match self.derived.delta_slot.get(k).copied().flatten() {
             Some((slot, false)) => Ok(s.delta[slot]),
             Some((slot, true)) => {
-                let d1 = track_delta_l(&s.world, tracks, which, stroke)?;
+                let d1 = track_delta_l(&s.world, tracks, which, reference, stroke)?;
                 s.delta[slot] = d1;
                 Ok(d1)
             }
-            None => track_delta_l(&s.world, tracks, which, stroke),
+            None => track_delta_l(&s.world, tracks, which, reference, stroke),
         }
     }
 
@@ -499,12 +511,14 @@ impl Assembly {
             MeasureKind::TrackMisalignment {
                 tracks,
                 which,
+                reference,
                 stroke,
                 angle,
             } => {
-                let d1 = self.delta_at_stroke(s, k, tracks, *which, *stroke)?;
+                let d1 = self.delta_at_stroke(s, k, tracks, *which, *reference, *stroke)?;
                 if *angle {
-                    ((d1 - track_delta_l(&s.world, tracks, *which, 0.0)?) / *stroke).map(f64::atan)
+                    ((d1 - track_delta_l(&s.world, tracks, *which, *reference, 0.0)?) / *stroke)
+                        .map(f64::atan)
                 } else {
                     d1
                 }
@@ -531,35 +545,124 @@ impl Assembly {
     }
 }
 
-/// Out-of-plane offset of track `which` from the plane of the other three, the tracks followed
-/// along their x axes (world column 0) to station `st`, m; the plane's normal is oriented with
-/// the first track's (world column 2). Inlined: a function of its own is compiled without the
-/// kernel's AVX2 (two lanes per instruction), which cost about 220 instructions per sample.
+/// Offset of track `which` from the reference of the others (`reference`, see
+/// `geometry/measure.rs`), the tracks followed along their x axes (world column 0) to station
+/// `st`, m; oriented with the first track's normal (world column 2). Inlined: a function of its
+/// own is compiled without the kernel's AVX2 (two lanes per instruction), which cost about 220
+/// instructions per sample.
 #[inline(always)]
 fn track_delta_l<const N: usize>(
     world: &[PoseL<N>],
-    tracks: &[usize; 4],
+    tracks: &[usize],
     which: usize,
+    reference: TrackReference,
     st: f64,
 ) -> Result<L<N>, EvalError> {
-    // Written out, not `tracks.map`: that was not inlined either.
     let at = |k: usize| {
         let w = &world[tracks[k]];
         add3(&w.t, &scale3c(&column(&w.r, 0), st))
     };
-    let pts: [V3<N>; 4] = [at(0), at(1), at(2), at(3)];
-    let others = match which {
-        0 => [1, 2, 3],
-        1 => [0, 2, 3],
-        2 => [0, 1, 3],
-        _ => [0, 1, 2],
-    };
-    let (point, normal) = plane_through_l(&pts[others[0]], &pts[others[1]], &pts[others[2]])?;
-    // Orient the plane normal with the first track's normal.
     let nz = column(&world[tracks[0]].r, 2);
-    let flip = dot3(&normal, &nz).0.map(|c| c < 0.0);
+    let p = at(which);
+    let others = (0..tracks.len()).filter(|&k| k != which);
+    let n_others = tracks.len() - 1;
+    if reference == TrackReference::Plane3 {
+        // Exactly three others, in track order.
+        let mut o = [0; 3];
+        for (slot, k) in o.iter_mut().zip(others) {
+            *slot = k;
+        }
+        let (point, normal) = plane_through_l(&at(o[0]), &at(o[1]), &at(o[2]))?;
+        // Orient the plane normal with the first track's normal.
+        let flip = dot3(&normal, &nz).0.map(|c| c < 0.0);
+        let sign = select(flip, L::splat(-1.0), L::splat(1.0));
+        return Ok(sign * dot3(&normal, &sub3(&p, &point)));
+    }
+    if reference == TrackReference::Line && n_others == 2 {
+        // The line through the two others.
+        let mut o = [0; 2];
+        for (slot, k) in o.iter_mut().zip(others) {
+            *slot = k;
+        }
+        let a = at(o[0]);
+        return offset_across_line_l(&p, &a, &sub3(&at(o[1]), &a), &nz);
+    }
+    // Four or more others: the centroid and scatter matrix in lanes (the sums of
+    // `geometry::centroid_scatter`, in track order), the fitted direction per lane.
+    let zero = L::splat(0.0);
+    let mut sum = [zero; 3];
+    for k in others.clone() {
+        sum = add3(&sum, &at(k));
+    }
+    let c = div3(&sum, L::splat(n_others as f64));
+    let mut sc = [[zero; 3]; 3];
+    for k in others {
+        let d = sub3(&at(k), &c);
+        for r in 0..3 {
+            for q in 0..3 {
+                sc[r][q] += d[r] * d[q];
+            }
+        }
+    }
+    let mut dir = [zero; 3];
+    for i in 0..N {
+        let m = Matrix3::from_fn(|r, q| sc[r][q].0[i]);
+        let v = if reference == TrackReference::Line {
+            crate::geometry::fitted_line_direction(&m)
+        } else {
+            crate::geometry::fitted_plane_normal(&m)
+        }
+        .map_err(|e| EvalError(e.to_string()))?;
+        for r in 0..3 {
+            dir[r].0[i] = v[r];
+        }
+    }
+    if reference == TrackReference::Line {
+        return offset_across_line_l(&p, &c, &dir, &nz);
+    }
+    let flip = dot3(&dir, &nz).0.map(|x| x < 0.0);
     let sign = select(flip, L::splat(-1.0), L::splat(1.0));
-    Ok(sign * dot3(&normal, &sub3(&pts[which], &point)))
+    Ok(sign * dot3(&dir, &sub3(&p, &c)))
+}
+
+/// Offset of `p` from the line through `a` along `dir`, along `up` made perpendicular to the line
+/// (normalised), per lane, m: [`crate::geometry::offset_across_line`] in lanes (which gives the
+/// error when a lane's direction is zero or `up` lies along the line).
+#[inline(always)]
+fn offset_across_line_l<const N: usize>(
+    p: &V3<N>,
+    a: &V3<N>,
+    dir: &V3<N>,
+    up: &V3<N>,
+) -> Result<L<N>, EvalError> {
+    let uu = norm_sq3(dir);
+    let ud = dot3(up, dir);
+    let m = sub3(up, &scale3(dir, ud / uu));
+    let mm = norm_sq3(&m);
+    let cos = ud.abs() / (uu.sqrt() * norm_sq3(up).sqrt());
+    let bad: [bool; N] = std::array::from_fn(|i| {
+        let (uu, mm, cos) = (uu.0[i], mm.0[i], cos.0[i]);
+        uu.is_nan()
+            || uu <= 0.0
+            || uu.is_infinite()
+            || mm.is_nan()
+            || mm <= 0.0
+            || cos >= 1.0 - 1e-12
+    });
+    if bad.iter().any(|&b| b) {
+        for i in 0..N {
+            if let Err(e) = crate::geometry::offset_across_line(
+                &lane3(p, i),
+                &lane3(a, i),
+                &lane3(dir, i),
+                &lane3(up, i),
+            ) {
+                return Err(EvalError(e.to_string()));
+            }
+        }
+        return Err(EvalError("reference line rejected".into()));
+    }
+    Ok(dot3(&m, &sub3(p, a)) / mm.sqrt())
 }
 
 /// The plane through three points per lane: (centroid, unit normal), exactly as

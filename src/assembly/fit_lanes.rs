@@ -12,15 +12,28 @@ use super::lanes::{L, M3, PoseL, V3, add3, dot3, mat_vec, norm_sq3, select, sub3
 use super::model::EvalError;
 use crate::geometry::{FAST_MAX_STEPS, FAST_MIN_GAP, FAST_RESIDUAL};
 
-/// The pose taking the `from` points onto the `to` points (unit weights), per lane.
-/// `pts_a`, `pts_b` are scratch for a lane's points when it needs the one-sample fit.
+/// The pose taking the `from` points onto the `to` points (unit weights), per lane; with `line`
+/// (the `from` points lie on one line) [`crate::geometry::best_fit_line`] lane by lane.
+/// `pts_a`, `pts_b` are scratch for a lane's points when it needs the one-sample fit (their
+/// capacity is reserved for the plan's largest fit, so filling them does not allocate).
 /// (Inlined so that it is compiled with the caller's vector instructions.)
 #[inline(always)]
 pub(crate) fn best_fit_l<const N: usize>(
     pairs: &[(V3<N>, V3<N>)],
+    line: bool,
     pts_a: &mut Vec<Vector3<f64>>,
     pts_b: &mut Vec<Vector3<f64>>,
 ) -> Result<PoseL<N>, EvalError> {
+    if line {
+        let mut pose = PoseL::identity();
+        for lane in 0..N {
+            lane_points(pairs, lane, pts_a, pts_b);
+            let fit = crate::geometry::best_fit_line(pts_a, pts_b, None)
+                .map_err(|e| EvalError(e.to_string()))?;
+            pose.set_lane(lane, &fit);
+        }
+        return Ok(pose);
+    }
     let zero = L::splat(0.0);
     let mut p0 = [zero; 3];
     let mut q0 = [zero; 3];
@@ -67,17 +80,28 @@ pub(crate) fn best_fit_l<const N: usize>(
         if done[lane] {
             continue;
         }
-        pts_a.clear();
-        pts_b.clear();
-        for (a, b) in pairs {
-            pts_a.push(Vector3::new(a[0].0[lane], a[1].0[lane], a[2].0[lane]));
-            pts_b.push(Vector3::new(b[0].0[lane], b[1].0[lane], b[2].0[lane]));
-        }
+        lane_points(pairs, lane, pts_a, pts_b);
         let fit =
             crate::geometry::best_fit(pts_a, pts_b, None).map_err(|e| EvalError(e.to_string()))?;
         pose.set_lane(lane, &fit);
     }
     Ok(pose)
+}
+
+/// Lane `lane` of the point pairs into `pts_a` (from) and `pts_b` (to).
+#[inline(always)]
+fn lane_points<const N: usize>(
+    pairs: &[(V3<N>, V3<N>)],
+    lane: usize,
+    pts_a: &mut Vec<Vector3<f64>>,
+    pts_b: &mut Vec<Vector3<f64>>,
+) {
+    pts_a.clear();
+    pts_b.clear();
+    for (a, b) in pairs {
+        pts_a.push(Vector3::new(a[0].0[lane], a[1].0[lane], a[2].0[lane]));
+        pts_b.push(Vector3::new(b[0].0[lane], b[1].0[lane], b[2].0[lane]));
+    }
 }
 
 /// Horn's rotation by Newton on the secular function, per lane (`geometry/fit.rs`,
@@ -217,7 +241,7 @@ mod tests {
                 }
                 sets.push((from, to));
             }
-            let got = best_fit_l(&pairs, &mut a, &mut b).unwrap();
+            let got = best_fit_l(&pairs, false, &mut a, &mut b).unwrap();
             for (lane, (from, to)) in sets.iter().enumerate() {
                 let want = crate::geometry::best_fit(from, to, None).unwrap();
                 assert_eq!(got.lane(lane), want, "pass {pass} lane {lane}");
@@ -235,7 +259,7 @@ mod tests {
         let p: V3<4> = [L::splat(0.0), L::splat(1.0), L::splat(0.0)];
         let pairs = vec![(p, p), (p, p)];
         let (mut a, mut b) = (Vec::new(), Vec::new());
-        let err = best_fit_l(&pairs, &mut a, &mut b).unwrap_err();
+        let err = best_fit_l(&pairs, false, &mut a, &mut b).unwrap_err();
         let one = crate::geometry::best_fit(
             &[Vector3::y(), Vector3::y()],
             &[Vector3::y(), Vector3::y()],
@@ -243,5 +267,39 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(err.0, one.to_string());
+    }
+
+    #[test]
+    fn line_lanes_equal_the_one_sample_line_fit() {
+        // Three rollers on a spanwise line with micrometre deviations, lanes with different
+        // targets: every lane is `best_fit_line` of its own points, bit for bit.
+        let mut rng = ChaCha8Rng::seed_from_u64(19);
+        let unit = Normal::new(0.0, 1.0).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for _ in 0..50 {
+            let mut pairs = vec![([L::splat(0.0); 3], [L::splat(0.0); 3]); 3];
+            let mut sets = vec![(Vec::new(), Vec::new()); 4];
+            for (lane, (from, to)) in sets.iter_mut().enumerate() {
+                for (k, pair) in pairs.iter_mut().enumerate() {
+                    let p = Vector3::new(0.45, 0.3 + 1.2 * k as f64, -0.12)
+                        + Vector3::new(unit.sample(&mut rng), 0.0, unit.sample(&mut rng)) * 1e-6;
+                    let q = p + Vector3::new(
+                        unit.sample(&mut rng),
+                        unit.sample(&mut rng),
+                        unit.sample(&mut rng),
+                    ) * 1e-4
+                        * (lane + 1) as f64;
+                    set(&mut pair.0, lane, &p);
+                    set(&mut pair.1, lane, &q);
+                    from.push(p);
+                    to.push(q);
+                }
+            }
+            let got = best_fit_l(&pairs, true, &mut a, &mut b).unwrap();
+            for (lane, (from, to)) in sets.iter().enumerate() {
+                let want = crate::geometry::best_fit_line(from, to, None).unwrap();
+                assert_eq!(got.lane(lane), want, "lane {lane}");
+            }
+        }
     }
 }

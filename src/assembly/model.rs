@@ -263,6 +263,9 @@ pub enum Step {
         part: usize,
         /// (part feature, target feature) pairs.
         pairs: Vec<(usize, usize)>,
+        /// The part features lie on one line (nominal geometry): the rotation about it is kept
+        /// at nominal ([`crate::geometry::best_fit_line`]).
+        line: bool,
     },
     /// A feature of a placed part drilled (located) through a tool feature.
     Drill {
@@ -273,6 +276,18 @@ pub enum Step {
         /// Inputs of the drilling process position tolerance (local x, y), if any.
         process: Option<[usize; 2]>,
     },
+}
+
+/// The reference a track misalignment measures against, fixed by the nominal geometry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum TrackReference {
+    /// The plane through exactly three other tracks' points.
+    Plane3,
+    /// The best-fit plane of four or more other tracks' points.
+    FittedPlane,
+    /// The line through two other tracks' points, or the best-fit line of more that lie on one
+    /// line; the offset is taken along the first track's normal made perpendicular to it.
+    Line,
 }
 
 /// What a measure computes.
@@ -315,13 +330,17 @@ pub enum MeasureKind {
         #[serde(skip)]
         direction: Vector3<f64>,
     },
-    /// Out-of-plane misalignment of track `which` relative to the plane of the other three,
-    /// tracks followed along their x axes over `stroke`.
+    /// Misalignment of track `which` relative to the reference of the others (the plane through
+    /// three, the best-fit plane of more, or the line of two or of collinear ones: see
+    /// `geometry/measure.rs`), tracks followed along their x axes over `stroke`; offsets are
+    /// oriented with the first track's normal.
     TrackMisalignment {
-        /// The four track features.
-        tracks: [usize; 4],
-        /// Index (0..3) of the track measured.
+        /// The track features (at least 3), in roller order.
+        tracks: Vec<usize>,
+        /// Index into `tracks` of the track measured.
         which: usize,
+        /// The reference the other tracks define (decided once, on the nominal geometry).
+        reference: TrackReference,
         /// Stroke, m.
         stroke: f64,
         /// True: angle (rad) = atan((delta(S) - delta(0)) / S); false: offset delta(S) (m).
@@ -745,13 +764,13 @@ impl Assembly {
     /// Per measure, its track misalignment offset slot (see [`Derived::delta_slot`]), and the
     /// number of slots.
     fn delta_slots(&self) -> (Vec<Option<(usize, bool)>>, usize) {
-        let mut keys: Vec<([usize; 4], usize, u64)> = Vec::new();
+        let mut keys: Vec<(&[usize], usize, u64)> = Vec::new();
         let slots = self
             .measures
             .iter()
             .map(|m| {
                 let MeasureKind::TrackMisalignment {
-                    tracks,
+                    ref tracks,
                     which,
                     stroke,
                     ..
@@ -759,7 +778,7 @@ impl Assembly {
                 else {
                     return None;
                 };
-                let key = (tracks, which, stroke.to_bits());
+                let key = (tracks.as_slice(), which, stroke.to_bits());
                 Some(match keys.iter().position(|k| *k == key) {
                     Some(slot) => (slot, false),
                     None => {

@@ -42,10 +42,15 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
                         .collect::<Vec<_>>()
                         .join(", ")
                 ),
-                Step::BestFit { part, pairs } => format!(
-                    "best-fit {} on {} point pairs",
+                Step::BestFit { part, pairs, line } => format!(
+                    "best-fit {} on {} point pairs{}",
                     asm.parts[*part].name,
-                    pairs.len()
+                    pairs.len(),
+                    if *line {
+                        " on one line (rotation about it at nominal)"
+                    } else {
+                        ""
+                    }
                 ),
                 Step::Drill {
                     feature, through, ..

@@ -176,6 +176,17 @@ pub enum GeometryError {
         /// The cosine that would be needed.
         ratio: f64,
     },
+    /// A direction that must cross a line lies along it.
+    #[error(
+        "{what} lies along the reference line (|cos| = {cos_angle:e}); the offset from a line is \
+         measured along the part of the normal across it, so the normal must not lie on the line"
+    )]
+    AlongLine {
+        /// Which direction.
+        what: &'static str,
+        /// |direction . line| of the unit vectors.
+        cos_angle: f64,
+    },
     /// A matrix decomposition failed to converge (only with non-finite or absurd input).
     #[error("singular value decomposition did not converge in {what}")]
     DecompositionFailed {

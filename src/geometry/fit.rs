@@ -66,6 +66,63 @@ pub fn best_fit(
     Ok(Pose::from_matrix_unchecked(r, q0 - r * p0))
 }
 
+/// The pose X minimising `sum w_i |X p_i - q_i|^2` when the `from` points lie on one line (m),
+/// with the rotation about that line, which the points cannot determine, fixed at zero.
+///
+/// With u the unit direction of the `from` points' best-fit line (the eigenvector of the
+/// largest eigenvalue of their weighted scatter matrix) and `H = sum w (p - p0)(q - q0)^T`, the
+/// best direction of the targets is `v = H^T u / |H^T u|` (it maximises
+/// `sum w (R (p - p0)) . (q - q0) = (R u) . H^T u` for points on the line). Of the rotations with
+/// `R u = v` (any of them followed by a turn about v), this is the smallest: about `u x v` by
+/// the angle between them, `R = I + [k]x + [k]x^2 / (1 + u . v)` with `k = u x v`; its rotation
+/// vector is perpendicular to u, so the turn about the line stays at the nominal (zero). Then
+/// `t = q0 - R p0`. The other five degrees of freedom are the least-squares ones: points on the
+/// line land on their targets exactly when the targets are a rigid image of them.
+///
+/// `weights` as for [`best_fit`], with at least 2 positive. `Err` on length mismatch, fewer than
+/// 2 weighted points, coincident points or targets, or targets that reverse the line's direction
+/// (`u . v` within 1e-12 of -1: no smallest rotation).
+pub fn best_fit_line(
+    from: &[Vector3<f64>],
+    to: &[Vector3<f64>],
+    weights: Option<&[f64]>,
+) -> Result<Pose, GeometryError> {
+    let Centred { h, p0, q0 } = centred_covariance_min(from, to, weights, 2)?;
+    let weight = |i: usize| weights.map_or(1.0, |w| w[i]);
+    let mut scatter = Matrix3::zeros();
+    for (i, p) in from.iter().enumerate() {
+        let d = p - p0;
+        scatter += d * (d * weight(i)).transpose();
+    }
+    let u = super::fitted_line_direction(&scatter).map_err(|_| GeometryError::Collinear {
+        what: "best-fit points (they coincide)",
+        ratio: 0.0,
+        limit: 0.0,
+    })?;
+    let hu = h.transpose() * u;
+    let len = hu.norm();
+    if !(len.is_finite() && len > 0.0) {
+        return Err(GeometryError::Collinear {
+            what: "best-fit targets (they coincide)",
+            ratio: 0.0,
+            limit: 0.0,
+        });
+    }
+    let v = hu / len;
+    let c = u.dot(&v);
+    if c <= -1.0 + 1e-12 {
+        return Err(GeometryError::Collinear {
+            what: "best-fit targets (they reverse the points' line)",
+            ratio: 0.0,
+            limit: 0.0,
+        });
+    }
+    let k = u.cross(&v);
+    let kx = k.cross_matrix();
+    let r = Matrix3::identity() + kx + kx * kx * (1.0 / (1.0 + c));
+    Ok(Pose::from_matrix_unchecked(r, q0 - r * p0))
+}
+
 /// Weighted centroids and covariance of two point sets.
 struct Centred {
     /// `H = sum w (p - p0)(q - q0)^T` (m^2).
@@ -82,6 +139,16 @@ fn centred_covariance(
     from: &[Vector3<f64>],
     to: &[Vector3<f64>],
     weights: Option<&[f64]>,
+) -> Result<Centred, GeometryError> {
+    centred_covariance_min(from, to, weights, 3)
+}
+
+/// [`centred_covariance`] with at least `min` positive weights.
+fn centred_covariance_min(
+    from: &[Vector3<f64>],
+    to: &[Vector3<f64>],
+    weights: Option<&[f64]>,
+    min: usize,
 ) -> Result<Centred, GeometryError> {
     if from.len() != to.len() {
         return Err(GeometryError::LengthMismatch {
@@ -114,11 +181,8 @@ fn centred_covariance(
         p0 += from[i] * w;
         q0 += to[i] * w;
     }
-    if positive < 3 {
-        return Err(GeometryError::TooFewPoints {
-            got: positive,
-            min: 3,
-        });
+    if positive < min {
+        return Err(GeometryError::TooFewPoints { got: positive, min });
     }
     p0 /= total;
     q0 /= total;
@@ -692,5 +756,107 @@ mod tests {
                 assert_pose_eq(&fast, &x, 1e-12);
             }
         }
+    }
+
+    // Points on a line along u moved by a known pose X whose rotation has a component about
+    // the line: the line fit is the smallest rotation taking u to X u (about u x Xu by their
+    // angle, so no turn about the line) and lands every point exactly on its target; with the
+    // rotation across the line only, it is X itself; about the line only, the identity.
+    #[test]
+    fn line_fit_keeps_the_rotation_about_the_line() {
+        let u = Vector3::new(0.0, 1.0, 0.0);
+        let p: Vec<_> = [0.3, 1.5, 2.7]
+            .iter()
+            .map(|&y| Vector3::new(0.45, y, -0.12))
+            .collect();
+        let t = Vector3::new(2e-4, -1e-4, 3e-4);
+        for w in [
+            Vector3::new(1e-3, 2e-3, -4e-3),
+            Vector3::new(0.3, 0.5, -0.2),
+            Vector3::new(2e-3, 0.0, -1e-3),
+            Vector3::new(0.0, 5e-3, 0.0),
+        ] {
+            let x = Pose::from_rotation_vector(&w, t);
+            let q: Vec<_> = p.iter().map(|v| x.transform_point(v)).collect();
+            let fit = best_fit_line(&p, &q, None).unwrap();
+            let xu = x.rot() * u;
+            let axis = u.cross(&xu);
+            let angle = axis.norm().atan2(u.dot(&xu));
+            let want_r = if axis.norm() > 0.0 {
+                crate::geometry::exp_so3(&(axis.normalize() * angle))
+            } else {
+                Matrix3::identity()
+            };
+            assert!((fit.rot() - want_r).amax() < 1e-15, "{w}");
+            for (a, b) in p.iter().zip(&q) {
+                assert!((fit.transform_point(a) - b).amax() < 1e-15, "{w}");
+            }
+            // The fitted rotation vector has no component along the line.
+            let rv = crate::geometry::log_so3(fit.rot());
+            assert!(rv.dot(&u).abs() < 1e-16, "{w}: {rv}");
+            if w.y == 0.0 {
+                assert!((fit.rot() - x.rot()).amax() < 1e-15);
+                assert!((fit.trans() - x.trans()).amax() < 1e-15);
+            }
+            if w.x == 0.0 && w.z == 0.0 {
+                assert!((fit.rot() - Matrix3::identity()).amax() < 1e-15);
+            }
+        }
+    }
+
+    // Noisy targets: the line fit's centroid and direction are the least-squares ones (the
+    // translation puts the centroid on the targets' centroid, the line direction along
+    // H^T u); two points and weights work; coincident or reversed targets are errors.
+    #[test]
+    fn line_fit_least_squares_and_errors() {
+        let p: Vec<_> = (0..4)
+            .map(|k| Vector3::new(1.0, 0.2, 0.0) + Vector3::new(1.0, 2.0, 0.5) * k as f64)
+            .collect();
+        let q: Vec<_> = p
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + Vector3::new(1e-4 * (k as f64).sin(), 2e-4, -1e-4 * k as f64))
+            .collect();
+        let fit = best_fit_line(&p, &q, None).unwrap();
+        let c = |v: &[Vector3<f64>]| v.iter().sum::<Vector3<f64>>() / v.len() as f64;
+        assert!((fit.transform_point(&c(&p)) - c(&q)).amax() < 1e-15);
+        // Over the directions R u, sum (R d) . e is largest at the fitted one: small tilts lower
+        // the residual never.
+        let base = weighted_sum_squares(&fit, &p, &q, None);
+        for k in 0..3 {
+            for sgn in [-1.0, 1.0] {
+                let d =
+                    Pose::from_rotation_vector(&(Vector3::ith(k, 1e-6) * sgn), Vector3::zeros());
+                let c0 = c(&q);
+                let moved = Pose::from_rotation_vector(&Vector3::zeros(), c0)
+                    * d
+                    * Pose::from_rotation_vector(&Vector3::zeros(), -c0)
+                    * fit;
+                assert!(weighted_sum_squares(&moved, &p, &q, None) >= base * (1.0 - 1e-12));
+            }
+        }
+        let two = best_fit_line(&p[..2], &q[..2], None).unwrap();
+        assert!((two.transform_point(&p[0]) - q[0]).amax() < 2e-4);
+        let w = best_fit_line(&p, &q, Some(&[1.0, 0.0, 0.0, 1.0])).unwrap();
+        let two_end = best_fit_line(&[p[0], p[3]], &[q[0], q[3]], None).unwrap();
+        assert!((w.rot() - two_end.rot()).amax() < 1e-15);
+        assert!(matches!(
+            best_fit_line(&p[..1], &q[..1], None),
+            Err(GeometryError::TooFewPoints { got: 1, min: 2 })
+        ));
+        let same = vec![p[0]; 3];
+        assert!(matches!(
+            best_fit_line(&same, &q[..3], None),
+            Err(GeometryError::Collinear { .. })
+        ));
+        assert!(matches!(
+            best_fit_line(&p[..3], &same, None),
+            Err(GeometryError::Collinear { .. })
+        ));
+        let reversed: Vec<_> = p.iter().rev().copied().collect();
+        assert!(matches!(
+            best_fit_line(&p, &reversed, None),
+            Err(GeometryError::Collinear { .. })
+        ));
     }
 }

@@ -1,14 +1,176 @@
-//! Geometric measures evaluated per sample: distances, angles, and the out-of-plane
-//! misalignment of the fourth track with respect to the plane of the other three.
+//! Geometric measures evaluated per sample: distances, angles, and the misalignment of one track
+//! with respect to the others.
 //!
-//! The panel's stiffness is only sensitive to the twist of its four supports (the misalignment of
-//! the fourth attachment relative to the plane through the other three), so that is the measure
-//! the jam analysis needs. Angles use `atan2(|a x b|, a . b)`, accurate at every angle, where
-//! `acos` of a dot product loses half the digits for the microradian angles of a tolerance study.
+//! The panel's stiffness is only sensitive to the twist of its supports (the misalignment of one
+//! attachment relative to the reference the others define), so that is the measure the jam
+//! analysis needs. The reference of a track misalignment ([`misalignment_offset`]):
+//!
+//! - three other tracks not on one line: the plane through their points;
+//! - four or more others not on one line: their best-fit plane (total least squares: through
+//!   the centroid, normal along the scatter matrix's eigenvector of the smallest eigenvalue);
+//! - two others, or others on one line (spread ratio at most [`LINE_SPREAD_LIMIT`]): the line
+//!   through them (the best-fit line for three or more: through the centroid along the
+//!   eigenvector of the largest eigenvalue). The offset from a line is measured along the part of
+//!   the track normal `n` across the line, `m = n - (n . u) u` for the unit line direction u,
+//!   normalised: the signed distance of the point from the plane that contains the line and is
+//!   perpendicular to `m` (for tracks along x on a spanwise line with normal z: the height of the
+//!   point above the line).
+//!
+//! Every offset is oriented with the given normal (positive on its side). Angles use
+//! `atan2(|a x b|, a . b)`, accurate at every angle, where `acos` of a dot product loses half the
+//! digits for the microradian angles of a tolerance study.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
-use super::{GeometryError, Plane};
+use super::{COLLINEAR_LIMIT, GeometryError, Plane};
+
+/// Largest spread ratio ([`spread_ratio`]) at which the points of a misalignment reference are
+/// taken as a line (about 1 mm off a line 1 km long, or 1 um over 1 m): below it a fitted plane's
+/// tilt about the line would come from rounding and micrometre deviations, not from geometry.
+pub const LINE_SPREAD_LIMIT: f64 = 1e-6;
+
+/// Centroid (m) and scatter matrix `sum (p - c)(p - c)^T` (m^2) of points, the centroid being
+/// their sum in order divided by their count; zeros for no points.
+pub fn centroid_scatter(points: &[Vector3<f64>]) -> (Vector3<f64>, Matrix3<f64>) {
+    if points.is_empty() {
+        return (Vector3::zeros(), Matrix3::zeros());
+    }
+    let mut sum = Vector3::zeros();
+    for p in points {
+        sum += p;
+    }
+    let c = sum / points.len() as f64;
+    let mut s = Matrix3::zeros();
+    for p in points {
+        let d = p - c;
+        s += d * d.transpose();
+    }
+    (c, s)
+}
+
+/// Eigenvalues (clamped at 0, ascending) and unit eigenvectors (columns in the same order) of a
+/// symmetric 3x3 matrix; `Err` if not finite.
+fn sorted_eigen(s: &Matrix3<f64>) -> Result<([f64; 3], Matrix3<f64>), GeometryError> {
+    if !s.iter().all(|x| x.is_finite()) {
+        return Err(GeometryError::NonFinite {
+            what: "reference points",
+        });
+    }
+    let e = s.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let values = order.map(|k| e.eigenvalues[k].max(0.0));
+    let vectors = Matrix3::from_columns(&order.map(|k| e.eigenvectors.column(k).into_owned()));
+    Ok((values, vectors))
+}
+
+/// Spread ratio of points from their scatter matrix: `sqrt(lambda_mid / lambda_max)`, about the
+/// width of the point cloud over its length; 0 for coincident or collinear points.
+pub fn spread_ratio(scatter: &Matrix3<f64>) -> Result<f64, GeometryError> {
+    let (l, _) = sorted_eigen(scatter)?;
+    Ok(if l[2] > 0.0 {
+        (l[1] / l[2]).sqrt()
+    } else {
+        0.0
+    })
+}
+
+/// Unit normal of the best-fit plane of points with this scatter matrix (the eigenvector of the
+/// smallest eigenvalue), sign as the eigen solver gives it. `Err` if the points are collinear
+/// (spread ratio at most [`COLLINEAR_LIMIT`]).
+pub fn fitted_plane_normal(scatter: &Matrix3<f64>) -> Result<Vector3<f64>, GeometryError> {
+    let (l, v) = sorted_eigen(scatter)?;
+    let ratio = if l[2] > 0.0 {
+        (l[1] / l[2]).sqrt()
+    } else {
+        0.0
+    };
+    if ratio <= COLLINEAR_LIMIT {
+        return Err(GeometryError::Collinear {
+            what: "reference plane points",
+            ratio,
+            limit: COLLINEAR_LIMIT,
+        });
+    }
+    Ok(v.column(0).into_owned())
+}
+
+/// Unit direction of the best-fit line of points with this scatter matrix (the eigenvector of
+/// the largest eigenvalue), sign as the eigen solver gives it. `Err` if the points coincide.
+pub fn fitted_line_direction(scatter: &Matrix3<f64>) -> Result<Vector3<f64>, GeometryError> {
+    let (l, v) = sorted_eigen(scatter)?;
+    if l[2] <= 0.0 {
+        return Err(GeometryError::Collinear {
+            what: "reference line points (they coincide)",
+            ratio: 0.0,
+            limit: 0.0,
+        });
+    }
+    Ok(v.column(2).into_owned())
+}
+
+/// Offset of `point` from the line through `on_line` along `dir` (any non-zero length), measured
+/// along `m = up - (up . u) u` normalised (u the unit line direction), so positive on the side of
+/// `up` (m). `Err` if `dir` is zero or `up` lies along the line.
+pub fn offset_across_line(
+    point: &Vector3<f64>,
+    on_line: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    up: &Vector3<f64>,
+) -> Result<f64, GeometryError> {
+    let uu = dir.norm_squared();
+    if uu.is_nan() || uu <= 0.0 || uu.is_infinite() {
+        return Err(GeometryError::ZeroDirection {
+            what: "reference line",
+        });
+    }
+    let m = up - dir * (up.dot(dir) / uu);
+    let mm = m.norm_squared();
+    let cos = up.dot(dir).abs() / (uu.sqrt() * up.norm());
+    if mm.is_nan() || mm <= 0.0 || cos >= 1.0 - 1e-12 {
+        return Err(GeometryError::AlongLine {
+            what: "track normal",
+            cos_angle: cos,
+        });
+    }
+    Ok(m.dot(&(point - on_line)) / mm.sqrt())
+}
+
+/// Misalignment offset of `point` from the reference of the `others` (see the module doc),
+/// oriented with `up` (m): `line` false for the plane through three others or the best-fit plane
+/// of more, true for the line through two others or the best-fit line of more.
+pub fn misalignment_offset(
+    others: &[Vector3<f64>],
+    point: &Vector3<f64>,
+    up: &Vector3<f64>,
+    line: bool,
+) -> Result<f64, GeometryError> {
+    let min = if line { 2 } else { 3 };
+    if others.len() < min {
+        return Err(GeometryError::TooFewPoints {
+            got: others.len(),
+            min,
+        });
+    }
+    if line {
+        let (c, dir) = if others.len() == 2 {
+            (others[0], others[1] - others[0])
+        } else {
+            let (c, s) = centroid_scatter(others);
+            (c, fitted_line_direction(&s)?)
+        };
+        return offset_across_line(point, &c, &dir, up);
+    }
+    let (c, n) = if others.len() == 3 {
+        let p = Plane::through_points(&others[0], &others[1], &others[2])?;
+        (*p.point(), p.normal().into_inner())
+    } else {
+        let (c, s) = centroid_scatter(others);
+        (c, fitted_plane_normal(&s)?)
+    };
+    let d = n.dot(&(point - c));
+    Ok(if n.dot(up) < 0.0 { -d } else { d })
+}
 
 /// Signed distance of `point` from `plane`, positive on the normal's side (m).
 pub fn signed_distance(point: &Vector3<f64>, plane: &Plane) -> f64 {
@@ -132,5 +294,92 @@ mod tests {
             out_of_plane_distance(&a, &b, &(b * 2.0), &d),
             Err(GeometryError::Collinear { .. })
         ));
+    }
+
+    // Five points on the plane z = c + a x + b y (spread over 3 m x 1 m) and a sixth h above it
+    // vertically: the best-fit plane is that plane, and the offset is the distance
+    // h / sqrt(1 + a^2 + b^2), positive on the side of the normal given (z up), negative with
+    // the normal reversed.
+    #[test]
+    fn fitted_plane_offset_is_the_distance_to_the_plane() {
+        let (a, b, c, h) = (0.01, -0.02, 0.3, 2e-4);
+        let z = |x: f64, y: f64| c + a * x + b * y;
+        let others: Vec<_> = [(0.0, 0.0), (3.0, 0.0), (3.0, 1.0), (0.0, 1.0), (1.5, 0.4)]
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, z(x, y)))
+            .collect();
+        let p = Vector3::new(1.0, 0.7, z(1.0, 0.7) + h);
+        let want = h / (1.0 + a * a + b * b).sqrt();
+        let got = misalignment_offset(&others, &p, &Vector3::z(), false).unwrap();
+        assert!((got - want).abs() < 1e-15, "{got:e} vs {want:e}");
+        let down = misalignment_offset(&others, &p, &-Vector3::z(), false).unwrap();
+        assert!((down + want).abs() < 1e-15);
+        // Three others: the plane through them, as `out_of_plane_distance` with the normal
+        // oriented up.
+        let three = misalignment_offset(&others[..3], &p, &Vector3::z(), false).unwrap();
+        let d = out_of_plane_distance(&others[0], &others[1], &others[2], &p).unwrap();
+        assert_eq!(three, d);
+        assert!((three - want).abs() < 1e-15);
+    }
+
+    // Two others at y = 0.3 and 2.7 m with heights h1, h3 (the three-track flap's outer tracks),
+    // the measured point at y = 1.5 m with height h2 and any chordwise shift: the offset is the
+    // distance from the line in the y-z plane, (2.4 (h2 - h1) - 1.2 (h3 - h1)) / sqrt(2.4^2 +
+    // (h3 - h1)^2); a chordwise (x) shift of the point does not count, the normal z made
+    // perpendicular to the line is the direction measured.
+    #[test]
+    fn offset_from_a_line_of_two_tracks() {
+        let (h1, h2, h3): (f64, f64, f64) = (1e-4, -3e-4, 5e-4);
+        let others = [
+            Vector3::new(0.45, 0.3, -0.12 + h1),
+            Vector3::new(0.45, 2.7, -0.12 + h3),
+        ];
+        let want =
+            (2.4 * (h2 - h1) - 1.2 * (h3 - h1)) / (2.4f64.powi(2) + (h3 - h1).powi(2)).sqrt();
+        for dx in [0.0, 2e-3, -0.05] {
+            let p = Vector3::new(0.45 + dx, 1.5, -0.12 + h2);
+            let got = misalignment_offset(&others, &p, &Vector3::z(), true).unwrap();
+            assert!((got - want).abs() < 1e-15, "{got:e} vs {want:e}");
+        }
+        // Three or more collinear others: the best-fit line, the same line.
+        let mut more = others.to_vec();
+        more.push(others[0] + (others[1] - others[0]) * 0.25);
+        let p = Vector3::new(0.45, 1.5, -0.12 + h2);
+        let got = misalignment_offset(&more, &p, &Vector3::z(), true).unwrap();
+        assert!((got - want).abs() < 1e-15, "{got:e} vs {want:e}");
+        // The normal along the line has nothing across it.
+        assert!(matches!(
+            misalignment_offset(&others, &p, &Vector3::new(0.0, 2.4, h3 - h1), true),
+            Err(GeometryError::AlongLine { .. })
+        ));
+        assert!(matches!(
+            misalignment_offset(&others[..1], &p, &Vector3::z(), true),
+            Err(GeometryError::TooFewPoints { got: 1, min: 2 })
+        ));
+        assert!(matches!(
+            misalignment_offset(&more, &p, &Vector3::z(), false),
+            Err(GeometryError::Collinear { .. })
+        ));
+    }
+
+    // Rectangle corners (+-L, +-W, 0): scatter diag(4 L^2, 4 W^2, 0), spread ratio W / L; points
+    // on a line have a ratio below the line limit.
+    #[test]
+    fn spread_ratio_of_a_rectangle_and_a_line() {
+        let (l, w) = (1.5, 0.3);
+        let pts: Vec<_> = [(-l, -w), (l, -w), (l, w), (-l, w)]
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, 0.0) + Vector3::new(0.2, 1.0, -0.1))
+            .collect();
+        let (c, s) = centroid_scatter(&pts);
+        assert!((c - Vector3::new(0.2, 1.0, -0.1)).amax() < 1e-15);
+        assert!((spread_ratio(&s).unwrap() - w / l).abs() < 1e-15);
+        let line: Vec<_> = (0..4)
+            .map(|k| Vector3::new(0.45, 0.3 + 0.8 * k as f64, -0.12))
+            .collect();
+        let (_, s) = centroid_scatter(&line);
+        assert!(spread_ratio(&s).unwrap() <= LINE_SPREAD_LIMIT);
+        let d = fitted_line_direction(&s).unwrap();
+        assert!((d.y.abs() - 1.0).abs() < 1e-15);
     }
 }

@@ -23,14 +23,15 @@ mod primitives;
 
 pub use error::GeometryError;
 pub(crate) use fit::{FAST_MAX_STEPS, FAST_MIN_GAP, FAST_RESIDUAL};
-pub use fit::{MIN_SPREAD_RATIO, best_fit, weighted_sum_squares};
+pub use fit::{MIN_SPREAD_RATIO, best_fit, best_fit_line, weighted_sum_squares};
 pub use locate321::{
     Datums321, MAX_CONDITION_321, MAX_ITERATIONS_321, MIN_DATUM_ANGLE, MIN_PIVOT_RATIO_321,
     TOLERANCE_321, condition_number_321, locate_321, residuals_321,
 };
 pub use measure::{
-    angle_between, distance_along, out_of_plane_angle, out_of_plane_distance, plane_through_points,
-    signed_distance,
+    LINE_SPREAD_LIMIT, angle_between, centroid_scatter, distance_along, fitted_line_direction,
+    fitted_plane_normal, misalignment_offset, offset_across_line, out_of_plane_angle,
+    out_of_plane_distance, plane_through_points, signed_distance, spread_ratio,
 };
 pub use pins::{
     Hole, MIN_SLOT_ALIGNMENT, Pin, PlaneBasis, Slot, TwoPinBase, TwoPinFloat, TwoPinPart,

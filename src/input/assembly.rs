@@ -24,7 +24,7 @@ use super::raw::{
 use crate::assembly::distribution::{Dist, Shape};
 use crate::assembly::model::{
     Assembly, Effect, Feature, FeatureKind, FloatKind, FloatSlot, Input, Measure, MeasureKind,
-    Part, Pretension, Step, Study, Variation,
+    Part, Pretension, Step, Study, TrackReference, Variation,
 };
 use crate::geometry::Pose;
 use crate::units::{Dim, parse_quantity};
@@ -1049,12 +1049,13 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                 }
                 pairs.push((mine, target));
             }
-            if pairs.len() < 3 {
+            if pairs.len() < 2 {
                 return Err(ctx.src.error(
                     &pairs_raw.span(),
                     &format!("{field}.pairs"),
                     format!(
-                        "under-constrained: a best fit needs at least 3 point pairs, found {}",
+                        "under-constrained: a best fit needs at least 2 point pairs (3 not \
+                         on one line fix all six degrees of freedom), found {}",
                         pairs.len()
                     ),
                 ));
@@ -1063,17 +1064,33 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                 .iter()
                 .map(|(a, _)| *ctx.features[*a].frame.trans())
                 .collect();
-            if crate::geometry::best_fit(&pts, &pts, None).is_err() {
-                return Err(ctx.src.error(
+            // Points on one line (or two): the rotation about the line is kept at nominal.
+            let line = pairs.len() < 3 || crate::geometry::best_fit(&pts, &pts, None).is_err();
+            if line {
+                if crate::geometry::best_fit_line(&pts, &pts, None).is_err() {
+                    return Err(ctx.src.error(
+                        &pairs_raw.span(),
+                        &format!("{field}.pairs"),
+                        "under-constrained: the best-fit points coincide",
+                    ));
+                }
+                let w = ctx.src.warning(
                     &pairs_raw.span(),
                     &format!("{field}.pairs"),
-                    "under-constrained: the best-fit points are collinear (or coincide)",
-                ));
+                    format!(
+                        "the {} best-fit points of `{pname}` lie on one line, so they do not fix \
+                         its rotation about that line: it is kept at nominal (the smallest \
+                         rotation that aligns the line with its targets), and the other five \
+                         degrees of freedom are fitted",
+                        pairs.len()
+                    ),
+                );
+                ctx.warnings.push(w);
             }
             let needs_parts = pairs.iter().map(|(_, t)| ctx.features[*t].part).collect();
             let needs_features = pairs.iter().flat_map(|(a, t)| [*a, *t]).collect();
             Ok(StepInfo {
-                step: Step::BestFit { part, pairs },
+                step: Step::BestFit { part, pairs, line },
                 span,
                 places: Some(part),
                 drills: None,
@@ -1271,6 +1288,48 @@ fn measure_dim(kind: &str, output: Option<&str>) -> Dim {
     }
 }
 
+/// The reference a track misalignment measures against, from the nominal track paths at
+/// stations 0 and `stroke` (see `geometry/measure.rs`): the line of the others when there are two
+/// or when they lie on one line at either station (spread ratio at most
+/// [`crate::geometry::LINE_SPREAD_LIMIT`]), else the plane through three or the best-fit plane of
+/// more. `Err` (the message) when the first track's normal lies along the reference line.
+fn misalignment_reference(
+    ctx: &Ctx,
+    tracks: &[usize],
+    which: usize,
+    stroke: f64,
+) -> Result<TrackReference, String> {
+    let at = |k: usize, st: f64| {
+        let f = &ctx.features[tracks[k]].frame;
+        f.trans() + f.rot().column(0) * st
+    };
+    let others: Vec<usize> = (0..tracks.len()).filter(|&k| k != which).collect();
+    let mut line = others.len() == 2;
+    for st in [0.0, stroke] {
+        let pts: Vec<Vector3<f64>> = others.iter().map(|&k| at(k, st)).collect();
+        let (_, scatter) = crate::geometry::centroid_scatter(&pts);
+        let ratio = crate::geometry::spread_ratio(&scatter).map_err(|e| e.to_string())?;
+        line |= ratio <= crate::geometry::LINE_SPREAD_LIMIT;
+    }
+    let up = ctx.features[tracks[0]].frame.rot().column(2).into_owned();
+    for st in [0.0, stroke] {
+        let pts: Vec<Vector3<f64>> = others.iter().map(|&k| at(k, st)).collect();
+        crate::geometry::misalignment_offset(&pts, &at(which, st), &up, line).map_err(|e| {
+            format!(
+                "the other tracks do not define a reference for track {} at station {st} m: {e}",
+                which + 1
+            )
+        })?;
+    }
+    Ok(if line {
+        TrackReference::Line
+    } else if others.len() == 3 {
+        TrackReference::Plane3
+    } else {
+        TrackReference::FittedPlane
+    })
+}
+
 fn build_measure(
     ctx: &Ctx,
     raw: &Spanned<RawMeasure>,
@@ -1356,36 +1415,67 @@ fn build_measure(
                 ctx.src.error(
                     &span,
                     &field,
-                    "track_misalignment needs `tracks = [4 track features]`",
+                    "track_misalignment needs `tracks = [3 or more track features]` in roller order",
                 )
             })?;
-            if tr.get_ref().len() != 4 {
+            let n = tr.get_ref().len();
+            if n < 3 {
                 return Err(ctx.src.error(
                     &tr.span(),
                     &format!("{field}.tracks"),
-                    "give the four tracks in roller order 1..4",
+                    format!(
+                        "a track misalignment needs at least 3 tracks (the one measured and 2 or \
+                         more that define its reference line or plane), found {n}"
+                    ),
                 ));
             }
-            let mut tracks = [0; 4];
-            for (k, t) in tr.get_ref().iter().enumerate() {
-                tracks[k] = ctx.feature_ref(t, &format!("{field}.tracks"))?;
-                if ctx.features[tracks[k]].kind != FeatureKind::Track {
+            let mut tracks = Vec::with_capacity(n);
+            for t in tr.get_ref() {
+                let f = ctx.feature_ref(t, &format!("{field}.tracks"))?;
+                if ctx.features[f].kind != FeatureKind::Track {
                     return Err(ctx.src.error(
                         &t.span(),
                         &format!("{field}.tracks"),
                         format!("`{}` is not a track", t.get_ref()),
                     ));
                 }
+                if tracks.contains(&f) {
+                    return Err(ctx.src.error(
+                        &t.span(),
+                        &format!("{field}.tracks"),
+                        format!("track `{}` is listed twice", t.get_ref()),
+                    ));
+                }
+                tracks.push(f);
             }
-            let which = m.which.as_ref().ok_or_else(|| ctx.src.error(&span, &field, "track_misalignment needs `which` (1..4), the track measured against the plane of the other three"))?;
+            let which = m.which.as_ref().ok_or_else(|| {
+                ctx.src.error(
+                    &span,
+                    &field,
+                    format!(
+                        "track_misalignment needs `which` (1..{n}), the position in `tracks` of \
+                         the track measured against the others"
+                    ),
+                )
+            })?;
             let w = *which.get_ref();
-            if !(1..=4).contains(&w) {
+            if !(1..=n as i64).contains(&w) {
                 return Err(ctx.src.error(
                     &which.span(),
                     &format!("{field}.which"),
-                    "which must be 1, 2, 3 or 4",
+                    format!(
+                        "unknown track {w}: which is the position in `tracks` of the track \
+                         measured, 1..{n} ({})",
+                        tr.get_ref()
+                            .iter()
+                            .enumerate()
+                            .map(|(k, t)| format!("{} = {}", k + 1, t.get_ref()))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
                 ));
             }
+            let which_ix = (w - 1) as usize;
             let stroke = quantity(
                 ctx.src,
                 m.stroke.as_ref().ok_or_else(|| {
@@ -1416,9 +1506,12 @@ fn build_measure(
                     ));
                 }
             };
+            let reference = misalignment_reference(ctx, &tracks, which_ix, stroke)
+                .map_err(|e| ctx.src.error(&tr.span(), &format!("{field}.tracks"), e))?;
             MeasureKind::TrackMisalignment {
                 tracks,
-                which: (w - 1) as usize,
+                which: which_ix,
+                reference,
                 stroke,
                 angle,
             }

@@ -335,11 +335,13 @@ pub(crate) struct RawMeasure {
     /// Clearance, gap: the inner feature, e.g. a pin or roller, `part.feature`.
     #[schemars(with = "Option<String>")]
     pub inner: Option<Spanned<String>>,
-    /// Track misalignment: the four track features in roller order 1..4.
-    #[schemars(with = "Option<Vec<String>>", length(min = 4, max = 4))]
+    /// Track misalignment: the track features (3 or more) in roller order.
+    #[schemars(with = "Option<Vec<String>>", length(min = 3))]
     pub tracks: Option<SNames>,
-    /// Track misalignment: the track (1..4) measured against the plane of the other three.
-    #[schemars(with = "Option<i64>", range(min = 1, max = 4))]
+    /// Track misalignment: the position in `tracks` (1..N) of the track measured against the
+    /// others (the plane through three others, the best-fit plane of more, or the line of two
+    /// others or of others on one line).
+    #[schemars(with = "Option<i64>", range(min = 1))]
     pub which: Option<Spanned<i64>>,
     /// Track misalignment: the stroke at which the offset is evaluated (length, positive).
     #[schemars(with = "Option<s::Length>")]
