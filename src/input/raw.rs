@@ -246,8 +246,9 @@ pub(crate) struct RawMove {
     /// Locate: the targets' part is still in its jig, so its drawn position is used
     /// (default false).
     pub jig: Option<bool>,
-    /// Best fit: at least 3 pairs [my feature, "part.feature"] of points to fit.
-    #[schemars(with = "Option<Vec<s::NamePair>>", length(min = 3))]
+    /// Best fit: at least 2 pairs [my feature, "part.feature"] of points to fit (points on one
+    /// line, or two, leave the rotation about their line at nominal).
+    #[schemars(with = "Option<Vec<s::NamePair>>", length(min = 2))]
     pub pairs: Option<Spanned<Vec<SNames>>>,
     /// Drill: the feature made through the tool, `part.feature`.
     #[schemars(with = "Option<String>")]

@@ -1,0 +1,185 @@
+//! The tolerance models of the three-track flap and the two-track slat examples, read without
+//! their `[mechanism]` section (everything from its header on): the features sit where the
+//! shared layout draws them, every measure's nominal is the drawn geometry's value (computed
+//! here from the layout), the kernel at nominal inputs reproduces it, the rollers-on-one-line
+//! note is given, and a small study varies every measure (sigma > 0), except the slat's roller
+//! misfits: a best fit on two points lands both rollers on the line of their tracks, so their
+//! misfit along the normal is second order (below 10 nm).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nalgebra::Vector3;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The file's text up to its `[mechanism]` header.
+fn without_mechanism(name: &str) -> String {
+    let text = std::fs::read_to_string(root().join("assemblies").join(name)).unwrap();
+    let cut = text
+        .find("\n[mechanism]")
+        .unwrap_or_else(|| panic!("{name} has a [mechanism] section"));
+    text[..cut + 1].to_string()
+}
+
+/// The layout shared with the FE models (m): roller centres, the slot width and the roller's
+/// nominal (mean) diameter, and the stroke of the misalignment measure.
+struct Layout {
+    file: &'static str,
+    rollers: Vec<Vector3<f64>>,
+    slot: f64,
+    roller_mean: f64,
+    flight_deg: f64,
+}
+
+fn layouts() -> Vec<Layout> {
+    vec![
+        Layout {
+            file: "three_track_flap.toml",
+            rollers: [0.3, 1.5, 2.7]
+                .iter()
+                .map(|&y| Vector3::new(0.45, y, -0.12))
+                .collect(),
+            slot: 40.20e-3,
+            roller_mean: 40e-3 - 0.01e-3,
+            flight_deg: 1.5,
+        },
+        Layout {
+            file: "slat_two_track.toml",
+            rollers: [0.4, 1.6]
+                .iter()
+                .map(|&y| Vector3::new(-0.10, y, -0.05))
+                .collect(),
+            slot: 25.15e-3,
+            roller_mean: 25e-3 - 0.01e-3,
+            flight_deg: 0.5,
+        },
+    ]
+}
+
+/// The nominal a measure must have in the drawn geometry: every track is aligned with the
+/// others and every roller sits on its track's centre line, so misalignments, track angles,
+/// misfits and the slat's pitch mismatch are zero; clearances are slot minus mean roller.
+fn drawn_nominal(l: &Layout, measure: &str) -> f64 {
+    if measure.ends_with("_clearance") {
+        l.slot - l.roller_mean
+    } else if measure.ends_with(".assembling_diameter") {
+        l.slot
+    } else if measure.ends_with(".interference") {
+        l.roller_mean - l.slot
+    } else if measure == "in_flight_misalignment" {
+        l.flight_deg.to_radians()
+    } else if measure == "panel_stiffness_scale" {
+        1.0
+    } else {
+        assert!(
+            measure.contains("misalignment")
+                || measure.contains("offset")
+                || measure.ends_with("_angle")
+                || measure.ends_with("_misfit")
+                || measure == "track_pitch_mismatch",
+            "unexpected measure {measure}"
+        );
+        0.0
+    }
+}
+
+#[test]
+fn tolerance_models_reproduce_the_drawn_layout() {
+    for l in layouts() {
+        let text = without_mechanism(l.file);
+        let f = flapstack::input::parse(&root().join("assemblies").join(l.file), text)
+            .unwrap_or_else(|e| panic!("{}: {e}", l.file));
+        assert!(
+            f.warnings
+                .iter()
+                .any(|w| w.message.contains("lie on one line")),
+            "{}: the best fit on one line is noted: {:?}",
+            l.file,
+            f.warnings
+        );
+        let asm = f.assembly.unwrap();
+        let feature = |name: &str| {
+            asm.features
+                .iter()
+                .find(|x| x.name == name)
+                .unwrap_or_else(|| panic!("{}: no feature {name}", l.file))
+        };
+        for (k, p) in l.rollers.iter().enumerate() {
+            for name in [
+                format!("panel.roller{}", k + 1),
+                format!("track{}.path", k + 1),
+            ] {
+                let at = feature(&name).frame.trans();
+                assert!((at - p).amax() < 1e-12, "{}: {name} at {at}", l.file);
+            }
+        }
+        let mut s = asm.scratch();
+        for (k, i) in asm.inputs.iter().enumerate() {
+            s.values[k] = i.nominal_value();
+        }
+        let mut out = vec![0.0; asm.measures.len()];
+        asm.evaluate(&mut s, &mut out).unwrap();
+        for (m, got) in asm.measures.iter().zip(&out) {
+            let want = drawn_nominal(&l, &m.name);
+            assert!(
+                (m.nominal - want).abs() < 1e-12,
+                "{}: {} nominal {:e}, drawn {want:e}",
+                l.file,
+                m.name,
+                m.nominal
+            );
+            assert!(
+                (got - want).abs() < 1e-12,
+                "{}: {} at nominal inputs {got:e}, drawn {want:e}",
+                l.file,
+                m.name
+            );
+        }
+    }
+}
+
+fn summary(dir: &Path, name: &str) -> serde_json::Value {
+    let p = dir.join(name).join("summary.json");
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn small_studies_vary_every_measure() {
+    let tmp = tempfile::tempdir().unwrap();
+    for l in layouts() {
+        let file = tmp.path().join(l.file);
+        std::fs::write(&file, without_mechanism(l.file)).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
+            .args(["run", file.to_str().unwrap(), "--samples", "8192", "--out"])
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            l.file,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let name = l.file.trim_end_matches(".toml");
+        let s = summary(tmp.path(), name);
+        let measures = s["measures"].as_array().unwrap();
+        assert!(measures.len() >= 3 * l.rollers.len());
+        for m in measures {
+            let mname = m["name"].as_str().unwrap();
+            let cap = &m["mc"]["capability"];
+            assert_eq!(cap["n"], 8192, "{name}: {mname}");
+            let sigma = cap["sigma_overall"].as_f64().unwrap();
+            if l.rollers.len() == 2 && mname.ends_with("_misfit") {
+                // Two points onto two targets: both rollers land on the line through the
+                // targets, each off its target only along that line (by half the difference
+                // of the two spacings, micrometres), whose z part is second order.
+                assert!(sigma < 1e-8, "{name}: {mname} sigma {sigma:e}");
+            } else {
+                assert!(sigma > 0.0, "{name}: {mname} sigma {sigma:e}");
+            }
+        }
+    }
+}
