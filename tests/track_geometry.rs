@@ -13,7 +13,52 @@ use flapstack::assembly::model::Effect;
 use nalgebra::{DMatrix, Vector3};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::path::Path;
+
+/// The system allocator, counting this thread's allocations (so the per-sample path can be shown
+/// to allocate nothing while other tests run on other threads).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the counter is a
+// thread-local Cell with a const initialiser, which itself never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: the caller's contract for `alloc` is passed on as is.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: as for `alloc`.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: `ptr` came from this allocator, i.e. from `System`, with `layout`.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System` with `layout`.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 /// An assembly file: tracks at `pts` (mm), track `which` (1-based) measured over 400 mm.
 fn file(pts: &[(f64, f64, f64)], which: usize) -> String {
@@ -140,6 +185,29 @@ fn evaluate(asm: &Assembly, inputs: &[usize], h: &[f64]) -> Vec<f64> {
     out
 }
 
+/// Evaluating samples (one at a time and four at once) allocates nothing once the scratch is
+/// made: the fitted plane and line take static-size eigen decompositions, the line fit reuses
+/// scratch sized for the plan's largest fit.
+fn evaluation_does_not_allocate(asm: &Assembly) {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut s = asm.scratch();
+    let mut one = vec![0.0; asm.measures.len()];
+    // The counter sees an allocation of this thread.
+    let probe = allocations();
+    std::hint::black_box(Vec::<u8>::with_capacity(16));
+    assert_eq!(allocations(), probe + 1);
+    let before = allocations();
+    for _ in 0..20 {
+        for lane in 0..4 {
+            asm.draw(&mut rng, &mut s);
+            asm.evaluate(&mut s, &mut one).unwrap();
+            s.stash_lane(lane);
+        }
+        asm.evaluate4(&mut s).unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "allocations while evaluating");
+}
+
 /// Lane i of four random samples equals the one-sample evaluation bit for bit.
 fn lanes_equal_one_sample(asm: &Assembly) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -219,6 +287,7 @@ fn check_layout(pts: &[(f64, f64, f64)], which: usize, line: bool, fit_line: boo
         }
     }
     lanes_equal_one_sample(&asm);
+    evaluation_does_not_allocate(&asm);
 }
 
 #[test]
@@ -345,4 +414,14 @@ fn best_fit_points_that_coincide_are_still_refused() {
     let text = file(&pts, 2);
     let e = parse(&text).unwrap_err();
     assert!(e.contains("best-fit points coincide"), "{e}");
+}
+
+#[test]
+fn the_shipped_flap_evaluation_does_not_allocate() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+    let asm = flapstack::input::load(&p)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .assembly
+        .unwrap();
+    evaluation_does_not_allocate(&asm);
 }

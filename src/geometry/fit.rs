@@ -26,6 +26,11 @@
 //!
 //! Then `t = q0 - R p0`. Everything is fixed-size: sums over the slices, 3x3 solves and the 3x3
 //! SVD on the stack, no allocation.
+//!
+//! Points on one line (a panel on rollers along one spanwise line, or on two rollers) leave the
+//! rotation about that line undetermined; [`best_fit_line`] fits the other five degrees of
+//! freedom and keeps that rotation at zero (the smallest rotation aligning the line). The
+//! assembly reader chooses it once, from the nominal points.
 
 use nalgebra::{Matrix3, Vector3};
 
