@@ -77,15 +77,73 @@ pub fn run() -> Result<ExitCode> {
     }
 }
 
+/// Worker threads allowed per core: more only add scheduling overhead.
+const THREADS_PER_CORE: usize = 8;
+
+fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// A whole number of `what`, with a message saying what is valid (clap's own would call a
+/// negative value an unexpected argument).
+fn whole(s: &str, what: &str, min: u64) -> Result<u64, String> {
+    let t = s.trim();
+    if t.starts_with('-') && t[1..].chars().all(|c| c.is_ascii_digit()) && t.len() > 1 {
+        return Err(format!("{what} must be positive, got {t}"));
+    }
+    let v: u64 = t
+        .parse()
+        .map_err(|_| format!("`{t}` is not a whole number; {what} is a whole number >= {min}"))?;
+    if v < min {
+        return Err(format!("{what} must be at least {min}, got {v}"));
+    }
+    Ok(v)
+}
+
+/// `--samples`: 1 to [`MAX_SAMPLES`](flapstack::montecarlo::MAX_SAMPLES).
+pub(crate) fn samples_arg(s: &str) -> Result<u64, String> {
+    let v = whole(s, "the sample count", 1)?;
+    let max = flapstack::montecarlo::MAX_SAMPLES;
+    if v > max {
+        return Err(format!(
+            "{v} samples: at most 10^12 = {max} in one run (about 12 days at 10^6 samples/s)"
+        ));
+    }
+    Ok(v)
+}
+
+/// `--seed`: any non-negative whole number below 2^64.
+pub(crate) fn seed_arg(s: &str) -> Result<u64, String> {
+    whole(s, "the seed", 0)
+}
+
+/// `--threads`: 1 to 8 per core.
+pub(crate) fn threads_arg(s: &str) -> Result<usize, String> {
+    let v = whole(s, "the thread count", 1)?;
+    let max = (THREADS_PER_CORE * cores()) as u64;
+    if v > max {
+        return Err(format!(
+            "{v} threads: at most {max} ({THREADS_PER_CORE} per core on this machine's {} \
+             cores); results do not depend on the thread count",
+            cores()
+        ));
+    }
+    Ok(v as usize)
+}
+
 /// The worker pool of `--threads` (default: every core), with its size.
 pub(crate) fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool)> {
-    let threads = threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
+    let threads = threads.unwrap_or_else(cores);
     if threads == 0 {
         return Err(anyhow::anyhow!("--threads must be at least 1"));
+    }
+    if threads > THREADS_PER_CORE * cores() {
+        return Err(anyhow::anyhow!(
+            "--threads {threads}: at most {} ({THREADS_PER_CORE} per core)",
+            THREADS_PER_CORE * cores()
+        ));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -110,9 +168,20 @@ pub(crate) fn report_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Write rendered files atomically, reporting the paths.
+/// Checks before the work that the report folder can be written (naming it when not).
+pub(crate) fn check_out(dir: &Path) -> Result<()> {
+    flapstack::report::fs::check_output_dir(dir).map_err(anyhow::Error::new)
+}
+
+/// Write rendered files, each folder's as one set, reporting the paths.
 pub(crate) fn write_files(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
-    flapstack::report::fs::write_all_atomic(files).context("writing the report")?;
+    flapstack::report::fs::write_sets(files, &|lock| {
+        eprintln!(
+            "another flapstack command is writing this report folder; waiting for its lock {}",
+            lock.display()
+        )
+    })
+    .context("writing the report")?;
     for (p, _) in files {
         eprintln!("wrote {}", p.display());
     }

@@ -19,19 +19,19 @@ use flapstack::study::run::{Provenance, Study, finish};
 pub(crate) struct RunArgs {
     /// Assembly file.
     file: PathBuf,
-    /// Monte Carlo samples (default: the file's [study] samples).
-    #[arg(long)]
+    /// Monte Carlo samples (default: the file's [study] samples; at most 10^12).
+    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
     samples: Option<u64>,
     /// Random seed (default: the file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
     seed: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
     threads: Option<usize>,
     /// Run only shard I of N (1-based, e.g. `2/3`) and write a partial result to merge later.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<Shard>,
-    /// Also write every sample's outputs to this CSV file (memory and disk grow with samples).
+    /// Also write every sample's outputs to this CSV file (streamed: disk grows with samples).
     #[arg(long)]
     samples_out: Option<PathBuf>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
@@ -164,29 +164,51 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     if samples == 0 {
         return Err(anyhow!("--samples must be at least 1"));
     }
+    if samples > flapstack::montecarlo::MAX_SAMPLES {
+        return Err(anyhow!(
+            "--samples {samples}: at most 10^12 = {} samples in one run",
+            flapstack::montecarlo::MAX_SAMPLES
+        ));
+    }
     let (threads, pool) = super::thread_pool(a.threads)?;
+    let dir = super::report_dir(&a.out, &file.name);
+    super::check_out(&dir)?;
     let obs = progress(samples);
-    let mut csv: Option<Vec<u8>> = a.samples_out.as_ref().map(|_| {
-        let mut head = String::from("sample");
-        for o in study.outputs() {
-            head.push(',');
-            head.push_str(&o.name);
-        }
-        head.push('\n');
-        head.into_bytes()
-    });
     let width = study.outputs().len();
+    let mut csv = match &a.samples_out {
+        Some(p) => {
+            let f = flapstack::report::fs::StreamFile::create(p)
+                .with_context(|| format!("--samples-out {}: cannot be written", p.display()))?;
+            let mut w = flapstack::report::csv::writer(f);
+            let mut head = vec!["sample".to_string()];
+            head.extend(
+                study
+                    .outputs()
+                    .iter()
+                    .map(|o| flapstack::report::csv::text(&o.name).into_owned()),
+            );
+            w.write_record(&head)
+                .with_context(|| format!("writing {}", p.display()))?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut csv_error: Option<csv::Error> = None;
     let t0 = Instant::now();
     let partial = pool.install(|| {
         let mut write_rows = |first: u64, rows: &[f64]| {
-            if let Some(buf) = csv.as_mut() {
-                use std::io::Write;
-                for (k, row) in rows.chunks(width).enumerate() {
-                    let _ = write!(buf, "{}", first + k as u64);
-                    for v in row {
-                        let _ = write!(buf, ",{v}");
-                    }
-                    buf.push(b'\n');
+            let Some(w) = csv.as_mut() else { return };
+            if csv_error.is_some() {
+                return;
+            }
+            let mut cells: Vec<String> = Vec::with_capacity(width + 1);
+            for (k, row) in rows.chunks(width).enumerate() {
+                cells.clear();
+                cells.push((first + k as u64).to_string());
+                cells.extend(row.iter().map(|v| v.to_string()));
+                if let Err(e) = w.write_record(&cells) {
+                    csv_error = Some(e);
+                    return;
                 }
             }
         };
@@ -201,13 +223,21 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     if let Some(pb) = &obs.0 {
         pb.finish_and_clear();
     }
-    let dir = super::report_dir(&a.out, &file.name);
-    let mut files = Vec::new();
-    if let (Some(p), Some(buf)) = (&a.samples_out, csv) {
-        files.push((p.clone(), buf));
+    if let (Some(p), Some(w)) = (&a.samples_out, csv) {
+        let written = || format!("writing {}", p.display());
+        if let Some(e) = csv_error {
+            return Err(anyhow::Error::new(e).context(written()));
+        }
+        w.into_inner()
+            .map_err(|e| anyhow!("{}", e.error()))
+            .and_then(|f| f.finish().map_err(anyhow::Error::new))
+            .with_context(written)?;
+        eprintln!("wrote {}", p.display());
     }
+    let mut files = Vec::new();
     if let Some(sh) = a.shard {
         let path = dir.join(format!("partial-{}-of-{}.json", sh.index + 1, sh.count));
+        let partial = partial.with_source(&file.fingerprint);
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));
@@ -292,29 +322,21 @@ fn rare_event_of(study: &Study, name: Option<&str>) -> Result<(usize, f64, bool)
 pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
     let file = super::load(&a.file)?;
     let study = study_of(&file)?;
+    let dir = super::report_dir(&a.out, &file.name);
+    super::check_out(&dir)?;
     let mut parts: Vec<Partial> = Vec::new();
+    let mut names = Vec::new();
     for p in &a.partials {
-        let text =
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-        parts.push(
-            serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a flapstack partial result", p.display()))?,
-        );
+        let name = p.display().to_string();
+        let text = std::fs::read_to_string(p).with_context(|| format!("reading {name}"))?;
+        let part: Partial = serde_json::from_str(&text)
+            .with_context(|| format!("{name}: not a flapstack partial result of this version"))?;
+        check_part_of(&part, &name, &file, &study, &a.file)?;
+        parts.push(part);
+        names.push(name);
     }
     let t0 = Instant::now();
-    let merged = flapstack::montecarlo::merge(&parts)?;
-    if merged.outputs().len() != study.outputs().len()
-        || merged
-            .outputs()
-            .iter()
-            .zip(study.outputs())
-            .any(|(a, b)| a.name != b.name)
-    {
-        return Err(anyhow!(
-            "the partials were not produced from {} (their outputs differ)",
-            a.file.display()
-        ));
-    }
+    let merged = flapstack::montecarlo::merge_named(&parts, &names)?;
     let timing = Timing {
         elapsed_s: t0.elapsed().as_secs_f64(),
         samples_per_s: 0.0,
@@ -330,8 +352,47 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
         timing,
     )?;
     result.timing.peak_rss_bytes = peak_rss_bytes();
-    let dir = super::report_dir(&a.out, &file.name);
     report(&file, &result, &dir, Vec::new())
+}
+
+/// Refuses a partial that was not computed from `file` by this version of the tool, naming it.
+fn check_part_of(
+    part: &Partial,
+    name: &str,
+    file: &AssemblyFile,
+    study: &Study,
+    path: &std::path::Path,
+) -> Result<()> {
+    let version = env!("CARGO_PKG_VERSION");
+    if part.version() != version {
+        return Err(anyhow!(
+            "{name} was written by flapstack {}, this is {version}; rerun that shard with this \
+             version",
+            part.version()
+        ));
+    }
+    if part.source() != file.fingerprint {
+        return Err(anyhow!(
+            "{name} was computed from another version of the input (file fingerprint {:?}, {} \
+             has {:?}); rerun that shard on this file",
+            part.source(),
+            path.display(),
+            file.fingerprint
+        ));
+    }
+    if part.outputs().len() != study.outputs().len()
+        || part
+            .outputs()
+            .iter()
+            .zip(study.outputs())
+            .any(|(a, b)| a.name != b.name)
+    {
+        return Err(anyhow!(
+            "{name} was not produced from {} (its outputs differ)",
+            path.display()
+        ));
+    }
+    Ok(())
 }
 
 fn report(

@@ -50,14 +50,14 @@ pub(crate) struct TradeArgs {
         verbatim_doc_comment
     )]
     vary: Vec<String>,
-    /// Monte Carlo samples per grid point (default: the file's [study] samples).
-    #[arg(long)]
+    /// Monte Carlo samples per grid point (default: the file's [study] samples; at most 10^12).
+    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
     samples: Option<u64>,
     /// Random seed of every grid point (default: the file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
     seed: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
     threads: Option<usize>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
@@ -144,6 +144,8 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
     };
     let trade = Trade::new(with, without, &specs)?;
     let (threads, pool) = super::thread_pool(a.threads)?;
+    let dir = super::report_dir(&a.out, &file.name);
+    super::check_out(&dir)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
@@ -158,7 +160,6 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
         peak_rss_bytes: super::run::peak_rss_bytes(),
     });
     super::emit(&terminal(&result))?;
-    let dir = super::report_dir(&a.out, &file.name);
     let files = vec![
         (
             dir.join("trade.csv"),

@@ -1613,6 +1613,16 @@ fn study(src: &Source, raw: Option<&Spanned<RawStudy>>) -> Result<Study, InputEr
                 format!("samples must be at least 1, got {v}"),
             ));
         }
+        if v as u64 > crate::montecarlo::MAX_SAMPLES {
+            return Err(src.error(
+                &n.span(),
+                "study.samples",
+                format!(
+                    "samples must be at most 10^12 = {} (about 12 days at 10^6 samples/s), got {v}",
+                    crate::montecarlo::MAX_SAMPLES
+                ),
+            ));
+        }
         s.samples = v as u64;
     }
     if let Some(n) = &r.seed {

@@ -11,6 +11,12 @@ pub enum McError {
     /// `samples` is zero.
     #[error("a Monte Carlo run needs at least 1 sample, got samples = 0")]
     NoSamples,
+    /// More samples than [`MAX_SAMPLES`](super::MAX_SAMPLES).
+    #[error(
+        "{0} samples is more than one run takes (at most 10^12 = 1000000000000, about 12 days at \
+         10^6 samples/s)"
+    )]
+    TooManySamples(u64),
     /// `batch_size` is zero.
     #[error("batch size must be at least 1 sample (default 4096), got 0")]
     BatchSize,
@@ -104,6 +110,37 @@ pub enum McError {
         a: String,
         /// Version of the other partial.
         b: String,
+    },
+    /// Partials computed from different inputs (file fingerprints).
+    #[error(
+        "partials come from different input files (fingerprints {a:?} and {b:?}); run every \
+         shard on the same file"
+    )]
+    SourceMismatch {
+        /// Fingerprint of the first partial.
+        a: String,
+        /// Fingerprint of the other partial.
+        b: String,
+    },
+    /// A named partial that does not belong to the run of the first one.
+    #[error("{part} does not belong to the run of {first}: {source}")]
+    Differs {
+        /// The partial that differs.
+        part: String,
+        /// The first partial, the one compared with.
+        first: String,
+        /// How it differs.
+        #[source]
+        source: Box<McError>,
+    },
+    /// An error about one named partial.
+    #[error("{part}: {source}")]
+    InPart {
+        /// The partial concerned.
+        part: String,
+        /// What is wrong with it.
+        #[source]
+        source: Box<McError>,
     },
     /// Partials from different seeds.
     #[error("partials come from different seeds {a} and {b}")]

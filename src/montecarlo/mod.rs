@@ -66,10 +66,11 @@ mod tests;
 
 pub use comoment::CoMoment;
 pub use error::McError;
-pub use partial::{Partial, merge};
+pub use partial::{Partial, merge, merge_named};
 pub use runner::{CHUNK, NoObserver, Observer, SampleModel, Sink, run};
 pub use settings::{
-    DEFAULT_BATCH_SIZE, DEFAULT_GROUP_BATCHES, OutputSpec, RunSettings, Shard, batch_rng,
+    DEFAULT_BATCH_SIZE, DEFAULT_GROUP_BATCHES, MAX_SAMPLES, OutputSpec, RunSettings, Shard,
+    batch_rng,
 };
 pub use summary::{EventRelation, EventSummary, OutputSummary, RunSummary, summarize};
 

@@ -77,12 +77,16 @@ pub(crate) struct EventCounts {
 pub struct Partial {
     /// `CARGO_PKG_VERSION` of the tool that wrote it.
     pub(crate) version: String,
+    /// Fingerprint of the input the samples were computed from (set by the caller with
+    /// [`Partial::with_source`]; empty when none was given). Partials of different sources are
+    /// not merged.
+    pub(crate) source: String,
     /// Settings of the whole run.
     pub(crate) settings: RunSettings,
     /// Output specifications, one per model output.
     pub(crate) outputs: Vec<OutputSpec>,
-    /// Number of shards of the split this partial belongs to (1 once complete, 0 when merged
-    /// from different splits); used only to name missing shards in messages.
+    /// Number of shards of the split this partial belongs to (1 once complete); its groups are
+    /// whole shards of that split. Partials of different splits are not merged.
     pub(crate) shard_count: u32,
     /// First group covered.
     pub(crate) first_group: u64,
@@ -98,6 +102,25 @@ impl Partial {
     /// Version of flapstack that produced this partial.
     pub fn version(&self) -> &str {
         &self.version
+    }
+
+    /// The same partial, labelled with the fingerprint of the input it was computed from.
+    pub fn with_source(mut self, fingerprint: &str) -> Self {
+        self.source = fingerprint.to_string();
+        self
+    }
+
+    /// Fingerprint of the input the partial was computed from (empty when unlabelled).
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The split this partial belongs to: (first shard, end shard exclusive, shard count),
+    /// shards 0-based; `None` for an inconsistent partial.
+    pub fn shards(&self) -> Option<(u32, u32, u32)> {
+        let layout = Layout::new(&self.settings).ok()?;
+        let s = layout.shards_covering(&self.groups(), self.shard_count)?;
+        Some((s.start, s.end, self.shard_count))
     }
 
     /// Settings of the whole run.
@@ -168,6 +191,15 @@ impl Partial {
             return bad(format!(
                 "group range {}..{} is empty or leaves the run's {} groups",
                 self.first_group, self.end_group, layout.groups
+            ));
+        }
+        if layout
+            .shards_covering(&self.groups(), self.shard_count)
+            .is_none()
+        {
+            return bad(format!(
+                "group range {}..{} is not made of whole shards of a split into {} shards",
+                self.first_group, self.end_group, self.shard_count
             ));
         }
         let groups = self.end_group - self.first_group;
@@ -274,6 +306,12 @@ fn same_run(a: &Partial, b: &Partial) -> Result<(), McError> {
             b: b.version.clone(),
         });
     }
+    if a.source != b.source {
+        return Err(McError::SourceMismatch {
+            a: a.source.clone(),
+            b: b.source.clone(),
+        });
+    }
     let (sa, sb) = (&a.settings, &b.settings);
     if sa.seed != sb.seed {
         return Err(McError::SeedMismatch {
@@ -299,6 +337,13 @@ fn same_run(a: &Partial, b: &Partial) -> Result<(), McError> {
             "group_batches",
             sa.group_batches.to_string(),
             sb.group_batches.to_string(),
+        );
+    }
+    if a.shard_count != b.shard_count {
+        return differ(
+            "shard count",
+            a.shard_count.to_string(),
+            b.shard_count.to_string(),
         );
     }
     if sa.event_output != sb.event_output {
@@ -327,26 +372,51 @@ fn same_run(a: &Partial, b: &Partial) -> Result<(), McError> {
 
 /// Merges partials of one run, given in any order, into one partial covering their union.
 ///
-/// Refuses partials of different versions, seeds, settings or output specifications, partials
-/// that overlap and partials that leave a gap between them (naming the samples and, when known,
-/// the shards). The parts need not cover the whole run; [`summarize`](super::summarize) requires
-/// that.
+/// Refuses partials of different versions, sources, seeds, settings, shard splits or output
+/// specifications, partials that overlap and partials that leave a gap between them (naming the
+/// samples and the shards). The parts need not cover the whole run;
+/// [`summarize`](super::summarize) requires that.
 pub fn merge(parts: &[Partial]) -> Result<Partial, McError> {
+    merge_parts(parts, None)
+}
+
+/// [`merge`], with a name for each part (e.g. its file path): an error about one part names
+/// it, and a part that does not belong to the run of the first is named with the first.
+pub fn merge_named(parts: &[Partial], names: &[String]) -> Result<Partial, McError> {
+    merge_parts(parts, Some(names))
+}
+
+fn merge_parts(parts: &[Partial], names: Option<&[String]>) -> Result<Partial, McError> {
     let Some(first) = parts.first() else {
         return Err(McError::NoParts);
     };
-    let layout = first.check()?;
-    for p in &parts[1..] {
-        same_run(first, p)?;
-        p.check()?;
+    let name = |i: usize| {
+        names
+            .and_then(|n| n.get(i).cloned())
+            .unwrap_or_else(|| format!("partial {}", i + 1))
+    };
+    let in_part = |i: usize, e: McError| match names {
+        Some(_) => McError::InPart {
+            part: name(i),
+            source: Box::new(e),
+        },
+        None => e,
+    };
+    let layout = first.check().map_err(|e| in_part(0, e))?;
+    for (i, p) in parts.iter().enumerate().skip(1) {
+        same_run(first, p).map_err(|e| match names {
+            Some(_) => McError::Differs {
+                part: name(i),
+                first: name(0),
+                source: Box::new(e),
+            },
+            None => e,
+        })?;
+        p.check().map_err(|e| in_part(i, e))?;
     }
     let mut order: Vec<&Partial> = parts.iter().collect();
     order.sort_by_key(|p| p.first_group);
-    let split = if parts.iter().all(|p| p.shard_count == first.shard_count) {
-        first.shard_count
-    } else {
-        0
-    };
+    let split = first.shard_count;
     for w in order.windows(2) {
         let (a, b) = (w[0], w[1]);
         if b.first_group < a.end_group {
@@ -386,6 +456,8 @@ pub fn merge(parts: &[Partial]) -> Result<Partial, McError> {
                 .map_err(|e| McError::InvalidPartial(e.to_string()))?;
         }
     }
-    merged.shard_count = if merged.is_complete() { 1 } else { split };
+    if merged.is_complete() {
+        merged.shard_count = 1;
+    }
     Ok(merged)
 }

@@ -445,6 +445,7 @@ pub fn run<M: SampleModel>(
     let event_name = settings.event_output.map(|e| outputs[e].name.clone());
     let mut partial = Partial {
         version: VERSION.to_string(),
+        source: String::new(),
         settings: *settings,
         outputs: outputs.to_vec(),
         shard_count: shard.count,

@@ -101,11 +101,18 @@ pub(crate) struct Layout {
     pub groups: u64,
 }
 
+/// The largest sample count of one run: 10^12 samples, about 12 days at 10^6 samples/s (split
+/// a larger study into independent runs of other seeds).
+pub const MAX_SAMPLES: u64 = 1_000_000_000_000;
+
 impl Layout {
     /// Validates the sample count and batch layout.
     pub fn new(s: &RunSettings) -> Result<Self, McError> {
         if s.samples == 0 {
             return Err(McError::NoSamples);
+        }
+        if s.samples > MAX_SAMPLES {
+            return Err(McError::TooManySamples(s.samples));
         }
         if s.batch_size == 0 {
             return Err(McError::BatchSize);
@@ -189,8 +196,16 @@ impl Layout {
     /// not covered.
     pub fn missing(&self, groups: Range<u64>, count: u32) -> McError {
         let what = match self.shards_covering(&groups, count) {
-            Some(s) if s.len() == 1 => format!("shard {} of {count} is missing", s.start),
-            Some(s) => format!("shards {}..{} of {count} are missing", s.start, s.end),
+            Some(s) if s.len() == 1 => format!(
+                "shard {}/{count} is missing (run it with --shard {}/{count})",
+                s.start + 1,
+                s.start + 1
+            ),
+            Some(s) => format!(
+                "shards {}/{count} to {}/{count} are missing",
+                s.start + 1,
+                s.end
+            ),
             None => "part of the run is missing".to_string(),
         };
         let samples = self.group_samples(groups.clone());
@@ -275,8 +290,16 @@ mod tests {
         let msg = l.missing(1..2, 3).to_string();
         assert_eq!(
             msg,
-            "shard 1 of 3 is missing: samples 4..8 (groups 1..2) not covered"
+            "shard 2/3 is missing (run it with --shard 2/3): samples 4..8 (groups 1..2) not \
+             covered"
         );
+        s.samples = MAX_SAMPLES + 1;
+        assert_eq!(
+            Layout::new(&s).unwrap_err(),
+            McError::TooManySamples(MAX_SAMPLES + 1)
+        );
+        s.samples = MAX_SAMPLES;
+        assert!(Layout::new(&s).is_ok());
     }
 
     #[test]

@@ -303,18 +303,16 @@ fn merge_errors_name_the_problem() {
     let err = merge(&[s2.clone(), s0.clone()]).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "shard 1 of 3 is missing: samples 35000..70000 (groups 5..10) not covered"
+        "shard 2/3 is missing (run it with --shard 2/3): samples 35000..70000 (groups 5..10) not \
+         covered"
     );
     let err = summarize(&s0, 0.95).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "shards 1..3 of 3 are missing: samples 35000..99877 (groups 5..15) not covered"
+        "shards 2/3 to 3/3 are missing: samples 35000..99877 (groups 5..15) not covered"
     );
     let err = summarize(&merge(&[s1.clone(), s2.clone()]).unwrap(), 0.95).unwrap_err();
-    assert!(
-        err.to_string().starts_with("shard 0 of 3 is missing"),
-        "{err}"
-    );
+    assert!(err.to_string().starts_with("shard 1/3 is missing"), "{err}");
 
     let err = merge(&[s1.clone(), s0.clone(), s1.clone()]).unwrap_err();
     assert_eq!(
@@ -326,16 +324,44 @@ fn merge_errors_name_the_problem() {
             end_group: 10
         }
     );
-    // Shard 0 of 2 (groups 0..7) overlaps shard 1 of 3 (groups 5..10).
+    // Shard 1/2 (groups 0..7) belongs to another split than shard 2/3 (groups 5..10).
     let half = run_toy(&settings, Some(Shard { index: 0, count: 2 })).unwrap();
-    assert!(matches!(
-        merge(&[s1.clone(), half]).unwrap_err(),
-        McError::Overlap {
-            first_group: 5,
-            end_group: 7,
-            ..
-        }
-    ));
+    assert_eq!(
+        merge(&[s1.clone(), half.clone()]).unwrap_err().to_string(),
+        "partials come from different settings: shard count is 3 in one and 2 in another"
+    );
+    // Named parts: the message names the part that differs and the first one.
+    let names = ["a.json".to_string(), "b.json".to_string()];
+    assert_eq!(
+        merge_named(&[s1.clone(), half], &names)
+            .unwrap_err()
+            .to_string(),
+        "b.json does not belong to the run of a.json: partials come from different settings: \
+         shard count is 3 in one and 2 in another"
+    );
+    // Partials of different input files (one tolerance changed) are refused even though their
+    // outputs have the same names and specifications.
+    let (a, b) = (
+        s0.clone().with_source("aaaa"),
+        s1.clone().with_source("bbbb"),
+    );
+    let c = s2.clone().with_source("aaaa");
+    let names = ["p1".to_string(), "p2".to_string(), "p3".to_string()];
+    let err = merge_named(&[a.clone(), b, c.clone()], &names).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "p2 does not belong to the run of p1: partials come from different input files \
+         (fingerprints \"aaaa\" and \"bbbb\"); run every shard on the same file"
+    );
+    let whole = merge(&[a, s1.clone().with_source("aaaa"), c]).unwrap();
+    assert_eq!(whole.source(), "aaaa");
+    assert_eq!(whole.shards(), Some((0, 1, 1)));
+    // A partial whose groups are not whole shards of its split is refused.
+    let mut cut = s1.clone();
+    cut.end_group -= 1;
+    assert!(
+        matches!(cut.check().unwrap_err(), McError::InvalidPartial(m) if m.contains("whole shards"))
+    );
 
     let other_seed = run_toy(&layout_settings(2), Some(Shard { index: 1, count: 3 })).unwrap();
     let err = merge(&[s0.clone(), other_seed]).unwrap_err();
@@ -373,6 +399,7 @@ fn merge_errors_name_the_problem() {
         McError::VersionMismatch { .. }
     ));
     assert_eq!(merge(&[]).unwrap_err(), McError::NoParts);
+    assert_eq!(s1.shards(), Some((1, 2, 3)));
 
     // A tampered file: one count changed.
     let mut json: serde_json::Value = serde_json::to_value(&s1).unwrap();

@@ -1,7 +1,6 @@
 //! `summary.json` and `measures.csv` renderers.
 
 use crate::study::result::StudyResult;
-use std::fmt::Write;
 
 /// `summary.json`: every figure of the study.
 pub fn render_json(r: &StudyResult) -> Vec<u8> {
@@ -15,10 +14,13 @@ fn opt(v: Option<f64>, f: f64) -> String {
     v.map(|x| format!("{}", x * f)).unwrap_or_default()
 }
 
-/// `measures.csv`: one row per measure in its display unit.
+/// `measures.csv`: one row per measure in its display unit (a real CSV: names with commas,
+/// quotes or line breaks stay in their cell; a name that looks like a formula is neutralised).
 pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
-    let mut s = String::from(
-        "measure,unit,nominal,lsl,usl,mean,sigma,min,max,q00135,q50,q99865,cp,cpk,pp,ppk,cpk_q,ppm_observed,ppm_normal,worst_case_half,rss_sigma,top_contributor,top_share\n",
+    let mut w = super::csv::writer(Vec::new());
+    let _ = w.write_record(
+        "measure,unit,nominal,lsl,usl,mean,sigma,min,max,q00135,q50,q99865,cp,cpk,pp,ppk,cpk_q,ppm_observed,ppm_normal,worst_case_half,rss_sigma,top_contributor,top_share"
+            .split(','),
     );
     for m in &r.measures {
         let c = &m.mc.capability;
@@ -29,21 +31,19 @@ pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
                 .unwrap_or_default()
         };
         let top = m.contributors.first();
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\",{}",
-            m.name,
-            m.unit,
-            m.nominal * f,
+        let row: [String; 23] = [
+            super::csv::text(&m.name).into_owned(),
+            super::csv::text(&m.unit).into_owned(),
+            (m.nominal * f).to_string(),
             opt(m.lsl, f),
             opt(m.usl, f),
-            c.mean * f,
-            c.sigma_overall * f,
-            c.min * f,
-            c.max * f,
-            c.q00135 * f,
-            c.q50 * f,
-            c.q99865 * f,
+            (c.mean * f).to_string(),
+            (c.sigma_overall * f).to_string(),
+            (c.min * f).to_string(),
+            (c.max * f).to_string(),
+            (c.q00135 * f).to_string(),
+            (c.q50 * f).to_string(),
+            (c.q99865 * f).to_string(),
             est(&c.cp),
             est(&c.cpk),
             est(&c.pp),
@@ -56,12 +56,14 @@ pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
             c.ppm_total_normal
                 .map(|v| v.to_string())
                 .unwrap_or_default(),
-            m.worst_case_half * f,
-            m.rss_sigma * f,
-            top.map(|t| t.source.replace('"', "'")).unwrap_or_default(),
+            (m.worst_case_half * f).to_string(),
+            (m.rss_sigma * f).to_string(),
+            top.map(|t| super::csv::text(&t.source).into_owned())
+                .unwrap_or_default(),
             top.map(|t| t.variance_share.to_string())
                 .unwrap_or_default(),
-        );
+        ];
+        let _ = w.write_record(&row);
     }
-    s.into_bytes()
+    super::csv::into_bytes(w)
 }

@@ -5,7 +5,6 @@
 
 use crate::plot::{Axis, Chart, Colour, LegendPosition, LineStyle, Marker, PlotError, Series};
 use crate::study::trade::{Param, TradeResult};
-use std::fmt::Write;
 
 /// Chart width, px.
 const WIDTH_PX: f64 = 900.0;
@@ -58,22 +57,26 @@ fn column(name: &str, unit: &str) -> String {
 /// `trade.csv`: one row per grid point (first axis fastest); axis values in their display
 /// unit (tooling as `on`/`off`), forces in N, probabilities with their interval.
 pub fn render_csv(r: &TradeResult) -> Vec<u8> {
-    let mut s = String::new();
-    for a in &r.axes {
-        s.push_str(&column(&a.name, &a.unit));
-        s.push(',');
-    }
-    s.push_str(
-        "limit_N,trials,jammed,unknown,p_jam,p_jam_low,p_jam_high,max_force_mean_N,max_force_sigma_N,max_force_q99865_N,max_force_max_N\n",
+    let mut w = super::csv::writer(Vec::new());
+    let mut head: Vec<String> = r
+        .axes
+        .iter()
+        .map(|a| super::csv::text(&column(&a.name, &a.unit)).into_owned())
+        .collect();
+    head.extend(
+        "limit_N,trials,jammed,unknown,p_jam,p_jam_low,p_jam_high,max_force_mean_N,max_force_sigma_N,max_force_q99865_N,max_force_max_N"
+            .split(',')
+            .map(String::from),
     );
+    let _ = w.write_record(&head);
     for p in &r.points {
+        let mut row: Vec<String> = Vec::with_capacity(head.len());
         for (k, a) in r.axes.iter().enumerate() {
             if a.param == Param::Tooling {
-                s.push_str(&p.labels[k]);
+                row.push(super::csv::text(&p.labels[k]).into_owned());
             } else {
-                let _ = write!(s, "{}", p.values[k] * a.unit_factor);
+                row.push((p.values[k] * a.unit_factor).to_string());
             }
-            s.push(',');
         }
         let (pv, lo, hi) = match &p.jam.probability {
             Some(e) => (
@@ -84,20 +87,22 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             None => Default::default(),
         };
         let f = &p.max_force;
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{pv},{lo},{hi},{},{},{},{}",
-            p.limit_n,
-            p.jam.trials,
-            p.jam.events,
-            p.jam.unknown,
-            f.mean_n,
-            f.sigma_n,
-            f.q99865_n,
-            f.max_n
-        );
+        row.extend([
+            p.limit_n.to_string(),
+            p.jam.trials.to_string(),
+            p.jam.events.to_string(),
+            p.jam.unknown.to_string(),
+            pv,
+            lo,
+            hi,
+            f.mean_n.to_string(),
+            f.sigma_n.to_string(),
+            f.q99865_n.to_string(),
+            f.max_n.to_string(),
+        ]);
+        let _ = w.write_record(&row);
     }
-    s.into_bytes()
+    super::csv::into_bytes(w)
 }
 
 /// `trade.svg`: P(jam) against the first axis (its display unit; tooling as positions 0, 1),
