@@ -120,6 +120,14 @@ pub enum UnitError {
         /// The text as written.
         text: String,
     },
+    /// A finite value too large for any mechanism.
+    #[error("`{text}` is too large: at most {max}")]
+    TooLarge {
+        /// The text as written.
+        text: String,
+        /// The bound, in words.
+        max: &'static str,
+    },
     /// An unknown unit symbol.
     #[error("unknown unit `{symbol}` in `{text}`; expected {expected}")]
     UnknownUnit {
@@ -169,8 +177,15 @@ fn symbol(sym: &str) -> Option<(f64, Dim)> {
     })
 }
 
-/// Split `text` into its leading number and the rest.
-fn split_number(text: &str) -> Option<(f64, &str)> {
+/// The largest length a quantity may have, m: no mechanism is larger, and a larger value would
+/// overflow the squared sums of the statistics long before it made sense.
+pub const MAX_LENGTH_M: f64 = 1e4;
+
+/// The largest magnitude of any other quantity in SI units.
+pub const MAX_SI: f64 = 1e15;
+
+/// Split `text` into its leading number and the rest (trimmed; a suffix of `text`).
+pub(crate) fn split_number(text: &str) -> Option<(f64, &str)> {
     let t = text.trim();
     let bytes = t.as_bytes();
     let mut end = 0;
@@ -287,6 +302,17 @@ pub fn parse_quantity(text: &str, expected: Dim) -> Result<f64, UnitError> {
     if !si.is_finite() {
         return Err(UnitError::NotFinite {
             text: text.to_string(),
+        });
+    }
+    let (max, what) = if expected == Dim::LENGTH {
+        (MAX_LENGTH_M, "10 km")
+    } else {
+        (MAX_SI, "1e15 in SI units")
+    };
+    if si.abs() > max {
+        return Err(UnitError::TooLarge {
+            text: text.to_string(),
+            max: what,
         });
     }
     Ok(si)

@@ -440,3 +440,45 @@ fn samples_out_is_streamed_not_kept_in_memory() {
         "peak RSS {small} B at 2e4 samples, {large} B at 2e6"
     );
 }
+
+#[test]
+fn a_measure_out_of_spec_in_every_sample_with_zero_sigma_is_reported_as_failing() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The tolerance is on a face the measure does not read: the height is exactly 20 mm in
+    // every sample, below its LSL of 25 mm.
+    let text = one_block("\"height\"")
+        .replace(
+            "tolerance = [{ feature = \"top\"",
+            "tolerance = [{ feature = \"left\"",
+        )
+        .replace("lsl = \"19.95 mm\"", "lsl = \"25 mm\"")
+        .replace("usl = \"20.05 mm\"", "usl = \"26 mm\"");
+    let f = tmp.path().join("one.toml");
+    std::fs::write(&f, text).unwrap();
+    let out = tmp.path().join("r");
+    ok(&["run", s(&f), "--samples", "1000", "--out", s(&out)]);
+    let html = std::fs::read_to_string(out.join("one_block/report.html")).unwrap();
+    assert!(html.contains("✗ out of limits, zero sigma"), "row verdict");
+    // "Characteristics below Cpk 1.33": this one, not "0 of 0".
+    assert!(
+        html.contains("<div class=\"big\">1 of 1</div>"),
+        "verdict count"
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("one_block/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["measures"][0]["mc"]["below_lsl"], 1000);
+}
+
+#[test]
+fn check_runs_what_run_would_and_names_the_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(STACK)).unwrap();
+    let f = tmp.path().join("linear_stack.toml");
+    std::fs::write(&f, text.replacen("\"0.06 mm\"", "\"1e308 mm\"", 1)).unwrap();
+    let err = fails(&["check", s(&f)]);
+    assert!(err.contains(&format!("{}:80:", s(&f))), "{err}");
+    let err = fails(&["run", s(&f), "--samples", "100"]);
+    assert!(err.contains(&format!("{}:80:", s(&f))), "{err}");
+    ok(&["check", STACK]);
+}

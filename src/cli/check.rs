@@ -13,8 +13,49 @@ pub(crate) struct CheckArgs {
     file: PathBuf,
 }
 
+/// Samples of the trial study `check` runs, so that it refuses whatever `run` would.
+const TRIAL_SAMPLES: u64 = 1024;
+
+/// Runs the study on a few samples, as `run` would: what `run` refuses while sampling or
+/// summarizing, `check` refuses too.
+fn trial(file: &flapstack::input::AssemblyFile) -> Result<()> {
+    let Some(asm) = &file.assembly else {
+        return Ok(());
+    };
+    let study = super::run::study_of(file)?;
+    let n = asm.study.samples.min(TRIAL_SAMPLES);
+    let partial = study.run(
+        n,
+        asm.study.seed,
+        None,
+        None,
+        &flapstack::montecarlo::NoObserver,
+    )?;
+    let timing = flapstack::study::result::Timing {
+        elapsed_s: 0.0,
+        samples_per_s: 0.0,
+        threads: 1,
+        date: String::new(),
+        peak_rss_bytes: None,
+    };
+    flapstack::study::run::finish(
+        &study,
+        &partial,
+        asm.study.confidence,
+        super::run::provenance(file),
+        timing,
+    )?;
+    Ok(())
+}
+
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
     let file = super::load(&a.file)?;
+    trial(&file).map_err(|e| {
+        e.context(format!(
+            "{}: the file reads, but its study fails on a trial of {TRIAL_SAMPLES} samples",
+            a.file.display()
+        ))
+    })?;
     let mut out = String::new();
     outln!(out, "{}: valid ({})", file.name, file.description);
     if let Some(asm) = &file.assembly {

@@ -105,12 +105,12 @@ fn progress(samples: u64) -> Progress {
     Progress(Some(pb))
 }
 
-fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
+pub(crate) fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
     let asm = file.assembly.as_ref().ok_or_else(|| anyhow!("{}: the file has no parts and measures to study; `flapstack sweep` or `solve` work on a mechanism alone", file.name))?;
     Ok(Study::new(asm, file.coupling.as_ref())?)
 }
 
-fn provenance(file: &AssemblyFile) -> Provenance<'_> {
+pub(crate) fn provenance(file: &AssemblyFile) -> Provenance<'_> {
     Provenance {
         name: &file.name,
         description: &file.description,

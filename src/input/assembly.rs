@@ -70,8 +70,9 @@ fn vector(src: &Source, v: &SValue, field: &str, dim: Dim) -> Result<Vector3<f64
     }
     // The unit follows the last number and applies to all three.
     let last = parts[2];
-    let split = last
-        .find(|c: char| c.is_ascii_alphabetic() || c == 'µ' || c == '°')
+    let split = crate::units::split_number(last)
+        .map(|(_, unit)| last.len() - unit.len())
+        .filter(|&at| at < last.len())
         .ok_or_else(|| {
             src.error(
                 &v.span(),
@@ -1878,8 +1879,48 @@ impl RawPartTolerances<'_> {
                 }
             }
             ctx.add_tolerance(fi, fk, tr, t.span(), &field)?;
+            tolerance_versus_part(ctx, self.pi, &pname, tr, &field);
         }
         Ok(())
+    }
+}
+
+/// Warns when a length tolerance is larger than its part (the largest distance between the
+/// part's feature origins, or its largest feature size): most often a wrong unit.
+fn tolerance_versus_part(ctx: &mut Ctx, pi: usize, pname: &str, tr: &RawTolerance, field: &str) {
+    let Some(v) = &tr.value else { return };
+    let Ok(value) = quantity(ctx.src, v, field, Dim::LENGTH) else {
+        return;
+    };
+    let origins: Vec<Vector3<f64>> = ctx
+        .features
+        .iter()
+        .filter(|f| f.part == pi)
+        .map(|f| *f.frame.trans())
+        .collect();
+    let mut extent = ctx
+        .features
+        .iter()
+        .filter(|f| f.part == pi && f.size.is_finite())
+        .map(|f| f.size)
+        .fold(0.0, f64::max);
+    for (i, a) in origins.iter().enumerate() {
+        for b in &origins[i + 1..] {
+            extent = extent.max((a - b).norm());
+        }
+    }
+    if extent > 0.0 && value.abs() > extent {
+        let w = ctx.src.warning(
+            &v.span(),
+            &format!("{field}.value"),
+            format!(
+                "the tolerance {:.6} mm is larger than part `{pname}` itself ({:.6} mm across \
+                 its features); check the value and its unit",
+                value * 1e3,
+                extent * 1e3
+            ),
+        );
+        ctx.warnings.push(w);
     }
 }
 

@@ -20,9 +20,11 @@ use super::error::{InputError, OffsetMap, Source};
 /// JSON text. Errors point into the JSON text.
 pub(crate) fn json_to_toml(src: &Source) -> Result<(String, OffsetMap), InputError> {
     let text = src.text.as_str();
-    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
+    // A byte order mark is accepted, as the TOML reader accepts it.
+    let bom = if text.starts_with('\u{feff}') { 3 } else { 0 };
+    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(&text[bom..]) {
         return Err(src.error(
-            &(syntax_offset(text, &e)..0),
+            &(bom + syntax_offset(&text[bom..], &e)..0),
             "(syntax)",
             syntax_message(&e),
         ));
@@ -113,6 +115,10 @@ impl Scanner<'_> {
     }
 
     fn document(&mut self) -> Result<(), InputError> {
+        // A byte order mark is accepted, as the TOML reader accepts it.
+        if self.pos == 0 && self.text.starts_with("\u{feff}".as_bytes()) {
+            self.pos = 3;
+        }
         self.ws();
         if self.peek() != Some(b'{') {
             return Err(self.err(
@@ -174,6 +180,15 @@ impl Scanner<'_> {
     fn value(&mut self) -> Result<(), InputError> {
         self.ws();
         let at = self.pos;
+        if self.path.len() > MAX_DEPTH {
+            return Err(self.err(
+                at,
+                format!(
+                    "nested deeper than {MAX_DEPTH} levels; an assembly file nests a few levels \
+                     (tables, arrays of tables, inline tables)"
+                ),
+            ));
+        }
         self.map.push(self.out.len(), at);
         match self.peek() {
             Some(b'{') => {
@@ -334,6 +349,10 @@ fn table(src: &Source, t: &toml::de::DeTable<'_>, path: &str) -> Result<Json, In
     }
     Ok(Json::Obj(out))
 }
+
+/// The deepest nesting of objects and arrays read (the recursion of the reader is bounded, so a
+/// hostile file gets a message, not a stack overflow).
+const MAX_DEPTH: usize = 64;
 
 fn value(
     src: &Source,

@@ -10,6 +10,7 @@ mod assembly;
 pub mod error;
 mod json;
 mod mechanism;
+mod plausible;
 mod quantity;
 mod raw;
 mod schema;
@@ -56,7 +57,7 @@ fn fnv1a(text: &str) -> String {
 }
 
 fn read(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError {
+    let bytes = std::fs::read(path).map_err(|e| InputError {
         location: Location {
             file: path.to_path_buf(),
             line: 0,
@@ -64,6 +65,25 @@ fn read(path: &Path) -> Result<String, InputError> {
         },
         field: "(file)".to_string(),
         message: format!("cannot read the assembly file: {e}"),
+    })?;
+    String::from_utf8(bytes).map_err(|e| {
+        // Line and column of the first byte that is not UTF-8 (the text before it is).
+        let at = e.utf8_error().valid_up_to();
+        let good = std::str::from_utf8(&e.as_bytes()[..at]).unwrap_or_default();
+        let line = good.matches('\n').count() + 1;
+        let column = good.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        InputError {
+            location: Location {
+                file: path.to_path_buf(),
+                line,
+                column,
+            },
+            field: "(file)".to_string(),
+            message: format!(
+                "byte 0x{:02x} is not UTF-8: an assembly file is UTF-8 text",
+                e.as_bytes()[at]
+            ),
+        }
     })
 }
 
@@ -102,7 +122,14 @@ pub fn parse(path: &Path, text: String) -> Result<AssemblyFile, InputError> {
 fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFile, InputError> {
     let raw: raw::RawFile = toml::from_str(toml_text).map_err(|e| {
         let span = e.span().unwrap_or(0..0);
-        src.error(&span, "(syntax)", e.message().trim().to_string())
+        let mut message = e.message().trim().to_string();
+        if message == "duplicate key"
+            && let Some(key) = toml_text.get(span.clone())
+        {
+            let key = key.trim().trim_matches(['"', '\'']);
+            message = format!("duplicate key `{key}`: give each key once");
+        }
+        src.error(&span, "(syntax)", message)
     })?;
     let base_dir = path.parent().unwrap_or(Path::new("."));
     let mut warnings = Vec::new();
@@ -163,6 +190,18 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
         Some(Some(p)) => Some(base_dir.join(p.get_ref())),
         _ => None,
     };
+    plausible::check(
+        path,
+        src,
+        &raw,
+        plausible::Built {
+            asm: asm.as_ref(),
+            mech: mech.as_ref(),
+            coupling: coupling.as_ref(),
+            without_tooling: without_tooling.as_deref(),
+        },
+        &mut warnings,
+    )?;
     Ok(AssemblyFile {
         coupling,
         without_tooling,

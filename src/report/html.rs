@@ -360,6 +360,20 @@ fn has_limits(m: &MeasureResult) -> bool {
     m.lsl.is_some() || m.usl.is_some()
 }
 
+/// Whether a measure with limits fails the capability target: its Cpk is below it or, where
+/// Cpk cannot be computed (zero sigma), any sample is outside the limits. `None` without limits
+/// or with neither a Cpk nor a sample to judge by.
+fn fails_target(m: &MeasureResult) -> Option<bool> {
+    if !has_limits(m) {
+        return None;
+    }
+    match m.mc.capability.cpk.as_ref().filter(|e| e.value.is_finite()) {
+        Some(e) => Some(e.value < CPK_TARGET),
+        None if m.mc.capability.n > 0 => Some(m.mc.below_lsl + m.mc.above_usl > 0),
+        None => None,
+    }
+}
+
 /// Value of an optional estimate (NaN when absent).
 fn est(e: &Option<Estimate>) -> f64 {
     e.as_ref().map_or(f64::NAN, |e| e.value)
@@ -520,13 +534,38 @@ fn verdict(r: &StudyResult) -> Verdict {
         })
         .collect();
     let worst = rated.iter().min_by(|a, b| a.1.value.total_cmp(&b.1.value));
-    let failing: Vec<&str> = rated
+    // Every measure judged: by its Cpk, or without one (zero sigma) by its samples.
+    let judged: Vec<(&MeasureResult, bool)> = r
+        .measures
         .iter()
-        .filter(|(_, e)| e.value < CPK_TARGET)
+        .filter_map(|m| fails_target(m).map(|f| (m, f)))
+        .collect();
+    let failing: Vec<&str> = judged
+        .iter()
+        .filter(|(_, f)| *f)
         .map(|(m, _)| m.name.as_str())
         .collect();
+    // A measure out of its limits in every sample without a Cpk (zero sigma) is the worst.
+    let out_without_cpk = judged
+        .iter()
+        .find(|(m, f)| *f && !rated.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
+        .map(|(m, _)| *m);
     let target = fmt::fixed(CPK_TARGET, 2);
     let (worst_cpk, worst_interval, worst_measure, worst_status, worst_fail) = match worst {
+        _ if out_without_cpk.is_some() => {
+            let m = out_without_cpk.unwrap_or(&r.measures[0]);
+            (
+                fmt::NA.to_string(),
+                format!(
+                    "zero sigma, {} of {} samples outside the limits",
+                    fmt::count(m.mc.below_lsl + m.mc.above_usl),
+                    fmt::count(m.mc.capability.n)
+                ),
+                m.name.clone(),
+                format!("✗ out of its limits (no Cpk: zero sigma), below {target}"),
+                true,
+            )
+        }
         Some((m, e)) => {
             let fail = e.value < CPK_TARGET;
             (
@@ -587,7 +626,7 @@ fn verdict(r: &StudyResult) -> Verdict {
         worst_status,
         worst_fail,
         cpk_target: target,
-        failing: format!("{} of {}", failing.len(), rated.len()),
+        failing: format!("{} of {}", failing.len(), judged.len()),
         failing_names: if failing.is_empty() {
             "none".to_string()
         } else {
@@ -635,7 +674,11 @@ fn cap_row(m: &MeasureResult) -> CapRow {
     let (status, class) = if !limits {
         ("no limits".to_string(), "")
     } else if !cpk.is_finite() {
-        (fmt::NA.to_string(), "")
+        match fails_target(m) {
+            Some(true) => ("✗ out of limits, zero sigma".to_string(), "fail"),
+            Some(false) => ("✓ zero sigma, within limits".to_string(), ""),
+            None => (fmt::NA.to_string(), ""),
+        }
     } else if cpk < CPK_TARGET {
         (format!("✗ Cpk < {}", fmt::fixed(CPK_TARGET, 2)), "fail")
     } else {

@@ -1,0 +1,352 @@
+//! Checks of a validated file that `run` would otherwise meet only while sampling (errors), and
+//! implausible values that are most often a slip (warnings); each names the line.
+
+use std::path::Path;
+
+use super::error::{InputError, InputWarning, Source};
+use super::raw::RawFile;
+use crate::assembly::Assembly;
+use crate::mechanism::Mechanism;
+use crate::study::Coupling;
+
+/// What the reader built from a file.
+pub(crate) struct Built<'a> {
+    pub asm: Option<&'a Assembly>,
+    pub mech: Option<&'a Mechanism>,
+    pub coupling: Option<&'a Coupling>,
+    pub without_tooling: Option<&'a Path>,
+}
+
+/// The file-level checks: a tolerance model with nothing to study is refused; a stiffness
+/// scale that can reach zero, a negative clearance and a `without_tooling` that names a
+/// missing file or this file are warned about.
+pub(crate) fn check(
+    path: &Path,
+    src: &Source,
+    raw: &RawFile,
+    built: Built,
+    warnings: &mut Vec<InputWarning>,
+) -> Result<(), InputError> {
+    let Built {
+        asm,
+        mech,
+        coupling,
+        without_tooling,
+    } = built;
+    if let Some(a) = asm
+        && a.measures.is_empty()
+        && coupling.is_none()
+    {
+        let span = raw
+            .part
+            .as_ref()
+            .and_then(|p| p.first())
+            .map(|p| p.span())
+            .unwrap_or(0..0);
+        return Err(src.error(
+            &span,
+            "measure",
+            "the file has parts but no [[measure]]: a study needs at least one measure (e.g. a \
+             distance between two features with lsl/usl)",
+        ));
+    }
+    let rm = raw.mechanism.as_ref().map(|m| m.get_ref());
+    if let (Some(m), Some(rm)) = (mech, rm) {
+        let c = m.spec().nominal.clearance_m;
+        if let Some(k) = (0..4).find(|&i| c[i] < 0.0) {
+            let span = rm.clearance.as_ref().map(|v| v.span()).unwrap_or(0..0);
+            warnings.push(src.warning(
+                &span,
+                "mechanism.clearance",
+                format!(
+                    "roller {} has a negative clearance ({:.4} mm): an interference, not a gap",
+                    k + 1,
+                    c[k] * 1e3
+                ),
+            ));
+        }
+    }
+    if let (Some(a), Some(cp), Some(ri)) = (
+        asm,
+        coupling,
+        rm.and_then(|m| m.inputs.as_ref()).map(|i| i.get_ref()),
+    ) {
+        if let Some((k, name)) = cp
+            .map
+            .clearance
+            .iter()
+            .zip(
+                ri.clearance
+                    .iter()
+                    .flat_map(|n| n.get_ref().iter().map(|s| s.get_ref().as_str())),
+            )
+            .find_map(|(k, name)| {
+                k.filter(|&k| a.measures[k].nominal < 0.0)
+                    .map(|k| (k, name))
+            })
+        {
+            let span = ri.clearance.as_ref().map(|v| v.span()).unwrap_or(0..0);
+            warnings.push(src.warning(
+                &span,
+                "mechanism.inputs.clearance",
+                format!(
+                    "clearance measure `{name}` is negative at nominal ({:.4} mm): the roller is \
+                     in interference in the nominal assembly",
+                    a.measures[k].nominal * 1e3
+                ),
+            ));
+        }
+        if let (Some(k), Some(n)) = (cp.map.stiffness_scale, &ri.stiffness_scale) {
+            let st = crate::study::contrib::stacks(a, a.measures.len(), |values, out| {
+                let mut s = a.scratch();
+                s.values.copy_from_slice(values);
+                if a.evaluate(&mut s, out).is_err() {
+                    out.iter_mut().for_each(|o| *o = f64::NAN);
+                }
+            });
+            let (nominal, half) = (a.measures[k].nominal, st.worst_case[k]);
+            if nominal - half <= 0.0 {
+                warnings.push(src.warning(
+                    &n.span(),
+                    "mechanism.inputs.stiffness_scale",
+                    format!(
+                        "stiffness scale measure `{}` reaches {:.4} at its worst case ({:.4} - \
+                         {:.4}): a scale <= 0 makes the panel stiffness indefinite, and those \
+                         samples' force solves have no solution",
+                        n.get_ref(),
+                        nominal - half,
+                        nominal,
+                        half
+                    ),
+                ));
+            }
+        }
+    }
+    if let (Some(target), Some(p)) = (
+        without_tooling,
+        raw.study
+            .as_ref()
+            .and_then(|s| s.get_ref().without_tooling.as_ref()),
+    ) {
+        let same = match (std::fs::canonicalize(path), std::fs::canonicalize(target)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        if !target.is_file() {
+            warnings.push(src.warning(
+                &p.span(),
+                "study.without_tooling",
+                format!(
+                    "`{}` is not a file (the path is relative to this file's folder): `trade \
+                     --vary tooling=on,off` will fail",
+                    target.display()
+                ),
+            ));
+        } else if same {
+            warnings.push(src.warning(
+                &p.span(),
+                "study.without_tooling",
+                "names this file itself: the no-tooling variant would be the same design",
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use crate::input::{AssemblyFile, InputError, parse};
+
+    fn shipped(name: &str) -> (std::path::PathBuf, String) {
+        let p = Path::new("assemblies").join(name);
+        let text = std::fs::read_to_string(&p).unwrap();
+        (p, text)
+    }
+
+    /// `name` with `from` replaced by `to` (which must occur), read as if it were the file.
+    fn edited(name: &str, from: &str, to: &str) -> Result<AssemblyFile, InputError> {
+        let (p, text) = shipped(name);
+        assert!(text.contains(from), "{from:?} not in {name}");
+        parse(&p, text.replacen(from, to, 1))
+    }
+
+    fn warnings(f: &AssemblyFile) -> Vec<String> {
+        f.warnings.iter().map(|w| w.to_string()).collect()
+    }
+
+    /// 1-based line of the first occurrence of `needle` in `name` after the edit.
+    fn line_of(text: &str, needle: &str) -> usize {
+        text[..text.find(needle).unwrap()].matches('\n').count() + 1
+    }
+
+    #[test]
+    fn huge_finite_values_are_refused_at_their_line() {
+        let e = edited(
+            "linear_stack.toml",
+            "value = \"0.06 mm\"",
+            "value = \"1e308 mm\"",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("too large: at most 10 km"), "{e}");
+        let (_, text) = shipped("linear_stack.toml");
+        assert_eq!(e.location.line, line_of(&text, "0.06 mm"));
+        let e = edited(
+            "linear_stack.toml",
+            "origin = \"10, 10, 100 mm\"",
+            "origin = \"10, 10, 1e24 mm\"",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("`1e24 mm` is too large"), "{e}");
+        assert!(e.field.ends_with("origin"), "{e}");
+        // An exponent in a point is a number, not the start of its unit.
+        let f = edited(
+            "linear_stack.toml",
+            "origin = \"10, 10, 100 mm\"",
+            "origin = \"10, 10, 1e2 mm\"",
+        )
+        .unwrap();
+        assert!((f.assembly.unwrap().measures[0].nominal - 0.5e-3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_file_with_parts_and_no_measure_is_refused() {
+        let (p, text) = shipped("linear_stack.toml");
+        let cut = &text[..text.find("[[measure]]").unwrap()];
+        let e = parse(&p, cut.to_string()).unwrap_err();
+        assert!(e.message.contains("no [[measure]]"), "{e}");
+        assert_eq!(e.location.line, line_of(&text, "[[part]]"));
+    }
+
+    #[test]
+    fn a_tolerance_larger_than_its_part_is_warned_about() {
+        // 60 mm of profile on a block 24.5 mm high: a unit slip (cm for mm).
+        let f = edited(
+            "linear_stack.toml",
+            "value = \"0.06 mm\"",
+            "value = \"6 cm\"",
+        )
+        .unwrap();
+        let w = warnings(&f);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("larger than part `block4`"), "{}", w[0]);
+        let (_, text) = shipped("linear_stack.toml");
+        assert!(
+            w[0].contains(&format!(":{}:", line_of(&text, "0.06 mm"))),
+            "{}",
+            w[0]
+        );
+        assert!(
+            warnings(&parse(Path::new("assemblies/linear_stack.toml"), text).unwrap()).is_empty()
+        );
+    }
+
+    #[test]
+    fn a_stiffness_scale_that_can_reach_zero_is_warned_about() {
+        let f = edited(
+            "fowler_flap.toml",
+            "nominal = 1.0\nvalue = 0.06",
+            "nominal = 1.0\nvalue = 1.5",
+        )
+        .unwrap();
+        let w = warnings(&f);
+        let hit: Vec<&String> = w.iter().filter(|w| w.contains("stiffness scale")).collect();
+        assert_eq!(hit.len(), 1, "{w:?}");
+        // 1.0 - 1.5 = -0.5 at the worst case.
+        assert!(hit[0].contains("reaches -0.5000"), "{}", hit[0]);
+        let (_, text) = shipped("fowler_flap.toml");
+        let line = line_of(&text, "stiffness_scale = \"panel_stiffness_scale\"");
+        assert!(hit[0].contains(&format!(":{line}:")), "{}", hit[0]);
+        // The shipped +/-6 % is not warned about.
+        let f = crate::input::load(Path::new("assemblies/fowler_flap.toml")).unwrap();
+        assert!(!warnings(&f).iter().any(|w| w.contains("stiffness scale")));
+    }
+
+    #[test]
+    fn a_negative_clearance_is_warned_about() {
+        let f = edited(
+            "fowler_flap.toml",
+            "clearance = \"0.27 mm\"",
+            "clearance = \"-0.05 mm\"",
+        )
+        .unwrap();
+        let w = warnings(&f);
+        assert!(
+            w.iter()
+                .any(|w| w.contains("roller 1 has a negative clearance (-0.0500 mm)")),
+            "{w:?}"
+        );
+    }
+
+    #[test]
+    fn without_tooling_naming_a_missing_file_or_the_file_itself_is_warned_about() {
+        let from = "without_tooling = \"fowler_flap_no_tooling.toml\"";
+        let f = edited("fowler_flap.toml", from, "without_tooling = \"nope.toml\"").unwrap();
+        assert!(
+            warnings(&f)
+                .iter()
+                .any(|w| w.contains("study.without_tooling") && w.contains("is not a file")),
+            "{:?}",
+            warnings(&f)
+        );
+        let f = edited(
+            "fowler_flap.toml",
+            from,
+            "without_tooling = \"fowler_flap.toml\"",
+        )
+        .unwrap();
+        assert!(
+            warnings(&f)
+                .iter()
+                .any(|w| w.contains("names this file itself")),
+            "{:?}",
+            warnings(&f)
+        );
+    }
+
+    #[test]
+    fn deep_json_bom_bad_utf8_and_duplicate_keys_get_located_messages() {
+        let p = Path::new("assemblies/deep.json");
+        let deep = format!(
+            "{{\"assembly\": {}1{}}}",
+            "{\"a\": ".repeat(30_000),
+            "}".repeat(30_000)
+        );
+        let e = parse(p, deep).unwrap_err();
+        assert!(
+            e.message.contains("nested deeper than 64 levels"),
+            "{}",
+            e.message
+        );
+        assert_eq!(e.location.line, 1);
+        // A byte order mark is read past in JSON as in TOML.
+        let (_, json) = shipped("linear_stack.json");
+        let f = parse(
+            Path::new("assemblies/linear_stack.json"),
+            format!("\u{feff}{json}"),
+        );
+        assert!(f.is_ok(), "{:?}", f.err());
+        let (tp, toml) = shipped("linear_stack.toml");
+        assert!(parse(&tp, format!("\u{feff}{toml}")).is_ok());
+        let e = parse(
+            &tp,
+            toml.replacen("seed = 20261213", "seed = 1\nseed = 2", 1),
+        )
+        .unwrap_err();
+        assert!(e.message.contains("duplicate key `seed`"), "{e}");
+        let e = parse(
+            Path::new("assemblies/linear_stack.json"),
+            json.replacen("\"seed\": 20261213", "\"seed\": 1, \"seed\": 2", 1),
+        )
+        .unwrap_err();
+        assert!(e.message.contains("duplicate key `seed`"), "{e}");
+        // Invalid UTF-8: the line and column of the first bad byte.
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, b"[assembly]\nname = \"a\xff\"\n").unwrap();
+        let e = crate::input::load(&bad).unwrap_err();
+        assert_eq!((e.location.line, e.location.column), (2, 10), "{e}");
+        assert!(e.message.contains("0xff is not UTF-8"), "{e}");
+    }
+}

@@ -1,0 +1,232 @@
+//! Seeded mutation test of the reader, the validator and the study: every shipped assembly is
+//! mutated (numbers replaced by extreme values, strings by hostile ones, lines deleted,
+//! duplicated or swapped, the text cut short) and each mutant is read. A mutant must never
+//! panic; a refused one must name its line; an accepted one must run a small study to a result
+//! or to an error, never a panic, and what the study refuses must be one of the refusals that
+//! `flapstack check` (which runs the same small study) reports.
+//!
+//! Deterministic (a fixed seed, a fixed number of mutants per file) and bounded in time: a few
+//! seconds in the test profile.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+
+use flapstack::montecarlo::NoObserver;
+use flapstack::study::run::Study;
+
+/// Mutants per shipped file.
+const MUTANTS: usize = 500;
+/// Samples of the study run on each accepted mutant.
+const SAMPLES: u64 = 64;
+
+/// SplitMix64: a small, fixed generator, so the mutants are the same on every machine.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+
+    fn pick<'a>(&mut self, v: &[&'a str]) -> &'a str {
+        v[self.below(v.len())]
+    }
+}
+
+const NUMBERS: &[&str] = &[
+    "0",
+    "-1",
+    "-0",
+    "1e308",
+    "-1e308",
+    "1e-308",
+    "1e24",
+    "99999999999999999999",
+    "9200000000000000000",
+    "0.0000001",
+    "nan",
+    "inf",
+    "3.5",
+];
+
+const STRINGS: &[&str] = &[
+    "",
+    "x",
+    "=1+1",
+    "a,b\\\"c\\nd",
+    "1e308 mm",
+    "-5 mm",
+    "0 mm",
+    "45",
+    "nan mm",
+    "1 furlong",
+    "ü",
+    "../missing.toml",
+];
+
+/// Byte ranges of the runs of digits in `text` (candidates for a number mutation).
+fn digit_runs(text: &str) -> Vec<(usize, usize)> {
+    let b = text.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i].is_ascii_digit() {
+            let s = i;
+            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+                i += 1;
+            }
+            out.push((s, i));
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// Byte ranges of the contents of the double-quoted strings of `text`.
+fn strings(text: &str) -> Vec<(usize, usize)> {
+    let b = text.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'"' {
+            let s = i + 1;
+            let mut j = s;
+            while j < b.len() && b[j] != b'"' && b[j] != b'\n' {
+                j += if b[j] == b'\\' { 2 } else { 1 };
+            }
+            if j < b.len() && b[j] == b'"' {
+                out.push((s, j));
+            }
+            i = j + 1;
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+fn mutate(text: &str, rng: &mut Rng) -> String {
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    match rng.below(7) {
+        0 | 1 => {
+            let runs = digit_runs(text);
+            let (s, e) = runs[rng.below(runs.len())];
+            format!("{}{}{}", &text[..s], rng.pick(NUMBERS), &text[e..])
+        }
+        2 => {
+            let runs = strings(text);
+            let (s, e) = runs[rng.below(runs.len())];
+            format!("{}{}{}", &text[..s], rng.pick(STRINGS), &text[e..])
+        }
+        3 => {
+            let k = rng.below(lines.len());
+            lines
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != k)
+                .map(|(_, l)| *l)
+                .collect()
+        }
+        4 => {
+            let k = rng.below(lines.len());
+            let mut v = lines.clone();
+            v.insert(k, lines[k]);
+            v.concat()
+        }
+        5 => {
+            let (a, b) = (rng.below(lines.len()), rng.below(lines.len()));
+            let mut v = lines.clone();
+            v.swap(a, b);
+            v.concat()
+        }
+        _ => {
+            let mut cut = rng.below(text.len());
+            while !text.is_char_boundary(cut) {
+                cut -= 1;
+            }
+            text[..cut].to_string()
+        }
+    }
+}
+
+fn shipped() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml" || e == "json"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// What a mutant came to.
+#[derive(Default, Debug)]
+struct Tally {
+    refused: usize,
+    accepted: usize,
+    study_ok: usize,
+    study_refused: usize,
+}
+
+#[test]
+fn mutants_of_the_shipped_files_never_panic_and_refusals_name_the_line() {
+    let t0 = std::time::Instant::now();
+    let mut rng = Rng(20_261_224);
+    let mut tally = Tally::default();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for path in shipped() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        for k in 0..MUTANTS {
+            let mutant = mutate(&text, &mut rng);
+            let what = format!("{} mutant {k}", path.display());
+            let read = catch_unwind(AssertUnwindSafe(|| {
+                flapstack::input::parse(&path, mutant.clone())
+            }));
+            let file = match read {
+                Err(_) => panic!("{what}: the reader panicked on\n{mutant}"),
+                Ok(Err(e)) => {
+                    tally.refused += 1;
+                    assert!(
+                        e.location.line > 0,
+                        "{what}: refusal without a line: {e}\n{mutant}"
+                    );
+                    continue;
+                }
+                Ok(Ok(f)) => f,
+            };
+            tally.accepted += 1;
+            let Some(asm) = &file.assembly else { continue };
+            let studied = catch_unwind(AssertUnwindSafe(|| {
+                pool.install(|| {
+                    let study = Study::new(asm, file.coupling.as_ref())?;
+                    study.run(SAMPLES, asm.study.seed, None, None, &NoObserver)
+                })
+            }));
+            match studied {
+                Err(_) => panic!("{what}: the study panicked on\n{mutant}"),
+                Ok(Ok(_)) => tally.study_ok += 1,
+                Ok(Err(e)) => {
+                    tally.study_refused += 1;
+                    eprintln!("{what}: read, but the study refuses it: {e}");
+                }
+            }
+        }
+    }
+    eprintln!("{tally:?} in {:.1} s", t0.elapsed().as_secs_f64());
+    // The mutations reach both sides: some mutants are refused, some read and studied.
+    assert!(tally.refused > 0 && tally.study_ok > 0, "{tally:?}");
+    // What the study refuses, the reader refused first, with its line.
+    assert_eq!(tally.study_refused, 0, "{tally:?}");
+}
