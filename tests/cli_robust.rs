@@ -258,6 +258,56 @@ fn concurrent_runs_into_one_folder_leave_one_complete_set() {
 }
 
 #[test]
+fn shards_run_at_once_into_one_folder_all_keep_their_partial() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sh");
+    let children: Vec<_> = (1..=3)
+        .map(|i| {
+            bin()
+                .args([
+                    "run",
+                    STACK,
+                    "--samples",
+                    "140000",
+                    "--shard",
+                    &format!("{i}/3"),
+                    "--out",
+                    s(&out),
+                ])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut c in children {
+        assert!(c.wait().unwrap().success());
+    }
+    let dir = out.join("linear_stack");
+    assert_eq!(
+        names(&dir),
+        [
+            "partial-1-of-3.json",
+            "partial-2-of-3.json",
+            "partial-3-of-3.json"
+        ]
+    );
+    let parts: Vec<PathBuf> = (1..=3)
+        .map(|i| dir.join(format!("partial-{i}-of-3.json")))
+        .collect();
+    let m = tmp.path().join("m");
+    ok(&[
+        "merge",
+        STACK,
+        s(&parts[0]),
+        s(&parts[1]),
+        s(&parts[2]),
+        "--out",
+        s(&m),
+    ]);
+}
+
+#[test]
 fn a_second_writer_waits_for_the_folder_lock() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("r");

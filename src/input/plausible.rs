@@ -211,6 +211,20 @@ mod tests {
     }
 
     #[test]
+    fn a_sample_count_past_the_maximum_is_refused_at_its_line() {
+        let e = edited(
+            "linear_stack.toml",
+            "samples = 200000",
+            "samples = 9200000000000000000",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("at most 10^12"), "{e}");
+        assert_eq!(e.field, "study.samples");
+        let (_, text) = shipped("linear_stack.toml");
+        assert_eq!(e.location.line, line_of(&text, "samples = 200000"));
+    }
+
+    #[test]
     fn a_file_with_parts_and_no_measure_is_refused() {
         let (p, text) = shipped("linear_stack.toml");
         let cut = &text[..text.find("[[measure]]").unwrap()];
