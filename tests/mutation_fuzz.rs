@@ -1,6 +1,7 @@
 //! Seeded mutation test of the reader, the validator and the study: every shipped assembly is
-//! mutated (numbers replaced by extreme values, strings by hostile ones, lines deleted,
-//! duplicated or swapped, the text cut short) and each mutant is read. A mutant must never
+//! mutated (numbers replaced by extreme values or buried in deep nesting, strings replaced by
+//! hostile ones, lines deleted, duplicated or swapped, the text cut short) and each mutant is
+//! read. A mutant must never
 //! panic; a refused one must name its line; an accepted one must run a small study to a result
 //! or to an error, never a panic, and what the study refuses must be one of the refusals that
 //! `flapstack check` (which runs the same small study) reports.
@@ -115,7 +116,19 @@ fn strings(text: &str) -> Vec<(usize, usize)> {
 
 fn mutate(text: &str, rng: &mut Rng) -> String {
     let lines: Vec<&str> = text.split_inclusive('\n').collect();
-    match rng.below(7) {
+    match rng.below(8) {
+        7 => {
+            // A value buried in deep nesting (thousands of levels: a hostile file).
+            let runs = digit_runs(text);
+            let (s, e) = runs[rng.below(runs.len())];
+            let depth = 1 + rng.below(30_000);
+            let (open, close) = if rng.below(2) == 0 {
+                ("[".repeat(depth), "]".repeat(depth))
+            } else {
+                ("{\"a\": ".repeat(depth), "}".repeat(depth))
+            };
+            format!("{}{open}{}{close}{}", &text[..s], &text[s..e], &text[e..])
+        }
         0 | 1 => {
             let runs = digit_runs(text);
             let (s, e) = runs[rng.below(runs.len())];
