@@ -485,6 +485,7 @@ fn samples_out_is_streamed_not_kept_in_memory() {
     // 2e6 rows of about 30 bytes: 60 MB if they were kept.
     let small = peak_with_samples_out(&f, 20_000);
     let large = peak_with_samples_out(&f, 2_000_000);
+    eprintln!("peak RSS with --samples-out: {small} B at 2e4 samples, {large} B at 2e6");
     assert!(
         (large as f64) < small as f64 * 1.1 + 8e6,
         "peak RSS {small} B at 2e4 samples, {large} B at 2e6"
