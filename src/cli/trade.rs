@@ -51,14 +51,14 @@ pub(crate) struct TradeArgs {
         verbatim_doc_comment
     )]
     vary: Vec<String>,
-    /// Monte Carlo samples per grid point (default: the file's [study] samples).
-    #[arg(long)]
+    /// Monte Carlo samples per grid point (default: the file's [study] samples; at most 10^12).
+    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
     pub(crate) samples: Option<u64>,
     /// Random seed of every grid point (default: the file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
     seed: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
     threads: Option<usize>,
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
@@ -283,6 +283,7 @@ fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
     let (samples, seed, trade) = (s.samples, s.seed, s.trade);
     let confidence = s.trade_confidence();
     let (threads, pool) = super::thread_pool(a.threads)?;
+    super::check_out(&super::report_dir(&a.out, &s.file.name))?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
