@@ -127,6 +127,74 @@ fn read_csv(
     })
 }
 
+/// The `dmig` source: the named matrix of a Nastran DMIG file, DOFs `GRID:COMPONENT`.
+fn read_dmig_source(
+    src: &Source,
+    raw: &RawStiffness,
+    dmig: &toml::Spanned<String>,
+    base_dir: &Path,
+    factor: f64,
+) -> Result<FileMatrix, InputError> {
+    const FIELD: &str = "mechanism.stiffness.dmig";
+    if raw.csv.is_some() || raw.dofs.is_some() || raw.rows.is_some() {
+        return Err(src.error(
+            &dmig.span(),
+            "mechanism.stiffness",
+            "give exactly one matrix source: `csv`, `dmig` (with `matrix`) or inline \
+             `dofs`/`rows`",
+        ));
+    }
+    let Some(name) = &raw.matrix else {
+        return Err(src.error(
+            &dmig.span(),
+            "mechanism.stiffness.matrix",
+            "a `dmig` file needs `matrix = \"NAME\"`, the DMIG matrix to read (e.g. \"KAAX\")",
+        ));
+    };
+    let path = base_dir.join(dmig.get_ref());
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        src.error(
+            &dmig.span(),
+            FIELD,
+            format!("cannot read `{}`: {e}", path.display()),
+        )
+    })?;
+    let file = Source::new(&path, text);
+    let m = super::dmig::read_matrix(&file, name.get_ref(), FIELD).map_err(|e| match e {
+        super::dmig::DmigError::Input(e) => e,
+        super::dmig::DmigError::NoSuchMatrix { name: n, found } => src.error(
+            &name.span(),
+            "mechanism.stiffness.matrix",
+            super::dmig::DmigError::missing_message(&n, &found, &path.display().to_string()),
+        ),
+    })?;
+    Ok(FileMatrix {
+        names: m.labels,
+        values: m
+            .values
+            .into_iter()
+            .map(|row| row.into_iter().map(|v| v * factor).collect())
+            .collect(),
+        at: MatrixSource {
+            src: file,
+            spans: m.spans,
+        },
+    })
+}
+
+/// The matrix DOFs for a message: the grids and their components when every DOF is a
+/// `GRID:COMPONENT` label, the names otherwise.
+fn matrix_dofs(names: &[(String, std::ops::Range<usize>)]) -> String {
+    let labels = names.iter().map(|n| n.0.as_str());
+    match super::dmig::grids_present(labels.clone()) {
+        Some(grids) => format!("the matrix has grids (components): {grids}"),
+        None => format!(
+            "the matrix DOFs are: {}",
+            labels.collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
 fn read_inline(
     src: &Source,
     raw: &RawStiffness,
@@ -137,7 +205,8 @@ fn read_inline(
         return Err(src.error(
             span,
             "mechanism.stiffness",
-            "give either `csv = \"file.csv\"` or both `dofs = [...]` and `rows = [[...], ...]`",
+            "give `csv = \"file.csv\"`, `dmig = \"file.pch\"` with `matrix = \"NAME\"`, or both \
+             `dofs = [...]` and `rows = [[...], ...]`",
         ));
     };
     let names: Vec<_> = dofs
@@ -230,8 +299,15 @@ fn stiffness(
     let sspan = raw.stiffness.span();
     let factor = unit_factor(rs.unit.get_ref(), Dim::STIFFNESS)
         .map_err(|e| src.error(&rs.unit.span(), "mechanism.stiffness.unit", e.to_string()))?;
-    let fm = match &rs.csv {
-        Some(csv) => {
+    if let (Some(m), None) = (&rs.matrix, &rs.dmig) {
+        return Err(src.error(
+            &m.span(),
+            "mechanism.stiffness.matrix",
+            "`matrix` names the matrix of a DMIG file: give it with `dmig = \"file.pch\"`",
+        ));
+    }
+    let fm = match (&rs.csv, &rs.dmig) {
+        (Some(csv), None) => {
             if rs.dofs.is_some() || rs.rows.is_some() {
                 return Err(src.error(
                     &csv.span(),
@@ -241,7 +317,8 @@ fn stiffness(
             }
             read_csv(src, &base_dir.join(csv.get_ref()), &csv.span(), factor)?
         }
-        None => read_inline(src, rs, &sspan, factor)?,
+        (_, Some(dmig)) => read_dmig_source(src, rs, dmig, base_dir, factor)?,
+        (None, None) => read_inline(src, rs, &sspan, factor)?,
     };
     // Names unique.
     for (i, (n, sp)) in fm.names.iter().enumerate() {
@@ -306,12 +383,8 @@ fn stiffness(
                     sp,
                     field,
                     format!(
-                        "unknown DOF `{name}`{suggestion}; the matrix DOFs are: {}",
-                        fm.names
-                            .iter()
-                            .map(|n| n.0.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                        "unknown DOF `{name}`{suggestion}; {}",
+                        matrix_dofs(&fm.names)
                     ),
                 ));
             };

@@ -7,6 +7,7 @@
 //! `schema` derives the JSON Schema of the format from the raw structs.
 
 mod assembly;
+pub mod dmig;
 pub mod error;
 mod json;
 mod mechanism;

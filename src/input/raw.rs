@@ -487,6 +487,13 @@ pub(crate) struct RawStiffness {
     /// CSV file of the matrix with a header row of DOF names, relative to the assembly file.
     #[schemars(with = "Option<String>")]
     pub csv: Option<Spanned<String>>,
+    /// Nastran DMIG file (a punch file, small, large or free field), relative to the assembly
+    /// file; DOFs are named `GRID:COMPONENT` (with `matrix`).
+    #[schemars(with = "Option<String>")]
+    pub dmig: Option<Spanned<String>>,
+    /// Name of the DMIG matrix in the `dmig` file, e.g. "KAAX" (required with `dmig`).
+    #[schemars(with = "Option<String>")]
+    pub matrix: Option<Spanned<String>>,
     /// Inline matrix: the 10 DOF names (with `rows`).
     #[schemars(with = "Option<Vec<String>>")]
     pub dofs: Option<Spanned<Vec<Spanned<String>>>>,
