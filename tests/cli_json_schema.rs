@@ -498,3 +498,24 @@ fn a_bad_value_in_json_is_reported_at_its_json_line_and_column() {
     assert!(err.contains(&format!("bad.json:{line}:")), "{err}");
     assert!(err.contains("invalid JSON"), "{err}");
 }
+
+#[test]
+fn the_schema_lists_every_stiffness_source() {
+    let s = schema();
+    let props = &s["$defs"]["RawStiffness"]["properties"];
+    for key in ["unit", "csv", "dmig", "matrix", "dofs", "rows"] {
+        assert!(props[key]["description"].is_string(), "{key}: {props}");
+    }
+    // The DMIG twin of the paper's case validates, and a misspelt key does not.
+    let docs = shipped_as_json();
+    let (_, text) = docs
+        .iter()
+        .find(|(n, _)| n.ends_with("paper_table2_dmig.toml"))
+        .expect("the DMIG twin is shipped");
+    let mut doc: Value = serde_json::from_str(text).unwrap();
+    assert_eq!(doc["mechanism"]["stiffness"]["matrix"], "KAAX");
+    let v = Validator { root: &s };
+    assert!(v.valid(&s, &doc));
+    doc["mechanism"]["stiffness"]["dmig_file"] = json!("x.pch");
+    assert!(!v.valid(&s, &doc));
+}

@@ -477,7 +477,8 @@ pub(crate) struct RawCoupling {
     pub flight_roller: Option<Spanned<i64>>,
 }
 
-/// `[mechanism.stiffness]`: a CSV file, or inline DOF names and rows.
+/// `[mechanism.stiffness]`: a CSV file, a Nastran DMIG file and matrix name, or inline DOF
+/// names and rows (exactly one of them).
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawStiffness {
