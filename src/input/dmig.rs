@@ -599,12 +599,10 @@ pub fn read_matrix(src: &Source, name: &str, field: &str) -> Result<DmigMatrix, 
     }
 
     let mut given: Vec<Given> = Vec::new();
-    let mut first_seen: Vec<((u32, u8), Range<usize>)> = Vec::new();
+    let mut first_seen: HashMap<(u32, u8), Range<usize>> = HashMap::new();
     let mut col_card: HashMap<(u32, u8), Range<usize>> = HashMap::new();
     let mut see = |dof: (u32, u8), span: &Range<usize>| {
-        if !first_seen.iter().any(|(d, _)| *d == dof) {
-            first_seen.push((dof, span.clone()));
-        }
+        first_seen.entry(dof).or_insert_with(|| span.clone());
     };
     for e in mine.iter().filter(|e| !is_header(e)) {
         let gj = rd.grid(e, 1, "GJ, the column's grid")?;
@@ -672,7 +670,7 @@ pub fn read_matrix(src: &Source, name: &str, field: &str) -> Result<DmigMatrix, 
         }
     }
 
-    let mut dofs: Vec<(u32, u8)> = first_seen.iter().map(|d| d.0).collect();
+    let mut dofs: Vec<(u32, u8)> = first_seen.keys().copied().collect();
     dofs.sort();
     let index: HashMap<(u32, u8), usize> = dofs.iter().enumerate().map(|(i, d)| (*d, i)).collect();
     let label = |d: (u32, u8)| format!("{}:{}", d.0, d.1);
@@ -748,10 +746,7 @@ pub fn read_matrix(src: &Source, name: &str, field: &str) -> Result<DmigMatrix, 
     }
     let labels = dofs
         .iter()
-        .map(|d| {
-            let sp = first_seen.iter().find(|f| f.0 == *d).unwrap().1.clone();
-            (label(*d), sp)
-        })
+        .map(|d| (label(*d), first_seen[d].clone()))
         .collect();
     Ok(DmigMatrix {
         name: title,
