@@ -53,7 +53,7 @@ pub(crate) fn check(
     let rm = raw.mechanism.as_ref().map(|m| m.get_ref());
     if let (Some(m), Some(rm)) = (mech, rm) {
         let c = m.spec().nominal.clearance_m;
-        if let Some(k) = (0..4).find(|&i| c[i] < 0.0) {
+        if let Some(k) = (0..c.len()).find(|&i| c[i] < 0.0) {
             let span = rm.clearance.as_ref().map(|v| v.span()).unwrap_or(0..0);
             warnings.push(src.warning(
                 &span,

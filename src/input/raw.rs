@@ -506,7 +506,8 @@ pub(crate) struct RawCoupling {
     pub flight_roller: Option<Spanned<i64>>,
 }
 
-/// `[mechanism.stiffness]`: a CSV file, or inline DOF names and rows.
+/// `[mechanism.stiffness]`: a CSV file, a Nastran DMIG file and matrix name, or inline DOF
+/// names and rows (exactly one of them).
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawStiffness {
@@ -516,6 +517,13 @@ pub(crate) struct RawStiffness {
     /// CSV file of the matrix with a header row of DOF names, relative to the assembly file.
     #[schemars(with = "Option<String>")]
     pub csv: Option<Spanned<String>>,
+    /// Nastran DMIG file (a punch file, small, large or free field), relative to the assembly
+    /// file; DOFs are named `GRID:COMPONENT` (with `matrix`).
+    #[schemars(with = "Option<String>")]
+    pub dmig: Option<Spanned<String>>,
+    /// Name of the DMIG matrix in the `dmig` file, e.g. "KAAX" (required with `dmig`).
+    #[schemars(with = "Option<String>")]
+    pub matrix: Option<Spanned<String>>,
     /// Inline matrix: the 10 DOF names (with `rows`).
     #[schemars(with = "Option<Vec<String>>")]
     pub dofs: Option<Spanned<Vec<Spanned<String>>>>,
