@@ -1,8 +1,6 @@
-//! Regenerates the shipped DMIG punch files: `assemblies/three_track_flap_panel.pch` from
-//! flapstack's panel FE model (`src/fe/`), and the paper's Table 1 as a punch file,
-//! `assemblies/paper_table1_stiffness.pch`, from its CSV. The two-track slat's layout is
-//! refused by the model (`flapstack::fe::shipped::slat_two_track`: its supports are
-//! statically determinate, so its condensed stiffness is zero); the example says so.
+//! Regenerates the shipped DMIG punch files: `assemblies/three_track_flap_panel.pch` and
+//! `assemblies/slat_two_track_panel.pch` from flapstack's panel FE model (`src/fe/`), and the
+//! paper's Table 1 as a punch file, `assemblies/paper_table1_stiffness.pch`, from its CSV.
 //! `cargo run --example panel_fe -- [FOLDER]` (default `assemblies`).
 
 use std::path::PathBuf;
@@ -28,6 +26,11 @@ fn main() -> ExitCode {
                     .map_err(|e| e.to_string())?,
             ),
             (
+                dir.join("slat_two_track_panel.pch"),
+                shipped::punch_file(&shipped::slat_two_track(), "Two-track slat")
+                    .map_err(|e| e.to_string())?,
+            ),
+            (
                 dir.join("paper_table1_stiffness.pch"),
                 shipped::paper_table1_punch(&csv)?,
             ),
@@ -40,9 +43,6 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    if let Err(e) = shipped::punch_file(&shipped::slat_two_track(), "Two-track slat") {
-        println!("not written: slat_two_track_panel.pch: {e}");
-    }
     for (path, text) in files {
         if let Err(e) = write_atomic(&path, text.as_bytes()) {
             eprintln!("error: cannot write {}: {e}", path.display());

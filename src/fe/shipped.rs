@@ -3,17 +3,27 @@
 //!
 //! Layout (fixed, shared with the assembly files; aircraft axes x aft, y spanwise, z up):
 //! - three-track flap: chord 0.9 m (x 0..0.9), span 3.0 m (y 0..3.0); rollers 101, 102, 103
-//!   at x = 0.45, y = 0.3, 1.5, 2.7, axle 0.12 m below the panel; actuators 201, 202 at
-//!   x = 0.45, y = 0.9, 2.1, lug 0.15 m below; a fairing fitting 301 at (0.85, 1.5, 0).
+//!   at (x, y) = (0.45, 0.3), (0.55, 1.5), (0.45, 2.7), axle 0.12 m below the panel (the
+//!   middle track sits 0.1 m aft of the outer ones); actuators 201, 202 at the front spar,
+//!   x = 0.25, y = 0.9, 2.1, lugs 0.15 m below the panel; a fairing fitting 301 at
+//!   (0.85, 1.5, 0). Single rollers on one spanwise line could not hold the panel's pitch
+//!   about that line: with the tracks' along-track motion free and two actuators along x,
+//!   the panel could pitch, yaw and roll along its tracks at once with no energy (a
+//!   mechanism, which the solver's free-block check refuses).
 //!   Retained `101:1 102:1 103:1 101:3 102:3 103:3 201:1 202:1 301:3`.
-//! - two-track slat: chord 0.35 m (x -0.35..0), span 2.0 m (y 0..2.0); rollers 101, 102 at
-//!   x = -0.10, y = 0.4, 1.6, z = -0.05; actuator 201 at (-0.10, 1.0, -0.08). Retained
-//!   `101:1 102:1 101:3 102:3 201:1` (x is the arc tracks' tangent at the retracted position).
+//! - two-track slat: chord 0.35 m (x -0.35..0), span 2.0 m (y 0..2.0); each track carries
+//!   two rollers of the slat, 0.10 m apart along it: 101, 102 at y = 0.4 and 103, 104 at
+//!   y = 1.6, x = -0.15 and -0.05, z = -0.05; actuator 201 at (-0.10, 1.0, -0.08). Retained
+//!   `101:1 .. 104:1 101:3 .. 104:3 201:1` (x is the arc tracks' tangent at the retracted
+//!   position). With one roller per track the slat would be statically determinate (every
+//!   retained motion rigid, a zero matrix).
 //!
 //! Ours (not from the paper): the structure, the mesh, and which track holds the panel
-//! spanwise: the middle track of the flap and the left track (101) of the slat, whose side
-//! faces hold the roller's spanwise translation; the other tracks let the panel slide
-//! spanwise (thermal expansion, wing bending), as is usual for multi-track surfaces.
+//! spanwise: the middle track of the flap (roller 102) and both tracks of the slat (rollers
+//! 101, 104), whose side faces hold the rollers' spanwise translation (the slat's one
+//! actuator cannot stop it yawing: two holds at different chordwise stations do); the other
+//! tracks let the panel slide spanwise (thermal expansion, wing bending), as is usual for
+//! multi-track surfaces.
 
 use super::FeError;
 use super::frame::AL7050;
@@ -42,8 +52,8 @@ pub const SLAT_STRUCTURE: PanelStructure = PanelStructure {
 pub fn three_track_flap() -> PanelModel {
     let mut m = PanelModel::bare((0.0, 0.9), (0.0, 3.0), (4, 20), AL7050, FLAP_STRUCTURE)
         .with_rollers_and_actuators(
-            &[[0.45, 0.3, -0.12], [0.45, 1.5, -0.12], [0.45, 2.7, -0.12]],
-            &[[0.45, 0.9, -0.15], [0.45, 2.1, -0.15]],
+            &[[0.45, 0.3, -0.12], [0.55, 1.5, -0.12], [0.45, 2.7, -0.12]],
+            &[[0.25, 0.9, -0.15], [0.25, 2.1, -0.15]],
             1,
         );
     m.fittings.push(Fitting {
@@ -57,12 +67,21 @@ pub fn three_track_flap() -> PanelModel {
 
 /// The two-track slat panel (layout above), mesh 4 x 20 divisions.
 pub fn slat_two_track() -> PanelModel {
-    PanelModel::bare((-0.35, 0.0), (0.0, 2.0), (4, 20), AL7050, SLAT_STRUCTURE)
+    let mut m = PanelModel::bare((-0.35, 0.0), (0.0, 2.0), (4, 20), AL7050, SLAT_STRUCTURE)
         .with_rollers_and_actuators(
-            &[[-0.10, 0.4, -0.05], [-0.10, 1.6, -0.05]],
+            &[
+                [-0.15, 0.4, -0.05],
+                [-0.05, 0.4, -0.05],
+                [-0.15, 1.6, -0.05],
+                [-0.05, 1.6, -0.05],
+            ],
             &[[-0.10, 1.0, -0.08]],
             0,
-        )
+        );
+    // The second track's side faces hold its aft roller spanwise too: two holds at different
+    // chordwise stations stop the slat yawing.
+    m.fittings[3].held = vec![2];
+    m
 }
 
 /// Entries below this fraction of the largest diagonal are round-off of exact zeros and are

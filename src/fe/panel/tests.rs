@@ -184,12 +184,31 @@ fn a_panel_free_to_slide_spanwise_is_refused() {
 }
 
 #[test]
-fn the_two_track_slat_with_one_actuator_is_statically_determinate() {
-    // Five retained DOFs and five rigid-body motions left by the held spanwise DOF: every
-    // retained motion is rigid, so the reduction is zero up to round-off (and the rollers'
-    // along-track motion is a yaw mechanism about the single actuator).
-    let e = condense(&slat_two_track()).unwrap_err();
-    match e {
+fn the_two_track_slat_on_four_rollers_deforms_and_one_roller_per_track_would_not() {
+    // Four rollers (two per track) and one actuator: 9 retained DOFs; the side faces of both
+    // tracks hold the slat spanwise and in yaw, leaving 4 rigid motions (fore-aft, heave,
+    // roll, pitch) that store no energy, and 5 deformation modes.
+    let c = condense(&slat_two_track()).unwrap();
+    let n = c.k.len();
+    assert_eq!(n, 9);
+    let ev = sym_eigen(&c.k);
+    let top = ev[n - 1];
+    assert!(ev[..4].iter().all(|e| e.abs() <= 1e-9 * top), "{ev:?}");
+    assert!(ev[4..].iter().all(|e| *e >= 1e-9 * top), "{ev:?}");
+    // With one roller per track every retained motion is rigid: refused.
+    let one = PanelModel::bare(
+        (-0.35, 0.0),
+        (0.0, 2.0),
+        (4, 20),
+        crate::fe::frame::AL7050,
+        crate::fe::shipped::SLAT_STRUCTURE,
+    )
+    .with_rollers_and_actuators(
+        &[[-0.10, 0.4, -0.05], [-0.10, 1.6, -0.05]],
+        &[[-0.10, 1.0, -0.08]],
+        0,
+    );
+    match condense(&one).unwrap_err() {
         FeError::NoDeformation {
             retained,
             modes,
@@ -198,24 +217,8 @@ fn the_two_track_slat_with_one_actuator_is_statically_determinate() {
             assert_eq!((retained, modes), (5, 5));
             assert!(largest < 1e-12, "{largest}");
         }
-        other => panic!("{other}"),
+        e => panic!("{e}"),
     }
-    // With a second actuator the same slat has a deformation mode.
-    let m = PanelModel::bare(
-        (-0.35, 0.0),
-        (0.0, 2.0),
-        (4, 20),
-        AL7050,
-        crate::fe::shipped::SLAT_STRUCTURE,
-    )
-    .with_rollers_and_actuators(
-        &[[-0.10, 0.4, -0.05], [-0.10, 1.6, -0.05]],
-        &[[-0.10, 0.7, -0.08], [-0.10, 1.3, -0.08]],
-        0,
-    );
-    let c = condense(&m).unwrap();
-    let ev = sym_eigen(&c.k);
-    assert!(ev[5] > 1e-6 * ev[5].abs().max(1.0), "{ev:?}");
 }
 
 #[test]
