@@ -13,16 +13,24 @@
 //! thread count).
 //!
 //! Several design points: a misalignment whose force grows with its square fails
-//! at +θ and at -θ, and at u = 0 such a margin has zero gradient. [`form`] starts
-//! at the origin, then at the mirror image -u* of every design point it finds, and
-//! (with `axis_starts`) at ±r·e_i on every axis (r = the first beta found, or 1),
-//! skipping starts that point (within `distinct_angle_deg`) at a design point
-//! already known, and stopping a search as soon as an iterate does. Converged end
-//! points are kept when the angle between them and every point kept so far exceeds
-//! `distinct_angle_deg`. Cost: a search that rejoins a known point takes about
-//! 2·dim + 2 evaluations, so the axis starts cost about 4·dim² (10 700 in 50
-//! dimensions, capped by `max_evaluations`); switch them off when the failure
-//! modes are known to be mirror images.
+//! at +θ and at -θ, and at u = 0 such a margin has zero gradient; a jam of either
+//! of two actuators has modes in unrelated directions. [`form_from`] starts at the
+//! origin, then at given points (failing samples of a pilot run, most probable
+//! first: [`importance_sampling`](super::importance_sampling) passes those of a
+//! small subset simulation), then at the mirror image -u* of every design point it
+//! finds, and (with `axis_starts`, when dim <= `axis_starts_max_dim`) at ±r·e_i on
+//! every axis (r = the first beta found, or 1). A start is skipped when it points
+//! (within `distinct_angle_deg`) at a design point already known, or when a known
+//! design point *explains* it: α·u >= 0.8 β, i.e. it lies beyond 80 % of the way to
+//! that point's tangent plane. The second test is what makes pilot starts cheap in
+//! many dimensions, where samples of the same failure mode are far apart in angle
+//! but all project beyond its plane; only samples of a mode not found yet start a
+//! search (at most `max_sample_starts` of them). A search stops as soon as an
+//! iterate points at a known design point. Converged end points are kept when the
+//! angle between them and every point kept so far exceeds `distinct_angle_deg`.
+//! Cost: a search takes about 2·dim + 2 evaluations per iteration, one that rejoins
+//! a known point about that in total, so axis starts cost about 4·dim² (hence the
+//! dimension cap) and pilot starts 2·dim per mode.
 
 use std::collections::VecDeque;
 
@@ -52,8 +60,15 @@ pub struct FormOptions {
     /// Search more design points after the first (mirror and axis starts). Default true.
     pub multi_start: bool,
     /// With `multi_start`, also start at ±r·e_i on every axis i (2·dim more searches,
-    /// each about 2·dim+1 evaluations per iteration). Default true.
+    /// each about 2·dim+1 evaluations per iteration) when dim <= `axis_starts_max_dim`.
+    /// Default true.
     pub axis_starts: bool,
+    /// Largest dimension for which the axis starts are tried (they cost about 4·dim²
+    /// evaluations). Default 12.
+    pub axis_starts_max_dim: usize,
+    /// Most searches started from the given start points (pilot failure samples) that
+    /// no known design point explains. Default 16.
+    pub max_sample_starts: usize,
     /// Two design points are distinct when the angle between them exceeds this, in degrees. Default 10.
     pub distinct_angle_deg: f64,
     /// An iterate with |u| > beta_max counts as "no failure here" (Φ(-37.5) ≈ 5e-308,
@@ -73,6 +88,8 @@ impl Default for FormOptions {
             direction_tolerance: 1e-5,
             multi_start: true,
             axis_starts: true,
+            axis_starts_max_dim: 12,
+            max_sample_starts: 16,
             distinct_angle_deg: 10.0,
             beta_max: 37.5,
             max_evaluations: 20_000,
@@ -164,6 +181,11 @@ pub struct DesignPoint {
     pub alpha: Vec<f64>,
     /// Margin at u* (≈ 0), in the model's units.
     pub margin: f64,
+    /// Share of the estimated probability carried by this design point's failure
+    /// region, from the importance samples (each failing sample counted with the
+    /// mixture component most likely to have drawn it); `None` until sampled.
+    #[serde(default)]
+    pub probability_share: Option<f64>,
 }
 
 /// Record of one HL-RF search.
@@ -378,20 +400,55 @@ impl<L: LimitState + ?Sized> Search<'_, L> {
                 beta,
                 alpha: grad.iter().map(|x| -x / gn).collect(),
                 margin: g,
+                probability_share: None,
             }
         });
         Ok((finish(u, Some(g), status, iterations, evals), point))
     }
 }
 
-/// Runs FORM (improved HL-RF, multi-start as set in `opts`) on `ls`.
+/// A known design point explains `u` when u lies beyond this fraction of the way to its
+/// tangent plane along its direction: α·u >= EXPLAINED · β.
+pub(crate) const EXPLAINED: f64 = 0.8;
+
+/// True when one of `points` explains `u` (see [`EXPLAINED`]).
+pub(crate) fn explained(points: &[DesignPoint], u: &[f64]) -> bool {
+    points
+        .iter()
+        .any(|p| p.beta > 0.0 && dot(&p.alpha, u) >= EXPLAINED * p.beta)
+}
+
+/// Runs FORM (improved HL-RF, multi-start as set in `opts`) on `ls`, starting at the
+/// origin, its mirrors and (in few dimensions) the axes.
 ///
 /// Errors: invalid options, a zero-dimensional limit state, or a NaN margin.
 pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormResult, RareError> {
+    form_from(ls, opts, &[])
+}
+
+/// Runs FORM as [`form`] does, with `starts` (e.g. failing samples of a pilot run, most
+/// probable first) tried after the origin: each start that no design point found so far
+/// explains (see the module documentation) begins a search, at most
+/// `opts.max_sample_starts` of them.
+///
+/// Errors: invalid options, a zero-dimensional limit state, a start of the wrong
+/// dimension, or a NaN margin.
+pub fn form_from<L: LimitState + ?Sized>(
+    ls: &L,
+    opts: &FormOptions,
+    starts: &[Vec<f64>],
+) -> Result<FormResult, RareError> {
     opts.validate()?;
     let d = ls.dim();
     if d == 0 {
         return Err(RareError::ZeroDimension);
+    }
+    if let Some((index, s)) = starts.iter().enumerate().find(|(_, s)| s.len() != d) {
+        return Err(RareError::DimensionMismatch {
+            index,
+            got: s.len(),
+            expected: d,
+        });
     }
     let origin = vec![0.0; d];
     let g0 = eval_margin(ls, &origin)?;
@@ -409,22 +466,38 @@ pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormRe
     let mut runs = Vec::new();
     let mut points: Vec<DesignPoint> = Vec::new();
     let mut notes = Vec::new();
-    let mut queue: VecDeque<Vec<f64>> = VecDeque::new();
+    // Mirror starts go first, then the given starts, then the axes.
+    let mut mirrors: VecDeque<Vec<f64>> = VecDeque::new();
+    let mut given = starts[..if opts.multi_start { starts.len() } else { 0 }].iter();
+    let mut axes: VecDeque<Vec<f64>> = VecDeque::new();
     let mut first = true;
     let mut skipped = 0usize;
+    let mut sample_searches = 0usize;
+    let mut sample_cap_hit = false;
     loop {
-        let (start, g_start) = if first {
-            (origin.clone(), Some(g0))
-        } else {
-            match queue.pop_front() {
-                Some(s) => (s, None),
-                None => break,
+        let (start, g_start, from_sample) = if first {
+            (origin.clone(), Some(g0), false)
+        } else if let Some(s) = mirrors.pop_front() {
+            (s, None, false)
+        } else if let Some(s) = given.next() {
+            if explained(&points, s) {
+                continue;
             }
+            if sample_searches >= opts.max_sample_starts {
+                sample_cap_hit = true;
+                continue;
+            }
+            (s.clone(), None, true)
+        } else if let Some(s) = axes.pop_front() {
+            (s, None, false)
+        } else {
+            break;
         };
         if !first
-            && points
+            && (points
                 .iter()
                 .any(|p| angle_deg(&p.u, &start) < opts.distinct_angle_deg)
+                || explained(&points, &start))
         {
             skipped += 1;
             continue;
@@ -433,10 +506,11 @@ pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormRe
             notes.push(format!(
                 "FORM evaluation budget ({}) reached; {} start(s) not tried",
                 opts.max_evaluations,
-                queue.len() + 1
+                mirrors.len() + given.len() + axes.len() + 1
             ));
             break;
         }
+        sample_searches += usize::from(from_sample);
         let (run, point) = search.run(start, g_start, opts.max_evaluations - evals, &points)?;
         evals += run.evaluations;
         runs.push(run);
@@ -446,12 +520,12 @@ pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormRe
                 .all(|q| angle_deg(&q.u, &p.u) > opts.distinct_angle_deg);
             if new && p.beta.abs() <= opts.beta_max {
                 if opts.multi_start && norm(&p.u) > 1e-12 {
-                    queue.push_front(p.u.iter().map(|x| -x).collect());
+                    mirrors.push_back(p.u.iter().map(|x| -x).collect());
                 }
                 points.push(p);
             }
         }
-        if first && opts.multi_start && opts.axis_starts {
+        if first && opts.multi_start && opts.axis_starts && d <= opts.axis_starts_max_dim {
             let r = points
                 .first()
                 .map(|p| p.beta.abs())
@@ -461,16 +535,21 @@ pub fn form<L: LimitState + ?Sized>(ls: &L, opts: &FormOptions) -> Result<FormRe
                 for sign in [1.0, -1.0] {
                     let mut s = vec![0.0; d];
                     s[i] = sign * r;
-                    queue.push_back(s);
+                    axes.push_back(s);
                 }
             }
         }
         first = false;
     }
+    if sample_cap_hit {
+        notes.push(format!(
+            "{} searches from pilot failure samples (max_sample_starts); some unexplained samples were not tried",
+            opts.max_sample_starts
+        ));
+    }
     if skipped > 0 {
         notes.push(format!(
-            "{skipped} start(s) skipped: within {} degrees of a design point already found",
-            opts.distinct_angle_deg
+            "{skipped} start(s) skipped: a design point already found points at or explains them"
         ));
     }
     points.sort_by(|a, b| a.beta.total_cmp(&b.beta));

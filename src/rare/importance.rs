@@ -1,14 +1,30 @@
 //! Importance sampling around FORM design points: the workhorse for a jam
-//! probability of 1e-6 when the failure region is a few well-found lobes.
+//! probability of 1e-7 when the failure region is a few lobes.
 //!
-//! The sampling density is the mixture q(u) = Σ_k π_k φ(u - μ_k) of unit-covariance
-//! normals centred at the design points μ_k, with weights π_k equal or proportional
-//! to Φ(-β_k) ([`MixtureWeights`]). Each sample's weight w = φ(u)/q(u) is formed in
-//! log space,
-//! `ln w = -ln Σ_k exp(ln π_k + u·μ_k - ½|μ_k|²)` (log-sum-exp),
+//! Finding every lobe: a small subset simulation (the pilot,
+//! `pilot_samples_per_level` per level) reaches the failure region without any
+//! design point, and its failing samples start FORM searches
+//! ([`form_from`](super::form_from)) wherever no design point found so far explains
+//! them; the origin, the mirror of every design point and, in few dimensions, the
+//! axes start searches too.
+//!
+//! The sampling density is the defensive mixture
+//! q(u) = α φ(u) + (1 - α) Σ_k π_k φ(u - μ_k) of unit-covariance normals centred at
+//! the design points μ_k and the standard normal itself (weight α =
+//! `defensive_weight`), with π_k equal or proportional to Φ(-β_k)
+//! ([`MixtureWeights`]). The defensive component bounds every weight by 1/α, so a
+//! failing sample far from every design point cannot carry an unbounded weight.
+//! Each sample's weight w = φ(u)/q(u) is formed in log space,
+//! `ln w = -ln [α + Σ_k exp(ln((1-α)π_k) + u·μ_k - ½|μ_k|²)]` (log-sum-exp),
 //! so nothing under- or overflows at beta ≈ 30. The estimator is
 //! `p = (1/N) Σ 1[g(u_i) <= 0] w_i`, its CoV the sample standard deviation of
-//! 1[fail]·w divided by p√N, and its interval log-normal (see `CI_NOTE`).
+//! 1[fail]·w divided by p√N, and its interval log-normal (see `CI_NOTE`). Each
+//! failing sample is also credited to the design point whose component is most
+//! likely to have drawn it, which gives every design point its share of p.
+//!
+//! The pilot's own estimate is a cross-check ([`CrossCheck`]): when the two disagree
+//! (their logs more than 3 combined standard deviations apart) the status is
+//! [`EstimateStatus::NotConverged`].
 //!
 //! Samples come in fixed batches of `batch_size`; batch b draws from the ChaCha8
 //! stream (seed, importance, 0, b) and returns its own sums, which are added in
@@ -21,10 +37,11 @@ use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::form::{DesignPoint, FormOptions, FormStatus, form};
+use super::form::{DesignPoint, FormOptions, FormStatus, form_from};
+use super::subset::{SubsetOptions, subset_core};
 use super::{
-    CI_NOTE, EstimateStatus, LimitState, Method, RareError, RareEventResult, StreamPurpose,
-    check_confidence, eval_margin, ln_normal_tail, lognormal_ci, stream_rng,
+    CI_NOTE, CrossCheck, EstimateStatus, LimitState, Method, RareError, RareEventResult,
+    StreamPurpose, check_confidence, eval_margin, ln_normal_tail, lognormal_ci, stream_rng,
 };
 
 /// How the mixture components share the samples.
@@ -52,8 +69,16 @@ pub struct ImportanceOptions {
     pub confidence: f64,
     /// Mixture weights. Default `FormProbability`.
     pub weights: MixtureWeights,
-    /// Cap on model evaluations in total, FORM included; N is cut to fit and a note
-    /// says so. Default 1 000 000.
+    /// Weight α of the standard-normal (defensive) component of the mixture, in [0, 1).
+    /// Default 0.1.
+    pub defensive_weight: f64,
+    /// Samples per level of the pilot subset simulation whose failing samples start
+    /// the design-point searches and whose estimate cross-checks the result; 0 runs no
+    /// pilot (searches start at the origin, mirrors and axes only). Default 1 000 (at
+    /// 500, a mode with a fifth of the probability was lost in 5 % of runs).
+    pub pilot_samples_per_level: usize,
+    /// Cap on model evaluations in total, pilot and FORM included; N is cut to fit and a
+    /// note says so. Default 1 000 000.
     pub max_evaluations: u64,
     /// Options of the FORM search for the centres.
     pub form: FormOptions,
@@ -67,6 +92,8 @@ impl Default for ImportanceOptions {
             seed: 0,
             confidence: 0.95,
             weights: MixtureWeights::FormProbability,
+            defensive_weight: 0.1,
+            pilot_samples_per_level: 1_000,
             max_evaluations: 1_000_000,
             form: FormOptions::default(),
         }
@@ -97,13 +124,41 @@ impl ImportanceOptions {
                 valid: "an integer >= 1, e.g. 1000000",
             });
         }
+        if !(self.defensive_weight >= 0.0 && self.defensive_weight < 1.0) {
+            return Err(RareError::InvalidOption {
+                name: "defensive_weight",
+                value: self.defensive_weight,
+                valid: "a mixture weight in [0, 1), e.g. 0.1",
+            });
+        }
+        if self.pilot_samples_per_level != 0 && self.pilot_samples_per_level < 20 {
+            return Err(RareError::InvalidOption {
+                name: "pilot_samples_per_level",
+                value: self.pilot_samples_per_level as f64,
+                valid: "0 (no pilot) or an integer >= 20, e.g. 1000",
+            });
+        }
         check_confidence(self.confidence)?;
         self.form.validate()
+    }
+
+    /// The pilot subset simulation's options: its own seed (so it never shares streams
+    /// with a subset simulation of the same seed), p0 = 0.1.
+    fn pilot(&self) -> SubsetOptions {
+        SubsetOptions {
+            samples_per_level: self.pilot_samples_per_level,
+            seed: self.seed ^ 0x9E37_79B9_7F4A_7C15,
+            confidence: self.confidence,
+            max_evaluations: self
+                .max_evaluations
+                .max(self.pilot_samples_per_level as u64),
+            ..SubsetOptions::default()
+        }
     }
 }
 
 /// Partial sums of one batch.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct BatchSums {
     /// Failing samples.
     hits: u64,
@@ -111,6 +166,8 @@ struct BatchSums {
     s1: f64,
     /// Σ 1[fail] w².
     s2: f64,
+    /// Σ 1[fail] w per design point (the one most likely to have drawn the sample).
+    by_point: Vec<f64>,
 }
 
 /// Note for a run without design points.
@@ -138,25 +195,49 @@ fn unsampled(
         levels: Vec::new(),
         design_points: Vec::new(),
         mixture_weights: Vec::new(),
+        cross_checks: Vec::new(),
         notes,
     }
 }
 
-/// FORM (multi-start, `opts.form`) then importance sampling around the design points found.
+/// Pilot subset simulation (unless switched off), FORM from its failing samples and the
+/// other starts, then importance sampling around every design point found, cross-checked
+/// against the pilot.
 ///
-/// `evaluations` in the result includes FORM's. When FORM finds no design point the
-/// result has probability 0 and status [`EstimateStatus::NoFailureFound`].
+/// `evaluations` in the result includes the pilot's and FORM's. When FORM finds no design
+/// point the result has probability 0 and status [`EstimateStatus::NoFailureFound`].
 pub fn importance_sampling<L: LimitState + ?Sized>(
     ls: &L,
     opts: &ImportanceOptions,
 ) -> Result<RareEventResult, RareError> {
     opts.validate()?;
+    if ls.dim() == 0 {
+        return Err(RareError::ZeroDimension);
+    }
+    let mut notes: Vec<String> = Vec::new();
+    let (pilot, starts) = if opts.pilot_samples_per_level > 0 {
+        let (p, s) = subset_core(ls, &opts.pilot())?;
+        notes.push(format!(
+            "pilot subset simulation: {:.3e}, {} levels, {} evaluations, {} failing samples as FORM starts",
+            p.probability,
+            p.levels.len(),
+            p.evaluations,
+            s.len()
+        ));
+        (Some(p), s)
+    } else {
+        (None, Vec::new())
+    };
+    let pilot_evals = pilot.as_ref().map_or(0, |p| p.evaluations);
     let form_opts = FormOptions {
-        max_evaluations: opts.form.max_evaluations.min(opts.max_evaluations),
+        max_evaluations: opts
+            .form
+            .max_evaluations
+            .min(opts.max_evaluations.saturating_sub(pilot_evals).max(1)),
         ..opts.form.clone()
     };
-    let fr = form(ls, &form_opts)?;
-    let mut notes: Vec<String> = fr.notes.iter().map(|n| format!("FORM: {n}")).collect();
+    let fr = form_from(ls, &form_opts, &starts)?;
+    notes.extend(fr.notes.iter().map(|n| format!("FORM: {n}")));
     let converged = fr
         .runs
         .iter()
@@ -168,19 +249,32 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
         fr.design_points.len(),
         fr.evaluations
     ));
-    if fr.design_points.is_empty() {
+    let prior = pilot_evals + fr.evaluations;
+    let mut r = if fr.design_points.is_empty() {
         notes.push(NO_DESIGN_POINT.to_string());
-        let status = EstimateStatus::NoFailureFound;
-        return Ok(unsampled(fr.evaluations, opts, status, notes));
-    }
-    let mut r = importance_sampling_at(ls, &fr.design_points, fr.evaluations, opts)?;
+        unsampled(prior, opts, EstimateStatus::NoFailureFound, Vec::new())
+    } else {
+        importance_sampling_at(ls, &fr.design_points, prior, opts)?
+    };
     notes.append(&mut r.notes);
     r.notes = notes;
+    if let Some(p) = pilot.filter(|p| p.status == EstimateStatus::Converged) {
+        let check = CrossCheck::new(
+            "subset_simulation",
+            p.probability,
+            (p.ci_low, p.ci_high),
+            p.cov,
+            p.evaluations,
+            &r,
+        );
+        r.add_cross_check(check);
+    }
     Ok(r)
 }
 
-/// Importance sampling around given `centres` (e.g. from [`form`] or an earlier run);
-/// `prior_evaluations` (spent finding them) is added to the reported count and to the budget.
+/// Importance sampling around given `centres` (e.g. from [`form`](super::form) or an
+/// earlier run); `prior_evaluations` (spent finding them) is added to the reported count
+/// and to the budget. The returned design points carry their probability shares.
 pub fn importance_sampling_at<L: LimitState + ?Sized>(
     ls: &L,
     centres: &[DesignPoint],
@@ -205,28 +299,37 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         let status = EstimateStatus::NoFailureFound;
         return Ok(unsampled(prior_evaluations, opts, status, notes));
     }
-    // Mixture weights, in log space.
+    let k_count = centres.len();
+    let alpha = opts.defensive_weight;
+    // Mixture weights of the design points (in log space), before the defensive share.
     let ln_pi: Vec<f64> = match opts.weights {
-        MixtureWeights::Equal => vec![-(centres.len() as f64).ln(); centres.len()],
+        MixtureWeights::Equal => vec![-(k_count as f64).ln(); k_count],
         MixtureWeights::FormProbability => {
             let l: Vec<f64> = centres.iter().map(|c| ln_normal_tail(c.beta)).collect();
             let total = log_sum_exp(&l);
             l.iter().map(|x| x - total).collect()
         }
     };
-    let pi: Vec<f64> = ln_pi.iter().map(|x| x.exp()).collect();
-    let mut cumulative = Vec::with_capacity(pi.len());
+    let ln_keep = (1.0 - alpha).ln();
+    let pi: Vec<f64> = ln_pi.iter().map(|x| (x + ln_keep).exp()).collect();
+    // Cumulative weights of the components: design points, then the defensive one.
+    let mut cumulative = Vec::with_capacity(k_count);
     let mut acc = 0.0;
     for p in &pi {
         acc += p;
         cumulative.push(acc);
     }
-    // ln π_k - ½|μ_k|², the constant part of each mixture term of ln(q/φ).
+    // ln((1-α)π_k) - ½|μ_k|², the constant part of each mixture term of ln(q/φ).
     let offsets: Vec<f64> = centres
         .iter()
         .zip(&ln_pi)
-        .map(|(c, l)| l - 0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
+        .map(|(c, l)| l + ln_keep - 0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
         .collect();
+    let ln_alpha = if alpha > 0.0 {
+        alpha.ln()
+    } else {
+        f64::NEG_INFINITY
+    };
 
     let budget = opts.max_evaluations.saturating_sub(prior_evaluations);
     let n = (opts.samples as u64).min(budget) as usize;
@@ -247,48 +350,62 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         .map(|b| {
             let count = opts.batch_size.min(n - b * opts.batch_size);
             let mut rng = stream_rng(opts.seed, StreamPurpose::Importance, 0, b as u64);
-            let mut sums = BatchSums::default();
+            let mut sums = BatchSums {
+                by_point: vec![0.0; k_count],
+                ..BatchSums::default()
+            };
             let mut u = vec![0.0; d];
-            let mut terms = vec![0.0; centres.len()];
+            let mut terms = vec![0.0; k_count + 1];
             for _ in 0..count {
                 let r: f64 = rng.random();
-                // The last cumulative weight is 1 up to rounding: fall back to the last component.
-                let k = cumulative
+                // Past the last design point's cumulative weight: the defensive component.
+                let centre = cumulative
                     .iter()
                     .position(|c| r < *c)
-                    .unwrap_or(centres.len() - 1);
-                for (ui, mi) in u.iter_mut().zip(&centres[k].u) {
+                    .map(|k| &centres[k].u);
+                for (i, ui) in u.iter_mut().enumerate() {
                     let z: f64 = rng.sample(StandardNormal);
-                    *ui = mi + z;
+                    *ui = centre.map_or(0.0, |m| m[i]) + z;
                 }
                 let g = eval_margin(ls, &u)?;
                 if g <= 0.0 {
                     for ((t, c), o) in terms.iter_mut().zip(centres).zip(&offsets) {
                         *t = o + u.iter().zip(&c.u).map(|(a, b)| a * b).sum::<f64>();
                     }
+                    terms[k_count] = ln_alpha;
                     let w = (-log_sum_exp(&terms)).exp();
+                    let best = (0..k_count)
+                        .max_by(|&a, &b| terms[a].total_cmp(&terms[b]))
+                        .unwrap_or(0);
                     sums.hits += 1;
                     sums.s1 += w;
                     sums.s2 += w * w;
+                    sums.by_point[best] += w;
                 }
             }
             Ok(sums)
         })
         .collect();
-    let mut total = BatchSums::default();
+    let mut total = BatchSums {
+        by_point: vec![0.0; k_count],
+        ..BatchSums::default()
+    };
     for p in partials {
         let p = p?;
         total.hits += p.hits;
         total.s1 += p.s1;
         total.s2 += p.s2;
+        for (t, x) in total.by_point.iter_mut().zip(&p.by_point) {
+            *t += x;
+        }
     }
     let nf = n as f64;
     let p = total.s1 / nf;
     let evaluations = prior_evaluations + n as u64;
     notes.push(format!(
-        "{n} importance samples in {n_batches} batch(es), {} failing; mixture of {} normal(s)",
-        total.hits,
-        centres.len()
+        "{n} importance samples in {n_batches} batch(es), {} failing; mixture of {} normal(s) \
+         and a standard-normal defensive component of weight {alpha}",
+        total.hits, k_count
     ));
     let (cov, ci_low, ci_high) = if total.hits == 0 {
         notes.push("no importance sample failed: probability 0, CoV unknown, interval [0, 1] uninformative".into());
@@ -306,6 +423,14 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         }
         (Some(cov), lo, hi)
     };
+    let design_points = centres
+        .iter()
+        .zip(&total.by_point)
+        .map(|(c, s)| DesignPoint {
+            probability_share: (total.s1 > 0.0).then(|| s / total.s1),
+            ..c.clone()
+        })
+        .collect();
     Ok(RareEventResult {
         method: Method::ImportanceSampling,
         probability: p,
@@ -321,8 +446,9 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
             EstimateStatus::Converged
         },
         levels: Vec::new(),
-        design_points: centres.to_vec(),
+        design_points,
         mixture_weights: pi,
+        cross_checks: Vec::new(),
         notes,
     })
 }
@@ -363,10 +489,13 @@ mod tests {
         let rel = (r.probability / exact - 1.0).abs();
         assert!(rel < 0.15, "p {} exact {exact} rel {rel}", r.probability);
         // Theory for a plane with the density shifted to the design point:
-        // CoV² = (e^{β²} Φ(-2β)/Φ(-β)² - 1)/N ≈ 5.4/N, CoV ≈ 0.023 at N = 1e4.
+        // CoV² = (e^{β²} Φ(-2β)/Φ(-β)² - 1)/N ≈ 5.4/N, CoV ≈ 0.023 at N = 1e4 (0.025 with
+        // a tenth of the samples drawn by the defensive component, which rarely fail).
         let cov = r.cov.unwrap();
         assert!((0.015..0.035).contains(&cov), "cov {cov}");
-        assert!(r.ci_low < exact && exact < r.ci_high);
+        // One seed: within 3.3 CoVs (99.9 %); coverage over seeds is tested in
+        // tests/rare_multimode.rs.
+        assert!(rel < 3.3 * cov, "rel {rel} cov {cov}");
         assert_eq!(r.design_points.len(), 1);
         assert!((r.design_points[0].beta - 4.75).abs() < 1e-6);
     }
@@ -386,7 +515,7 @@ mod tests {
         assert_eq!(r.design_points.len(), 2);
         assert!(r.design_points.iter().all(|p| (p.beta - beta).abs() < 1e-6));
         assert!(r.design_points[0].u[0] * r.design_points[1].u[0] < 0.0);
-        assert!((r.mixture_weights[0] - 0.5).abs() < 1e-12);
+        assert!((r.mixture_weights[0] - 0.45).abs() < 1e-12);
         let rel = (r.probability / exact - 1.0).abs();
         assert!(rel < 0.15, "p {} exact {exact} rel {rel}", r.probability);
         assert!(rel < 3.0 * r.cov.unwrap(), "{r:?}");
@@ -462,6 +591,7 @@ mod tests {
             beta: 1.0,
             alpha: vec![0.0; 2],
             margin: 0.0,
+            probability_share: None,
         };
         let e = importance_sampling_at(&ls, &[c], 0, &ImportanceOptions::default()).unwrap_err();
         assert_eq!(

@@ -43,11 +43,52 @@ mod form;
 mod importance;
 mod subset;
 
-pub use form::{DesignPoint, FormOptions, FormResult, FormRun, FormStatus, form};
+pub use form::{DesignPoint, FormOptions, FormResult, FormRun, FormStatus, form, form_from};
 pub use importance::{
     ImportanceOptions, MixtureWeights, importance_sampling, importance_sampling_at,
 };
 pub use subset::{McmcSampler, SubsetLevel, SubsetOptions, subset_simulation};
+
+/// Subset simulation cross-checked by importance sampling: FORM searches start from the
+/// last level's failing samples ([`form_from`]), importance sampling (`is_opts`) around
+/// the design points found gives them their probability shares and an independent
+/// estimate; when the two intervals do not overlap the status is
+/// [`EstimateStatus::NotConverged`]. `evaluations` is the subset simulation's; the check's
+/// FORM and sampling evaluations are in its [`CrossCheck`].
+pub fn subset_simulation_checked<L: LimitState + ?Sized>(
+    ls: &L,
+    opts: &SubsetOptions,
+    is_opts: &ImportanceOptions,
+) -> Result<RareEventResult, RareError> {
+    is_opts.validate()?;
+    let (mut r, starts) = subset::subset_core(ls, opts)?;
+    let fr = form_from(ls, &is_opts.form, &starts)?;
+    r.notes.push(format!(
+        "FORM from the last level's {} failing samples: {} search(es), {} design point(s), {} evaluations",
+        starts.len(),
+        fr.runs.len(),
+        fr.design_points.len(),
+        fr.evaluations
+    ));
+    if fr.design_points.is_empty() {
+        return Ok(r);
+    }
+    let check = importance_sampling_at(ls, &fr.design_points, fr.evaluations, is_opts)?;
+    r.design_points = check.design_points.clone();
+    r.mixture_weights = check.mixture_weights.clone();
+    if r.status == EstimateStatus::Converged && check.cov.is_some() {
+        let c = CrossCheck::new(
+            "importance_sampling",
+            check.probability,
+            (check.ci_low, check.ci_high),
+            check.cov,
+            check.evaluations,
+            &r,
+        );
+        r.add_cross_check(c);
+    }
+    Ok(r)
+}
 
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
@@ -153,6 +194,90 @@ pub enum EstimateStatus {
     /// Subset simulation could not lower the threshold (a plateau of the margin
     /// holds all samples); the estimate is partial.
     Stalled,
+    /// The estimate ran to completion but an independent estimate of the same
+    /// probability (another method, or plain Monte Carlo) disagrees with it beyond
+    /// both intervals (see `cross_checks`): at least one of them is wrong, most often
+    /// because a failure mode was missed. Do not use the number without a look.
+    NotConverged,
+}
+
+/// An independent estimate of the same probability, compared with the main one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CrossCheck {
+    /// What produced it: `subset_simulation`, `importance_sampling` or `monte_carlo`.
+    pub method: String,
+    /// Its probability estimate.
+    pub probability: f64,
+    /// Lower end of its interval (same confidence as the main estimate's).
+    pub ci_low: f64,
+    /// Upper end of its interval.
+    pub ci_high: f64,
+    /// Its CoV, when it has one (a Monte Carlo check is judged by its interval).
+    pub cov: Option<f64>,
+    /// Model evaluations (or Monte Carlo samples) it used.
+    pub evaluations: u64,
+    /// Whether it agrees with the main estimate: when both have a CoV, their logarithms
+    /// differ by at most [`CROSS_CHECK_Z`] combined standard deviations
+    /// (s² = ln(1 + CoV²) each); otherwise their intervals overlap.
+    pub agrees: bool,
+}
+
+/// Standard deviations of the difference of two log-estimates beyond which they disagree
+/// (two-sided 0.27 %: a check that fails is a signal, not noise).
+pub const CROSS_CHECK_Z: f64 = 3.0;
+
+impl CrossCheck {
+    /// A check of `main` against an estimate `probability` with interval `[lo, hi]` and
+    /// CoV `cov` (see `agrees`).
+    pub fn new(
+        method: &str,
+        probability: f64,
+        (lo, hi): (f64, f64),
+        cov: Option<f64>,
+        evaluations: u64,
+        main: &RareEventResult,
+    ) -> Self {
+        let agrees = match (cov, main.cov) {
+            (Some(a), Some(b)) if probability > 0.0 && main.probability > 0.0 => {
+                let s2 = (1.0 + a * a).ln() + (1.0 + b * b).ln();
+                (probability.ln() - main.probability.ln()).abs() <= CROSS_CHECK_Z * s2.sqrt()
+            }
+            _ => lo <= main.ci_high && main.ci_low <= hi,
+        };
+        Self {
+            method: method.to_string(),
+            probability,
+            ci_low: lo,
+            ci_high: hi,
+            cov,
+            evaluations,
+            agrees,
+        }
+    }
+}
+
+impl RareEventResult {
+    /// Records `check`; when it disagrees and the estimate had converged, the status becomes
+    /// [`EstimateStatus::NotConverged`] and a note says which estimates differ.
+    pub fn add_cross_check(&mut self, check: CrossCheck) {
+        if !check.agrees {
+            self.notes.push(format!(
+                "cross-check failed: {} gives {:.4e} [{:.3e}, {:.3e}], inconsistent with this \
+                 estimate's interval [{:.3e}, {:.3e}]; a failure mode may be missed or an \
+                 interval is too narrow",
+                check.method.replace('_', " "),
+                check.probability,
+                check.ci_low,
+                check.ci_high,
+                self.ci_low,
+                self.ci_high
+            ));
+            if self.status == EstimateStatus::Converged {
+                self.status = EstimateStatus::NotConverged;
+            }
+        }
+        self.cross_checks.push(check);
+    }
 }
 
 /// Result of a rare-event estimate, common to all methods (plain data).
@@ -182,8 +307,12 @@ pub struct RareEventResult {
     /// Importance sampling: the mixture centres with their betas and weights
     /// (empty for subset simulation).
     pub design_points: Vec<DesignPoint>,
-    /// Mixture weight of each entry of `design_points` (sums to 1; empty for subset).
+    /// Importance sampling: the mixture weight of each entry of `design_points`; the
+    /// defensive standard-normal component has the rest, 1 - Σ (empty for subset).
     pub mixture_weights: Vec<f64>,
+    /// Independent estimates of the same probability and whether they agree.
+    #[serde(default)]
+    pub cross_checks: Vec<CrossCheck>,
     /// Human-readable remarks: how the CI was formed, anything unusual.
     pub notes: Vec<String>,
 }

@@ -21,12 +21,19 @@
 //! g <= b as a seed and using the actual fraction as the level probability; chain
 //! lengths are then N/seeds, rounded so they add up to N.
 //!
-//! CoV: Au & Beck's formula per level, δ_j² = (1 - P_j)/(N P_j)·(1 + γ_j), with
-//! γ_j = 2 Σ_k (Σ_c (L_c - k)⁺ / N)·ρ_j(k) from the lag-k correlation ρ_j(k) of the
-//! next-level indicator along the chains (this reduces to their
-//! 2 Σ_k (1 - k/N_s) ρ(k) for equal chain lengths N_s), γ_0 = 0 (independent
-//! samples), γ clipped at 0 from below. The total δ² = Σ δ_j² treats the levels as
-//! uncorrelated, as Au & Beck recommend; the estimator also has an O(1/N) bias.
+//! CoV: Au & Beck's formula per level, δ_j² = (1 - P_j)/(N P_j)·(1 + γ_j). Their
+//! γ_j = 2 Σ_k (1 - k/N_s) ρ_j(k) sums the lag-k correlations of the next-level
+//! indicator along each chain, i.e. it is the variance of the chains' indicator sums
+//! about N_s P_j, chains taken independent. Chains grown from seeds of the same chain
+//! of the level before are not independent (their seeds are consecutive states of one
+//! chain, often the same state), so here the sums are taken over *families* of
+//! chains with a common parent: 1 + γ_j = N Var(P̂_j)/(P_j(1 - P_j)) with Var(P̂_j) the
+//! between-family variance (with one chain per family this is Au & Beck's γ);
+//! γ_0 = 0 (independent samples), γ clipped at 0 from below. The total δ² = Σ δ_j²
+//! treats the levels as uncorrelated, as Au & Beck recommend, which still leaves the
+//! stated CoV somewhat small (the adaptive thresholds correlate the levels): measured
+//! over 100 seeds at P ≈ 1e-9, 0.34 stated against 0.47 observed, 95 % intervals
+//! covering the exact value in 85-93 % of runs; the estimator has an O(1/N) bias.
 //!
 //! Determinism: level-0 batch b uses ChaCha8 stream (seed, subset, 0, b); chain c of
 //! level j uses (seed, subset, j, c) (aCS also shuffles its adaptation groups on
@@ -54,8 +61,8 @@ pub enum McmcSampler {
     /// candidate is accepted if it stays in the current level.
     ModifiedMetropolis,
     /// Papaioannou et al. (2015) adaptive conditional sampling: candidate
-    /// v_k = ρ_k u_k + σ_k z_k (σ_k = min(1, λ σ̂_k), ρ_k = √(1 - σ_k²), σ̂_k the seeds'
-    /// standard deviation), which leaves φ invariant; λ is adapted after every group of
+    /// v_k = ρ u_k + σ z_k (σ = min(1, λ), ρ = √(1 - σ²), isotropic, so that the
+    /// chains do not depend on the orientation of the axes), which leaves φ invariant; λ is adapted after every group of
     /// 10 % of the chains towards 44 % acceptance (λ₀ = 0.6, carried across levels).
     AdaptiveConditional,
 }
@@ -307,24 +314,12 @@ fn acs_level<L: LimitState + ?Sized>(
 ) -> Result<Samples, RareError> {
     let d = ls.dim();
     let ns = seeds.len();
-    // Standard deviation of each component over the seeds.
-    let mut sig_hat = vec![1.0; d];
-    if ns > 1 {
-        for (k, s) in sig_hat.iter_mut().enumerate() {
-            let mean = seeds.iter().map(|&i| level.us[i * d + k]).sum::<f64>() / ns as f64;
-            let var = seeds
-                .iter()
-                .map(|&i| (level.us[i * d + k] - mean).powi(2))
-                .sum::<f64>()
-                / (ns - 1) as f64;
-            // A component in which all seeds agree would freeze the chains: resample it fully.
-            *s = if var > 0.0 && var.is_finite() {
-                var.sqrt()
-            } else {
-                1.0
-            };
-        }
-    }
+    // Isotropic proposal (σ̂_k = 1): the per-component spread of the seeds that
+    // Papaioannou et al. use is not invariant under rotation and, with failure modes
+    // on opposite sides of an axis, is the distance between the modes, which makes the
+    // chains resample that component from scratch and stick (measured: CoV 1.0 where 0.4
+    // was reported, on two modes at beta 6 whose directions mix two axes).
+    let sig_hat = vec![1.0; d];
     // Random group order (Fisher-Yates on its own stream, index 2^40 - 1 never used by a chain).
     let mut order: Vec<usize> = (0..ns).collect();
     let mut rng = stream_rng(seed, StreamPurpose::Subset, level_index, (1 << 40) - 1);
@@ -375,35 +370,33 @@ fn acs_level<L: LimitState + ?Sized>(
     )
 }
 
-/// γ from the indicator sequence laid out chain after chain with the given lengths.
-fn chain_gamma(ind: &[bool], lengths: &[usize], p: f64) -> f64 {
+/// γ over chain families: 1 + γ = N Var(P̂)/(P(1-P)), with Var(P̂) the between-family
+/// variance of the indicator sums, families being the chains grown from seeds of the same
+/// chain of the level before (`family[c]` of chain c), which are correlated through their
+/// common parent. With one chain per family this is Au & Beck's γ.
+fn family_gamma(ind: &[bool], lengths: &[usize], family: &[usize], p: f64) -> f64 {
     let n = ind.len() as f64;
     let r0 = p * (1.0 - p);
     if r0 <= 0.0 {
         return 0.0;
     }
-    let lmax = lengths.iter().copied().max().unwrap_or(0);
-    let mut gamma = 0.0;
-    for k in 1..lmax {
-        let mut pairs = 0usize;
-        let mut both = 0usize;
-        let mut off = 0;
-        for &l in lengths {
-            if l > k {
-                pairs += l - k;
-                both += (0..l - k)
-                    .filter(|&i| ind[off + i] && ind[off + i + k])
-                    .count();
-            }
-            off += l;
-        }
-        if pairs == 0 {
-            break;
-        }
-        let rk = both as f64 / pairs as f64 - p * p;
-        gamma += 2.0 * (pairs as f64 / n) * rk / r0;
+    let groups = family.iter().copied().max().map_or(0, |m| m + 1);
+    let mut sums = vec![(0.0f64, 0.0f64); groups];
+    let mut off = 0;
+    for (c, &l) in lengths.iter().enumerate() {
+        let hits = ind[off..off + l].iter().filter(|x| **x).count() as f64;
+        let e = &mut sums[family[c]];
+        e.0 += hits;
+        e.1 += l as f64;
+        off += l;
     }
-    gamma.max(0.0)
+    let used: Vec<&(f64, f64)> = sums.iter().filter(|e| e.1 > 0.0).collect();
+    if used.len() < 2 {
+        return 0.0;
+    }
+    let ss: f64 = used.iter().map(|(h, l)| (h - l * p).powi(2)).sum();
+    let var = ss / (n * n);
+    (var * n / r0 - 1.0).max(0.0)
 }
 
 /// Runs subset simulation on `ls`.
@@ -413,6 +406,16 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
     ls: &L,
     opts: &SubsetOptions,
 ) -> Result<RareEventResult, RareError> {
+    subset_core(ls, opts).map(|(r, _)| r)
+}
+
+/// Subset simulation that also returns the last level's samples at or below its
+/// threshold (the failing samples when it converged), most probable (smallest |u|)
+/// first: the starts of a design-point search.
+pub(crate) fn subset_core<L: LimitState + ?Sized>(
+    ls: &L,
+    opts: &SubsetOptions,
+) -> Result<(RareEventResult, Vec<Vec<f64>>), RareError> {
     opts.validate()?;
     let d = ls.dim();
     if d == 0 {
@@ -454,6 +457,10 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
 
     let mut evaluations = n as u64;
     let mut chain_lengths: Vec<usize> = Vec::new();
+    // Chain of the current level each sample belongs to (level 0: every sample its own),
+    // and the family (parent chain) of each chain of the current level.
+    let mut chain_of: Vec<usize> = (0..n).collect();
+    let mut families: Vec<usize> = Vec::new();
     let mut levels: Vec<SubsetLevel> = Vec::new();
     let mut p_prev = 1.0;
     let mut var_sum = 0.0;
@@ -475,7 +482,7 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
         let gamma = if j == 0 {
             0.0
         } else {
-            chain_gamma(&ind, &chain_lengths, pj)
+            family_gamma(&ind, &chain_lengths, &families, pj)
         };
         let delta = (hits > 0).then(|| ((1.0 - pj) / (nf * pj) * (1.0 + gamma)).sqrt());
         levels.push(SubsetLevel {
@@ -597,9 +604,27 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
         level_scale = Some(scale);
         evaluations += next.evaluations;
         level = next;
+        families = seeds.iter().map(|&i| chain_of[i]).collect();
+        chain_of = lengths
+            .iter()
+            .enumerate()
+            .flat_map(|(c, &l)| std::iter::repeat_n(c, l))
+            .collect();
         chain_lengths = lengths;
     };
-    Ok(RareEventResult {
+    let last_thr = levels.last().map_or(0.0, |l| l.threshold);
+    let mut tail: Vec<Vec<f64>> = level
+        .gs
+        .iter()
+        .enumerate()
+        .filter(|(_, g)| **g <= last_thr)
+        .map(|(i, _)| level.us[i * d..(i + 1) * d].to_vec())
+        .collect();
+    let norm2 = |u: &[f64]| u.iter().map(|x| x * x).sum::<f64>();
+    tail.sort_by(|a, b| norm2(a).total_cmp(&norm2(b)));
+    // Chains repeat states; keep each distinct sample once.
+    tail.dedup();
+    let result = RareEventResult {
         method: Method::SubsetSimulation,
         probability,
         cov,
@@ -612,8 +637,10 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
         levels,
         design_points: Vec::new(),
         mixture_weights: Vec::new(),
+        cross_checks: Vec::new(),
         notes,
-    })
+    };
+    Ok((result, tail))
 }
 
 #[cfg(test)]
@@ -634,7 +661,13 @@ mod tests {
         // γ = 2 Σ_{k=1}^{Ns-1} (1 - k/Ns) = Ns - 1 (Au & Beck 2001, eq. 27 with ρ = 1).
         let lengths = vec![10; 20];
         let ind: Vec<bool> = (0..200).map(|i| (i / 10) % 2 == 0).collect();
-        assert!((chain_gamma(&ind, &lengths, 0.5) - 9.0).abs() < 1e-12);
+        let own: Vec<usize> = (0..20).collect();
+        assert!((family_gamma(&ind, &lengths, &own, 0.5) - 9.0).abs() < 1e-12);
+        // Two identical frozen chains per family act as one chain of 20: γ = 19.
+        let ind: Vec<bool> = (0..200).map(|i| (i / 20) % 2 == 0).collect();
+        let pairs: Vec<usize> = (0..20).map(|c| c / 2).collect();
+        assert!((family_gamma(&ind, &lengths, &pairs, 0.5) - 19.0).abs() < 1e-12);
+        assert!((family_gamma(&ind, &lengths, &own, 0.5) - 9.0).abs() < 1e-12);
     }
 
     #[test]
