@@ -3,7 +3,7 @@
 //! the importance-sampling estimate (CoV about 2 %) with the same seed, and asserts that the
 //! intervals do not overlap, so the direction is not sampling noise.
 
-use flapstack::study::rare::{RareMethod, estimate};
+use flapstack::study::rare::{EventSpec, RareMethod, RareSettings, estimate};
 use flapstack::study::run::Study;
 use std::path::Path;
 
@@ -30,12 +30,16 @@ fn jam(t: String) -> (f64, f64, f64) {
         .unwrap();
     let r = estimate(
         &study,
-        k,
-        c.limit_n,
-        true,
-        RareMethod::ImportanceSampling,
-        11,
-        0.95,
+        EventSpec {
+            output: k,
+            lower: None,
+            upper: Some(c.limit_n),
+        },
+        RareSettings {
+            method: RareMethod::ImportanceSampling,
+            seed: 11,
+            confidence: 0.95,
+        },
     )
     .unwrap()
     .result;

@@ -1,6 +1,6 @@
 //! Rare-event estimation on the study model, against exact probabilities and plain Monte Carlo.
 
-use flapstack::study::rare::{RareMethod, estimate};
+use flapstack::study::rare::{EventSpec, RareMethod, RareSettings, estimate};
 use flapstack::study::run::Study;
 use statrs::distribution::{ContinuousCDF, Normal};
 use std::path::Path;
@@ -42,12 +42,16 @@ fn importance_sampling_hits_phi_minus_beta_on_a_normal_stack() {
     let study = Study::new(asm, None).unwrap();
     let ev = estimate(
         &study,
-        0,
-        asm.measures[0].usl.unwrap(),
-        true,
-        RareMethod::ImportanceSampling,
-        1,
-        0.95,
+        EventSpec {
+            output: 0,
+            lower: None,
+            upper: Some(asm.measures[0].usl.unwrap()),
+        },
+        RareSettings {
+            method: RareMethod::ImportanceSampling,
+            seed: 1,
+            confidence: 0.95,
+        },
     )
     .unwrap();
     let r = &ev.result;
@@ -64,12 +68,16 @@ fn importance_sampling_hits_phi_minus_beta_on_a_normal_stack() {
     for seed in 10..22 {
         let e = estimate(
             &study,
-            0,
-            asm.measures[0].usl.unwrap(),
-            true,
-            RareMethod::ImportanceSampling,
-            seed,
-            0.95,
+            EventSpec {
+                output: 0,
+                lower: None,
+                upper: Some(asm.measures[0].usl.unwrap()),
+            },
+            RareSettings {
+                method: RareMethod::ImportanceSampling,
+                seed: seed,
+                confidence: 0.95,
+            },
         )
         .unwrap();
         est.push(e.result.probability);
@@ -96,12 +104,16 @@ fn subset_simulation_covers_phi_minus_beta() {
     let study = Study::new(asm, None).unwrap();
     let ev = estimate(
         &study,
-        0,
-        asm.measures[0].usl.unwrap(),
-        true,
-        RareMethod::SubsetSimulation,
-        3,
-        0.95,
+        EventSpec {
+            output: 0,
+            lower: None,
+            upper: Some(asm.measures[0].usl.unwrap()),
+        },
+        RareSettings {
+            method: RareMethod::SubsetSimulation,
+            seed: 3,
+            confidence: 0.95,
+        },
     )
     .unwrap();
     let r = &ev.result;
@@ -133,12 +145,16 @@ fn jam_probability_by_importance_sampling_agrees_with_monte_carlo() {
     let limit = file.coupling.as_ref().unwrap().limit_n;
     let ev = estimate(
         &study,
-        k,
-        limit,
-        true,
-        RareMethod::ImportanceSampling,
-        5,
-        0.95,
+        EventSpec {
+            output: k,
+            lower: None,
+            upper: Some(limit),
+        },
+        RareSettings {
+            method: RareMethod::ImportanceSampling,
+            seed: 5,
+            confidence: 0.95,
+        },
     )
     .unwrap();
     let partial = study
@@ -157,12 +173,16 @@ fn jam_probability_by_importance_sampling_agrees_with_monte_carlo() {
     // Deterministic for a seed.
     let again = estimate(
         &study,
-        k,
-        limit,
-        true,
-        RareMethod::ImportanceSampling,
-        5,
-        0.95,
+        EventSpec {
+            output: k,
+            lower: None,
+            upper: Some(limit),
+        },
+        RareSettings {
+            method: RareMethod::ImportanceSampling,
+            seed: 5,
+            confidence: 0.95,
+        },
     )
     .unwrap();
     assert_eq!(

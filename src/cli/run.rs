@@ -11,7 +11,9 @@ use clap::Args;
 use flapstack::input::AssemblyFile;
 use flapstack::montecarlo::{Observer, Partial, Shard};
 use flapstack::study::assumptions::assumptions;
-use flapstack::study::rare::{RareMethod, estimate};
+use flapstack::study::rare::{
+    EventSpec, RareEvent, RareMethod, RareSettings, cross_check_monte_carlo, estimate,
+};
 use flapstack::study::result::{StudyResult, Timing};
 use flapstack::study::run::{Provenance, Study, finish};
 
@@ -41,8 +43,9 @@ pub(crate) struct RunArgs {
     /// simulation). The event is the jam, or `--event`.
     #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
     method: String,
-    /// The event for `--method`: a measure name (beyond its USL, or below its LSL when it has
-    /// only one) or `max_actuator_force` (above the actuator limit, the jam).
+    /// The event for `--method`: a measure name (outside its limits, both sides when it has
+    /// two; `NAME:above` or `NAME:below` for one side) or `max_actuator_force` (above the
+    /// actuator limit, the jam).
     #[arg(long)]
     event: Option<String>,
 }
@@ -242,33 +245,42 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         } else {
             RareMethod::SubsetSimulation
         };
-        let (k, threshold, above) = rare_event_of(&study, a.event.as_deref())?;
-        let ev = estimate(
-            &study,
-            k,
-            threshold,
-            above,
+        let event = rare_event_of(&study, a.event.as_deref())?;
+        let settings = RareSettings {
             method,
             seed,
-            asm.study.confidence,
-        )?;
+            confidence: asm.study.confidence,
+        };
+        let mut ev = estimate(&study, event, settings)?;
+        monte_carlo_check(&result, &mut ev);
         result.rare_event = Some(ev);
     }
     result.timing.peak_rss_bytes = peak_rss_bytes();
     report(&file, &result, &dir, files)
 }
 
-/// The output, threshold and side of the rare event asked for.
-fn rare_event_of(study: &Study, name: Option<&str>) -> Result<(usize, f64, bool)> {
+/// The rare event asked for: `NAME` (both limits the output has), `NAME:above` or
+/// `NAME:below`; without a name the jam, or the first measure with a limit.
+pub(crate) fn rare_event_of(study: &Study, name: Option<&str>) -> Result<EventSpec> {
     let outs = study.outputs();
-    let name = match name {
-        Some(n) => n.to_string(),
-        None if study.coupling.is_some() => "max_actuator_force".to_string(),
-        None => outs
-            .iter()
-            .find(|o| o.limits.usl().is_some() || o.limits.lsl().is_some())
-            .map(|o| o.name.clone())
-            .ok_or_else(|| anyhow!("no measure has a limit: give --event NAME"))?,
+    let (name, side) = match name {
+        Some(n) => match n.rsplit_once(':') {
+            Some((base, s @ ("above" | "below"))) => (base.to_string(), Some(s)),
+            Some((_, s)) => {
+                return Err(anyhow!(
+                    "--event {n}: unknown side `{s}`; valid: NAME, NAME:above, NAME:below"
+                ));
+            }
+            None => (n.to_string(), None),
+        },
+        None if study.coupling.is_some() => ("max_actuator_force".to_string(), None),
+        None => (
+            outs.iter()
+                .find(|o| o.limits.usl().is_some() || o.limits.lsl().is_some())
+                .map(|o| o.name.clone())
+                .ok_or_else(|| anyhow!("no measure has a limit: give --event NAME"))?,
+            None,
+        ),
     };
     let k = outs.iter().position(|o| o.name == name).ok_or_else(|| {
         anyhow!(
@@ -280,12 +292,58 @@ fn rare_event_of(study: &Study, name: Option<&str>) -> Result<(usize, f64, bool)
         )
     })?;
     let l = &outs[k].limits;
-    match (l.usl(), l.lsl()) {
-        (Some(u), _) => Ok((k, u, true)),
-        (None, Some(lo)) => Ok((k, lo, false)),
-        _ => Err(anyhow!(
+    let (lower, upper) = match side {
+        None => (l.lsl(), l.usl()),
+        Some("above") => (
+            None,
+            Some(l.usl().ok_or_else(|| {
+                anyhow!("--event {name}:above: the output has no upper limit (USL)")
+            })?),
+        ),
+        _ => (
+            Some(l.lsl().ok_or_else(|| {
+                anyhow!("--event {name}:below: the output has no lower limit (LSL)")
+            })?),
+            None,
+        ),
+    };
+    if lower.is_none() && upper.is_none() {
+        return Err(anyhow!(
             "--event {name}: the output has no specification limit to exceed"
-        )),
+        ));
+    }
+    Ok(EventSpec {
+        output: k,
+        lower,
+        upper,
+    })
+}
+
+/// Adds the study's own Monte Carlo count of the same event as a cross-check of `ev`.
+fn monte_carlo_check(r: &StudyResult, ev: &mut RareEvent) {
+    use flapstack::study::rare::EventSide;
+    let summary = r
+        .measures
+        .iter()
+        .find(|m| m.name == ev.output)
+        .map(|m| &m.mc)
+        .or_else(|| {
+            r.mechanism
+                .as_ref()
+                .filter(|_| ev.output == "max_actuator_force")
+                .map(|m| &m.max_force)
+        });
+    let Some(c) = summary.map(|s| &s.capability) else {
+        return;
+    };
+    let ppm = match ev.side {
+        EventSide::Above => &c.ppm_above_observed,
+        EventSide::Below => &c.ppm_below_observed,
+        EventSide::Outside => &c.ppm_total_observed,
+    };
+    if let Some(e) = ppm {
+        let events = (e.value * 1e-6 * r.samples as f64).round() as u64;
+        cross_check_monte_carlo(ev, events, r.samples, (e.lower * 1e-6, e.upper * 1e-6));
     }
 }
 
@@ -474,23 +532,74 @@ fn terminal(r: &StudyResult) -> String {
         }
     }
     if let Some(ev) = &r.rare_event {
-        let x = &ev.result;
-        outln!(
-            out,
-            "rare event {} {} {:.6e} ({:?}): P = {:.4e}, CoV {}, {:.0} % interval [{:.3e}, {:.3e}], {} model evaluations",
-            ev.output,
-            if ev.above { ">" } else { "<" },
-            ev.threshold,
-            ev.method,
-            x.probability,
-            x.cov
-                .map(|c| format!("{c:.3}"))
-                .unwrap_or_else(|| "n/a".into()),
-            x.confidence * 100.0,
-            x.ci_low,
-            x.ci_high,
-            x.evaluations
-        );
+        rare_terminal(&mut out, ev);
     }
     out
+}
+
+/// The rare-event lines of the terminal summary: the estimate, its design points and checks.
+fn rare_terminal(out: &mut String, ev: &RareEvent) {
+    let x = &ev.result;
+    let event = match (ev.lower, ev.upper) {
+        (Some(l), Some(u)) => format!("{} outside [{l:.6e}, {u:.6e}]", ev.output),
+        (None, Some(u)) => format!("{} > {u:.6e}", ev.output),
+        (Some(l), None) => format!("{} < {l:.6e}", ev.output),
+        (None, None) => ev.output.clone(),
+    };
+    let method = match ev.method {
+        RareMethod::ImportanceSampling => "FORM + importance sampling",
+        RareMethod::SubsetSimulation => "subset simulation",
+    };
+    outln!(
+        out,
+        "\nrare event {event} ({method}): P = {:.4e}, CoV {}, {:.0} % interval [{:.3e}, {:.3e}], {} model evaluations, status {}",
+        x.probability,
+        x.cov
+            .map(|c| format!("{c:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        x.confidence * 100.0,
+        x.ci_low,
+        x.ci_high,
+        x.evaluations,
+        serde_json::to_value(x.status)
+            .ok()
+            .and_then(|v| v.as_str().map(|s| s.replace('_', " ")))
+            .unwrap_or_default()
+    );
+    for (i, p) in ev.design_points.iter().enumerate() {
+        let dir: Vec<String> = p
+            .direction
+            .iter()
+            .take(4)
+            .map(|d| format!("{} {:+.3}", d.input, d.alpha))
+            .collect();
+        outln!(
+            out,
+            "  design point {}: beta {:.3}, FORM P {:.3e}, share {}; direction {}",
+            i + 1,
+            p.beta,
+            p.form_probability,
+            p.probability_share
+                .map(|s| format!("{:.1} %", 100.0 * s))
+                .unwrap_or_else(|| "n/a".into()),
+            dir.join(", ")
+        );
+    }
+    for c in &x.cross_checks {
+        outln!(
+            out,
+            "  cross-check {}: {:.4e} [{:.3e}, {:.3e}] {}",
+            c.method.replace('_', " "),
+            c.probability,
+            c.ci_low,
+            c.ci_high,
+            if c.agrees { "agrees" } else { "DISAGREES" }
+        );
+    }
+    if x.cross_checks.iter().any(|c| !c.agrees) {
+        outln!(
+            out,
+            "  WARNING: the estimates disagree beyond their intervals; the probability is not to be trusted (status not converged)"
+        );
+    }
 }

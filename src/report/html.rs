@@ -143,6 +143,8 @@ struct Verdict {
     jam_counts: String,
     jam_target: String,
     rare: String,
+    /// One line per design point and per failed cross-check of the rare-event estimate.
+    rare_details: Vec<String>,
     worst_cpk: String,
     worst_interval: String,
     worst_measure: String,
@@ -456,6 +458,41 @@ fn serde_label<T: Serialize>(v: &T) -> String {
     }
 }
 
+/// The rare-event estimate's design points (beta, share, leading inputs of the direction)
+/// and any cross-check that disagrees.
+fn rare_details(e: &crate::study::rare::RareEvent) -> Vec<String> {
+    let mut v: Vec<String> = e
+        .design_points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let dir: Vec<String> = p
+                .direction
+                .iter()
+                .take(3)
+                .map(|d| format!("{} {:+.2}", d.input, d.alpha))
+                .collect();
+            format!(
+                "Design point {}: beta {:.2}, share {}; direction {}.",
+                i + 1,
+                p.beta,
+                p.probability_share
+                    .map_or_else(|| fmt::NA.to_string(), fmt::percent),
+                dir.join(", ")
+            )
+        })
+        .collect();
+    for c in e.result.cross_checks.iter().filter(|c| !c.agrees) {
+        v.push(format!(
+            "Cross-check by {} disagrees: {}, interval {}; the estimate is not converged.",
+            c.method.replace('_', " "),
+            fmt::probability(c.probability),
+            fmt::interval(c.ci_low, c.ci_high, fmt::probability)
+        ));
+    }
+    v
+}
+
 fn verdict(r: &StudyResult) -> Verdict {
     let conf = fmt::percent(r.confidence);
     let (jam, jam_interval, jam_counts) = match &r.mechanism {
@@ -490,6 +527,7 @@ fn verdict(r: &StudyResult) -> Verdict {
             }
         }
     };
+    let rare_details = r.rare_event.as_ref().map(rare_details).unwrap_or_default();
     let rare = r
         .rare_event
         .as_ref()
@@ -581,6 +619,7 @@ fn verdict(r: &StudyResult) -> Verdict {
         jam_counts,
         jam_target: jam_verdict(r),
         rare,
+        rare_details,
         worst_cpk,
         worst_interval,
         worst_measure,

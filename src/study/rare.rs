@@ -1,43 +1,114 @@
 //! Rare-event estimation on the study model: the jam event of the coupled model, or a measure
-//! beyond a specification limit, as a limit state in standard normal space (each input driven
-//! through its inverse CDF, `Assembly::set_from_standard_normal`).
+//! outside its specification (either side, or one), as a limit state in standard normal space
+//! (each input driven through its inverse CDF, `Assembly::set_from_standard_normal`).
+//!
+//! Both methods are cross-checked: importance sampling against its pilot subset simulation,
+//! subset simulation against importance sampling around the design points FORM finds from its
+//! failing samples ([`crate::rare::subset_simulation_checked`]); [`cross_check_monte_carlo`]
+//! adds the study's own Monte Carlo count. Every design point is reported with its beta, its
+//! share of the probability and its direction in the named inputs.
 
 use super::run::Study;
 use crate::rare::{
-    ImportanceOptions, LimitState, RareError, RareEventResult, SubsetOptions, importance_sampling,
-    subset_simulation,
+    CrossCheck, ImportanceOptions, LimitState, RareError, RareEventResult, SubsetOptions,
+    importance_sampling, subset_simulation_checked,
 };
+use serde::{Deserialize, Serialize};
 
 /// A rare-event method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RareMethod {
-    /// FORM design point(s), then importance sampling around them.
+    /// A pilot subset simulation, FORM design points from its failing samples, then
+    /// importance sampling around them.
     ImportanceSampling,
-    /// Subset simulation (Au & Beck).
+    /// Subset simulation (Au & Beck), with FORM and importance sampling as its cross-check.
     SubsetSimulation,
 }
 
-/// An event "output above (or below) a threshold" of the study model.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+/// Which side(s) of the specification the event is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventSide {
+    /// Output above its upper limit.
+    Above,
+    /// Output below its lower limit.
+    Below,
+    /// Output outside [lower, upper]: both sides.
+    Outside,
+}
+
+/// The event to estimate: output `output` beyond `lower` / `upper` (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventSpec {
+    /// Output index in [`Study::outputs`].
+    pub output: usize,
+    /// The event includes output < lower.
+    pub lower: Option<f64>,
+    /// The event includes output > upper.
+    pub upper: Option<f64>,
+}
+
+impl EventSpec {
+    /// The side(s) this event covers (`None` when it has no limit).
+    pub fn side(&self) -> Option<EventSide> {
+        match (self.lower, self.upper) {
+            (Some(_), Some(_)) => Some(EventSide::Outside),
+            (Some(_), None) => Some(EventSide::Below),
+            (None, Some(_)) => Some(EventSide::Above),
+            (None, None) => None,
+        }
+    }
+}
+
+/// One input's part of a design point's direction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputDirection {
+    /// Input name (a tolerance or variation source).
+    pub input: String,
+    /// Component of the unit direction α (towards failure); α² is the input's share of
+    /// the FORM variance at this design point.
+    pub alpha: f64,
+    /// Design-point coordinate in standard-normal units (sigmas of the input).
+    pub u: f64,
+}
+
+/// A design point in the named inputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedDesignPoint {
+    /// Reliability index |u*|.
+    pub beta: f64,
+    /// FORM probability Φ(-beta) of this failure mode alone.
+    pub form_probability: f64,
+    /// Share of the estimated probability carried by this mode (from the importance samples).
+    pub probability_share: Option<f64>,
+    /// The inputs with α² >= 1e-3, largest |α| first.
+    pub direction: Vec<InputDirection>,
+}
+
+/// A rare-event estimate of the study model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RareEvent {
     /// Output name (a measure, or `max_actuator_force` for the jam).
     pub output: String,
-    /// Threshold, SI.
-    pub threshold: f64,
-    /// True: the event is output > threshold; false: output < threshold.
-    pub above: bool,
+    /// Which side(s) of the limits the event is.
+    pub side: EventSide,
+    /// Lower limit (SI) when the event includes output < lower.
+    pub lower: Option<f64>,
+    /// Upper limit (SI) when the event includes output > upper.
+    pub upper: Option<f64>,
     /// Method.
     pub method: RareMethod,
-    /// The estimate with its CoV and interval.
+    /// Design points found, most probable first, in the named inputs.
+    pub design_points: Vec<NamedDesignPoint>,
+    /// The estimate with its CoV, interval, cross-checks and raw design points.
     pub result: RareEventResult,
 }
 
 struct EventLimitState<'s, 'a> {
     study: &'s Study<'a>,
-    output: usize,
-    threshold: f64,
-    above: bool,
+    event: EventSpec,
+    scale: f64,
 }
 
 impl LimitState for EventLimitState<'_, '_> {
@@ -53,63 +124,132 @@ impl LimitState for EventLimitState<'_, '_> {
             .set_from_standard_normal(u, &mut scratch);
         let mut out = vec![0.0; model.output_count()];
         model.evaluate(&mut scratch, &mut out);
-        let v = out[self.output];
+        let v = out[self.event.output];
         if !v.is_finite() {
             // A degenerate sample cannot be assembled: count it as failed.
             return -1.0;
         }
-        // Scaled so the margin is O(1) for FORM's tolerances.
-        let scale = self.threshold.abs().max(1e-300);
-        if self.above {
-            (self.threshold - v) / scale
-        } else {
-            (v - self.threshold) / scale
-        }
+        let up = self.event.upper.map_or(f64::INFINITY, |t| t - v);
+        let lo = self.event.lower.map_or(f64::INFINITY, |t| v - t);
+        up.min(lo) / self.scale
     }
 }
 
-/// Estimate P(output beyond threshold) with a rare-event method.
+/// Settings of a rare-event estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RareSettings {
+    /// Method.
+    pub method: RareMethod,
+    /// Seed of every stream.
+    pub seed: u64,
+    /// Two-sided confidence level of the intervals.
+    pub confidence: f64,
+}
+
+/// Estimate P(event) with a rare-event method (cross-checked, see the module documentation).
+///
+/// Errors: an event without limits, or what the estimators return ([`RareError`]).
 pub fn estimate(
     study: &Study,
-    output: usize,
-    threshold: f64,
-    above: bool,
-    method: RareMethod,
-    seed: u64,
-    confidence: f64,
+    event: EventSpec,
+    settings: RareSettings,
 ) -> Result<RareEvent, RareError> {
+    let side = event.side().ok_or(RareError::InvalidOption {
+        name: "event",
+        value: f64::NAN,
+        valid: "an event with a lower limit, an upper limit or both",
+    })?;
+    // Margins in units of the half-width of the specification (two-sided) or of the limit
+    // (one-sided; 1 when it is 0), so that they are O(1).
+    let scale = match (event.lower, event.upper) {
+        (Some(l), Some(u)) if u > l => 0.5 * (u - l),
+        (Some(t), None) | (None, Some(t)) if t != 0.0 => t.abs(),
+        _ => 1.0,
+    };
     let ls = EventLimitState {
         study,
-        output,
-        threshold,
-        above,
+        event,
+        scale,
     };
-    let result = match method {
-        RareMethod::ImportanceSampling => {
-            let mut o = ImportanceOptions {
-                seed,
-                confidence,
-                ..ImportanceOptions::default()
-            };
-            // Mirror design points are searched from -u*; the axis starts cost 4 d^2
-            // evaluations, too many for a model with hundreds of inputs.
-            o.form.axis_starts = false;
-            importance_sampling(&ls, &o)?
-        }
+    let is_opts = ImportanceOptions {
+        seed: settings.seed,
+        confidence: settings.confidence,
+        ..ImportanceOptions::default()
+    };
+    let result = match settings.method {
+        RareMethod::ImportanceSampling => importance_sampling(&ls, &is_opts)?,
         RareMethod::SubsetSimulation => {
             let o = SubsetOptions {
-                seed,
-                confidence,
+                seed: settings.seed,
+                confidence: settings.confidence,
                 ..SubsetOptions::default()
             };
-            subset_simulation(&ls, &o)?
+            // The cross-check's importance sampling needs fewer samples than a main estimate.
+            let check = ImportanceOptions {
+                samples: 4_000,
+                ..is_opts
+            };
+            subset_simulation_checked(&ls, &o, &check)?
         }
     };
+    let names: Vec<&str> = study
+        .assembly
+        .inputs
+        .iter()
+        .map(|i| i.name.as_str())
+        .collect();
+    let mut design_points: Vec<NamedDesignPoint> = result
+        .design_points
+        .iter()
+        .map(|p| {
+            let mut direction: Vec<InputDirection> = p
+                .alpha
+                .iter()
+                .zip(&p.u)
+                .enumerate()
+                .filter(|(_, (a, _))| **a * **a >= 1e-3)
+                .map(|(i, (a, u))| InputDirection {
+                    input: names[i].to_string(),
+                    alpha: *a,
+                    u: *u,
+                })
+                .collect();
+            direction.sort_by(|a, b| b.alpha.abs().total_cmp(&a.alpha.abs()));
+            NamedDesignPoint {
+                beta: p.beta,
+                form_probability: crate::rare::normal_cdf(-p.beta),
+                probability_share: p.probability_share,
+                direction,
+            }
+        })
+        .collect();
+    // Most probable first: by share when sampled, else by beta.
+    design_points.sort_by(|a, b| {
+        b.probability_share
+            .unwrap_or(0.0)
+            .total_cmp(&a.probability_share.unwrap_or(0.0))
+            .then(a.beta.total_cmp(&b.beta))
+    });
     Ok(RareEvent {
-        output: study.outputs()[output].name.clone(),
-        threshold,
-        above,
-        method,
+        output: study.outputs()[event.output].name.clone(),
+        side,
+        lower: event.lower,
+        upper: event.upper,
+        method: settings.method,
+        design_points,
         result,
     })
+}
+
+/// Cross-checks `ev` against the plain Monte Carlo count of the same event: `events` of
+/// `trials` samples, Clopper-Pearson interval `[lo, hi]` at the estimate's confidence. When
+/// the intervals do not overlap the status becomes `not_converged` (see
+/// [`RareEventResult::add_cross_check`]).
+pub fn cross_check_monte_carlo(ev: &mut RareEvent, events: u64, trials: u64, (lo, hi): (f64, f64)) {
+    if trials == 0 {
+        return;
+    }
+    let p = events as f64 / trials as f64;
+    let check = CrossCheck::new("monte_carlo", p, (lo, hi), None, trials, &ev.result);
+    ev.result.add_cross_check(check);
 }
