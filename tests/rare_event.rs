@@ -75,7 +75,7 @@ fn importance_sampling_hits_phi_minus_beta_on_a_normal_stack() {
             },
             RareSettings {
                 method: RareMethod::ImportanceSampling,
-                seed: seed,
+                seed,
                 confidence: 0.95,
             },
         )

@@ -9,6 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
+use flapstack::study::rare::RareMethod;
 use flapstack::study::result::Timing;
 use flapstack::study::trade::{
     AxisSpec, Param, Threshold, Trade, TradeObserver, TradePoint, TradeResult, Variant,
@@ -62,6 +63,10 @@ pub(crate) struct TradeArgs {
     /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Also estimate P(jam) at every grid point with a rare-event method: `is` (FORM +
+    /// importance sampling) or `subset` (subset simulation); the target crossings then use it.
+    #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
+    method: String,
 }
 
 /// One line per finished grid point on stderr, when it is a terminal.
@@ -142,7 +147,12 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
         assembly: asm,
         coupling,
     };
-    let trade = Trade::new(with, without, &specs)?;
+    let rare = match a.method.as_str() {
+        "is" => Some(RareMethod::ImportanceSampling),
+        "subset" => Some(RareMethod::SubsetSimulation),
+        _ => None,
+    };
+    let trade = Trade::new(with, without, &specs)?.with_rare(rare);
     let (threads, pool) = super::thread_pool(a.threads)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
@@ -214,12 +224,23 @@ fn terminal(r: &TradeResult) -> String {
     }
     outln!(
         out,
-        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}",
+        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}{}",
         "P(jam)",
         conf,
         "jammed",
         "max F mean kN",
-        "max F 99.865%"
+        "max F 99.865%",
+        match r.points.first().and_then(|p| p.rare.as_ref()) {
+            Some(x) => format!(
+                "  {:>10}  {:>23}",
+                match x.method {
+                    RareMethod::ImportanceSampling => "P(jam) IS",
+                    RareMethod::SubsetSimulation => "P(jam) SuS",
+                },
+                conf
+            ),
+            None => String::new(),
+        }
     );
     for p in &r.points {
         let mut row = String::new();
@@ -233,9 +254,31 @@ fn terminal(r: &TradeResult) -> String {
             ),
             None => ("n/a".into(), "-".into()),
         };
+        let rare = p
+            .rare
+            .as_ref()
+            .map(|x| {
+                format!(
+                    "  {:>10}  {:>23}  {}",
+                    format!("{:.3e}", x.probability),
+                    format!("[{:.3e}, {:.3e}]", x.ci_low, x.ci_high),
+                    if x.status == flapstack::rare::EstimateStatus::Converged {
+                        String::new()
+                    } else {
+                        format!(
+                            "({})",
+                            serde_json::to_value(x.status)
+                                .ok()
+                                .and_then(|v| v.as_str().map(|s| s.replace('_', " ")))
+                                .unwrap_or_default()
+                        )
+                    }
+                )
+            })
+            .unwrap_or_default();
         outln!(
             out,
-            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}",
+            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}{rare}",
             format!("{}/{}", p.jam.events, p.jam.trials),
             p.max_force.mean_n / 1e3,
             p.max_force.q99865_n / 1e3

@@ -1657,19 +1657,18 @@ pub(crate) fn assembly(
     raw: &super::raw::RawFile,
     warnings: &mut Vec<InputWarning>,
 ) -> Result<Option<Assembly>, InputError> {
-    let Some(parts) = &raw.part else {
+    // A file of only variation sources and measures (no parts) is a tolerance model too:
+    // its measures read the variations directly. With no parts and no measures there is
+    // nothing to study (a mechanism-only file).
+    let parts: &[Spanned<RawPart>] = raw.part.as_deref().unwrap_or(&[]);
+    if parts.is_empty() {
         if let Some(m) = raw.moves.as_ref().and_then(|m| m.first()) {
             return Err(src.error(&m.span(), "move", "moves need parts: add [[part]] sections"));
         }
-        if let Some(m) = raw.measure.as_ref().and_then(|m| m.first()) {
-            return Err(src.error(
-                &m.span(),
-                "measure",
-                "measures need parts: add [[part]] sections",
-            ));
+        if raw.measure.as_ref().is_none_or(|m| m.is_empty()) {
+            return Ok(None);
         }
-        return Ok(None);
-    };
+    }
     let mut ctx = Ctx {
         src,
         parts: Vec::new(),
@@ -1712,14 +1711,21 @@ pub(crate) fn assembly(
     for v in raw.variation.iter().flatten() {
         ctx.add_variation(v)?;
     }
-    let moves = raw.moves.as_ref().filter(|m| !m.is_empty()).ok_or_else(|| {
-        src.error(&parts[0].span(), "move", "the assembly has parts but no [[move]]: place at least one part with kind = \"fixed\"")
-    })?;
+    let no_moves: Vec<Spanned<RawMove>> = Vec::new();
+    let moves = match raw.moves.as_ref().filter(|m| !m.is_empty()) {
+        Some(m) => m,
+        None if parts.is_empty() => &no_moves,
+        None => return Err(src.error(
+            &parts[0].span(),
+            "move",
+            "the assembly has parts but no [[move]]: place at least one part with kind = \"fixed\"",
+        )),
+    };
     let mut infos = Vec::new();
     for m in moves {
         infos.push(build_move(&mut ctx, m)?);
     }
-    if !infos.iter().any(|i| matches!(i.step, Step::Fixed { .. })) {
+    if !parts.is_empty() && !infos.iter().any(|i| matches!(i.step, Step::Fixed { .. })) {
         return Err(src.error(&moves[0].span(), "move", "no part is fixed: one part (the base, e.g. the wing on its jacks) needs kind = \"fixed\""));
     }
     // Drilled features: their own location tolerances no longer apply (one note for all).
@@ -1798,11 +1804,12 @@ pub(crate) fn assembly(
     asm.set_nominal(&mut scratch);
     let mut out = vec![0.0; asm.measures.len()];
     asm.evaluate(&mut scratch, &mut out).map_err(|e| {
-        src.error(
-            &moves[0].span(),
-            "move",
-            format!("the nominal assembly cannot be built: {e}"),
-        )
+        let msg = format!("the nominal assembly cannot be built: {e}");
+        match (moves.first(), raw.measure.as_ref().and_then(|m| m.first())) {
+            (Some(m), _) => src.error(&m.span(), "move", msg),
+            (None, Some(m)) => src.error(&m.span(), "measure", msg),
+            (None, None) => src.error(&raw.assembly.span(), "assembly", msg),
+        }
     })?;
     let nominal_poses = scratch.part_poses();
     for (pi, pose) in nominal_poses.iter().enumerate() {

@@ -22,8 +22,10 @@
 //! failing sample is also credited to the design point whose component is most
 //! likely to have drawn it, which gives every design point its share of p.
 //!
-//! The pilot's own estimate is a cross-check ([`CrossCheck`]): when the two disagree
-//! (their logs more than 3 combined standard deviations apart) the status is
+//! The pilot's own estimate is a cross-check ([`CrossCheck`]), one-sided: when the
+//! importance-sampling estimate is below it by more than 3 combined standard deviations
+//! of their logs (what a missed mode does; a small pilot is itself low when its chains
+//! lose a mode, measured at P ≈ 1e-7 with 1000 samples per level) the status is
 //! [`EstimateStatus::NotConverged`].
 //!
 //! Samples come in fixed batches of `batch_size`; batch b draws from the ChaCha8
@@ -259,7 +261,7 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
     notes.append(&mut r.notes);
     r.notes = notes;
     if let Some(p) = pilot.filter(|p| p.status == EstimateStatus::Converged) {
-        let check = CrossCheck::new(
+        let mut check = CrossCheck::new(
             "subset_simulation",
             p.probability,
             (p.ci_low, p.ci_high),
@@ -267,6 +269,9 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
             p.evaluations,
             &r,
         );
+        // One-sided: a missed mode makes importance sampling low; a small pilot comes out
+        // low when its own chains lose a mode, which is no fault of this estimate.
+        check.agrees |= p.probability <= r.probability;
         r.add_cross_check(check);
     }
     Ok(r)

@@ -64,8 +64,13 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
         s.push(',');
     }
     s.push_str(
-        "limit_N,trials,jammed,unknown,p_jam,p_jam_low,p_jam_high,max_force_mean_N,max_force_sigma_N,max_force_q99865_N,max_force_max_N\n",
+        "limit_N,trials,jammed,unknown,p_jam,p_jam_low,p_jam_high,max_force_mean_N,max_force_sigma_N,max_force_q99865_N,max_force_max_N",
     );
+    let rare = r.points.iter().any(|p| p.rare.is_some());
+    if rare {
+        s.push_str(",rare_method,rare_p_jam,rare_p_jam_low,rare_p_jam_high,rare_cov,rare_status,rare_evaluations");
+    }
+    s.push('\n');
     for p in &r.points {
         for (k, a) in r.axes.iter().enumerate() {
             if a.param == Param::Tooling {
@@ -84,7 +89,7 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             None => Default::default(),
         };
         let f = &p.max_force;
-        let _ = writeln!(
+        let _ = write!(
             s,
             "{},{},{},{},{pv},{lo},{hi},{},{},{},{}",
             p.limit_n,
@@ -96,6 +101,22 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             f.q99865_n,
             f.max_n
         );
+        if let Some(x) = &p.rare {
+            let _ = write!(
+                s,
+                ",{},{},{},{},{},{},{}",
+                label(&x.method),
+                x.probability,
+                x.ci_low,
+                x.ci_high,
+                x.cov.map(|c| c.to_string()).unwrap_or_default(),
+                label(&x.status),
+                x.evaluations
+            );
+        } else if rare {
+            s.push_str(",,,,,,,");
+        }
+        s.push('\n');
     }
     s.into_bytes()
 }
@@ -117,8 +138,8 @@ fn y_range(r: &TradeResult) -> (bool, f64, f64) {
     let mut vals: Vec<f64> = r
         .points
         .iter()
-        .filter_map(|p| p.jam.probability.as_ref())
-        .flat_map(|e| [e.value, e.lower, e.upper])
+        .filter_map(|p| p.jam_probability())
+        .flat_map(|(v, lo, hi)| [v, lo, hi])
         .collect();
     vals.extend(r.jam_target);
     let pos: Vec<f64> = vals
@@ -223,11 +244,11 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
         let mut bars = Vec::new();
         for (p, x) in curve.iter().zip(&xs) {
             let x = x + dx;
-            match &p.jam.probability {
-                Some(e) => {
-                    pts.push((x, e.value));
-                    let lo = if log && e.lower <= 0.0 { ymin } else { e.lower };
-                    bars.extend([(x, lo), (x, e.upper), (f64::NAN, f64::NAN)]);
+            match p.jam_probability() {
+                Some((value, lower, upper)) => {
+                    pts.push((x, value));
+                    let lo = if log && lower <= 0.0 { ymin } else { lower };
+                    bars.extend([(x, lo), (x, upper), (f64::NAN, f64::NAN)]);
                 }
                 None => pts.push((f64::NAN, f64::NAN)),
             }
@@ -290,6 +311,14 @@ fn fallback_svg(name: &str, message: &str) -> String {
     )
 }
 
+/// The snake-case serde form of an enum value, for the CSV.
+fn label<T: serde::Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -313,6 +342,7 @@ mod tests {
                         ["on", "off"][i / 2].to_string(),
                     ],
                     limit_n: [4500.0, 5000.0][i % 2],
+                    rare: None,
                     jam: EventSummary {
                         output: 9,
                         name: "jam".into(),

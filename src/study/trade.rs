@@ -18,11 +18,13 @@
 use std::borrow::Cow;
 
 use super::Coupling;
+use super::rare::{self, EventSpec, RareMethod, RareSettings};
 use super::result::Timing;
 use super::run::{Study, StudyError};
 use crate::assembly::model::{Effect, Variation};
 use crate::assembly::{Assembly, Dist};
 use crate::montecarlo::{self, EventSummary, NoObserver};
+use crate::rare::EstimateStatus;
 use crate::units::{Dim, UnitError, parse_quantity, unit_factor};
 
 /// Largest number of grid points of one trade (a guard against a mistyped STEPS).
@@ -98,6 +100,9 @@ pub enum TradeError {
     /// The study failed.
     #[error(transparent)]
     Study(#[from] StudyError),
+    /// The rare-event estimate failed.
+    #[error("rare-event estimate: {0}")]
+    Rare(#[from] crate::rare::RareError),
 }
 
 /// A `--vary` argument as written: the name and its range or list, units still as text.
@@ -390,6 +395,46 @@ pub struct TradePoint {
     pub max_force: ForceStats,
     /// Every measure's mean and sigma.
     pub measures: Vec<MeasureStat>,
+    /// The rare-event estimate of the jam at this point, when the trade asked for one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rare: Option<TradeRare>,
+}
+
+/// A grid point's rare-event estimate of the jam (the jam targets that matter are below what
+/// plain Monte Carlo reaches).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TradeRare {
+    /// Method.
+    pub method: RareMethod,
+    /// Estimated P(jam).
+    pub probability: f64,
+    /// Its CoV.
+    pub cov: Option<f64>,
+    /// Lower end of the interval.
+    pub ci_low: f64,
+    /// Upper end of the interval.
+    pub ci_high: f64,
+    /// How the estimate ended (`not_converged` when a cross-check disagrees).
+    pub status: EstimateStatus,
+    /// Model evaluations.
+    pub evaluations: u64,
+    /// Design points found.
+    pub design_points: usize,
+}
+
+impl TradePoint {
+    /// P(jam) with its interval: the rare-event estimate when there is one, else the Monte
+    /// Carlo count's (value, lower, upper).
+    pub fn jam_probability(&self) -> Option<(f64, f64, f64)> {
+        match &self.rare {
+            Some(r) => Some((r.probability, r.ci_low, r.ci_high)),
+            None => self
+                .jam
+                .probability
+                .as_ref()
+                .map(|e| (e.value, e.lower, e.upper)),
+        }
+    }
 }
 
 /// Where, along the first axis, a criterion holds (indices into the first axis' values).
@@ -508,6 +553,7 @@ pub struct Trade<'a> {
     with: Variant<'a>,
     without: Option<Variant<'a>>,
     axes: Vec<TradeAxis>,
+    rare: Option<RareMethod>,
 }
 
 /// Format a display value: 6 significant digits, trailing zeros trimmed.
@@ -556,7 +602,15 @@ impl<'a> Trade<'a> {
             with,
             without,
             axes,
+            rare: None,
         })
+    }
+
+    /// Also estimate P(jam) at every grid point with a rare-event method (same seed at
+    /// every point); crossings of the jam target then use that estimate.
+    pub fn with_rare(mut self, method: Option<RareMethod>) -> Self {
+        self.rare = method;
+        self
     }
 
     fn axis(
@@ -877,6 +931,35 @@ impl<'a> Trade<'a> {
         let jam = s.event.clone().ok_or(TradeError::NoJam)?;
         let f = &s.outputs.get(m).ok_or(TradeError::NoJam)?.capability;
         let idx = self.grid_index(point);
+        let rare = match self.rare {
+            Some(method) => {
+                let event = EventSpec {
+                    output: m,
+                    lower: None,
+                    upper: Some(c.limit_n),
+                };
+                let settings = RareSettings {
+                    method,
+                    seed,
+                    confidence,
+                };
+                let mut ev = rare::estimate(&study, event, settings)?;
+                let (lo, hi) = crate::stats::clopper_pearson(jam.events, jam.trials, confidence);
+                rare::cross_check_monte_carlo(&mut ev, jam.events, jam.trials, (lo, hi));
+                let r = &ev.result;
+                Some(TradeRare {
+                    method,
+                    probability: r.probability,
+                    cov: r.cov,
+                    ci_low: r.ci_low,
+                    ci_high: r.ci_high,
+                    status: r.status,
+                    evaluations: r.evaluations,
+                    design_points: ev.design_points.len(),
+                })
+            }
+            None => None,
+        };
         Ok(TradePoint {
             values: self
                 .axes
@@ -912,6 +995,7 @@ impl<'a> Trade<'a> {
                     sigma: o.capability.sigma_overall,
                 })
                 .collect(),
+            rare,
         })
     }
 
@@ -1045,11 +1129,11 @@ pub fn crossings(axes: &[TradeAxis], points: &[TradePoint], target: f64) -> Vec<
         .map(|(c, curve)| {
             let below: Vec<bool> = curve
                 .iter()
-                .map(|p| p.jam.probability.as_ref().is_some_and(|e| e.value < target))
+                .map(|p| p.jam_probability().is_some_and(|e| e.0 < target))
                 .collect();
             let upper: Vec<bool> = curve
                 .iter()
-                .map(|p| p.jam.probability.as_ref().is_some_and(|e| e.upper < target))
+                .map(|p| p.jam_probability().is_some_and(|e| e.2 < target))
                 .collect();
             let fixed = curve
                 .first()
