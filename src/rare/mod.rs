@@ -494,6 +494,62 @@ mod tests {
     }
 
     #[test]
+    fn a_missed_mode_fails_the_cross_check() {
+        // Two modes, |u0| >= 3.5: P = 2Φ(-3.5) = 4.65e-4. Sampling around one design point
+        // only (the other one missed) gives about half; subset simulation, which needs no
+        // design point, finds both, and the check marks the estimate not converged.
+        let ls = FnLimitState::new(3, |u: &[f64]| 3.5 - u[0].abs());
+        let one = form(&ls, &FormOptions::default()).unwrap().design_points[0].clone();
+        let opts = ImportanceOptions {
+            samples: 4_000,
+            defensive_weight: 0.0,
+            ..Default::default()
+        };
+        let mut missed = importance_sampling_at(&ls, &[one], 0, &opts).unwrap();
+        assert_eq!(missed.status, EstimateStatus::Converged);
+        assert!((missed.probability / (2.0 * normal_cdf(-3.5)) - 0.5).abs() < 0.1);
+        let ss = subset_simulation(
+            &ls,
+            &SubsetOptions {
+                samples_per_level: 4_000,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let check = CrossCheck::new(
+            "subset_simulation",
+            ss.probability,
+            (ss.ci_low, ss.ci_high),
+            ss.cov,
+            ss.evaluations,
+            &missed,
+        );
+        assert!(!check.agrees, "{check:?} vs {missed:?}");
+        missed.add_cross_check(check);
+        assert_eq!(missed.status, EstimateStatus::NotConverged);
+        assert!(
+            missed
+                .notes
+                .last()
+                .unwrap()
+                .starts_with("cross-check failed")
+        );
+        // With both design points the same check agrees.
+        let full = importance_sampling(&ls, &opts).unwrap();
+        assert_eq!(full.design_points.len(), 2);
+        assert_eq!(full.status, EstimateStatus::Converged);
+        let check = CrossCheck::new(
+            "subset_simulation",
+            ss.probability,
+            (ss.ci_low, ss.ci_high),
+            ss.cov,
+            ss.evaluations,
+            &full,
+        );
+        assert!(check.agrees);
+    }
+
+    #[test]
     fn nan_margin_is_an_error() {
         let ls = FnLimitState::new(2, |_u: &[f64]| f64::NAN);
         assert_eq!(

@@ -1,0 +1,263 @@
+//! `flapstack run --method is|subset --event ...` and `trade --method` on the files of only
+//! variation sources and measures: the force-only jam model's four failure modes are all
+//! found and reported, the methods agree with each other and with plain Monte Carlo, and a
+//! two-sided measure event is P(outside the spec) with the closed-form value.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use statrs::distribution::{ContinuousCDF, Normal};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+fn summary(dir: &Path, name: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join(name).join("summary.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The force-only model with the actuator limit set to `limit` (text replacement).
+fn force_only(dir: &Path, limit: &str) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("assemblies/force_only_jam.toml")).unwrap();
+    let text = text
+        .replace(
+            "actuator_limit = \"3 kN\"",
+            &format!("actuator_limit = \"{limit}\""),
+        )
+        .replace(
+            "stiffness = { csv = \"paper_table1",
+            &format!(
+                "stiffness = {{ csv = \"{}/assemblies/paper_table1",
+                root().display()
+            ),
+        );
+    let p = dir.join("force_only_jam.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn every_jam_mode_of_the_force_only_model_is_found_and_both_methods_agree() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = force_only(tmp.path(), "3 kN");
+    let mut p = Vec::new();
+    for method in ["is", "subset"] {
+        let out = tmp.path().join(method);
+        let (ok, stdout, stderr) = run(&[
+            "run",
+            file.to_str().unwrap(),
+            "--samples",
+            "4096",
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{stderr}");
+        assert!(stdout.contains("design point 4:"), "{stdout}");
+        let s = summary(&out, "force_only_jam");
+        let ev = &s["rare_event"];
+        assert_eq!(ev["side"], "above");
+        // Four modes: either actuator, either sense of twist; by symmetry of the panel each
+        // carries a similar share (19-34 % measured), none is missed.
+        let dps = ev["design_points"].as_array().unwrap();
+        assert_eq!(dps.len(), 4, "{}", ev["design_points"]);
+        let shares: Vec<f64> = dps
+            .iter()
+            .map(|d| d["probability_share"].as_f64().unwrap())
+            .collect();
+        assert!((shares.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        assert!(shares.iter().all(|s| *s > 0.1), "{shares:?}");
+        // Each direction is a twist of two tracks: its two largest inputs carry > 80 % of alpha².
+        for d in dps {
+            let dir = d["direction"].as_array().unwrap();
+            let a2: f64 = dir[..2]
+                .iter()
+                .map(|x| x["alpha"].as_f64().unwrap().powi(2))
+                .sum();
+            assert!(a2 > 0.8, "{d}");
+            assert!(dir[0]["input"].as_str().unwrap().starts_with("track"));
+        }
+        let r = &ev["result"];
+        assert_eq!(r["status"], "converged", "{}", r["notes"]);
+        let checks = r["cross_checks"].as_array().unwrap();
+        assert!(checks.iter().all(|c| c["agrees"] == true), "{checks:?}");
+        assert!(checks.iter().any(|c| c["method"] == "monte_carlo"));
+        p.push((
+            r["probability"].as_f64().unwrap(),
+            r["ci_low"].as_f64().unwrap(),
+            r["ci_high"].as_f64().unwrap(),
+        ));
+    }
+    eprintln!("IS {:?}, subset {:?}", p[0], p[1]);
+    // The two estimates' intervals overlap, and P is of the order the jam model gives (~1e-7).
+    assert!(p[0].1 <= p[1].2 && p[1].1 <= p[0].2);
+    assert!(p[0].0 > 1e-8 && p[0].0 < 1e-6);
+}
+
+#[test]
+fn rare_estimates_agree_with_plain_monte_carlo_where_it_sees_jams() {
+    // At 1.1 kN the force-only model jams in about 1.6e-3 of the samples: 60 000 Monte Carlo
+    // samples see ~100 jams, an independent reference for both methods.
+    let tmp = tempfile::tempdir().unwrap();
+    let file = force_only(tmp.path(), "1.1 kN");
+    for method in ["is", "subset"] {
+        let out = tmp.path().join(method);
+        let (ok, _, stderr) = run(&[
+            "run",
+            file.to_str().unwrap(),
+            "--samples",
+            "60000",
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{stderr}");
+        let s = summary(&out, "force_only_jam");
+        let r = &s["rare_event"]["result"];
+        let mc = &s["mechanism"]["jam"];
+        eprintln!(
+            "{method}: {} [{}, {}] vs MC {} jams of {}",
+            r["probability"], r["ci_low"], r["ci_high"], mc["events"], mc["trials"]
+        );
+        assert!(mc["events"].as_u64().unwrap() >= 10);
+        assert_eq!(r["status"], "converged", "{}", r["notes"]);
+        let checks = r["cross_checks"].as_array().unwrap();
+        let m = checks
+            .iter()
+            .find(|c| c["method"] == "monte_carlo")
+            .unwrap();
+        assert_eq!(m["agrees"], true);
+    }
+}
+
+/// A textbook stack with its gap N(0.5 mm, 0.0333 mm) and limits `below` and `above`
+/// sigmas from the mean (the normal variant of `linear_stack.toml`).
+fn normal_stack(dir: &Path, below: f64, above: f64) -> PathBuf {
+    let base = std::fs::read_to_string(root().join("assemblies/linear_stack.toml")).unwrap();
+    let sigma = 4f64.sqrt() * 0.1 / 6.0;
+    let text = base
+        .replace(", dist = \"uniform\"", "")
+        .replace(", dist = \"triangular\"", "")
+        .replace("value = \"0.08 mm\"", "value = \"0.10 mm\"")
+        .replace("value = \"0.06 mm\"", "value = \"0.10 mm\"")
+        .replace(
+            "{ feature = \"lid\", kind = \"profile\", value = \"0.10 mm\", datums = \"A\" },",
+            "",
+        )
+        .replace(
+            "lsl = \"0.4 mm\"\nusl = \"0.6 mm\"",
+            &format!(
+                "lsl = \"{:.12} mm\"\nusl = \"{:.12} mm\"",
+                0.5 - below * sigma,
+                0.5 + above * sigma
+            ),
+        );
+    let p = dir.join("normal_stack.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_two_sided_event_is_both_tails_and_one_side_is_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (below, above) = (4.2, 4.6);
+    let file = normal_stack(tmp.path(), below, above);
+    let phi = |b: f64| Normal::standard().cdf(-b);
+    let name = std::fs::read_to_string(&file)
+        .unwrap()
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("name = \"")
+                .map(|n| n.trim_end_matches('"').to_string())
+        })
+        .unwrap();
+    let measure = "lid_gap";
+    for (event, exact, side) in [
+        (measure.to_string(), phi(below) + phi(above), "outside"),
+        (format!("{measure}:above"), phi(above), "above"),
+        (format!("{measure}:below"), phi(below), "below"),
+    ] {
+        let out = tmp.path().join(side);
+        let (ok, _, stderr) = run(&[
+            "run",
+            file.to_str().unwrap(),
+            "--samples",
+            "4096",
+            "--method",
+            "is",
+            "--event",
+            &event,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{stderr}");
+        let s = summary(&out, &name);
+        let ev = &s["rare_event"];
+        assert_eq!(ev["side"], side);
+        let r = &ev["result"];
+        let p = r["probability"].as_f64().unwrap();
+        let cov = r["cov"].as_f64().unwrap();
+        eprintln!("{event}: {p:e} vs exact {exact:e}, CoV {cov}");
+        assert!((p / exact - 1.0).abs() < 3.3 * cov, "{p} vs {exact}");
+        let n = if side == "outside" { 2 } else { 1 };
+        assert_eq!(ev["design_points"].as_array().unwrap().len(), n);
+    }
+    let (ok, _, stderr) = run(&[
+        "run",
+        file.to_str().unwrap(),
+        "--samples",
+        "100",
+        "--method",
+        "is",
+        "--event",
+        "lid_gap:sideways",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("unknown side `sideways`"), "{stderr}");
+}
+
+#[test]
+fn trade_with_a_rare_event_method_per_point() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = force_only(tmp.path(), "3 kN");
+    let (ok, stdout, stderr) = run(&[
+        "trade",
+        file.to_str().unwrap(),
+        "--vary",
+        "limit=2.6kN,3kN",
+        "--samples",
+        "4096",
+        "--method",
+        "subset",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("P(jam) SuS"), "{stdout}");
+    let csv = std::fs::read_to_string(tmp.path().join("force_only_jam/trade.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "rare_p_jam").unwrap();
+    let p: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    // A higher limit jams less: ~1e-7 at 3 kN, several times that at 2.6 kN.
+    assert!(p[0] > 2.0 * p[1] && p[1] > 1e-8, "{p:?}");
+}
