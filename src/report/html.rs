@@ -415,10 +415,15 @@ fn header(r: &StudyResult) -> Header {
         "monte_carlo" => "plain Monte Carlo".to_string(),
         other => other.replace('_', " "),
     };
-    if let Some(rare) = r.rare_event.as_ref().map(|e| &e.result) {
+    if let Some(ev) = r.rare_event.as_ref() {
+        let what = if ev.output == "max_actuator_force" {
+            "the jam probability".to_string()
+        } else {
+            format!("P({} {})", ev.output, serde_label(&ev.side))
+        };
         method.push_str(&format!(
-            ", with a {} estimate of the jam probability",
-            serde_label(&rare.method)
+            ", with a {} estimate of {what}",
+            serde_label(&ev.result.method)
         ));
     }
     Header {
