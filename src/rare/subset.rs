@@ -29,11 +29,18 @@
 //! chain, often the same state), so here the sums are taken over *families* of
 //! chains with a common parent: 1 + γ_j = N Var(P̂_j)/(P_j(1 - P_j)) with Var(P̂_j) the
 //! between-family variance (with one chain per family this is Au & Beck's γ);
-//! γ_0 = 0 (independent samples), γ clipped at 0 from below. The total δ² = Σ δ_j²
-//! treats the levels as uncorrelated, as Au & Beck recommend, which still leaves the
-//! stated CoV somewhat small (the adaptive thresholds correlate the levels): measured
-//! over 100 seeds at P ≈ 1e-9, 0.34 stated against 0.47 observed, 95 % intervals
-//! covering the exact value in 85-93 % of runs; the estimator has an O(1/N) bias.
+//! γ_0 = 0 (independent samples), γ clipped at 0 from below. Au & Beck's total
+//! δ² = Σ δ_j² treats the levels as uncorrelated, which leaves the stated CoV too small
+//! (a level's seeds descend from the previous level's samples). The stated CoV is the
+//! larger of that and the *lineage* CoV, which counts the levels' correlation through
+//! common ancestry: every sample descends from one level-0 sample (its lineage);
+//! ln P̂ ≈ Σ_j (P̂_j - P_j)/P_j is a sum over lineages g of
+//! T_g = Σ_j Σ_{i in g, level j} (1[g_i <= b_{j+1}] - P_j)/(N P_j), and
+//! Var(ln P̂) ≈ Σ_g T_g², lineages taken independent. Measured over 100 seeds at
+//! N = 2000 (plane at beta 6, P ≈ 1e-9; two modes at beta 6; four modes at 5.5/5.7):
+//! 95 % intervals cover the exact value in 88, 93 and 94 runs (85, 90 and 93 with Au &
+//! Beck's CoV alone); the stated CoV is still somewhat small at P ≈ 1e-9 (0.38 against
+//! 0.47 observed). The estimator has an O(1/N) bias.
 //!
 //! Determinism: level-0 batch b uses ChaCha8 stream (seed, subset, 0, b); chain c of
 //! level j uses (seed, subset, j, c) (aCS also shuffles its adaptation groups on
@@ -461,6 +468,8 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
     // and the family (parent chain) of each chain of the current level.
     let mut chain_of: Vec<usize> = (0..n).collect();
     let mut families: Vec<usize> = Vec::new();
+    let mut lineage: Vec<usize> = (0..n).collect();
+    let mut lineage_t: Vec<f64> = vec![0.0; n];
     let mut levels: Vec<SubsetLevel> = Vec::new();
     let mut p_prev = 1.0;
     let mut var_sum = 0.0;
@@ -485,6 +494,11 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
             family_gamma(&ind, &chain_lengths, &families, pj)
         };
         let delta = (hits > 0).then(|| ((1.0 - pj) / (nf * pj) * (1.0 + gamma)).sqrt());
+        if hits > 0 {
+            for (i, &x) in ind.iter().enumerate() {
+                lineage_t[lineage[i]] += (f64::from(u8::from(x)) - pj) / (nf * pj);
+            }
+        }
         levels.push(SubsetLevel {
             index: j,
             threshold: thr,
@@ -500,14 +514,17 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
             let p = p_prev * pj;
             match delta {
                 Some(dl) => {
-                    let cov = (var_sum + dl * dl).sqrt();
+                    // Au & Beck's levels-uncorrelated CoV, or the lineage one when larger.
+                    let by_level = (var_sum + dl * dl).sqrt();
+                    let by_lineage = lineage_t.iter().map(|t| t * t).sum::<f64>().sqrt();
+                    let cov = by_level.max(by_lineage);
                     let (lo, hi) = lognormal_ci(p, cov, opts.confidence);
                     notes.push(CI_NOTE.to_string());
-                    notes.push(
-                        "CoV by Au & Beck (2001) with chain-correlation factors gamma_j, levels taken \
-                         uncorrelated (sum of squared level CoVs)"
-                            .to_string(),
-                    );
+                    notes.push(format!(
+                        "CoV {cov:.4}: the larger of Au & Beck's (2001) with chain-correlation factors \
+                         gamma_j over chain families, levels taken uncorrelated ({by_level:.4}), and the \
+                         lineage CoV, levels correlated through common level-0 ancestors ({by_lineage:.4})"
+                    ));
                     break (EstimateStatus::Converged, p, Some(cov), lo, hi);
                 }
                 // Cannot happen: b <= 0 means at least nc >= 1 samples have g <= b <= 0.
@@ -605,6 +622,11 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
         evaluations += next.evaluations;
         level = next;
         families = seeds.iter().map(|&i| chain_of[i]).collect();
+        lineage = seeds
+            .iter()
+            .zip(&lengths)
+            .flat_map(|(&i, &l)| std::iter::repeat_n(lineage[i], l))
+            .collect();
         chain_of = lengths
             .iter()
             .enumerate()
