@@ -143,6 +143,8 @@ struct Verdict {
     jam_counts: String,
     jam_target: String,
     rare: String,
+    /// One line per design point and per failed cross-check of the rare-event estimate.
+    rare_details: Vec<String>,
     worst_cpk: String,
     worst_interval: String,
     worst_measure: String,
@@ -427,10 +429,15 @@ fn header(r: &StudyResult) -> Header {
         "monte_carlo" => "plain Monte Carlo".to_string(),
         other => other.replace('_', " "),
     };
-    if let Some(rare) = r.rare_event.as_ref().map(|e| &e.result) {
+    if let Some(ev) = r.rare_event.as_ref() {
+        let what = if ev.output == "max_actuator_force" {
+            "the jam probability".to_string()
+        } else {
+            format!("P({} {})", ev.output, serde_label(&ev.side))
+        };
         method.push_str(&format!(
-            ", with a {} estimate of the jam probability",
-            serde_label(&rare.method)
+            ", with a {} estimate of {what}",
+            serde_label(&ev.result.method)
         ));
     }
     Header {
@@ -468,6 +475,41 @@ fn serde_label<T: Serialize>(v: &T) -> String {
         Ok(serde_json::Value::String(s)) => s.replace('_', " "),
         _ => fmt::NA.to_string(),
     }
+}
+
+/// The rare-event estimate's design points (beta, share, leading inputs of the direction)
+/// and any cross-check that disagrees.
+fn rare_details(e: &crate::study::rare::RareEvent) -> Vec<String> {
+    let mut v: Vec<String> = e
+        .design_points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let dir: Vec<String> = p
+                .direction
+                .iter()
+                .take(3)
+                .map(|d| format!("{} {:+.2}", d.input, d.alpha))
+                .collect();
+            format!(
+                "Design point {}: beta {:.2}, share {}; direction {}.",
+                i + 1,
+                p.beta,
+                p.probability_share
+                    .map_or_else(|| fmt::NA.to_string(), fmt::percent),
+                dir.join(", ")
+            )
+        })
+        .collect();
+    for c in e.result.cross_checks.iter().filter(|c| !c.agrees) {
+        v.push(format!(
+            "Cross-check by {} disagrees: {}, interval {}; the estimate is not converged.",
+            c.method.replace('_', " "),
+            fmt::probability(c.probability),
+            fmt::interval(c.ci_low, c.ci_high, fmt::probability)
+        ));
+    }
+    v
 }
 
 fn verdict(r: &StudyResult) -> Verdict {
@@ -509,6 +551,7 @@ fn verdict(r: &StudyResult) -> Verdict {
             }
         }
     };
+    let rare_details = r.rare_event.as_ref().map(rare_details).unwrap_or_default();
     let rare = r
         .rare_event
         .as_ref()
@@ -625,6 +668,7 @@ fn verdict(r: &StudyResult) -> Verdict {
         jam_counts,
         jam_target: jam_verdict(r),
         rare,
+        rare_details,
         worst_cpk,
         worst_interval,
         worst_measure,

@@ -68,6 +68,14 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             .split(',')
             .map(String::from),
     );
+    let rare = r.points.iter().any(|p| p.rare.is_some());
+    if rare {
+        head.extend(
+            "rare_method,rare_p_jam,rare_p_jam_low,rare_p_jam_high,rare_cov,rare_status,rare_evaluations"
+                .split(',')
+                .map(String::from),
+        );
+    }
     let _ = w.write_record(&head);
     for p in &r.points {
         let mut row: Vec<String> = Vec::with_capacity(head.len());
@@ -100,6 +108,19 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             f.q99865_n.to_string(),
             f.max_n.to_string(),
         ]);
+        if let Some(x) = &p.rare {
+            row.extend([
+                label(&x.method),
+                x.probability.to_string(),
+                x.ci_low.to_string(),
+                x.ci_high.to_string(),
+                x.cov.map(|c| c.to_string()).unwrap_or_default(),
+                label(&x.status),
+                x.evaluations.to_string(),
+            ]);
+        } else if rare {
+            row.extend(std::iter::repeat_n(String::new(), 7));
+        }
         let _ = w.write_record(&row);
     }
     super::csv::into_bytes(w)
@@ -122,8 +143,8 @@ fn y_range(r: &TradeResult) -> (bool, f64, f64) {
     let mut vals: Vec<f64> = r
         .points
         .iter()
-        .filter_map(|p| p.jam.probability.as_ref())
-        .flat_map(|e| [e.value, e.lower, e.upper])
+        .filter_map(|p| p.jam_probability())
+        .flat_map(|(v, lo, hi)| [v, lo, hi])
         .collect();
     vals.extend(r.jam_target);
     let pos: Vec<f64> = vals
@@ -228,11 +249,11 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
         let mut bars = Vec::new();
         for (p, x) in curve.iter().zip(&xs) {
             let x = x + dx;
-            match &p.jam.probability {
-                Some(e) => {
-                    pts.push((x, e.value));
-                    let lo = if log && e.lower <= 0.0 { ymin } else { e.lower };
-                    bars.extend([(x, lo), (x, e.upper), (f64::NAN, f64::NAN)]);
+            match p.jam_probability() {
+                Some((value, lower, upper)) => {
+                    pts.push((x, value));
+                    let lo = if log && lower <= 0.0 { ymin } else { lower };
+                    bars.extend([(x, lo), (x, upper), (f64::NAN, f64::NAN)]);
                 }
                 None => pts.push((f64::NAN, f64::NAN)),
             }
@@ -295,6 +316,14 @@ fn fallback_svg(name: &str, message: &str) -> String {
     )
 }
 
+/// The snake-case serde form of an enum value, for the CSV.
+fn label<T: serde::Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -318,6 +347,7 @@ mod tests {
                         ["on", "off"][i / 2].to_string(),
                     ],
                     limit_n: [4500.0, 5000.0][i % 2],
+                    rare: None,
                     jam: EventSummary {
                         output: 9,
                         name: "jam".into(),
