@@ -38,9 +38,10 @@ fn layouts() -> Vec<Layout> {
     vec![
         Layout {
             file: "three_track_flap.toml",
-            rollers: [0.3, 1.5, 2.7]
+            // The middle track sits 0.1 m aft of the outer ones (off one line).
+            rollers: [(0.45, 0.3), (0.55, 1.5), (0.45, 2.7)]
                 .iter()
-                .map(|&y| Vector3::new(0.45, y, -0.12))
+                .map(|&(x, y)| Vector3::new(x, y, -0.12))
                 .collect(),
             slot: 40.20e-3,
             roller_mean: 40e-3 - 0.01e-3,
@@ -92,11 +93,14 @@ fn tolerance_models_reproduce_the_drawn_layout() {
         let text = without_mechanism(l.file);
         let f = flapstack::input::parse(&root().join("assemblies").join(l.file), text)
             .unwrap_or_else(|e| panic!("{}: {e}", l.file));
-        assert!(
+        // The slat's two roller fittings are on one line (their best fit says so); the flap's
+        // three are not.
+        assert_eq!(
             f.warnings
                 .iter()
                 .any(|w| w.message.contains("lie on one line")),
-            "{}: the best fit on one line is noted: {:?}",
+            l.rollers.len() == 2,
+            "{}: the best fit on one line is noted where it applies: {:?}",
             l.file,
             f.warnings
         );
@@ -181,5 +185,42 @@ fn small_studies_vary_every_measure() {
                 assert!(sigma > 0.0, "{name}: {mname} sigma {sigma:e}");
             }
         }
+    }
+}
+
+#[test]
+fn the_whole_examples_load_solve_and_run_their_coupled_studies() {
+    use flapstack::montecarlo::{NoObserver, summarize};
+    use flapstack::study::run::Study;
+    // (file, rollers, actuators): the slat carries two rollers in each of its two tracks.
+    for (name, n, m) in [("three_track_flap.toml", 3, 2), ("slat_two_track.toml", 4, 1)] {
+        let f = flapstack::input::load(&root().join("assemblies").join(name))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mech = f.mechanism.as_ref().expect("mechanism");
+        assert_eq!((mech.rollers(), mech.actuators()), (n, m), "{name}");
+        // Aligned tracks: the actuators carry the along-track part of the aero load, shared
+        // through the panel; x equilibrium of the free body: the actuator forces sum to the
+        // along-track aero load plus the rolling friction of the face loads.
+        let (hist, sum) = mech.solver().history(&mech.nominal());
+        let last = hist.last().unwrap();
+        let s = mech.spec();
+        let along = s.aero_load_n * s.deflection_full_rad.sin();
+        let normal: f64 = last.roller_normal_n.iter().map(|r| r.abs()).sum();
+        let total: f64 = last.actuator_n.iter().sum();
+        assert!(
+            (total - along).abs() <= s.friction * normal * 1.5 + 1e-6 * along,
+            "{name}: actuators {total} N for {along} N of along-track load"
+        );
+        assert!(sum.max_actuator_force_n.is_finite() && sum.max_actuator_force_n > 0.0);
+        let asm = f.assembly.as_ref().unwrap();
+        let c = f.coupling.as_ref().expect("coupling");
+        let study = Study::new(asm, Some(c)).unwrap();
+        let partial = study.run(4096, 3, None, None, &NoObserver).unwrap();
+        let r = summarize(&partial, 0.95).unwrap();
+        let jam = r.event.expect("jam event");
+        assert_eq!(jam.trials + jam.unknown, 4096, "{name}");
+        let names: Vec<&str> = r.outputs.iter().map(|o| o.name.as_str()).collect();
+        assert!(names.contains(&format!("actuator{m}_max_force").as_str()), "{names:?}");
+        assert!(names.contains(&format!("roller{n}_max_reaction").as_str()), "{names:?}");
     }
 }
