@@ -2,14 +2,19 @@
 //! clearance, aero load, friction; linear, rigid and Hertz contact), as the Monte Carlo calls it.
 //!
 //! `cargo bench --bench solver` runs the criterion measurements: the fixed sample under each
-//! law, and the linear law over the Monte Carlo-like cloud below. For load-independent figures
+//! law, and the linear law over the Monte Carlo-like cloud below; then the general solver on
+//! the three-track flap (3 rollers, 2 actuators, `assemblies/three_track_flap.toml`) and on a
+//! 6-roller, 3-actuator panel from the same FE model (a four-track flap with two rollers on
+//! each outer track), each over its own cloud. For load-independent figures
 //! (the machine's cores are shared), the same binary has a counting mode for callgrind:
 //! `FLAPSTACK_SOLVES=10000 valgrind --tool=callgrind target/release/deps/solver-<hash>` solves
 //! that many samples per contact law and exits (`FLAPSTACK_LAW=linear|rigid|hertz` picks one
 //! law; `FLAPSTACK_SAMPLES=fixed` repeats the criterion sample instead of a Monte Carlo cloud).
 
 use criterion::{Criterion, Throughput, criterion_group};
-use flapstack::mechanism::{ContactLaw, Mechanism, PanelSolver, SampleInputs};
+use flapstack::mechanism::{
+    ContactLaw, Layout, Mechanism, PanelSolver, PanelStiffness, SampleInputs, stroke_steps,
+};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, Uniform};
@@ -66,7 +71,66 @@ fn bench(c: &mut Criterion) {
     g.bench_function("fowler_flap_21_steps_clearance_hertz", |b| {
         b.iter(|| black_box(hertz.solve(black_box(&x))))
     });
+    for (name, solver, base) in [general_3x2(), general_6x3()] {
+        let samples = cloud(&base, 4096);
+        let mut next = 0;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                next = (next + 1) % samples.len();
+                black_box(solver.solve(black_box(&samples[next])))
+            })
+        });
+    }
     g.finish();
+}
+
+/// The three-track flap of the shipped example (3 rollers, 2 actuators, its FE panel).
+fn general_3x2() -> (&'static str, PanelSolver, SampleInputs) {
+    let file = flapstack::input::load(Path::new("assemblies/three_track_flap.toml"))
+        .expect("shipped assembly");
+    let mech = file.mechanism.expect("mechanism section");
+    let x = mech.nominal();
+    ("three_track_flap_3x2_linear_cloud", mech.solver(), x)
+}
+
+/// A four-track flap with two rollers on each outer track (6 rollers, 3 actuators) from the
+/// panel FE model, with the shipped flap's stroke, aero load, contact law and friction.
+fn general_6x3() -> (&'static str, PanelSolver, SampleInputs) {
+    use flapstack::fe::{AL7050, PanelModel, condense, shipped::FLAP_STRUCTURE};
+    let m = PanelModel::bare((0.0, 0.9), (0.0, 3.6), (4, 24), AL7050, FLAP_STRUCTURE)
+        .with_rollers_and_actuators(
+            &[
+                [0.2, 0.2, -0.12],
+                [0.7, 0.2, -0.12],
+                [0.45, 1.3, -0.12],
+                [0.45, 2.3, -0.12],
+                [0.2, 3.4, -0.12],
+                [0.7, 3.4, -0.12],
+            ],
+            &[[0.25, 0.75, -0.15], [0.25, 1.8, -0.15], [0.25, 2.85, -0.15]],
+            2,
+        );
+    let c = condense(&m).expect("a deformable panel");
+    let n = c.labels.len();
+    let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
+    let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
+    let layout = Layout {
+        rollers: 6,
+        actuators: 3,
+        extras: 0,
+    };
+    let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
+    let solver = PanelSolver::new(
+        &stiffness,
+        stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
+        ContactLaw::Linear {
+            stiffness_n_per_m: 2e8,
+        },
+        0.005,
+    );
+    let mut x = SampleInputs::aligned(6);
+    x.clearance_m = flapstack::mechanism::PerRoller::filled(6, 0.27e-3);
+    ("four_track_flap_6x3_linear_cloud", solver, x)
 }
 
 /// Monte Carlo-like samples around the nominal: track angles N(0, 0.5 deg), misfits
@@ -80,7 +144,7 @@ fn cloud(nominal: &SampleInputs, n: usize) -> Vec<SampleInputs> {
     (0..n)
         .map(|_| {
             let mut x = *nominal;
-            for i in 0..4 {
+            for i in 0..x.rollers() {
                 x.misalign_rad[i] = angle.sample(&mut rng);
                 x.offset_m[i] = misfit.sample(&mut rng);
                 x.clearance_m[i] = clearance.sample(&mut rng);

@@ -4,10 +4,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked
-for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float; do
+for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float three_track_flap slat_two_track; do
   ./target/release/flapstack run "assemblies/$f.toml"
 done
 ./target/release/flapstack run assemblies/fowler_flap.toml --method is
 ./target/release/flapstack sweep assemblies/fowler_flap.toml
 ./target/release/flapstack sweep assemblies/paper_table2.toml
 ./target/release/flapstack trade assemblies/fowler_flap.toml --vary clearance=0.10mm..0.27mm:18
+for f in three_track_flap slat_two_track; do
+  ./target/release/flapstack sweep "assemblies/$f.toml"
+  ./target/release/flapstack trade "assemblies/$f.toml" --vary clearance=0.10mm..0.30mm:5
+done

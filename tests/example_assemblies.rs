@@ -193,7 +193,10 @@ fn the_whole_examples_load_solve_and_run_their_coupled_studies() {
     use flapstack::montecarlo::{NoObserver, summarize};
     use flapstack::study::run::Study;
     // (file, rollers, actuators): the slat carries two rollers in each of its two tracks.
-    for (name, n, m) in [("three_track_flap.toml", 3, 2), ("slat_two_track.toml", 4, 1)] {
+    for (name, n, m) in [
+        ("three_track_flap.toml", 3, 2),
+        ("slat_two_track.toml", 4, 1),
+    ] {
         let f = flapstack::input::load(&root().join("assemblies").join(name))
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         let mech = f.mechanism.as_ref().expect("mechanism");
@@ -220,7 +223,13 @@ fn the_whole_examples_load_solve_and_run_their_coupled_studies() {
         let jam = r.event.expect("jam event");
         assert_eq!(jam.trials + jam.unknown, 4096, "{name}");
         let names: Vec<&str> = r.outputs.iter().map(|o| o.name.as_str()).collect();
-        assert!(names.contains(&format!("actuator{m}_max_force").as_str()), "{names:?}");
-        assert!(names.contains(&format!("roller{n}_max_reaction").as_str()), "{names:?}");
+        assert!(
+            names.contains(&format!("actuator{m}_max_force").as_str()),
+            "{names:?}"
+        );
+        assert!(
+            names.contains(&format!("roller{n}_max_reaction").as_str()),
+            "{names:?}"
+        );
     }
 }
