@@ -96,20 +96,8 @@ fn general_3x2() -> (&'static str, PanelSolver, SampleInputs) {
 /// A four-track flap with two rollers on each outer track (6 rollers, 3 actuators) from the
 /// panel FE model, with the shipped flap's stroke, aero load, contact law and friction.
 fn general_6x3() -> (&'static str, PanelSolver, SampleInputs) {
-    use flapstack::fe::{AL7050, PanelModel, condense, shipped::FLAP_STRUCTURE};
-    let m = PanelModel::bare((0.0, 0.9), (0.0, 3.6), (4, 24), AL7050, FLAP_STRUCTURE)
-        .with_rollers_and_actuators(
-            &[
-                [0.2, 0.2, -0.12],
-                [0.7, 0.2, -0.12],
-                [0.45, 1.3, -0.12],
-                [0.45, 2.3, -0.12],
-                [0.2, 3.4, -0.12],
-                [0.7, 3.4, -0.12],
-            ],
-            &[[0.25, 0.75, -0.15], [0.25, 1.8, -0.15], [0.25, 2.85, -0.15]],
-            2,
-        );
+    use flapstack::fe::{condense, shipped::four_track_six_rollers};
+    let m = four_track_six_rollers(&[[0.25, 0.75, -0.15], [0.25, 1.8, -0.15], [0.25, 2.85, -0.15]]);
     let c = condense(&m).expect("a deformable panel");
     let n = c.labels.len();
     let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);

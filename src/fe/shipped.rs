@@ -84,6 +84,24 @@ pub fn slat_two_track() -> PanelModel {
     m
 }
 
+/// A four-track flap with two rollers on each outer track (6 rollers, 3 actuators), 3.6 m
+/// span: the solver benchmark's larger panel (not shipped as an example).
+pub fn four_track_six_rollers(actuators: &[[f64; 3]]) -> PanelModel {
+    PanelModel::bare((0.0, 0.9), (0.0, 3.6), (4, 24), AL7050, FLAP_STRUCTURE)
+        .with_rollers_and_actuators(
+            &[
+                [0.2, 0.2, -0.12],
+                [0.7, 0.2, -0.12],
+                [0.45, 1.3, -0.12],
+                [0.45, 2.3, -0.12],
+                [0.2, 3.4, -0.12],
+                [0.7, 3.4, -0.12],
+            ],
+            actuators,
+            2,
+        )
+}
+
 /// Entries below this fraction of the largest diagonal are round-off of exact zeros and are
 /// not punched.
 pub const DROP_BELOW: f64 = 1e-12;

@@ -470,6 +470,18 @@ impl<const N: usize> ContactProblem<N> {
             }
             state = next;
         }
+        // The linear law's energy is convex and piecewise quadratic: where the full active-set
+        // steps cycle, Newton's method with an energy line search (the power law's solver)
+        // converges; its positions imply the state.
+        if let ContactLaw::Linear { .. } = self.law {
+            let (w, ok) = self.newton(warm.w, b, tol_f);
+            if ok {
+                let f = self.panel_force(&w, b);
+                warm.state = self.next_state(&warm.state, &w, &f, tol_w, tol_f);
+                warm.w = w;
+                return self.finish(w, b, true);
+            }
+        }
         // Exhaustive fallback over all contact states (3 per roller that can move).
         let mut best: Option<([u8; N], [f64; N])> = None;
         let options = |i: usize| -> &'static [u8] {

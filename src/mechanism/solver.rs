@@ -197,6 +197,8 @@ pub struct PanelSolver {
     m: usize,
     /// The attachment matrix (extras condensed out), `2N + M` square, row-major, N/m.
     kg: Vec<f64>,
+    /// Its largest absolute entry, N/m.
+    kmax: f64,
     /// The same matrix as the 4-roller, 2-actuator fast path reads it (zero for other layouts).
     k: [[f64; N_DOF]; N_DOF],
     steps: Vec<StepLoad>,
@@ -226,17 +228,19 @@ pub(crate) fn contact_problem(
     for i in 0..4 {
         sww[i].copy_from_slice(&s[i][..4]);
     }
-    contact_problem_n(sww, x, law)
+    contact_problem_n(sww, x, law, 0.0)
 }
 
 /// The roller contact problem of one sample: the roller block `S_ww` of the condensed
-/// stiffness (N/m) with its regularising spring, and each roller's two-sided slot (offset
-/// +/- half the clearance, m). Used by the reference and the fast solve alike.
+/// stiffness (N/m) with its regularising spring (`EPS_REL` of the block's mean diagonal, at
+/// least `eps_floor`), and each roller's two-sided slot (offset +/- half the clearance, m).
+/// Used by the reference and the fast solve alike.
 #[inline(always)]
 pub(crate) fn contact_problem_n<const N: usize>(
     sww: [[f64; N]; N],
     x: &SampleInputs,
     law: ContactLaw,
+    eps_floor: f64,
 ) -> ContactProblem<N> {
     let trace = (0..N).map(|i| sww[i][i].abs()).sum::<f64>();
     let mut lo = [0.0; N];
@@ -249,7 +253,7 @@ pub(crate) fn contact_problem_n<const N: usize>(
     }
     ContactProblem {
         s: sww,
-        eps: EPS_REL * trace.max(1e-300) / N as f64,
+        eps: (EPS_REL * trace.max(1e-300) / N as f64).max(eps_floor),
         lo,
         hi,
         mid,
@@ -259,6 +263,17 @@ pub(crate) fn contact_problem_n<const N: usize>(
 
 /// Relative size of the regularising spring (of the twist stiffness).
 pub(crate) const EPS_REL: f64 = 1e-9;
+
+/// The general solve's floor on the regularising spring, relative to the panel's largest
+/// stiffness entry. A panel whose supports are statically determinate out of plane (three
+/// rollers off one line, two per track on two tracks) has a roller block `S_ww` of rounding
+/// noise only, slightly indefinite (a punch file's ten digits of entries near 1e8 N/m leave
+/// about 1e-2 N/m): a spring relative to that block would not make the contact problem convex,
+/// and its active set would cycle. 1e-8 of the largest entry dominates the noise and moves a
+/// force by at most that stiffness times a roller's travel in its band (below a millinewton
+/// for the shipped panels). The paper layout's fast path and its reference keep `EPS_REL`
+/// alone (their block is a well-conditioned twist stiffness).
+pub(crate) const EPS_FLOOR_REL: f64 = 1e-8;
 
 /// The steps not dominated in (|s|, |A|, |N|) by another step. The rigid law's force tolerance
 /// is relative to the largest load magnitude over the stroke, a maximum over steps of sums of
@@ -347,6 +362,7 @@ impl PanelSolver {
         PanelSolver {
             n,
             m,
+            kmax: kg.iter().fold(0.0f64, |a, v| a.max(v.abs())),
             kg,
             k,
             scale_steps: scale_steps(&steps),
@@ -594,7 +610,12 @@ impl PanelSolver {
         for i in 0..N {
             sww[i].copy_from_slice(&cd.s[i][..N]);
         }
-        let mut problem = contact_problem_n(sww, x, self.contact);
+        let floor = if self.fast {
+            0.0
+        } else {
+            EPS_FLOOR_REL * self.kmax * x.stiffness_scale
+        };
+        let mut problem = contact_problem_n(sww, x, self.contact, floor);
         let mut warm: ContactWarm<N> = problem.cold();
         // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
         // stroke s, total along-track aero load A and total normal aero load N:

@@ -5,8 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::*;
-use crate::fe::frame::AL7050;
-use crate::fe::shipped::{FLAP_STRUCTURE, slat_two_track, three_track_flap};
+use crate::fe::shipped::{slat_two_track, three_track_flap};
 
 fn sym_eigen(k: &[Vec<f64>]) -> Vec<f64> {
     let n = k.len();
@@ -224,19 +223,11 @@ fn the_two_track_slat_on_four_rollers_deforms_and_one_roller_per_track_would_not
 #[test]
 fn six_rollers_and_three_actuators() {
     // A four-track flap with two rollers on each outer track.
-    let m = PanelModel::bare((0.0, 0.9), (0.0, 3.6), (4, 24), AL7050, FLAP_STRUCTURE)
-        .with_rollers_and_actuators(
-            &[
-                [0.2, 0.2, -0.12],
-                [0.7, 0.2, -0.12],
-                [0.45, 1.3, -0.12],
-                [0.45, 2.3, -0.12],
-                [0.2, 3.4, -0.12],
-                [0.7, 3.4, -0.12],
-            ],
-            &[[0.45, 0.75, -0.15], [0.45, 1.8, -0.15], [0.45, 2.85, -0.15]],
-            2,
-        );
+    let m = crate::fe::shipped::four_track_six_rollers(&[
+        [0.45, 0.75, -0.15],
+        [0.45, 1.8, -0.15],
+        [0.45, 2.85, -0.15],
+    ]);
     let c = condense(&m).unwrap();
     assert_eq!(c.labels.len(), 15);
     assert_eq!(c.labels[..3], [(101, 1), (102, 1), (103, 1)]);
