@@ -453,6 +453,7 @@ impl<const N: usize> ContactProblem<N> {
             return self.finish(self.mid, b, false);
         }
         let mut state = warm.state;
+        let mut seen = [[0u8; N]; 24];
         for it in 0..24 {
             let Some(w) = self.solve_state(warm, state, b) else {
                 break;
@@ -468,18 +469,28 @@ impl<const N: usize> ContactProblem<N> {
                 sol.iterations = it + 1;
                 return sol;
             }
+            seen[it as usize] = state;
+            if seen[..=it as usize].contains(&next) {
+                break;
+            }
             state = next;
         }
         // The linear law's energy is convex and piecewise quadratic: where the full active-set
         // steps cycle, Newton's method with an energy line search (the power law's solver)
-        // converges; its positions imply the state.
+        // comes close to the minimum; the state its positions imply is then solved exactly and
+        // kept if it is consistent (at the exhaustive search's tolerances).
         if let ContactLaw::Linear { .. } = self.law {
-            let (w, ok) = self.newton(warm.w, b, tol_f);
-            if ok {
+            let (w0, _) = self.newton(warm.w, b, tol_f);
+            let f0 = self.panel_force(&w0, b);
+            let st = self.next_state(&warm.state, &w0, &f0, tol_w, tol_f);
+            warm.cached = None;
+            if let Some(w) = self.solve_state(warm, st, b) {
                 let f = self.panel_force(&w, b);
-                warm.state = self.next_state(&warm.state, &w, &f, tol_w, tol_f);
-                warm.w = w;
-                return self.finish(w, b, true);
+                if self.consistent(&st, &w, &f, tol_w * 1e3, tol_f * 1e3) {
+                    warm.state = st;
+                    warm.w = w;
+                    return self.finish(w, b, true);
+                }
             }
         }
         // Exhaustive fallback over all contact states (3 per roller that can move).
@@ -610,6 +621,9 @@ impl<const N: usize> ContactProblem<N> {
             return (sol.fallback, sol.iterations);
         }
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
+        // The states visited: an update back to one of them is a cycle, which more updates
+        // would only repeat (the general solve below takes over at once).
+        let mut seen = [[0u8; N]; 24];
         for it in 0..24u32 {
             match aff.as_ref() {
                 Some(a) if a.state == state => a.eval_into(c, w, f),
@@ -631,6 +645,10 @@ impl<const N: usize> ContactProblem<N> {
                 }
                 warm.state = state;
                 return (false, it);
+            }
+            seen[it as usize] = state;
+            if seen[..=it as usize].contains(&next) {
+                break;
             }
             state = next;
         }
