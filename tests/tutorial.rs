@@ -1,0 +1,162 @@
+//! The README's tutorial: every step under `assemblies/tutorial/` runs as the README shows, and
+//! its numbers match the closed forms its comments state.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `flapstack run FILE --out DIR`; the summary.json it wrote.
+fn run(file: &Path, out: &Path, name: &str) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_flapstack"))
+        .current_dir(root())
+        .arg("run")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        file.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join(name).join("summary.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+fn tutorial(step: &str) -> PathBuf {
+    root()
+        .join("assemblies/tutorial")
+        .join(format!("{step}.toml"))
+}
+
+/// The named measure's Monte Carlo capability block.
+fn capability<'a>(s: &'a serde_json::Value, measure: &str) -> &'a serde_json::Value {
+    let m = s["measures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == measure)
+        .unwrap_or_else(|| panic!("measure {measure}"));
+    &m["mc"]["capability"]
+}
+
+fn sigma(s: &serde_json::Value, measure: &str) -> f64 {
+    capability(s, measure)["sigma_overall"].as_f64().unwrap()
+}
+
+fn close(got: f64, want: f64, rel: f64, what: &str) {
+    assert!(
+        ((got - want) / want).abs() < rel,
+        "{what}: {got:e}, closed form {want:e}"
+    );
+}
+
+#[test]
+fn step1_one_part_matches_its_closed_form() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run(&tutorial("01_one_part"), tmp.path(), "tutorial_01_one_part");
+    // A 0.10 mm profile zone is +/-3 sigma: sigma = 0.10 / 6 mm; Cp = 0.12 mm / (6 sigma) = 1.2.
+    close(
+        sigma(&s, "thickness"),
+        0.10e-3 / 6.0,
+        0.01,
+        "thickness sigma",
+    );
+    let cp = capability(&s, "thickness")["cp"]["value"].as_f64().unwrap();
+    close(cp, 1.2, 0.02, "thickness Cp");
+}
+
+#[test]
+fn step2_two_parts_matches_its_closed_form() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run(
+        &tutorial("02_two_parts"),
+        tmp.path(),
+        "tutorial_02_two_parts",
+    );
+    close(
+        sigma(&s, "cover_height"),
+        0.10e-3 / 6.0,
+        0.01,
+        "height sigma",
+    );
+    // 0.10 mm clearance: the hole centre is uniform in a disc of radius r = 0.05 mm; x sigma = r/2.
+    close(sigma(&s, "hole_x"), 0.05e-3 / 2.0, 0.01, "hole x sigma");
+}
+
+#[test]
+fn step3_the_jig_narrows_the_cover_position() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tutorial("03_tooling");
+    let with = run(&file, tmp.path(), "tutorial_03_tooling");
+    // The same file without its two drill moves: the dowels keep their own 0.4 mm position.
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut without = String::new();
+    for block in text.split("\n[[move]]\n") {
+        if block.starts_with("kind = \"drill\"") {
+            continue;
+        }
+        if !without.is_empty() {
+            without.push_str("\n[[move]]\n");
+        }
+        without.push_str(block);
+    }
+    assert_eq!(without.matches("kind = \"drill\"").count(), 0);
+    let plain = tmp.path().join("plain.toml");
+    std::fs::write(&plain, without).unwrap();
+    let out = tmp.path().join("plain");
+    let without = run(&plain, &out, "tutorial_03_tooling");
+    for m in ["cover_x", "rotation"] {
+        let (a, b) = (sigma(&with, m), sigma(&without, m));
+        assert!(a < b / 2.5, "{m}: with the jig {a:e}, without {b:e}");
+    }
+    // Without the jig the dowel positions alone: a 0.4 mm diameter zone is a radial normal
+    // with sigma 0.4 / 6 mm per axis at pin 1, so cover_x has at least that sigma.
+    assert!(sigma(&without, "cover_x") > 0.4e-3 / 6.0);
+}
+
+#[test]
+fn step4_mechanism_reports_a_jam_probability() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run(
+        &tutorial("04_mechanism"),
+        tmp.path(),
+        "tutorial_04_mechanism",
+    );
+    // A 3 mm tilt over 400 mm at +/-3 sigma: sigma = atan(3/400) / 3.
+    let want = (3.0f64 / 400.0).atan() / 3.0;
+    for t in 1..=4 {
+        close(
+            sigma(&s, &format!("track{t}_angle")),
+            want,
+            0.02,
+            "track angle sigma",
+        );
+    }
+    close(
+        sigma(&s, "in_flight_misalignment"),
+        2.4f64.to_radians() / 3.0,
+        0.02,
+        "torsion sigma",
+    );
+    let jam = &s["mechanism"]["jam"];
+    let events = jam["events"].as_u64().unwrap();
+    let trials = jam["trials"].as_u64().unwrap();
+    assert!(
+        events > 0 && events * 100 < trials,
+        "{events} jams of {trials}"
+    );
+    let p = &jam["probability"];
+    let (lo, v, hi) = (
+        p["lower"].as_f64().unwrap(),
+        p["value"].as_f64().unwrap(),
+        p["upper"].as_f64().unwrap(),
+    );
+    assert!(lo < v && v < hi);
+    assert_eq!(v, events as f64 / trials as f64);
+}
