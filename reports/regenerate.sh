@@ -5,13 +5,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked
 for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float three_track_flap slat_two_track; do
-  ./target/release/flapstack run "assemblies/$f.toml"
+  ./target/release/flapstack run "assemblies/$f.toml" --out reports
 done
-./target/release/flapstack run assemblies/fowler_flap.toml --method is
-./target/release/flapstack sweep assemblies/fowler_flap.toml
-./target/release/flapstack sweep assemblies/paper_table2.toml
-./target/release/flapstack trade assemblies/fowler_flap.toml --vary clearance=0.10mm..0.27mm:18
+./target/release/flapstack run assemblies/fowler_flap.toml --method is --out reports
+./target/release/flapstack sweep assemblies/fowler_flap.toml --out reports
+./target/release/flapstack sweep assemblies/paper_table2.toml --out reports
+./target/release/flapstack trade assemblies/fowler_flap.toml --vary clearance=0.10mm..0.27mm:18 --out reports
 for f in three_track_flap slat_two_track; do
-  ./target/release/flapstack sweep "assemblies/$f.toml"
-  ./target/release/flapstack trade "assemblies/$f.toml" --vary clearance=0.10mm..0.30mm:5
+  ./target/release/flapstack sweep "assemblies/$f.toml" --out reports
+  ./target/release/flapstack trade "assemblies/$f.toml" --vary clearance=0.10mm..0.30mm:5 --out reports
 done

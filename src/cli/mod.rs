@@ -167,10 +167,14 @@ pub(crate) fn load(path: &Path) -> Result<flapstack::input::AssemblyFile> {
     Ok(file)
 }
 
+/// The default report folder root: in the working directory, apart from the repository's
+/// shipped example reports (`reports/`, which `reports/regenerate.sh` writes with `--out`).
+pub(crate) const DEFAULT_OUT: &str = "flapstack-out";
+
 /// The report folder of an assembly: `<out>/<assembly name>/`.
 pub(crate) fn report_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
     out.clone()
-        .unwrap_or_else(|| PathBuf::from("reports"))
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT))
         .join(name)
 }
 

@@ -38,7 +38,7 @@ pub(crate) struct RunArgs {
     /// Also write every sample's outputs to this CSV file (streamed: disk grows with samples).
     #[arg(long)]
     pub(crate) samples_out: Option<PathBuf>,
-    /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
+    /// Report folder root (default `flapstack-out`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
     /// Also estimate a rare event: `is` (FORM + importance sampling) or `subset` (subset
@@ -59,7 +59,7 @@ pub(crate) struct MergeArgs {
     /// Partial results (`partial-I-of-N.json`) to merge.
     #[arg(required = true)]
     partials: Vec<PathBuf>,
-    /// Report folder root (default `reports`).
+    /// Report folder root (default `flapstack-out`).
     #[arg(long)]
     out: Option<PathBuf>,
 }

@@ -29,7 +29,7 @@ pub(crate) struct SweepArgs {
     /// `roller_normal`) or one of its DOF names.
     #[arg(long)]
     roller: Option<String>,
-    /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
+    /// Report folder root (default `flapstack-out`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     out: Option<PathBuf>,
 }

@@ -61,7 +61,7 @@ pub(crate) struct TradeArgs {
     /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
     #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
     threads: Option<usize>,
-    /// Report folder root (default `reports`); files go to `<out>/<assembly name>/`.
+    /// Report folder root (default `flapstack-out`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
     /// Run only task I of N of the trade (1-based, e.g. `2/4`; `auto` in a Slurm array job)
