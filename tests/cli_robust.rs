@@ -427,7 +427,9 @@ fn measure_names_with_commas_quotes_newlines_or_formulas_stay_in_their_csv_cell(
     let rows = read(&samples);
     assert_eq!(rows.len(), 1001);
     assert!(rows.iter().all(|r| r.len() == 2));
-    assert_eq!(&rows[0][1], format!("'{hostile}"));
+    // The header states each column's unit (SI), after the name.
+    assert_eq!(&rows[0][0], "sample");
+    assert_eq!(&rows[0][1], format!("'{hostile} [m]"));
     assert_eq!(&rows[1000][0], "999");
     let h: f64 = rows[500][1].parse().unwrap();
     assert!((h - 0.020).abs() < 1e-4, "{h}");

@@ -13,8 +13,8 @@ use flapstack::study::result::StudyResult;
 
 /// Section ids and headings, in page order.
 const SECTIONS: [(&str, &str); 8] = [
-    ("study", "Study"),
     ("verdict", "Verdict"),
+    ("study", "Study"),
     ("capability", "Capability"),
     ("distributions", "Distributions"),
     ("contributors", "Contributors"),

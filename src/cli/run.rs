@@ -196,7 +196,10 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
                 study
                     .outputs()
                     .iter()
-                    .map(|o| flapstack::report::csv::text(&o.name).into_owned()),
+                    .zip(output_si_units(asm, file.coupling.as_ref()))
+                    .map(|(o, u)| {
+                        flapstack::report::csv::text(&format!("{} [{u}]", o.name)).into_owned()
+                    }),
             );
             w.write_record(&head)
                 .with_context(|| format!("writing {}", p.display()))?;
@@ -487,7 +490,135 @@ fn report(
     Ok(ExitCode::SUCCESS)
 }
 
-/// The terminal summary: capability table, pretension, jam probability.
+/// The SI unit of every study output, in output order: each measure's from its display unit,
+/// then the coupled mechanism's outputs.
+fn output_si_units(
+    asm: &flapstack::assembly::Assembly,
+    coupling: Option<&flapstack::study::Coupling>,
+) -> Vec<String> {
+    use flapstack::units::{Dim, unit_factor};
+    let mut v: Vec<String> = asm
+        .measures
+        .iter()
+        .map(|m| {
+            [Dim::LENGTH, Dim::ANGLE, Dim::ANGLE_PER_LENGTH, Dim::FORCE]
+                .into_iter()
+                .find(|d| unit_factor(&m.unit, *d).is_ok())
+                .map(|d| d.si_unit())
+                .unwrap_or_else(|| "1".to_string())
+        })
+        .collect();
+    if let Some(c) = coupling {
+        v.extend(c.output_names().into_iter().map(|(_, u)| u.to_string()));
+    }
+    v
+}
+
+/// A fixed-point number without a negative zero (`-0.0000` prints as `0.0000`).
+fn fixed(x: f64, prec: usize) -> String {
+    let s = format!("{x:.prec$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
+/// A probability in three significant digits (`3.85e-4`), `0` for zero.
+fn prob(p: f64) -> String {
+    if p == 0.0 {
+        "0".to_string()
+    } else {
+        format!("{p:.2e}")
+    }
+}
+
+/// The verdict lines: jam probability against its target, worst capability, worst pretension.
+fn verdict(out: &mut String, r: &StudyResult) {
+    let conf = fixed(r.confidence * 100.0, 0);
+    outln!(out, "\nverdict:");
+    if let Some(mech) = &r.mechanism {
+        let j = &mech.jam;
+        match &j.probability {
+            Some(p) => {
+                let target = match r.jam_target {
+                    None => "no target set ([study] jam_target)".to_string(),
+                    Some(t) if p.upper < t => {
+                        format!("target {t:e}: met, with its upper bound")
+                    }
+                    Some(t) if p.value < t => format!(
+                        "target {t:e}: met by the estimate, not by its upper bound (more samples or a rare-event method would tell)"
+                    ),
+                    Some(t) => format!("target {t:e}: NOT met"),
+                };
+                outln!(
+                    out,
+                    "  jam probability   {}, {conf} % interval [{}, {}] ({} of {} samples); {target}",
+                    prob(p.value),
+                    prob(p.lower),
+                    prob(p.upper),
+                    j.events,
+                    j.trials
+                );
+            }
+            None => outln!(
+                out,
+                "  jam probability   not available ({} samples)",
+                j.trials
+            ),
+        }
+    }
+    let worst = r
+        .measures
+        .iter()
+        .filter_map(|m| {
+            m.mc.capability
+                .cpk
+                .as_ref()
+                .filter(|e| e.value.is_finite())
+                .map(|e| (m, e))
+        })
+        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
+    let target = flapstack::report::html::CPK_TARGET;
+    match worst {
+        Some((m, e)) => outln!(
+            out,
+            "  worst capability  {} Cpk {:.2}, {conf} % interval [{:.2}, {:.2}] (target {target:.2}: {})",
+            m.name,
+            e.value,
+            e.lower,
+            e.upper,
+            if e.value >= target { "met" } else { "NOT met" }
+        ),
+        None => outln!(
+            out,
+            "  worst capability  no measure with specification limits"
+        ),
+    }
+    if let Some(p) = r
+        .pretension
+        .iter()
+        .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
+    {
+        let (pi, lo, hi) = p.interference_probability;
+        outln!(
+            out,
+            "  pretension        {} {} mm ({}), P(interference) {}, {conf} % interval [{}, {}]",
+            p.name,
+            fixed(p.pretension_m * 1e3, 3),
+            if p.pretension_m > 0.0 {
+                "interference: the assembly preloads the panel"
+            } else {
+                "clearance: the smallest roller always fits"
+            },
+            prob(pi),
+            prob(lo),
+            prob(hi)
+        );
+    }
+}
+
+/// The terminal summary: the verdict first, then the capability table, pretension, the
+/// mechanism and a rare-event estimate, each with its abbreviations defined.
 fn terminal(r: &StudyResult) -> String {
     let mut out = String::new();
     let rss = r
@@ -505,9 +636,10 @@ fn terminal(r: &StudyResult) -> String {
         r.timing.samples_per_s,
         r.timing.threads
     );
+    verdict(&mut out, r);
     outln!(
         out,
-        "\n{:<28} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7} {:>7} {:>9} {:>10} {:>10}",
+        "\n{:<28} {:>6} {:>10} {:>10} {:>10} {:>13} {:>7} {:>7} {:>9} {:>9} {:>10} {:>10}",
         "measure",
         "unit",
         "nominal",
@@ -517,6 +649,7 @@ fn terminal(r: &StudyResult) -> String {
         "Cp",
         "Cpk",
         "PPM obs",
+        "PPM norm",
         "WC half",
         "RSS sigma"
     );
@@ -524,9 +657,9 @@ fn terminal(r: &StudyResult) -> String {
         let c = &m.mc.capability;
         let f = m.unit_factor;
         let lim = match (m.lsl, m.usl) {
-            (Some(l), Some(u)) => format!("{:.3}/{:.3}", l * f, u * f),
-            (Some(l), None) => format!("{:.3}/-", l * f),
-            (None, Some(u)) => format!("-/{:.3}", u * f),
+            (Some(l), Some(u)) => format!("{}/{}", fixed(l * f, 3), fixed(u * f, 3)),
+            (Some(l), None) => format!("{}/-", fixed(l * f, 3)),
+            (None, Some(u)) => format!("-/{}", fixed(u * f, 3)),
             _ => "-".to_string(),
         };
         let e = |x: &Option<flapstack::stats::Estimate>| {
@@ -534,43 +667,59 @@ fn terminal(r: &StudyResult) -> String {
                 .map(|e| format!("{:.2}", e.value))
                 .unwrap_or_else(|| "-".into())
         };
-        let ppm = c
-            .ppm_total_observed
-            .as_ref()
-            .map(|e| format!("{:.0}", e.value))
-            .unwrap_or_else(|| "-".into());
+        let ppm = |x: Option<f64>| {
+            x.map(|v| {
+                if v > 0.0 && v < 1.0 {
+                    "<1".to_string()
+                } else {
+                    format!("{v:.0}")
+                }
+            })
+            .unwrap_or_else(|| "-".into())
+        };
         outln!(
             out,
-            "{:<28} {:>6} {:>10.4} {:>10.4} {:>10.4} {:>10} {:>7} {:>7} {:>9} {:>10.4} {:>10.4}",
+            "{:<28} {:>6} {:>10} {:>10} {:>10} {:>13} {:>7} {:>7} {:>9} {:>9} {:>10} {:>10}",
             m.name,
             m.unit,
-            m.nominal * f,
-            c.mean * f,
-            c.sigma_overall * f,
+            fixed(m.nominal * f, 4),
+            fixed(c.mean * f, 4),
+            fixed(c.sigma_overall * f, 4),
             lim,
             e(&c.cp),
             e(&c.cpk),
-            ppm,
-            m.worst_case_half * f,
-            m.rss_sigma * f
+            ppm(c.ppm_total_observed.as_ref().map(|e| e.value)),
+            ppm(c.ppm_total_normal),
+            fixed(m.worst_case_half * f, 4),
+            fixed(m.rss_sigma * f, 4)
+        );
+    }
+    if !r.measures.is_empty() {
+        outln!(
+            out,
+            "  LSL/USL: lower/upper specification limit. Cp = (USL - LSL) / 6 sigma, Cpk = distance from the mean\n  \
+             to the nearer limit / 3 sigma. PPM: parts per million outside the limits, obs counted, norm from a\n  \
+             normal fit. WC half: worst-case half-width, RSS sigma: root-sum-square stack, both linearised from\n  \
+             the high-low-median runs of each source."
         );
     }
     if !r.pretension.is_empty() {
         outln!(
             out,
-            "\npretension (paper section 4: roller minimum diameter - diameter that always assembles):"
+            "\npretension (paper section 4: roller minimum diameter - diameter that always assembles; < 0 is a clearance):"
         );
         for p in &r.pretension {
+            let (pi, lo, hi) = p.interference_probability;
             outln!(
                 out,
-                "  {:<10} min diameter {:.4} mm, always assembles {:.4} mm -> pretension {:+.4} mm; P(interference) {:.3e} [{:.2e}, {:.2e}]",
+                "  {:<10} min diameter {} mm, always assembles {} mm -> pretension {} mm; P(interference) {} [{}, {}]",
                 p.name,
-                p.roller_min_diameter_m * 1e3,
-                p.always_assembling_diameter_m * 1e3,
-                p.pretension_m * 1e3,
-                p.interference_probability.0,
-                p.interference_probability.1,
-                p.interference_probability.2
+                fixed(p.roller_min_diameter_m * 1e3, 4),
+                fixed(p.always_assembling_diameter_m * 1e3, 4),
+                fixed(p.pretension_m * 1e3, 4),
+                prob(pi),
+                prob(lo),
+                prob(hi)
             );
         }
     }
@@ -578,7 +727,7 @@ fn terminal(r: &StudyResult) -> String {
         let c = &mech.max_force.capability;
         outln!(
             out,
-            "\nmax actuator force over the stroke: mean {:.4} kN, sigma {:.4} kN, 99.865 % {:.4} kN, max {:.4} kN; limit {:.3} kN",
+            "\nmax actuator force over the stroke: mean {:.3} kN, sigma {:.3} kN, 99.865 % {:.3} kN, max {:.3} kN; limit {:.3} kN",
             c.mean / 1e3,
             c.sigma_overall / 1e3,
             c.q99865 / 1e3,
@@ -589,13 +738,13 @@ fn terminal(r: &StudyResult) -> String {
         match &j.probability {
             Some(p) => outln!(
                 out,
-                "jam probability: {:.4e} ({} of {} samples), {:.0} % interval [{:.3e}, {:.3e}]",
-                p.value,
+                "jam probability: {} ({} of {} samples), {} % interval [{}, {}]",
+                prob(p.value),
                 j.events,
                 j.trials,
-                r.confidence * 100.0,
-                p.lower,
-                p.upper
+                fixed(r.confidence * 100.0, 0),
+                prob(p.lower),
+                prob(p.upper)
             ),
             None => outln!(out, "jam probability: not available ({} samples)", j.trials),
         }
@@ -604,24 +753,41 @@ fn terminal(r: &StudyResult) -> String {
                 out,
                 "warning: {} samples have no force solution (a sampled stiffness scale at or \
                  below zero, or non-finite solver inputs) and are left out of the jam \
-                 probability; counted as not jamming and as jamming they give [{a:.3e}, {b:.3e}]",
-                j.unknown
+                 probability; counted as not jamming and as jamming they give [{}, {}]",
+                j.unknown,
+                prob(a),
+                prob(b)
             );
         }
     }
     if let Some(ev) = &r.rare_event {
-        rare_terminal(&mut out, ev);
+        rare_terminal(&mut out, r, ev);
     }
     out
 }
 
-/// The rare-event lines of the terminal summary: the estimate, its design points and checks.
-fn rare_terminal(out: &mut String, ev: &RareEvent) {
+/// The rare-event lines of the terminal summary: the estimate, its design points and checks,
+/// the event's limits in the units of the rest of the output.
+fn rare_terminal(out: &mut String, r: &StudyResult, ev: &RareEvent) {
     let x = &ev.result;
+    let (unit, factor) = if ev.output == "max_actuator_force" {
+        ("kN".to_string(), 1e-3)
+    } else {
+        r.measures
+            .iter()
+            .find(|m| m.name == ev.output)
+            .map(|m| (m.unit.clone(), m.unit_factor))
+            .unwrap_or_else(|| (String::new(), 1.0))
+    };
+    let q = |v: f64| {
+        format!("{} {unit}", fixed(v * factor, 4))
+            .trim_end()
+            .to_string()
+    };
     let event = match (ev.lower, ev.upper) {
-        (Some(l), Some(u)) => format!("{} outside [{l:.6e}, {u:.6e}]", ev.output),
-        (None, Some(u)) => format!("{} > {u:.6e}", ev.output),
-        (Some(l), None) => format!("{} < {l:.6e}", ev.output),
+        (Some(l), Some(u)) => format!("{} outside [{}, {}]", ev.output, q(l), q(u)),
+        (None, Some(u)) => format!("{} > {}", ev.output, q(u)),
+        (Some(l), None) => format!("{} < {}", ev.output, q(l)),
         (None, None) => ev.output.clone(),
     };
     let method = match ev.method {
@@ -630,14 +796,14 @@ fn rare_terminal(out: &mut String, ev: &RareEvent) {
     };
     outln!(
         out,
-        "\nrare event {event} ({method}): P = {:.4e}, CoV {}, {:.0} % interval [{:.3e}, {:.3e}], {} model evaluations, status {}",
-        x.probability,
+        "\nrare event {event}, by {method}: P = {}, CoV {}, {} % interval [{}, {}], {} model evaluations, status {}",
+        prob(x.probability),
         x.cov
-            .map(|c| format!("{c:.3}"))
+            .map(|c| format!("{} %", fixed(c * 100.0, 1)))
             .unwrap_or_else(|| "n/a".into()),
-        x.confidence * 100.0,
-        x.ci_low,
-        x.ci_high,
+        fixed(x.confidence * 100.0, 0),
+        prob(x.ci_low),
+        prob(x.ci_high),
         x.evaluations,
         serde_json::to_value(x.status)
             .ok()
@@ -653,10 +819,10 @@ fn rare_terminal(out: &mut String, ev: &RareEvent) {
             .collect();
         outln!(
             out,
-            "  design point {}: beta {:.3}, FORM P {:.3e}, share {}; direction {}",
+            "  design point {}: beta {:.3}, FORM P {}, share {}; direction {}",
             i + 1,
             p.beta,
-            p.form_probability,
+            prob(p.form_probability),
             p.probability_share
                 .map(|s| format!("{:.1} %", 100.0 * s))
                 .unwrap_or_else(|| "n/a".into()),
@@ -666,14 +832,20 @@ fn rare_terminal(out: &mut String, ev: &RareEvent) {
     for c in &x.cross_checks {
         outln!(
             out,
-            "  cross-check {}: {:.4e} [{:.3e}, {:.3e}] {}",
+            "  cross-check {}: {} [{}, {}] {}",
             c.method.replace('_', " "),
-            c.probability,
-            c.ci_low,
-            c.ci_high,
+            prob(c.probability),
+            prob(c.ci_low),
+            prob(c.ci_high),
             if c.agrees { "agrees" } else { "DISAGREES" }
         );
     }
+    outln!(
+        out,
+        "  CoV: coefficient of variation (standard error / estimate). beta: reliability index, the distance of a\n  \
+         design point (the most likely failing input) from the origin in standard normal space; FORM P = Phi(-beta),\n  \
+         the first-order reliability estimate; direction: the unit vector's largest components per input."
+    );
     if x.cross_checks.iter().any(|c| !c.agrees) {
         outln!(
             out,

@@ -107,8 +107,8 @@ struct NavEntry {
 /// Section headings: (id, number, title). The template spells them out as well; a unit test
 /// checks that the two agree.
 const SECTIONS: [(&str, &str, &str); 8] = [
-    ("study", "1", "Study"),
-    ("verdict", "2", "Verdict"),
+    ("verdict", "1", "Verdict"),
+    ("study", "2", "Study"),
     ("capability", "3", "Capability"),
     ("distributions", "4", "Distributions"),
     ("contributors", "5", "Contributors"),

@@ -10,8 +10,21 @@ pub fn render_json(r: &StudyResult) -> Vec<u8> {
     s.into_bytes()
 }
 
+/// A CSV number: the shortest text that reads back to the same f64, in plain decimals between
+/// 1e-4 and 1e15 and in exponent form outside (so no 90-digit decimals); zero (either sign) is 0.
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 {
+        "0".to_string()
+    } else if !x.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 fn opt(v: Option<f64>, f: f64) -> String {
-    v.map(|x| format!("{}", x * f)).unwrap_or_default()
+    v.map(|x| num(x * f)).unwrap_or_default()
 }
 
 /// `measures.csv`: one row per measure in its display unit (a real CSV: names with commas,
@@ -26,44 +39,65 @@ pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
         let c = &m.mc.capability;
         let f = m.unit_factor;
         let est = |e: &Option<crate::stats::Estimate>| {
-            e.as_ref()
-                .map(|e| format!("{}", e.value))
-                .unwrap_or_default()
+            e.as_ref().map(|e| num(e.value)).unwrap_or_default()
         };
         let top = m.contributors.first();
         let row: [String; 23] = [
             super::csv::text(&m.name).into_owned(),
             super::csv::text(&m.unit).into_owned(),
-            (m.nominal * f).to_string(),
+            num(m.nominal * f),
             opt(m.lsl, f),
             opt(m.usl, f),
-            (c.mean * f).to_string(),
-            (c.sigma_overall * f).to_string(),
-            (c.min * f).to_string(),
-            (c.max * f).to_string(),
-            (c.q00135 * f).to_string(),
-            (c.q50 * f).to_string(),
-            (c.q99865 * f).to_string(),
+            num(c.mean * f),
+            num(c.sigma_overall * f),
+            num(c.min * f),
+            num(c.max * f),
+            num(c.q00135 * f),
+            num(c.q50 * f),
+            num(c.q99865 * f),
             est(&c.cp),
             est(&c.cpk),
             est(&c.pp),
             est(&c.ppk),
-            c.cpk_q.map(|v| v.to_string()).unwrap_or_default(),
+            c.cpk_q.map(num).unwrap_or_default(),
             c.ppm_total_observed
                 .as_ref()
-                .map(|e| e.value.to_string())
+                .map(|e| num(e.value))
                 .unwrap_or_default(),
-            c.ppm_total_normal
-                .map(|v| v.to_string())
-                .unwrap_or_default(),
-            (m.worst_case_half * f).to_string(),
-            (m.rss_sigma * f).to_string(),
+            c.ppm_total_normal.map(num).unwrap_or_default(),
+            num(m.worst_case_half * f),
+            num(m.rss_sigma * f),
             top.map(|t| super::csv::text(&t.source).into_owned())
                 .unwrap_or_default(),
-            top.map(|t| t.variance_share.to_string())
-                .unwrap_or_default(),
+            top.map(|t| num(t.variance_share)).unwrap_or_default(),
         ];
         let _ = w.write_record(&row);
     }
     super::csv::into_bytes(w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn csv_numbers_read_back_exactly_and_stay_short() {
+        for x in [
+            6.361204057050995e-92,
+            0.011903757033956545,
+            -0.00006590692502348771,
+            30.2700,
+            1.0e15,
+            123456.789,
+            -1.5e-300,
+        ] {
+            let s = num(x);
+            assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
+            assert!(s.len() <= 24, "{s}");
+        }
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(-0.0), "0");
+        assert_eq!(num(0.25), "0.25");
+        assert_eq!(num(6.361204057050995e-92), "6.361204057050995e-92");
+    }
 }
