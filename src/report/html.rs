@@ -230,6 +230,9 @@ struct PretensionRow {
     fit: String,
     probability: String,
     interval: String,
+    /// Cpk of the interference measure against its limit 0 (as the terminal shows it).
+    cpk: String,
+    cpk_ci: String,
 }
 
 /// Section 7.
@@ -1078,6 +1081,19 @@ fn pretension(r: &StudyResult) -> PretensionView {
                 },
                 probability: fmt::probability(pr),
                 interval: format!("{conf}: {}", fmt::interval(lo, hi, fmt::probability)),
+                cpk: r
+                    .measures
+                    .get(p.interference_measure)
+                    .and_then(|m| m.mc.capability.cpk.as_ref())
+                    .filter(|e| e.value.is_finite())
+                    .map_or_else(|| fmt::NA.to_string(), |e| fmt::index(e.value)),
+                cpk_ci: r
+                    .measures
+                    .get(p.interference_measure)
+                    .and_then(|m| m.mc.capability.cpk.as_ref())
+                    .filter(|e| e.value.is_finite())
+                    .map(|e| fmt::interval(e.lower, e.upper, fmt::index))
+                    .unwrap_or_default(),
             }
         })
         .collect();
