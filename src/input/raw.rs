@@ -87,7 +87,7 @@ pub(crate) struct RawFile {
     /// `[[pretension]]`: roller pretension (paper section 4) of a roller in its track.
     #[schemars(with = "Option<Vec<RawPretension>>")]
     pub pretension: Option<Vec<Spanned<RawPretension>>>,
-    /// `[mechanism]`: the panel on four rollers and two actuators (the force solver).
+    /// `[mechanism]`: the panel on its rollers (1 to 8) and actuators (1 to 4): the force solver.
     #[schemars(with = "Option<RawMechanism>")]
     pub mechanism: Option<Spanned<RawMechanism>>,
     /// `[sweep]`: the design-procedure sweep (paper Fig. 6); needs `[mechanism]`.
@@ -524,7 +524,7 @@ pub(crate) struct RawStiffness {
     /// Name of the DMIG matrix in the `dmig` file, e.g. "KAAX" (required with `dmig`).
     #[schemars(with = "Option<String>")]
     pub matrix: Option<Spanned<String>>,
-    /// Inline matrix: the 10 DOF names (with `rows`).
+    /// Inline matrix: the DOF names, one per row and column (with `rows`).
     #[schemars(with = "Option<Vec<String>>")]
     pub dofs: Option<Spanned<Vec<Spanned<String>>>>,
     /// Inline matrix: the symmetric rows, plain numbers in `unit` (with `dofs`).
