@@ -30,6 +30,9 @@ pub type Matrix10 = nalgebra::SMatrix<f64, N_DOF, N_DOF>;
 pub const SYMMETRY_TOLERANCE: f64 = 1e-6;
 /// Relative negative eigenvalue (of the largest) above which a matrix is rejected.
 pub const NEGATIVE_EIGEN_TOLERANCE: f64 = 1e-6;
+/// Residual (of the largest entry) up to which a rigid-body residual or a negative eigenvalue
+/// is called the rounding of a printed matrix (six significant digits leave about 1e-6).
+pub const ROUNDING_RESIDUAL: f64 = 1e-5;
 /// Condition number of the free block above which a warning is given.
 pub const KUU_CONDITION_WARNING: f64 = 1e8;
 
@@ -362,14 +365,19 @@ impl PanelStiffness {
             });
         }
         if along_res > 1e-9 * max_abs {
+            let rel = along_res / max_abs;
+            let judged = if rel <= ROUNDING_RESIDUAL {
+                "a size a table rounded to about six digits leaves; it shows as a small force \
+                 with aligned tracks"
+            } else {
+                "too large for rounding (an exact stiffness's rows sum to zero): check the \
+                 matrix's units and which DOFs are along the tracks"
+            };
             warnings.push(StiffnessWarning {
                 message: format!(
                     "rigid-body residual: K times a 1 m rigid along-track translation leaves {:.4} N \
-                     on {} ({:.2e} of the largest entry); exact stiffness rows sum to zero, so this \
-                     is rounding in the table and shows as a small force with aligned tracks",
-                    along_res,
-                    names[along_dof],
-                    along_res / max_abs
+                     on {} ({:.2e} of the largest entry), {judged}",
+                    along_res, names[along_dof], rel
                 ),
             });
         }
@@ -381,12 +389,16 @@ impl PanelStiffness {
             });
         }
         if min_eig < 0.0 {
+            let rel = -min_eig / max_eig;
+            let judged = if rel <= ROUNDING_RESIDUAL {
+                "within the rounding of a printed matrix"
+            } else {
+                "more than rounding explains: check the matrix"
+            };
             warnings.push(StiffnessWarning {
                 message: format!(
-                    "smallest eigenvalue is {:.4e} N/m ({:.2e} of the largest): slightly \
-                     indefinite, within the rounding of a published table",
-                    min_eig,
-                    -min_eig / max_eig
+                    "smallest eigenvalue is {min_eig:.4e} N/m ({rel:.2e} of the largest): slightly \
+                     indefinite, {judged}"
                 ),
             });
         }
@@ -514,6 +526,27 @@ pub(crate) mod tests {
                 .any(|w| w.message.contains("rigid-body residual"))
         );
         assert!(warnings.iter().any(|w| w.message.contains("indefinite")));
+    }
+
+    #[test]
+    fn a_residual_is_called_rounding_only_at_the_size_of_rounding() {
+        let (_, w) = new10(table1()).unwrap();
+        let m = &w
+            .iter()
+            .find(|w| w.message.contains("rigid-body residual"))
+            .unwrap()
+            .message;
+        assert!(m.contains("rounded to about six digits"), "{m}");
+        // 1000 kN/m more on v1's diagonal: 1.6 % of the largest entry, no rounding.
+        let mut k = table1();
+        k[(0, 0)] += 1e6;
+        let (_, w) = new10(k).unwrap();
+        let m = &w
+            .iter()
+            .find(|w| w.message.contains("rigid-body residual"))
+            .unwrap()
+            .message;
+        assert!(m.contains("too large for rounding"), "{m}");
     }
 
     #[test]
