@@ -24,7 +24,7 @@ use super::lanes::{
     so3_coefficients, splat3, sub3,
 };
 use super::model::{
-    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step,
+    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, StackSource, Step,
     TrackReference, Variation,
 };
 
@@ -528,6 +528,17 @@ impl Assembly {
                 dot3c(&x, &arr(normal)).map(|c| c.clamp(-1.0, 1.0).asin())
             }
             MeasureKind::Variation { variation } => s.variation[*variation],
+            MeasureKind::Stack { terms } => {
+                let mut sum = L::splat(0.0);
+                for t in terms {
+                    let v = match t.of {
+                        StackSource::Variation(v) => s.variation[v],
+                        StackSource::Measure(m) => s.out[m],
+                    };
+                    sum = if t.sign < 0.0 { sum - v } else { sum + v };
+                }
+                sum
+            }
             MeasureKind::AssemblingDiameter {
                 roller,
                 track,

@@ -359,6 +359,12 @@ pub enum MeasureKind {
         /// Variation index.
         variation: usize,
     },
+    /// A dimension chain: the sum of its terms, each a sign times a variation source's value or
+    /// an earlier measure's value, in term order.
+    Stack {
+        /// The terms.
+        terms: Vec<StackTerm>,
+    },
     /// Diameter of the roller that assembles into a track with the sampled positions:
     /// W - 2 |(p_roller - p_track) . n|, m (paper section 4).
     AssemblingDiameter {
@@ -380,6 +386,25 @@ pub enum MeasureKind {
         #[serde(skip)]
         normal: Vector3<f64>,
     },
+}
+
+/// One term of a [`MeasureKind::Stack`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StackTerm {
+    /// +1 or -1.
+    pub sign: f64,
+    /// What the term reads.
+    pub of: StackSource,
+}
+
+/// What a stack term reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StackSource {
+    /// The value of a variation source (a contributor's dimension).
+    Variation(usize),
+    /// The value of a measure evaluated before the stack.
+    Measure(usize),
 }
 
 /// A measure with its specification limits (SI).
@@ -616,7 +641,9 @@ fn measure_reads(kind: &MeasureKind) -> Vec<(usize, Cols)> {
         | MeasureKind::Interference { roller, track, .. } => {
             vec![(*roller, Cols::NONE), (*track, Cols::NONE)]
         }
-        MeasureKind::Clearance { .. } | MeasureKind::Variation { .. } => vec![],
+        MeasureKind::Clearance { .. }
+        | MeasureKind::Variation { .. }
+        | MeasureKind::Stack { .. } => vec![],
     }
 }
 

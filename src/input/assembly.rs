@@ -1769,7 +1769,9 @@ pub(crate) fn assembly(
         if let Some(m) = raw.moves.as_ref().and_then(|m| m.first()) {
             return Err(src.error(&m.span(), "move", "moves need parts: add [[part]] sections"));
         }
-        if raw.measure.as_ref().is_none_or(|m| m.is_empty()) {
+        if raw.measure.as_ref().is_none_or(|m| m.is_empty())
+            && raw.stack.as_ref().is_none_or(|s| s.is_empty())
+        {
             return Ok(None);
         }
     }
@@ -1864,6 +1866,15 @@ pub(crate) fn assembly(
     let mut pretension = Vec::new();
     for p in raw.pretension.iter().flatten() {
         pretension.push(build_pretension(&ctx, p, &mut measures)?);
+    }
+    // Dimension chains last: their contributors may read any measure above.
+    for st in raw.stack.iter().flatten() {
+        let mut sinks = super::stack::Sinks {
+            inputs: &mut ctx.inputs,
+            variations: &mut ctx.variations,
+            measures: &mut measures,
+        };
+        super::stack::add_stack(src, st, &mut sinks)?;
     }
     // Every part a measure uses must be placed.
     let placed: Vec<usize> = steps

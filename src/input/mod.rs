@@ -15,6 +15,7 @@ mod plausible;
 mod quantity;
 mod raw;
 mod schema;
+mod stack;
 
 use std::path::Path;
 

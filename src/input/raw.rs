@@ -84,6 +84,10 @@ pub(crate) struct RawFile {
     /// `[[measure]]`: the characteristics evaluated per sample, with optional limits.
     #[schemars(with = "Option<Vec<RawMeasure>>")]
     pub measure: Option<Vec<Spanned<RawMeasure>>>,
+    /// `[[stack]]`: one-dimensional dimension chains: contributors summed with their signs,
+    /// each a dimension with its tolerance or a measure of the 3-D assembly.
+    #[schemars(with = "Option<Vec<RawStack>>")]
+    pub stack: Option<Vec<Spanned<RawStack>>>,
     /// `[[pretension]]`: roller pretension (paper section 4) of a roller in its track.
     #[schemars(with = "Option<Vec<RawPretension>>")]
     pub pretension: Option<Vec<Spanned<RawPretension>>>,
@@ -370,6 +374,67 @@ pub(crate) struct RawMeasure {
     /// Display unit of the measure in reports, of its dimension (default mm, deg or deg/m).
     #[schemars(with = "Option<String>")]
     pub unit: Option<Spanned<String>>,
+}
+
+/// `[[stack]]`: a dimension chain, result = sum of sign x contributor.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStack {
+    /// Stack name, unique among measures and stacks (it is reported as a measure).
+    #[schemars(with = "String")]
+    pub name: Spanned<String>,
+    /// Unit of the chain's nominals, tolerances and limits, a length or an angle, e.g. "mm",
+    /// "in", "deg" (default mm); values may also be written with their own units.
+    #[schemars(with = "Option<String>")]
+    pub unit: Option<Spanned<String>>,
+    /// Lower specification limit of the result (in `unit`, or a quantity with a unit).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub lsl: Option<SValue>,
+    /// Upper specification limit of the result (as `lsl`); LSL < USL.
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub usl: Option<SValue>,
+    /// The contributors, in chain order (at least one).
+    #[schemars(with = "Vec<RawContributor>", length(min = 1))]
+    pub contributors: Spanned<Vec<Spanned<RawContributor>>>,
+}
+
+/// One contributor of a `[[stack]]`: a dimension (`nominal` with `tol`, `plus`/`minus` or
+/// `sigma`) or a `measure` of the assembly.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawContributor {
+    /// Contributor name, unique within the stack (default: the measure's name).
+    #[schemars(with = "Option<String>")]
+    pub name: Option<Spanned<String>>,
+    /// A `[[measure]]` (or earlier `[[stack]]`) of this file used as the contributor, instead
+    /// of a nominal and tolerance.
+    #[schemars(with = "Option<String>")]
+    pub measure: Option<Spanned<String>>,
+    /// Nominal dimension (in the stack's unit, or a quantity with a unit).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub nominal: Option<SValue>,
+    /// Symmetric tolerance +/- tol (>= 0).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub tol: Option<SValue>,
+    /// Upper deviation of an asymmetric tolerance (signed: +0.15, or -0.02 for a zone wholly
+    /// below nominal; with `minus`).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub plus: Option<SValue>,
+    /// Lower deviation of an asymmetric tolerance, as a magnitude (0.10 for -0.10; with `plus`).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub minus: Option<SValue>,
+    /// Standard deviation of a normal contributor (instead of a tolerance).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub sigma: Option<SValue>,
+    /// Distribution within the tolerance zone (default normal).
+    #[schemars(with = "Option<s::Distribution>")]
+    pub dist: Option<Spanned<String>>,
+    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub sigma_level: Option<Spanned<f64>>,
+    /// Sign in the chain: +1 (adds to the result, default) or -1 (subtracts).
+    #[schemars(with = "Option<i64>")]
+    pub sign: Option<Spanned<i64>>,
 }
 
 /// `[[pretension]]`: the paper's roller pretension of one roller in its track.
