@@ -263,3 +263,119 @@ fn an_angular_chain_in_degrees() {
     assert!((m.mc.capability.sigma_overall / sigma - 1.0).abs() < 0.015);
     assert_eq!(m.usl, Some(0.3f64.to_radians()));
 }
+
+#[test]
+fn the_3d_gap_stack_matches_the_closed_form_and_the_1d_chain() {
+    let n = 400_000;
+    let d3 = study(&load("gap_stack_3d.toml"), n);
+    let d1 = study(&load("gap_stack.toml"), n);
+    let (m3, m1) = (measure(&d3, "gap"), measure(&d1, "gap"));
+    check_gap(m3, n);
+    // The two models agree: the same linear stack, so the same HLM ends and shares.
+    assert!((m3.nominal - m1.nominal).abs() < 1e-12);
+    assert!((m3.rss_sigma - m1.rss_sigma).abs() < 1e-12);
+    assert!((m3.worst_case_half - m1.worst_case_half).abs() < 1e-12);
+    let shares = |m: &MeasureResult| -> Vec<f64> {
+        m.contributors.iter().map(|c| c.variance_share).collect()
+    };
+    for (a, b) in shares(m3).iter().zip(shares(m1)) {
+        assert!((a - b).abs() < 1e-9, "{:?} vs {:?}", shares(m3), shares(m1));
+    }
+    assert_eq!(m3.contributors[0].source, "gasket.top profile");
+    // Their Monte Carlo estimates agree within the sampling error of two independent runs.
+    let (c3, c1) = (&m3.mc.capability, &m1.mc.capability);
+    let se = m1.rss_sigma * (2.0 / n as f64).sqrt();
+    assert!(
+        (c3.mean - c1.mean).abs() < 4.0 * se,
+        "{} vs {}",
+        c3.mean,
+        c1.mean
+    );
+    assert!((c3.sigma_overall / c1.sigma_overall - 1.0).abs() < 0.015);
+}
+
+/// The shipped 3-D gap stack with one tolerance line replaced.
+fn gap_3d_with(old: &str, new: &str) -> String {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/gap_stack_3d.toml"),
+    )
+    .unwrap();
+    assert!(text.contains(old), "{old}");
+    text.replace(old, new)
+}
+
+#[test]
+fn zones_off_the_drawn_nominal_load_without_redrawing_the_part() {
+    // The gasket's zone wholly above its drawn face: 2 +0.20/+0.10 (minus = -0.10), uniform:
+    // the gap's mean is 1 - 0.15 mm and the gasket's sigma 0.10 / sqrt(12).
+    let gasket = "plus = \"0.15 mm\", minus = \"0.10 mm\"";
+    let file = parse(
+        "gap_stack_3d.toml",
+        gap_3d_with(gasket, "plus = \"0.20 mm\", minus = \"-0.10 mm\""),
+    );
+    let r = study(&file, 50_000);
+    let m = measure(&r, "gap");
+    let sigma = ((0.10e-3f64 / 3.0).powi(2)
+        + (0.08e-3f64 / 3.0).powi(2)
+        + (0.10e-3f64).powi(2) / 12.0
+        + (0.05e-3f64 / 3.0).powi(2))
+    .sqrt();
+    assert!((m.nominal - 0.85e-3).abs() < 1e-12, "{}", m.nominal);
+    assert!(
+        (m.rss_sigma - sigma).abs() < 1e-12,
+        "{} vs {sigma}",
+        m.rss_sigma
+    );
+    // A mean shift on a datum face (the bracket's top, which the gasket sits on) is accepted
+    // too: the drawing is checked at zero deviation, the nominal result is at the means.
+    let file = parse(
+        "gap_stack_3d.toml",
+        gap_3d_with(
+            "value = \"0.10 mm\", datums = \"A\"",
+            "value = \"0.10 mm\", mean_shift = \"0.04 mm\", datums = \"A\"",
+        ),
+    );
+    let r = study(&file, 50_000);
+    assert!((measure(&r, "gap").nominal - (0.975e-3 - 0.04e-3)).abs() < 1e-12);
+    // An empty zone, and limits on a tolerance that has none, are refused with the field.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/gap_stack_3d.toml");
+    let bad = gap_3d_with(gasket, "plus = \"-0.10 mm\", minus = \"0.05 mm\"");
+    let msg = flapstack::input::parse(&p, bad).unwrap_err().to_string();
+    assert!(
+        msg.contains("is empty") && msg.contains("gap_stack_3d.toml:"),
+        "{msg}"
+    );
+    let bad = gap_3d_with(
+        "kind = \"profile\", value = \"0.16 mm\"",
+        "kind = \"flatness\", plus = \"0.16 mm\", minus = \"0 mm\"",
+    );
+    let msg = flapstack::input::parse(&p, bad).unwrap_err().to_string();
+    assert!(msg.contains("not of a flatness"), "{msg}");
+}
+
+#[test]
+fn an_orientation_tolerance_in_degrees() {
+    // A face tilted within +/-0.25 deg (normal, 3 sigma) about both in-plane axes: its angle to
+    // the floor about x has sigma 0.25/3 deg (to first order; the second-order coupling of the
+    // two tilts is below 1e-5 relative).
+    let text = "[assembly]\nname = \"tilt\"\n\n[[part]]\nname = \"p\"\nfeature = [\n  \
+                { name = \"floor\", kind = \"plane\", origin = \"0, 0, 0 mm\", normal = [0, 0, 1] },\n  \
+                { name = \"face\", kind = \"plane\", origin = \"0, 0, 10 mm\", normal = [0, 0, 1] },\n]\n\
+                tolerance = [{ feature = \"face\", kind = \"orientation\", angle = \"0.25 deg\" }]\n\n\
+                [[move]]\nkind = \"fixed\"\npart = \"p\"\n\n[[measure]]\nname = \"tilt\"\nkind = \
+                \"angle\"\nfrom = \"p.floor\"\nto = \"p.face\"\nabout = [1, 0, 0]\n";
+    let file = parse("tilt.toml", text.to_string());
+    let n = 100_000;
+    let r = study(&file, n);
+    let m = measure(&r, "tilt");
+    let sigma = (0.25f64 / 3.0).to_radians();
+    assert!((m.mc.capability.sigma_overall / sigma - 1.0).abs() < 0.01);
+    assert!((m.worst_case_half / 0.25f64.to_radians() - 1.0).abs() < 1e-4);
+    let both = text.replace(
+        "angle = \"0.25 deg\"",
+        "angle = \"0.25 deg\", value = \"0.1 mm\"",
+    );
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/tilt.toml");
+    let msg = flapstack::input::parse(&p, both).unwrap_err().to_string();
+    assert!(msg.contains("not both"), "{msg}");
+}

@@ -1051,6 +1051,17 @@ impl Assembly {
         }
     }
 
+    /// Set every input to the drawn geometry: deviations and variation sources at zero
+    /// (variation sources at their nominal), floats centred as in [`Assembly::set_nominal`].
+    pub fn set_drawn(&self, scratch: &mut Scratch) {
+        self.set_nominal(scratch);
+        for (v, input) in scratch.values.iter_mut().zip(&self.inputs) {
+            if !matches!(input.effect, Effect::Float { .. }) {
+                *v = 0.0;
+            }
+        }
+    }
+
     /// The input driving a float slot.
     pub fn float_input(&self, slot: usize) -> Option<usize> {
         self.inputs

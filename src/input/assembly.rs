@@ -388,6 +388,70 @@ impl<'a> Ctx<'a> {
         Ok(x)
     }
 
+    /// The distribution of a size or profile tolerance: `value` (a size's +/- value, or a
+    /// profile's total zone: `scale` times the value is the half-width), or the zone limits
+    /// `plus` / `minus` about the drawn nominal (nominal + plus .. nominal - minus; either may
+    /// pass the nominal, e.g. plus 0.2, minus -0.1 for a zone wholly above it). The
+    /// distribution is centred in the zone, plus any `mean_shift`.
+    fn zone_dist(
+        &self,
+        tr: &RawTolerance,
+        span: &Span,
+        field: &str,
+        scale: f64,
+    ) -> Result<Dist, InputError> {
+        let (plus, minus) = match (&tr.value, &tr.plus, &tr.minus) {
+            (Some(_), None, None) => {
+                let v = scale * self.tol_value(tr, span, field)?;
+                (v, v)
+            }
+            (None, Some(p), Some(m)) => {
+                let p = quantity(self.src, p, &format!("{field}.plus"), Dim::LENGTH)?;
+                let m = quantity(self.src, m, &format!("{field}.minus"), Dim::LENGTH)?;
+                if p + m <= 0.0 {
+                    return Err(self.src.error(
+                        span,
+                        field,
+                        format!(
+                            "the zone nominal - {:.6} mm .. nominal + {:.6} mm is empty: `plus` \
+                             is the upper deviation, `minus` the lower one as a magnitude (e.g. \
+                             plus = \"0.15 mm\", minus = \"0.10 mm\"), and plus + minus > 0",
+                            m * 1e3,
+                            p * 1e3
+                        ),
+                    ));
+                }
+                (p, m)
+            }
+            _ => {
+                return Err(self.src.error(
+                    span,
+                    field,
+                    "give either `value` (symmetric) or both `plus` and `minus` (the zone's \
+                     limits about the nominal)",
+                ));
+            }
+        };
+        let half = 0.5 * (plus + minus);
+        let d = dist_of(
+            self.src,
+            &tr.dist,
+            &tr.sigma_level,
+            &tr.mean_shift,
+            half,
+            field,
+            Dim::LENGTH,
+            span,
+        )?;
+        Dist::new(
+            d.shape(),
+            half,
+            tr.sigma_level.as_ref().map(|s| *s.get_ref()).unwrap_or(3.0),
+            d.mean_shift() + 0.5 * (plus - minus),
+        )
+        .map_err(|e| self.src.error(span, field, e.to_string()))
+    }
+
     fn push_input(&mut self, name: String, source: String, dist: Dist, effect: Effect) -> usize {
         self.inputs.push(Input {
             name,
@@ -420,6 +484,24 @@ impl<'a> Ctx<'a> {
                 .to_lowercase(),
             )
         };
+        if !matches!(kind, "size" | "profile")
+            && let Some(p) = tr.plus.as_ref().or(tr.minus.as_ref())
+        {
+            return Err(self.src.error(
+                &p.span(),
+                field,
+                format!("`plus` and `minus` give the limits of a size or profile tolerance, not of a {kind} (give `value`)"),
+            ));
+        }
+        if kind != "orientation"
+            && let Some(a) = &tr.angle
+        {
+            return Err(self.src.error(
+                &a.span(),
+                &format!("{field}.angle"),
+                format!("`angle` is the tilt of an orientation tolerance, not of a {kind}"),
+            ));
+        }
         let dist = |me: &Self, half: f64| {
             dist_of(
                 me.src,
@@ -439,37 +521,7 @@ impl<'a> Ctx<'a> {
                         "size applies to holes, pins, slots, tracks and rollers",
                     ));
                 }
-                let (plus, minus) = match (&tr.value, &tr.plus, &tr.minus) {
-                    (Some(_), None, None) => {
-                        let v = self.tol_value(tr, &span, field)?;
-                        (v, v)
-                    }
-                    (None, Some(p), Some(m)) => {
-                        let p = quantity(self.src, p, &format!("{field}.plus"), Dim::LENGTH)?;
-                        let m = quantity(self.src, m, &format!("{field}.minus"), Dim::LENGTH)?;
-                        if p < 0.0 || m < 0.0 || p + m <= 0.0 {
-                            return Err(self.src.error(&span, field, "plus and minus are magnitudes >= 0 (size = nominal + plus / - minus), not both zero"));
-                        }
-                        (p, m)
-                    }
-                    _ => {
-                        return Err(self.src.error(
-                            &span,
-                            field,
-                            "give either `value` (symmetric +/-) or both `plus` and `minus`",
-                        ));
-                    }
-                };
-                // Asymmetric limits: the distribution is centred between them.
-                let half = 0.5 * (plus + minus);
-                let mut d = dist(self, half)?;
-                d = Dist::new(
-                    d.shape(),
-                    half,
-                    tr.sigma_level.as_ref().map(|s| *s.get_ref()).unwrap_or(3.0),
-                    d.mean_shift() + 0.5 * (plus - minus),
-                )
-                .map_err(|e| self.src.error(&span, field, e.to_string()))?;
+                let d = self.zone_dist(tr, &span, field, 1.0)?;
                 self.push_input(
                     format!("{fname} size"),
                     source,
@@ -553,8 +605,7 @@ impl<'a> Ctx<'a> {
                 ) {
                     return Err(bad_kind("profile applies to planes, tracks and points"));
                 }
-                let v = self.tol_value(tr, &span, field)?;
-                let d = dist(self, 0.5 * v)?;
+                let d = self.zone_dist(tr, &span, field, 0.5)?;
                 self.push_input(
                     format!("{fname} profile"),
                     source,
@@ -569,18 +620,40 @@ impl<'a> Ctx<'a> {
                 if fk == FeatureKind::Point {
                     return Err(bad_kind("a point has no orientation"));
                 }
-                let v = self.tol_value(tr, &span, field)?;
-                let l = tr.length.as_ref().ok_or_else(|| self.src.error(&span, field, "orientation needs `length`, the extent over which the zone applies (tilt = value / length)"))?;
-                let len = quantity(self.src, l, &format!("{field}.length"), Dim::LENGTH)?;
-                if len <= 0.0 {
-                    return Err(self.src.error(
-                        &l.span(),
-                        &format!("{field}.length"),
-                        "length must be positive",
-                    ));
-                }
-                // A zone of width t over length L allows a tilt of +/- t / L.
-                let half = v / len;
+                let half = match (&tr.angle, &tr.value, &tr.length) {
+                    (Some(a), None, None) => {
+                        let x = quantity(self.src, a, &format!("{field}.angle"), Dim::ANGLE)?;
+                        if x <= 0.0 {
+                            return Err(self.src.error(
+                                &a.span(),
+                                &format!("{field}.angle"),
+                                "the angle (the tilt allowed, +/-) must be positive",
+                            ));
+                        }
+                        x
+                    }
+                    (Some(a), ..) => {
+                        return Err(self.src.error(
+                            &a.span(),
+                            &format!("{field}.angle"),
+                            "give either `angle` (+/- tilt) or `value` with `length`, not both",
+                        ));
+                    }
+                    (None, ..) => {
+                        let v = self.tol_value(tr, &span, field)?;
+                        let l = tr.length.as_ref().ok_or_else(|| self.src.error(&span, field, "orientation needs `length`, the extent over which the zone applies (tilt = value / length), or `angle`, the tilt allowed"))?;
+                        let len = quantity(self.src, l, &format!("{field}.length"), Dim::LENGTH)?;
+                        if len <= 0.0 {
+                            return Err(self.src.error(
+                                &l.span(),
+                                &format!("{field}.length"),
+                                "length must be positive",
+                            ));
+                        }
+                        // A zone of width t over length L allows a tilt of +/- t / L.
+                        v / len
+                    }
+                };
                 let d = dist_of(
                     self.src,
                     &tr.dist,
@@ -645,7 +718,7 @@ impl<'a> Ctx<'a> {
             .find(|i| i.effect == Effect::Size { feature: fi })
             .map(|i| {
                 let (lo, hi) = i.dist.worst_case();
-                (hi.max(0.0), (-lo).max(0.0))
+                (hi, -lo)
             })
             .unwrap_or((0.0, 0.0))
     }
@@ -1915,8 +1988,10 @@ pub(crate) fn assembly(
     asm.prepare();
     warnings.append(&mut ctx.warnings);
     // Nominal evaluation: every mating must reproduce the nominal geometry (identity poses).
+    // The drawn geometry is every deviation at zero (a zone off its nominal, or a mean shift,
+    // moves the mean, not the drawing); the measures' nominals are at the inputs' means.
     let mut scratch = asm.scratch();
-    asm.set_nominal(&mut scratch);
+    asm.set_drawn(&mut scratch);
     let mut out = vec![0.0; asm.measures.len()];
     asm.evaluate(&mut scratch, &mut out).map_err(|e| {
         let msg = format!("the nominal assembly cannot be built: {e}");
@@ -1945,6 +2020,14 @@ pub(crate) fn assembly(
             return Err(src.error(&span, "move", format!("at nominal, this mating puts part `{}` {:.6} mm and {:.6} deg away from where its features are drawn: features are given in assembly coordinates, so mating features must coincide at nominal (plane datums face to face, axes coaxial)", asm.parts[pi].name, dt * 1e3, dr.to_degrees())));
         }
     }
+    asm.set_nominal(&mut scratch);
+    asm.evaluate(&mut scratch, &mut out).map_err(|e| {
+        src.error(
+            &raw.assembly.span(),
+            "assembly",
+            format!("the assembly with every tolerance at its mean cannot be built: {e}"),
+        )
+    })?;
     for (m, v) in asm.measures.iter_mut().zip(&out) {
         m.nominal = *v;
     }

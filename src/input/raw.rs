@@ -194,15 +194,23 @@ pub(crate) struct RawTolerance {
     #[schemars(with = "s::ToleranceKind")]
     pub kind: Spanned<String>,
     /// Tolerance value (length, positive): the +/- of a symmetric size, the total zone
-    /// width of position, profile, orientation and flatness.
+    /// width of position, profile, orientation and flatness (or `plus` and `minus` for a size
+    /// or profile; `angle` for an orientation).
     #[schemars(with = "Option<s::Length>")]
     pub value: Option<SValue>,
-    /// Upper deviation of an asymmetric size tolerance (length, >= 0; with `minus`).
+    /// Upper deviation of an asymmetric size or profile tolerance (length; with `minus`): the
+    /// zone is nominal - minus .. nominal + plus, plus + minus > 0; a profile's deviation is
+    /// along the outward normal. Either may pass the nominal (a zone wholly to one side).
     #[schemars(with = "Option<s::Length>")]
     pub plus: Option<SValue>,
-    /// Lower deviation of an asymmetric size tolerance, as a magnitude (length, >= 0).
+    /// Lower deviation of an asymmetric size or profile tolerance, as a magnitude (length;
+    /// with `plus`).
     #[schemars(with = "Option<s::Length>")]
     pub minus: Option<SValue>,
+    /// Orientation: the tilt allowed as +/- an angle (e.g. "0.25 deg"), instead of `value`
+    /// over `length`.
+    #[schemars(with = "Option<s::Angle>")]
+    pub angle: Option<SValue>,
     /// Extent over which an orientation zone applies (length, positive): tilt = value /
     /// length.
     #[schemars(with = "Option<s::Length>")]
