@@ -232,8 +232,8 @@ pub(crate) const KIND_NEEDS: &[(&str, &str, &[Needs])] = &[
         &[
             ("size", &[]),
             ("position", &["value"]),
-            ("profile", &["value"]),
-            ("orientation", &["value", "length"]),
+            ("profile", &[]),
+            ("orientation", &[]),
             ("flatness", &["value"]),
         ],
     ),
@@ -297,9 +297,15 @@ pub fn schema() -> Value {
                 }));
             }
             if *def == "RawTolerance" {
+                for kind in ["size", "profile"] {
+                    all.push(json!({
+                        "if": { "properties": { "kind": { "const": kind } }, "required": ["kind"] },
+                        "then": { "anyOf": [{ "required": ["value"] }, { "required": ["plus", "minus"] }] }
+                    }));
+                }
                 all.push(json!({
-                    "if": { "properties": { "kind": { "const": "size" } }, "required": ["kind"] },
-                    "then": { "anyOf": [{ "required": ["value"] }, { "required": ["plus", "minus"] }] }
+                    "if": { "properties": { "kind": { "const": "orientation" } }, "required": ["kind"] },
+                    "then": { "anyOf": [{ "required": ["value", "length"] }, { "required": ["angle"] }] }
                 }));
             }
             obj.insert("allOf".into(), Value::Array(all));
