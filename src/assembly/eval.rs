@@ -784,23 +784,18 @@ fn drf_l<const N: usize>(
         let origin = match c {
             Some(c) if c.kind.is_plane() => {
                 let nc = scale3c(&c.z, sgn(c.kind));
-                let mut o = [L::splat(0.0); 3];
-                for i in 0..N {
-                    let (zi, nbi, nci) = (lane3(&z, i), lane3(&nb, i), lane3(&nc, i));
-                    let m = Matrix3::from_rows(&[zi.transpose(), nbi.transpose(), nci.transpose()]);
-                    let rhs = Vector3::new(
-                        zi.dot(&lane3(&pa, i)),
-                        nbi.dot(&lane3(&b.t, i)),
-                        nci.dot(&lane3(&c.t, i)),
-                    );
-                    let p = m.lu().solve(&rhs).ok_or_else(|| {
-                        EvalError("datum planes A, B, C do not meet in a point".into())
-                    })?;
-                    for k in 0..3 {
-                        o[k].0[i] = p[k];
-                    }
+                // The point on the three planes n_i . p = d_i by Cramer's rule, in lanes:
+                // p = (d_a (nb x nc) + d_b (nc x z) + d_c (z x nb)) / (z . (nb x nc)).
+                let (bc, cz, zb) = (cross3(&nb, &nc), cross3(&nc, &z), cross3(&z, &nb));
+                let det = dot3(&z, &bc);
+                if det.any(|d| d.abs() < 1e-9) {
+                    return Err(EvalError(
+                        "datum planes A, B, C do not meet in a point".into(),
+                    ));
                 }
-                o
+                let (da, db, dc) = (dot3(&z, &pa), dot3(&nb, &b.t), dot3(&nc, &c.t));
+                let sum = add3(&add3(&scale3(&bc, da), &scale3(&cz, db)), &scale3(&zb, dc));
+                div3(&sum, det)
             }
             Some(c) => pierce_l(c, &z, &pa)?,
             None => {
