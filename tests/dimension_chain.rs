@@ -379,3 +379,69 @@ fn an_orientation_tolerance_in_degrees() {
     let msg = flapstack::input::parse(&p, both).unwrap_err().to_string();
     assert!(msg.contains("not both"), "{msg}");
 }
+
+/// A washer (bottom face, bore, top face) on a plate's face and pin: no third datum.
+const WASHER: &str = r#"[assembly]
+name = "washer"
+
+[[part]]
+name = "plate"
+feature = [
+  { name = "face", kind = "plane", origin = "0, 0, 0 mm", normal = [0, 0, 1] },
+  { name = "pin", kind = "pin", origin = "50, 50, 0 mm", axis = [0, 0, 1], diameter = "8 mm" },
+]
+
+[[part]]
+name = "washer"
+datums = ["bottom", "bore"]
+feature = [
+  { name = "bottom", kind = "plane", origin = "50, 50, 0 mm", normal = [0, 0, -1] },
+  { name = "bore", kind = "hole", origin = "50, 50, 0 mm", axis = [0, 0, 1], diameter = "8.2 mm" },
+  { name = "top", kind = "plane", origin = "50, 50, 3 mm", normal = [0, 0, 1] },
+]
+tolerance = [{ feature = "top", kind = "profile", value = "0.06 mm", datums = "A" }]
+
+[[move]]
+kind = "fixed"
+part = "plate"
+
+[[move]]
+kind = "locate"
+part = "washer"
+onto = ["plate.face", "plate.pin"]
+
+[[measure]]
+name = "height"
+kind = "distance"
+from = "plate.face"
+to = "washer.top"
+direction = [0, 0, 1]
+"#;
+
+#[test]
+fn an_axisymmetric_part_locates_on_a_plane_and_a_pin_alone() {
+    let file = parse("washer.toml", WASHER.to_string());
+    assert!(
+        file.warnings
+            .iter()
+            .any(|w| w.to_string().contains("symmetric about the axis")),
+        "{:?}",
+        file.warnings
+    );
+    let n = 100_000;
+    let r = study(&file, n);
+    let m = measure(&r, "height");
+    // The bore's float moves the washer across the axis only: the height is 3 mm with the top
+    // face's profile, sigma 0.03 / 3 mm.
+    assert!((m.nominal - 3e-3).abs() < 1e-12);
+    assert!((m.rss_sigma - 0.01e-3).abs() < 1e-12, "{}", m.rss_sigma);
+    assert!((m.mc.capability.sigma_overall / 0.01e-3 - 1.0).abs() < 0.01);
+    // A feature off the axis would turn with the free rotation: refused, naming it.
+    let off = WASHER.replace(
+        "  { name = \"top\"",
+        "  { name = \"tab\", kind = \"point\", origin = \"60, 50, 3 mm\" },\n  { name = \"top\"",
+    );
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/washer.toml");
+    let msg = flapstack::input::parse(&p, off).unwrap_err().to_string();
+    assert!(msg.contains("`washer.tab` is not symmetric"), "{msg}");
+}

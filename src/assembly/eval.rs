@@ -250,6 +250,7 @@ impl Assembly {
                     datums,
                     targets,
                     floats,
+                    spin_hint,
                 } => {
                     let [Some(da), Some(db)] = [datums[0], datums[1]] else {
                         return Err(EvalError("locate needs datums A and B".into()));
@@ -278,7 +279,13 @@ impl Assembly {
                         let shift = self.float_offset_l(s, fl, feature);
                         target.t = add3(&target.t, &shift);
                     }
-                    let target = drf_l(&self.world_datum(s, ta), &tbd, tcd.as_ref(), false)?;
+                    let target = drf_l(
+                        &self.world_datum(s, ta),
+                        &tbd,
+                        tcd.as_ref(),
+                        false,
+                        spin_hint.as_ref(),
+                    )?;
                     #[allow(clippy::manual_map)]
                     let dc = match datums[2] {
                         Some(dc) => Some(self.own_datum(s, dc)),
@@ -289,6 +296,7 @@ impl Assembly {
                         &self.own_datum(s, db),
                         dc.as_ref(),
                         true,
+                        spin_hint.as_ref(),
                     )?;
                     s.part[*part] = target.mul(&mine.inverse());
                     s.part_identity[*part] = false;
@@ -756,6 +764,7 @@ fn drf_l<const N: usize>(
     b: &Datum<N>,
     c: Option<&Datum<N>>,
     flip_planes: bool,
+    spin_hint: Option<&[f64; 3]>,
 ) -> Result<PoseL<N>, EvalError> {
     let sgn = |k: FeatureKind| {
         if flip_planes && k.is_plane() {
@@ -769,9 +778,16 @@ fn drf_l<const N: usize>(
     let proj = |v: V3<N>| sub3(&v, &scale3(&z, dot3(&z, &v)));
     let (origin, x) = if b.kind.is_axis() {
         let o = pierce_l(b, &z, &pa)?;
-        let c = c.ok_or_else(|| {
-            EvalError("a datum axis B needs a tertiary datum C to fix rotation".into())
-        })?;
+        let c = match (c, spin_hint) {
+            (Some(c), _) => c,
+            // A part symmetric about B: the rotation about A is fixed by the hint.
+            (None, Some(h)) => return finish_drf(z, o, proj(splat3(h))),
+            (None, None) => {
+                return Err(EvalError(
+                    "a datum axis B needs a tertiary datum C to fix rotation".into(),
+                ));
+            }
+        };
         let x = if c.kind.is_axis() {
             proj(sub3(&pierce_l(c, &z, &pa)?, &o))
         } else {
@@ -805,6 +821,12 @@ fn drf_l<const N: usize>(
         };
         (origin, x)
     };
+    finish_drf(z, origin, x)
+}
+
+/// The datum frame of axis `z`, origin and an x direction not yet unit length.
+#[inline(always)]
+fn finish_drf<const N: usize>(z: V3<N>, origin: V3<N>, x: V3<N>) -> Result<PoseL<N>, EvalError> {
     let n = norm_sq3(&x).sqrt();
     if n.any(|n| n < 1e-9) {
         return Err(EvalError(

@@ -256,6 +256,10 @@ pub enum Step {
         targets: [Option<usize>; 3],
         /// Float at datums B and C (hole/pin, slot/pin clearances).
         floats: [Option<FloatSlot>; 2],
+        /// A datum axis B without C (a part symmetric about it): the direction (assembly
+        /// coordinates, across the axis) whose projection fixes the free rotation about the
+        /// axis in both datum frames, so the rotation stays at nominal.
+        spin_hint: Option<[f64; 3]>,
     },
     /// Best fit of part features onto target features (point pairs, least squares).
     BestFit {

@@ -972,8 +972,35 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                     return Err(ctx.src.error(&onto.span(), &format!("{field}.onto[{k}]"), format!("datum {} is a {:?} but its target is a {:?}: planes mate with planes, axes (hole, pin, slot, roller) with axes", ["A", "B", "C"][k], a, b).to_lowercase()));
                 }
             }
+            // A datum axis B without C leaves the rotation about the axis free: allowed when the
+            // part is axisymmetric about it (every feature on the axis line, coaxial or square
+            // to it), so the rotation changes no measure; it is then kept at nominal.
+            let mut spin_hint = None;
             if kinds[1].is_axis() && kinds.len() < 3 {
-                return Err(ctx.src.error(&span, &format!("{field}.datums"), "under-constrained: a datum axis B leaves rotation about A free; add a tertiary datum C (a slot on a pin, or a plane)"));
+                let axis = ctx.features[datums[1]].frame;
+                let (z, p0) = (axis.rot().column(2).into_owned(), *axis.trans());
+                let off = ctx.features.iter().find(|f| {
+                    if f.part != part {
+                        return false;
+                    }
+                    let fz = f.frame.rot().column(2).into_owned();
+                    let d = f.frame.trans() - p0;
+                    let on_axis = (d - z * d.dot(&z)).norm() < 1e-9;
+                    let parallel = fz.cross(&z).norm() < 1e-9;
+                    match f.kind {
+                        FeatureKind::Plane => !parallel,
+                        FeatureKind::Hole | FeatureKind::Pin | FeatureKind::Roller => {
+                            !(parallel && on_axis)
+                        }
+                        FeatureKind::Point => !on_axis,
+                        FeatureKind::Slot | FeatureKind::Track => true,
+                    }
+                });
+                if let Some(f) = off {
+                    return Err(ctx.src.error(&span, &format!("{field}.datums"), format!("under-constrained: a datum axis B leaves rotation about it free, and `{}` is not symmetric about that axis (so the rotation would move it); add a tertiary datum C (a slot on a pin, or a plane)", f.name)));
+                }
+                ctx.warnings.push(ctx.src.warning(&span, &format!("{field}.datums"), format!("part `{}` is located on a plane and an axis without a third datum: it is symmetric about the axis, so the free rotation changes no measure and is kept at nominal", ctx.parts[part].name)));
+                spin_hint = Some([axis.rot()[(0, 0)], axis.rot()[(1, 0)], axis.rot()[(2, 0)]]);
             }
             if kinds[1].is_plane() && kinds.len() == 3 && !kinds[2].is_plane() {
                 return Err(ctx.src.error(&span, &format!("{field}.datums"), "unsupported datum scheme: after a plane B the tertiary C must be a plane (3-2-1 box)"));
@@ -1081,6 +1108,7 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                     datums: d3,
                     targets: t3,
                     floats,
+                    spin_hint,
                 },
                 span,
                 places: Some(part),
