@@ -24,7 +24,7 @@ use super::lanes::{
     so3_coefficients, splat3, sub3,
 };
 use super::model::{
-    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, Step,
+    Assembly, Effect, EvalError, FeatureKind, FloatKind, FloatSlot, MeasureKind, StackSource, Step,
     TrackReference, Variation,
 };
 
@@ -250,6 +250,7 @@ impl Assembly {
                     datums,
                     targets,
                     floats,
+                    spin_hint,
                 } => {
                     let [Some(da), Some(db)] = [datums[0], datums[1]] else {
                         return Err(EvalError("locate needs datums A and B".into()));
@@ -278,7 +279,13 @@ impl Assembly {
                         let shift = self.float_offset_l(s, fl, feature);
                         target.t = add3(&target.t, &shift);
                     }
-                    let target = drf_l(&self.world_datum(s, ta), &tbd, tcd.as_ref(), false)?;
+                    let target = drf_l(
+                        &self.world_datum(s, ta),
+                        &tbd,
+                        tcd.as_ref(),
+                        false,
+                        spin_hint.as_ref(),
+                    )?;
                     #[allow(clippy::manual_map)]
                     let dc = match datums[2] {
                         Some(dc) => Some(self.own_datum(s, dc)),
@@ -289,6 +296,7 @@ impl Assembly {
                         &self.own_datum(s, db),
                         dc.as_ref(),
                         true,
+                        spin_hint.as_ref(),
                     )?;
                     s.part[*part] = target.mul(&mine.inverse());
                     s.part_identity[*part] = false;
@@ -528,6 +536,17 @@ impl Assembly {
                 dot3c(&x, &arr(normal)).map(|c| c.clamp(-1.0, 1.0).asin())
             }
             MeasureKind::Variation { variation } => s.variation[*variation],
+            MeasureKind::Stack { terms } => {
+                let mut sum = L::splat(0.0);
+                for t in terms {
+                    let v = match t.of {
+                        StackSource::Variation(v) => s.variation[v],
+                        StackSource::Measure(m) => s.out[m],
+                    };
+                    sum = if t.sign < 0.0 { sum - v } else { sum + v };
+                }
+                sum
+            }
             MeasureKind::AssemblingDiameter {
                 roller,
                 track,
@@ -745,6 +764,7 @@ fn drf_l<const N: usize>(
     b: &Datum<N>,
     c: Option<&Datum<N>>,
     flip_planes: bool,
+    spin_hint: Option<&[f64; 3]>,
 ) -> Result<PoseL<N>, EvalError> {
     let sgn = |k: FeatureKind| {
         if flip_planes && k.is_plane() {
@@ -758,9 +778,16 @@ fn drf_l<const N: usize>(
     let proj = |v: V3<N>| sub3(&v, &scale3(&z, dot3(&z, &v)));
     let (origin, x) = if b.kind.is_axis() {
         let o = pierce_l(b, &z, &pa)?;
-        let c = c.ok_or_else(|| {
-            EvalError("a datum axis B needs a tertiary datum C to fix rotation".into())
-        })?;
+        let c = match (c, spin_hint) {
+            (Some(c), _) => c,
+            // A part symmetric about B: the rotation about A is fixed by the hint.
+            (None, Some(h)) => return finish_drf(z, o, proj(splat3(h))),
+            (None, None) => {
+                return Err(EvalError(
+                    "a datum axis B needs a tertiary datum C to fix rotation".into(),
+                ));
+            }
+        };
         let x = if c.kind.is_axis() {
             proj(sub3(&pierce_l(c, &z, &pa)?, &o))
         } else {
@@ -773,23 +800,18 @@ fn drf_l<const N: usize>(
         let origin = match c {
             Some(c) if c.kind.is_plane() => {
                 let nc = scale3c(&c.z, sgn(c.kind));
-                let mut o = [L::splat(0.0); 3];
-                for i in 0..N {
-                    let (zi, nbi, nci) = (lane3(&z, i), lane3(&nb, i), lane3(&nc, i));
-                    let m = Matrix3::from_rows(&[zi.transpose(), nbi.transpose(), nci.transpose()]);
-                    let rhs = Vector3::new(
-                        zi.dot(&lane3(&pa, i)),
-                        nbi.dot(&lane3(&b.t, i)),
-                        nci.dot(&lane3(&c.t, i)),
-                    );
-                    let p = m.lu().solve(&rhs).ok_or_else(|| {
-                        EvalError("datum planes A, B, C do not meet in a point".into())
-                    })?;
-                    for k in 0..3 {
-                        o[k].0[i] = p[k];
-                    }
+                // The point on the three planes n_i . p = d_i by Cramer's rule, in lanes:
+                // p = (d_a (nb x nc) + d_b (nc x z) + d_c (z x nb)) / (z . (nb x nc)).
+                let (bc, cz, zb) = (cross3(&nb, &nc), cross3(&nc, &z), cross3(&z, &nb));
+                let det = dot3(&z, &bc);
+                if det.any(|d| d.abs() < 1e-9) {
+                    return Err(EvalError(
+                        "datum planes A, B, C do not meet in a point".into(),
+                    ));
                 }
-                o
+                let (da, db, dc) = (dot3(&z, &pa), dot3(&nb, &b.t), dot3(&nc, &c.t));
+                let sum = add3(&add3(&scale3(&bc, da), &scale3(&cz, db)), &scale3(&zb, dc));
+                div3(&sum, det)
             }
             Some(c) => pierce_l(c, &z, &pa)?,
             None => {
@@ -799,6 +821,12 @@ fn drf_l<const N: usize>(
         };
         (origin, x)
     };
+    finish_drf(z, origin, x)
+}
+
+/// The datum frame of axis `z`, origin and an x direction not yet unit length.
+#[inline(always)]
+fn finish_drf<const N: usize>(z: V3<N>, origin: V3<N>, x: V3<N>) -> Result<PoseL<N>, EvalError> {
     let n = norm_sq3(&x).sqrt();
     if n.any(|n| n < 1e-9) {
         return Err(EvalError(

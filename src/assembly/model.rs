@@ -256,6 +256,10 @@ pub enum Step {
         targets: [Option<usize>; 3],
         /// Float at datums B and C (hole/pin, slot/pin clearances).
         floats: [Option<FloatSlot>; 2],
+        /// A datum axis B without C (a part symmetric about it): the direction (assembly
+        /// coordinates, across the axis) whose projection fixes the free rotation about the
+        /// axis in both datum frames, so the rotation stays at nominal.
+        spin_hint: Option<[f64; 3]>,
     },
     /// Best fit of part features onto target features (point pairs, least squares).
     BestFit {
@@ -359,6 +363,12 @@ pub enum MeasureKind {
         /// Variation index.
         variation: usize,
     },
+    /// A dimension chain: the sum of its terms, each a sign times a variation source's value or
+    /// an earlier measure's value, in term order.
+    Stack {
+        /// The terms.
+        terms: Vec<StackTerm>,
+    },
     /// Diameter of the roller that assembles into a track with the sampled positions:
     /// W - 2 |(p_roller - p_track) . n|, m (paper section 4).
     AssemblingDiameter {
@@ -380,6 +390,25 @@ pub enum MeasureKind {
         #[serde(skip)]
         normal: Vector3<f64>,
     },
+}
+
+/// One term of a [`MeasureKind::Stack`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StackTerm {
+    /// +1 or -1.
+    pub sign: f64,
+    /// What the term reads.
+    pub of: StackSource,
+}
+
+/// What a stack term reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StackSource {
+    /// The value of a variation source (a contributor's dimension).
+    Variation(usize),
+    /// The value of a measure evaluated before the stack.
+    Measure(usize),
 }
 
 /// A measure with its specification limits (SI).
@@ -616,7 +645,9 @@ fn measure_reads(kind: &MeasureKind) -> Vec<(usize, Cols)> {
         | MeasureKind::Interference { roller, track, .. } => {
             vec![(*roller, Cols::NONE), (*track, Cols::NONE)]
         }
-        MeasureKind::Clearance { .. } | MeasureKind::Variation { .. } => vec![],
+        MeasureKind::Clearance { .. }
+        | MeasureKind::Variation { .. }
+        | MeasureKind::Stack { .. } => vec![],
     }
 }
 
@@ -1020,6 +1051,17 @@ impl Assembly {
                         scratch.values[i] = 0.0;
                     }
                 }
+            }
+        }
+    }
+
+    /// Set every input to the drawn geometry: deviations and variation sources at zero
+    /// (variation sources at their nominal), floats centred as in [`Assembly::set_nominal`].
+    pub fn set_drawn(&self, scratch: &mut Scratch) {
+        self.set_nominal(scratch);
+        for (v, input) in scratch.values.iter_mut().zip(&self.inputs) {
+            if !matches!(input.effect, Effect::Float { .. }) {
+                *v = 0.0;
             }
         }
     }
