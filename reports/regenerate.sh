@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked
-for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float three_track_flap slat_two_track; do
+for f in fowler_flap fowler_flap_no_tooling linear_stack pin_hole_float three_track_flap slat_two_track gap_stack gap_stack_3d; do
   ./target/release/flapstack run "assemblies/$f.toml" --out reports
 done
 ./target/release/flapstack run assemblies/fowler_flap.toml --method is --out reports
