@@ -354,3 +354,51 @@ fn many_random_small_panels() {
         });
     }
 }
+
+/// Arc tracks: the history of an arc-track panel equals, step by step, straight-track solves
+/// at that step's stroke with each track's offset moved by the arc's departure from the
+/// straight track, tan(theta) (s - R sin(s / R)); the paper's Table 1 panel, rigid contact,
+/// no clearance, two tracks misaligned.
+#[test]
+fn arc_tracks_add_the_arc_departure_to_each_track_position() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies");
+    let text = std::fs::read_to_string(root.join("paper_table2.toml")).unwrap();
+    let r = 0.9;
+    let theta = [2.0f64.to_radians(), 0.0, -1.5f64.to_radians(), 0.0];
+    let arc = text.replace(
+        "misalign = \"0 deg\"",
+        "misalign = [\"2 deg\", \"0 deg\", \"-1.5 deg\", \"0 deg\"]\ntrack = { shape = \"arc\", radius = \"0.9 m\" }",
+    );
+    let file =
+        flapstack::input::parse(&root.join("arc.toml"), arc).unwrap_or_else(|e| panic!("{e}"));
+    let mech = file.mechanism.unwrap();
+    let x = mech.nominal();
+    let (hist, _) = mech.solver().history(&x);
+    let mut departed = 0.0f64;
+    for h in &hist[1..] {
+        let s = h.stroke_m;
+        let straight = mech.with_stroke(s).unwrap();
+        let mut spec = straight.spec().clone();
+        spec.track = flapstack::mechanism::TrackShape::Straight;
+        spec.steps = 2;
+        for i in 0..4 {
+            spec.nominal.offset_m[i] = theta[i].tan() * (s - r * (s / r).sin());
+        }
+        departed = departed.max(spec.nominal.offset_m[0].abs());
+        let m = flapstack::mechanism::Mechanism::new(spec).unwrap();
+        let (sh, _) = m.solver().history(&m.nominal());
+        let last = sh.last().unwrap();
+        let scale = last.actuator_n.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        for j in 0..2 {
+            assert!(
+                (h.actuator_n[j] - last.actuator_n[j]).abs() <= 1e-9 * scale,
+                "step {} actuator {j}: {} vs {}",
+                h.step,
+                h.actuator_n[j],
+                last.actuator_n[j]
+            );
+        }
+    }
+    // The arc matters at this stroke: the departure is tens of micrometres.
+    assert!(departed > 1e-5, "{departed}");
+}
