@@ -339,20 +339,15 @@ fn coupling(
         }
     };
     let map = crate::study::CouplingMap { flight, ..map };
+    let names = mech.spec().stiffness.names();
     Ok(crate::study::Coupling {
         map,
         solver: mech.solver(),
         base: mech.nominal(),
         limit_n: mech.actuator_limit_n(),
         clearance_shift_m: crate::mechanism::PerRoller::zeros(rollers),
-        roller_dofs: {
-            let names = mech.spec().stiffness.names();
-            names[rollers..2 * rollers].to_vec()
-        },
-        actuator_dofs: {
-            let names = mech.spec().stiffness.names();
-            names[2 * rollers..2 * rollers + mech.actuators()].to_vec()
-        },
+        roller_dofs: names[rollers..2 * rollers].to_vec(),
+        actuator_dofs: names[2 * rollers..2 * rollers + mech.actuators()].to_vec(),
         stiffness_factor: 1.0,
     })
 }

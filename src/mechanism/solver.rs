@@ -349,7 +349,6 @@ impl PanelSolver {
         let r = stiffness.reduced();
         let d = layout.attached();
         let kg: Vec<f64> = (0..d * d).map(|i| r[(i / d, i % d)]).collect();
-        let symmetric = (0..d).all(|i| (0..i).all(|j| kg[i * d + j] == kg[j * d + i]));
         let mut k = [[0.0; N_DOF]; N_DOF];
         let paper = layout.rollers == N_ROLLERS && layout.actuators == N_ACTUATORS;
         if paper {
@@ -359,7 +358,7 @@ impl PanelSolver {
                 }
             }
         }
-        PanelSolver {
+        let mut solver = PanelSolver {
             n,
             m,
             kmax: kg.iter().fold(0.0f64, |a, v| a.max(v.abs())),
@@ -372,8 +371,10 @@ impl PanelSolver {
             weights: PerRoller::filled(n, 1.0 / n as f64),
             uniform: true,
             track: TrackShape::Straight,
-            fast: paper && symmetric,
-        }
+            fast: false,
+        };
+        solver.update_fast();
+        solver
     }
 
     /// The same solver with the aerodynamic load shared by the rollers in proportion to
@@ -395,6 +396,7 @@ impl PanelSolver {
         self
     }
 
+    /// Whether the specialised fast path applies (see the `fast` field).
     fn update_fast(&mut self) {
         let d = 2 * self.n + self.m;
         self.fast = self.n == N_ROLLERS
