@@ -22,7 +22,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 /// The shipped mechanism and the criterion sample: all four tracks slightly misaligned and
-/// offset, the file's 0.27 mm clearance.
+/// offset, 0.27 mm clearance (the upper end of the paper's band).
 fn setup() -> (Mechanism, SampleInputs) {
     let file =
         flapstack::input::load(Path::new("assemblies/fowler_flap.toml")).expect("shipped assembly");
@@ -30,6 +30,7 @@ fn setup() -> (Mechanism, SampleInputs) {
     let mut x = mech.nominal();
     x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
     x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
+    x.clearance_m = [0.27e-3; 4].into();
     (mech, x)
 }
 

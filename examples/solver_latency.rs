@@ -35,6 +35,7 @@ fn main() {
     let mut x = mech.nominal();
     x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
     x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
+    x.clearance_m = [0.27e-3; 4].into();
     let mut per_solve_ns = Vec::with_capacity(batches);
     let mut check = 0.0;
     for _ in 0..batches.max(1) {

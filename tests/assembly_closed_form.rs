@@ -91,7 +91,7 @@ fn tooling_reduces_the_track_misalignment() {
     for name in [
         "track4_misalignment",
         "track4_offset_full_stroke",
-        "roller1_misfit",
+        "roller1.misfit",
         "roller1.interference",
     ] {
         let (a, b) = (rw[idx(&with, name)], ro[idx(&without, name)]);

@@ -125,11 +125,11 @@ fn clearance_points_equal_wider_slots_and_lower_the_force() {
         &["clearance=0.10mm,0.18mm,0.28mm"],
         &[],
     );
-    // The same study with every track slot machined 0.10 mm narrower (30.17 mm): its
+    // The same study with every track slot machined 0.03 mm narrower (30.17 mm): its
     // nominal clearance (at the tolerances' means) is 0.18 mm.
     let text = std::fs::read_to_string(root().join(FLAP))
         .unwrap()
-        .replace("width = \"30.27 mm\"", "width = \"30.17 mm\"");
+        .replace("width = \"30.20 mm\"", "width = \"30.17 mm\"");
     let dir = tmp.path().join("edited");
     std::fs::create_dir_all(&dir).unwrap();
     let csv = "paper_table1_stiffness_kN_per_m.csv";

@@ -64,7 +64,7 @@ fn layouts() -> Vec<Layout> {
 /// others and every roller sits on its track's centre line, so misalignments, track angles,
 /// misfits and the slat's pitch mismatch are zero; clearances are slot minus mean roller.
 fn drawn_nominal(l: &Layout, measure: &str) -> f64 {
-    if measure.ends_with("_clearance") {
+    if measure.ends_with("_clearance") || measure.ends_with(".clearance") {
         l.slot - l.roller_mean
     } else if measure.ends_with(".assembling_diameter") {
         l.slot
@@ -80,6 +80,7 @@ fn drawn_nominal(l: &Layout, measure: &str) -> f64 {
                 || measure.contains("offset")
                 || measure.ends_with("_angle")
                 || measure.ends_with("_misfit")
+                || measure.ends_with(".misfit")
                 || measure == "track_pitch_mismatch",
             "unexpected measure {measure}"
         );

@@ -63,7 +63,7 @@ fn clearance_stiffness_and_limit_move_it_as_the_paper_says() {
     let base_text = text("fowler_flap.toml");
     let base = jam(base_text.clone());
     // Paper section 3.3: clearance lowers the force of misaligned tracks.
-    let wide = jam(base_text.replace("width = \"30.27 mm\"", "width = \"30.60 mm\""));
+    let wide = jam(base_text.replace("width = \"30.20 mm\"", "width = \"30.60 mm\""));
     assert_lower(wide, base, "more clearance");
     // Paper section 5: a stiffer panel needs more force; a softer one less.
     let stiff =

@@ -127,7 +127,7 @@ fn every_section_and_chart_is_present() {
         .count();
     let expected = (r.measures.len() - pretension) + with_limits + pretension + 3 + 1;
     assert_eq!(charts.len(), expected, "number of inline charts");
-    assert_eq!((r.measures.len(), pretension, with_limits), (24, 4, 6));
+    assert_eq!((r.measures.len(), pretension, with_limits), (24, 4, 5));
     for svg in &charts {
         assert!(
             svg.matches("<rect").count() >= 2 || svg.contains("<path") || svg.contains("<polyline"),
@@ -238,8 +238,8 @@ fn failing_capability_is_marked_without_colour() {
     let m = low
         .measures
         .iter_mut()
-        .find(|m| m.name == "roller1_clearance")
-        .expect("fowler_flap measures roller1_clearance");
+        .find(|m| m.name == "roller1.clearance")
+        .expect("fowler_flap measures roller1.clearance");
     let cpk =
         m.mc.capability
             .cpk
@@ -248,14 +248,23 @@ fn failing_capability_is_marked_without_colour() {
     (cpk.value, cpk.lower, cpk.upper) = (1.1, 1.05, 1.15);
     let html = String::from_utf8(flapstack::report::html::render(&low, None)).unwrap();
     std::fs::write(artifacts().join("report_failing_row.html"), &html).expect("artifact");
-    // One bold row with the symbol, the verdict names it and the card is double-ruled.
-    assert_eq!(html.matches("<tr class=\"fail\">").count(), 1);
-    let row = &html[html.find("<tr class=\"fail\">").unwrap()..];
+    // One more bold row (the shipped flap's interference rows are bold already: every roller
+    // carries the assembly pretension), with the symbol; the verdict names it and the card is
+    // double-ruled.
+    let base = String::from_utf8(flapstack::report::html::render(r, None)).unwrap();
+    let fails = |h: &str| h.matches("<tr class=\"fail\">").count();
+    assert_eq!(fails(&html), fails(&base) + 1);
+    let at = html
+        .match_indices("<tr class=\"fail\">")
+        .map(|(i, _)| i)
+        .find(|&i| html[i..].starts_with("<tr class=\"fail\"><td class=\"name\">roller1.clearance"))
+        .expect("the roller1.clearance row is bold");
+    let row = &html[at..];
     let row = &row[..row.find("</tr>").unwrap()];
-    assert!(row.contains("roller1_clearance") && row.contains("✗ Cpk &lt; 1.33"));
+    assert!(row.contains("roller1.clearance") && row.contains("✗ Cpk &lt; 1.33"));
     assert!(row.contains(">1.10<") && row.contains("[1.05, 1.15]"));
     assert!(html.contains("<div class=\"big\">1.10</div>"));
-    assert!(html.contains("<div class=\"big\">1 of 6</div>"));
+    assert!(html.contains("<div class=\"big\">1 of 5</div>"));
     assert!(html.contains("✗ below 1.33"));
     assert!(html.contains("<div class=\"card fail\">"));
 }

@@ -203,148 +203,20 @@ impl Assembly {
         }
         // Twist: a feature at nominal station y along the axis turns by rate * y about the axis.
         for (vi, members) in &d.twist_members {
-            let Variation::Twist { origin, axis, .. } = &self.variations[*vi] else {
-                continue;
-            };
-            let (origin, axis) = (splat3::<N>(&arr(origin)), arr(axis));
-            let rate = s.variation[*vi];
-            if rate.all(|r| r == 0.0) {
-                continue;
-            }
-            let still: [bool; N] = rate.0.map(|r| r == 0.0);
-            let any_still = still.iter().any(|&z| z);
-            for &(i, station) in members {
-                let a = rate * station;
-                let r = exp_so3(&[a * axis[0], a * axis[1], a * axis[2]]);
-                let cols = d.frame_cols[i];
-                let f = &mut s.frame[i];
-                // Column j of r f.r is r times column j of f.r: only the columns read.
-                for j in 0..3 {
-                    if cols.has(j) {
-                        let old = column(&f.r, j);
-                        let moved = mat_vec(&r, &old);
-                        let c = if any_still {
-                            select3(still, &old, &moved)
-                        } else {
-                            moved
-                        };
-                        set_column(&mut f.r, j, &c);
-                    }
-                }
-                let moved = add3(&origin, &mat_vec(&r, &sub3(&f.t, &origin)));
-                f.t = if any_still {
-                    select3(still, &f.t, &moved)
-                } else {
-                    moved
-                };
-            }
+            self.twist_frames(s, *vi, members, false);
         }
-        for step in &self.steps {
-            match step {
-                Step::Fixed { part } => {
-                    s.part[*part] = PoseL::identity();
-                    s.part_identity[*part] = true;
+        // Features made from the datum frame of a twisted part move with that frame.
+        for fd in &d.from_datums {
+            self.move_with_datum_frame(s, fd)?;
+        }
+        for (k, step) in self.steps.iter().enumerate() {
+            if let Step::Release { variation, replay } = step {
+                self.twist_frames(s, *variation, &d.release_members[k], true);
+                for &j in replay {
+                    self.place(s, &self.steps[j])?;
                 }
-                Step::Locate {
-                    part,
-                    datums,
-                    targets,
-                    floats,
-                    spin_hint,
-                } => {
-                    let [Some(da), Some(db)] = [datums[0], datums[1]] else {
-                        return Err(EvalError("locate needs datums A and B".into()));
-                    };
-                    let [Some(ta), Some(tb)] = [targets[0], targets[1]] else {
-                        return Err(EvalError("locate needs targets A and B".into()));
-                    };
-                    // The datum frames read only the z axes and origins (world ones of the
-                    // targets, the part's own frames of its datums).
-                    let mut tbd = self.world_datum(s, tb);
-                    // A match, not `Option::map`: the closure was not inlined (110 instructions
-                    // per sample with the one below).
-                    #[allow(clippy::manual_map)]
-                    let mut tcd = match targets[2] {
-                        Some(tc) => Some(self.world_datum(s, tc)),
-                        None => None,
-                    };
-                    // Floats move the target axes within the clearance (equivalent to moving
-                    // the part's datum the other way).
-                    for (k, fl) in floats.iter().enumerate() {
-                        let Some(fl) = fl else { continue };
-                        let (feature, target) = match (k, targets[2], tcd.as_mut()) {
-                            (1, Some(tc), Some(p)) => (tc, p),
-                            _ => (tb, &mut tbd),
-                        };
-                        let shift = self.float_offset_l(s, fl, feature);
-                        target.t = add3(&target.t, &shift);
-                    }
-                    let target = drf_l(
-                        &self.world_datum(s, ta),
-                        &tbd,
-                        tcd.as_ref(),
-                        false,
-                        spin_hint.as_ref(),
-                    )?;
-                    #[allow(clippy::manual_map)]
-                    let dc = match datums[2] {
-                        Some(dc) => Some(self.own_datum(s, dc)),
-                        None => None,
-                    };
-                    let mine = drf_l(
-                        &self.own_datum(s, da),
-                        &self.own_datum(s, db),
-                        dc.as_ref(),
-                        true,
-                        spin_hint.as_ref(),
-                    )?;
-                    s.part[*part] = target.mul(&mine.inverse());
-                    s.part_identity[*part] = false;
-                }
-                Step::BestFit { part, pairs, line } => {
-                    s.pairs.clear();
-                    for &(pf, tf) in pairs {
-                        let host = &s.part[self.features[tf].part];
-                        let w = add3(&mat_vec(&host.r, &s.frame[tf].t), &host.t);
-                        s.pairs.push((s.frame[pf].t, w));
-                    }
-                    s.part[*part] = best_fit_l(&s.pairs, *line, &mut s.pts_a, &mut s.pts_b)?;
-                    s.part_identity[*part] = false;
-                }
-                Step::Drill {
-                    feature,
-                    through,
-                    process,
-                } => {
-                    // The tool's world pose in the host part: host^-1 (part of tool) tool frame,
-                    // column by column (only the columns read: all of them with a process
-                    // deviation, which reads the whole frame); each column and the translation
-                    // read only the tool's own, so this holds even for a feature drilled through
-                    // itself.
-                    let host = self.features[*feature].part;
-                    let inv = (!s.part_identity[host]).then(|| s.part[host].inverse());
-                    let cols = d.frame_cols[*feature];
-                    for j in 0..3 {
-                        if cols.has(j) {
-                            let w = self.world_col(s, *through, j);
-                            let c = match &inv {
-                                Some(inv) => mat_vec(&inv.r, &w),
-                                None => w,
-                            };
-                            set_column(&mut s.frame[*feature].r, j, &c);
-                        }
-                    }
-                    let w = self.world_t(s, *through);
-                    let mut t = match &inv {
-                        Some(inv) => add3(&mat_vec(&inv.r, &w), &inv.t),
-                        None => w,
-                    };
-                    if let Some([ix, iy]) = process {
-                        let shift = [s.values[*ix], s.values[*iy], L::splat(0.0)];
-                        t = add3(&mat_vec(&s.frame[*feature].r, &shift), &t);
-                    }
-                    s.frame[*feature].t = t;
-                }
+            } else {
+                self.place(s, step)?;
             }
         }
         for &(i, cols) in &d.measured {
@@ -358,6 +230,234 @@ impl Assembly {
         }
         for k in 0..self.measures.len() {
             s.out[k] = self.measure_l(s, k)?;
+        }
+        Ok(())
+    }
+
+    /// Turns the features `members` (feature, station along the axis) of twist `vi` by the
+    /// twist at their station (`undo`: back by it), only the columns read; lanes whose rate is
+    /// zero keep their bits.
+    #[inline(always)]
+    fn twist_frames<const N: usize>(
+        &self,
+        s: &mut Work<N>,
+        vi: usize,
+        members: &[(usize, f64)],
+        undo: bool,
+    ) {
+        let d = &self.derived;
+        let Variation::Twist { origin, axis, .. } = &self.variations[vi] else {
+            return;
+        };
+        let (origin, axis) = (splat3::<N>(&arr(origin)), arr(axis));
+        let rate = s.variation[vi];
+        if rate.all(|r| r == 0.0) {
+            return;
+        }
+        let still: [bool; N] = rate.0.map(|r| r == 0.0);
+        let any_still = still.iter().any(|&z| z);
+        for &(i, station) in members {
+            let a = if undo {
+                -(rate * station)
+            } else {
+                rate * station
+            };
+            let r = exp_so3(&[a * axis[0], a * axis[1], a * axis[2]]);
+            let cols = d.frame_cols[i];
+            let f = &mut s.frame[i];
+            // Column j of r f.r is r times column j of f.r: only the columns read.
+            for j in 0..3 {
+                if cols.has(j) {
+                    let old = column(&f.r, j);
+                    let moved = mat_vec(&r, &old);
+                    let c = if any_still {
+                        select3(still, &old, &moved)
+                    } else {
+                        moved
+                    };
+                    set_column(&mut f.r, j, &c);
+                }
+            }
+            let moved = add3(&origin, &mat_vec(&r, &sub3(&f.t, &origin)));
+            f.t = if any_still {
+                select3(still, &f.t, &moved)
+            } else {
+                moved
+            };
+        }
+    }
+
+    /// Moves the features of `fd` by the rigid motion of their part's datum reference frame
+    /// from its drawn pose to the pose the (twisted, deviated) datums give it now.
+    #[inline(always)]
+    fn move_with_datum_frame<const N: usize>(
+        &self,
+        s: &mut Work<N>,
+        fd: &super::model::FromDatums,
+    ) -> Result<(), EvalError> {
+        let [Some(a), Some(b)] = [fd.datums[0], fd.datums[1]] else {
+            return Err(EvalError("a datum frame needs datums A and B".into()));
+        };
+        #[allow(clippy::manual_map)]
+        let c = match fd.datums[2] {
+            Some(c) => Some(self.own_datum(s, c)),
+            None => None,
+        };
+        let now = drf_l(
+            &self.own_datum(s, a),
+            &self.own_datum(s, b),
+            c.as_ref(),
+            true,
+            None,
+        )?;
+        let g = now.mul(&PoseL::splat(&fd.drawn_inverse));
+        for &i in &fd.features {
+            let cols = self.derived.frame_cols[i];
+            let f = &mut s.frame[i];
+            for j in 0..3 {
+                if cols.has(j) {
+                    let c = mat_vec(&g.r, &column(&f.r, j));
+                    set_column(&mut f.r, j, &c);
+                }
+            }
+            f.t = add3(&mat_vec(&g.r, &f.t), &g.t);
+        }
+        Ok(())
+    }
+
+    /// The drawn datum reference frame of datums A, B[, C] of one part (as a located part's
+    /// own datums build it), from the features' drawn frames.
+    pub(crate) fn drawn_datum_frame(
+        &self,
+        datums: [Option<usize>; 3],
+    ) -> Result<crate::geometry::Pose, EvalError> {
+        let datum = |i: usize| {
+            let f = &self.features[i].frame;
+            let (r, t) = (f.rot(), f.trans());
+            Datum::<1> {
+                z: splat3(&[r[(0, 2)], r[(1, 2)], r[(2, 2)]]),
+                t: splat3(&[t.x, t.y, t.z]),
+                kind: self.features[i].kind,
+            }
+        };
+        let [Some(a), Some(b)] = [datums[0], datums[1]] else {
+            return Err(EvalError("a datum frame needs datums A and B".into()));
+        };
+        let c = datums[2].map(datum);
+        Ok(drf_l(&datum(a), &datum(b), c.as_ref(), true, None)?.lane(0))
+    }
+
+    /// Runs one placing step (fixed, locate, best fit, drill) on the working memory.
+    #[inline(always)]
+    fn place<const N: usize>(&self, s: &mut Work<N>, step: &Step) -> Result<(), EvalError> {
+        let d = &self.derived;
+        match step {
+            Step::Fixed { part } => {
+                s.part[*part] = PoseL::identity();
+                s.part_identity[*part] = true;
+            }
+            Step::Locate {
+                part,
+                datums,
+                targets,
+                floats,
+                spin_hint,
+            } => {
+                let [Some(da), Some(db)] = [datums[0], datums[1]] else {
+                    return Err(EvalError("locate needs datums A and B".into()));
+                };
+                let [Some(ta), Some(tb)] = [targets[0], targets[1]] else {
+                    return Err(EvalError("locate needs targets A and B".into()));
+                };
+                // The datum frames read only the z axes and origins (world ones of the
+                // targets, the part's own frames of its datums).
+                let mut tbd = self.world_datum(s, tb);
+                // A match, not `Option::map`: the closure was not inlined (110 instructions
+                // per sample with the one below).
+                #[allow(clippy::manual_map)]
+                let mut tcd = match targets[2] {
+                    Some(tc) => Some(self.world_datum(s, tc)),
+                    None => None,
+                };
+                // Floats move the target axes within the clearance (equivalent to moving
+                // the part's datum the other way).
+                for (k, fl) in floats.iter().enumerate() {
+                    let Some(fl) = fl else { continue };
+                    let (feature, target) = match (k, targets[2], tcd.as_mut()) {
+                        (1, Some(tc), Some(p)) => (tc, p),
+                        _ => (tb, &mut tbd),
+                    };
+                    let shift = self.float_offset_l(s, fl, feature);
+                    target.t = add3(&target.t, &shift);
+                }
+                let target = drf_l(
+                    &self.world_datum(s, ta),
+                    &tbd,
+                    tcd.as_ref(),
+                    false,
+                    spin_hint.as_ref(),
+                )?;
+                #[allow(clippy::manual_map)]
+                let dc = match datums[2] {
+                    Some(dc) => Some(self.own_datum(s, dc)),
+                    None => None,
+                };
+                let mine = drf_l(
+                    &self.own_datum(s, da),
+                    &self.own_datum(s, db),
+                    dc.as_ref(),
+                    true,
+                    spin_hint.as_ref(),
+                )?;
+                s.part[*part] = target.mul(&mine.inverse());
+                s.part_identity[*part] = false;
+            }
+            Step::BestFit { part, pairs, line } => {
+                s.pairs.clear();
+                for &(pf, tf) in pairs {
+                    let host = &s.part[self.features[tf].part];
+                    let w = add3(&mat_vec(&host.r, &s.frame[tf].t), &host.t);
+                    s.pairs.push((s.frame[pf].t, w));
+                }
+                s.part[*part] = best_fit_l(&s.pairs, *line, &mut s.pts_a, &mut s.pts_b)?;
+                s.part_identity[*part] = false;
+            }
+            Step::Drill {
+                feature,
+                through,
+                process,
+            } => {
+                // The tool's world pose in the host part: host^-1 (part of tool) tool frame,
+                // column by column (only the columns read: all of them with a process
+                // deviation, which reads the whole frame); each column and the translation
+                // read only the tool's own, so this holds even for a feature drilled through
+                // itself.
+                let host = self.features[*feature].part;
+                let inv = (!s.part_identity[host]).then(|| s.part[host].inverse());
+                let cols = d.frame_cols[*feature];
+                for j in 0..3 {
+                    if cols.has(j) {
+                        let w = self.world_col(s, *through, j);
+                        let c = match &inv {
+                            Some(inv) => mat_vec(&inv.r, &w),
+                            None => w,
+                        };
+                        set_column(&mut s.frame[*feature].r, j, &c);
+                    }
+                }
+                let w = self.world_t(s, *through);
+                let mut t = match &inv {
+                    Some(inv) => add3(&mat_vec(&inv.r, &w), &inv.t),
+                    None => w,
+                };
+                if let Some([ix, iy]) = process {
+                    let shift = [s.values[*ix], s.values[*iy], L::splat(0.0)];
+                    t = add3(&mat_vec(&s.frame[*feature].r, &shift), &t);
+                }
+                s.frame[*feature].t = t;
+            }
+            // A release is run by the step loop (and never replayed).
+            Step::Release { .. } => {}
         }
         Ok(())
     }

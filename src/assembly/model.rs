@@ -176,6 +176,13 @@ pub enum Variation {
         axis: Vector3<f64>,
         /// Nominal rate, rad/m.
         nominal: f64,
+        /// Deformed only in the assembly state: a [`Step::Release`] takes it away, and the drawn
+        /// geometry has no part of it (its nominal is a systematic value, not a drawing's).
+        assembly: bool,
+        /// In the assembly state, the part's datum features A, B[, C] when its other features
+        /// are made from their datum reference frame while the part is deformed (`None`: they
+        /// were made before and follow the deformation).
+        from_datums: Option<[Option<usize>; 3]>,
     },
     /// A plain scalar (e.g. panel stiffness scale from the modulus of elasticity, or an
     /// in-flight misalignment load case).
@@ -270,6 +277,16 @@ pub enum Step {
         /// The part features lie on one line (nominal geometry): the rotation about it is kept
         /// at nominal ([`crate::geometry::best_fit_line`]).
         line: bool,
+    },
+    /// The assembly-state deformation `variation` (a twist) is taken away: every feature of its
+    /// part turns back by the twist at its station, and the placement steps `replay` (earlier
+    /// steps placing non-tool parts on that part, directly or through each other, and the
+    /// part's own placement) run again with the same inputs, so those parts follow it.
+    Release {
+        /// Variation index.
+        variation: usize,
+        /// Indices of the steps run again, in step order.
+        replay: Vec<usize>,
     },
     /// A feature of a placed part drilled (located) through a tool feature.
     Drill {
@@ -426,8 +443,12 @@ pub struct Measure {
     pub lsl: Option<f64>,
     /// Upper specification limit, SI.
     pub usl: Option<f64>,
-    /// Nominal value (computed from the undeviated model), SI.
+    /// Nominal value: the value with every input at its mean (a mean shift, a zone off the
+    /// drawn nominal and a systematic assembly-state deformation move it), SI.
     pub nominal: f64,
+    /// Drawn value: every deviation at zero and no twist (in the assembly or the service
+    /// state), SI. The force solver's misalignments and offsets are deviations from it.
+    pub drawn: f64,
 }
 
 /// Pretension definition of one roller (paper section 4).
@@ -437,8 +458,12 @@ pub struct Pretension {
     pub name: String,
     /// Index of the assembling-diameter measure.
     pub assembling_measure: usize,
-    /// Index of the interference measure.
+    /// Index of the interference measure (the fit).
     pub interference_measure: usize,
+    /// Index of the misfit measure: track centre minus roller centre along the normal, m.
+    pub misfit_measure: usize,
+    /// Index of the clearance measure: slot width minus roller diameter, m.
+    pub clearance_measure: usize,
     /// Roller minimum diameter (nominal minus its lower size tolerance), m.
     pub roller_min_diameter: f64,
 }
@@ -488,6 +513,12 @@ pub struct Derived {
     /// Per twist variation: (feature, nominal station along the twist axis, m), without the
     /// features a drill step overwrites before any step reads them.
     pub(crate) twist_members: Vec<(usize, Vec<(usize, f64)>)>,
+    /// Parts whose features are made from their datum frame while twisted (see
+    /// [`Variation::Twist`]'s `from_datums`), applied after the twists.
+    pub(crate) from_datums: Vec<FromDatums>,
+    /// Per step: for a release, every feature of its part with its station along the twist
+    /// axis; empty for the other steps.
+    pub(crate) release_members: Vec<Vec<(usize, f64)>>,
     /// Where each live input's value goes, by kind: (target, input index), in input order
     /// within each kind (so every target sums its inputs in input order).
     pub(crate) ops: Ops,
@@ -536,6 +567,18 @@ pub struct Derived {
     drawn: Vec<usize>,
     /// The dead inputs.
     fixed: Vec<usize>,
+}
+
+/// The features of a twisted part made from its datum reference frame: each sample they move by
+/// `G = DRF(datums as they are) DRF(datums as drawn)^-1`, the rigid motion of that frame.
+#[derive(Debug, Clone)]
+pub(crate) struct FromDatums {
+    /// The datum features A, B[, C].
+    pub datums: [Option<usize>; 3],
+    /// The inverse of the drawn datum reference frame.
+    pub drawn_inverse: Pose64,
+    /// The features made from it (the part's others, without those drilled before any read).
+    pub features: Vec<usize>,
 }
 
 /// Where one input's value goes, resolved at prepare time.
@@ -671,20 +714,67 @@ impl Assembly {
             })
             .collect();
         let drilled: Vec<bool> = drilled_at.iter().map(Option::is_some).collect();
+        let station = |i: usize, origin: &Vector3<f64>, axis: &Vector3<f64>| {
+            (self.features[i].frame.trans() - origin).dot(axis)
+        };
         let mut twist = Vec::new();
+        let mut from_datums = Vec::new();
+        // Features a step moves in place (twist, frame of datums, release): their frames are
+        // restored or rewritten before each sample.
+        let mut moved = vec![false; nf];
         for (vi, v) in self.variations.iter().enumerate() {
             if let Variation::Twist {
-                part, origin, axis, ..
+                part,
+                origin,
+                axis,
+                from_datums: fd,
+                ..
             } = v
             {
-                let members = self
-                    .features
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, f)| f.part == *part && read_before_drill[*i])
-                    .map(|(i, f)| (i, (f.frame.trans() - origin).dot(axis)))
-                    .collect();
+                let datums: Vec<usize> = fd.iter().flatten().flatten().copied().collect();
+                let (mut members, mut made) = (Vec::new(), Vec::new());
+                for (i, f) in self.features.iter().enumerate() {
+                    if f.part != *part || !read_before_drill[i] {
+                        continue;
+                    }
+                    moved[i] = true;
+                    if fd.is_none() || datums.contains(&i) {
+                        members.push((i, station(i, origin, axis)));
+                    } else {
+                        made.push(i);
+                    }
+                }
                 twist.push((vi, members));
+                if let Some(d) = fd {
+                    let drawn_inverse = self
+                        .drawn_datum_frame(*d)
+                        .map(|p| Pose64::from_pose(&p.inverse()))
+                        .unwrap_or(Pose64::from_pose(&Pose::identity()));
+                    from_datums.push(FromDatums {
+                        datums: *d,
+                        drawn_inverse,
+                        features: made,
+                    });
+                }
+            }
+        }
+        // A release turns back every feature of its part; one drilled before the release is
+        // rewritten by its drill each sample, the others are restored.
+        let mut release_members = vec![Vec::new(); self.steps.len()];
+        for (k, st) in self.steps.iter().enumerate() {
+            if let Step::Release { variation, .. } = st
+                && let Variation::Twist {
+                    part, origin, axis, ..
+                } = &self.variations[*variation]
+            {
+                for (i, f) in self.features.iter().enumerate() {
+                    if f.part == *part {
+                        release_members[k].push((i, station(i, origin, axis)));
+                        if drilled_at[i].is_none_or(|d| d > k) {
+                            moved[i] = true;
+                        }
+                    }
+                }
             }
         }
         let mut ops = Vec::with_capacity(self.inputs.len());
@@ -722,15 +812,7 @@ impl Assembly {
             ops.push(op);
             live.push(alive);
         }
-        let twisted: Vec<bool> = {
-            let mut t = vec![false; nf];
-            for (_, members) in &twist {
-                for &(i, _) in members {
-                    t[i] = true;
-                }
-            }
-            t
-        };
+        let twisted = moved;
         let mut measured: Vec<(usize, Cols)> = Vec::new();
         for m in &self.measures {
             for (i, cols) in measure_reads(&m.kind) {
@@ -769,6 +851,8 @@ impl Assembly {
             .collect();
         self.derived = Derived {
             twist_members: twist,
+            from_datums,
+            release_members,
             ops,
             bonus,
             deviated,
@@ -864,8 +948,23 @@ impl Assembly {
                     process: Some(_),
                     ..
                 } => need[*feature] = Cols::ALL,
-                // Best fits read origins only.
-                Step::Fixed { .. } | Step::BestFit { .. } | Step::Drill { .. } => {}
+                // Best fits read origins only; a release writes only what is read.
+                Step::Fixed { .. }
+                | Step::BestFit { .. }
+                | Step::Drill { .. }
+                | Step::Release { .. } => {}
+            }
+        }
+        // A datum frame built from a twisted part's own datums reads their z axes.
+        for v in &self.variations {
+            if let Variation::Twist {
+                from_datums: Some(d),
+                ..
+            } = v
+            {
+                for &i in d.iter().flatten() {
+                    need[i] |= Cols::Z;
+                }
             }
         }
         // A drilled frame's column j is computed from the tool's column j: the tool needs what
@@ -909,6 +1008,8 @@ impl Assembly {
             }
             Step::BestFit { pairs, .. } => pairs.iter().flat_map(|&(a, b)| [a, b]).collect(),
             Step::Drill { through, .. } => vec![*through],
+            // The steps a release runs again are earlier steps, counted there.
+            Step::Release { .. } => vec![],
         }
     }
 
@@ -1064,6 +1165,25 @@ impl Assembly {
                 *v = 0.0;
             }
         }
+    }
+
+    /// The assembly without the nominal of its twists (the drawn geometry's model: a twist is
+    /// a deformation, in the assembly or the service state, not part of the drawing), or
+    /// `None` when it has none to take away.
+    pub fn drawn_variant(&self) -> Option<Assembly> {
+        let twisted =
+            |v: &Variation| matches!(v, Variation::Twist { nominal, .. } if *nominal != 0.0);
+        if !self.variations.iter().any(twisted) {
+            return None;
+        }
+        let mut a = self.clone();
+        for v in &mut a.variations {
+            if let Variation::Twist { nominal, .. } = v {
+                *nominal = 0.0;
+            }
+        }
+        a.prepare();
+        Some(a)
     }
 
     /// The input driving a float slot.

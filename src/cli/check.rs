@@ -99,6 +99,29 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
                     "pass {} from {}",
                     asm.features[*feature].name, asm.features[*through].name
                 ),
+                Step::Release { variation, replay } => {
+                    let v = &asm.variations[*variation];
+                    let part = match v {
+                        flapstack::assembly::model::Variation::Twist { part, .. } => {
+                            asm.parts[*part].name.as_str()
+                        }
+                        _ => "",
+                    };
+                    let follow: Vec<String> =
+                        replay.iter().map(|&j| format!("{}", j + 1)).collect();
+                    format!(
+                        "release {} from {part} (assembly state -> service state){}",
+                        v.name(),
+                        if follow.is_empty() {
+                            String::new()
+                        } else {
+                            format!(
+                                "; steps {} run again on the released part",
+                                follow.join(", ")
+                            )
+                        }
+                    )
+                }
             };
             outln!(out, "  {:>3}. {text}", i + 1);
         }

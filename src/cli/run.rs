@@ -602,7 +602,7 @@ fn verdict(out: &mut String, r: &StudyResult) {
         let (pi, lo, hi) = p.interference_probability;
         outln!(
             out,
-            "  pretension        {} {} mm ({}), P(interference) {}, {conf} % interval [{}, {}]",
+            "  pretension        {} {} mm ({}; systematic {} mm), P(interference) {}, {conf} % interval [{}, {}]",
             p.name,
             fixed(p.pretension_m * 1e3, 3),
             if p.pretension_m > 0.0 {
@@ -610,6 +610,7 @@ fn verdict(out: &mut String, r: &StudyResult) {
             } else {
                 "clearance: the smallest roller always fits"
             },
+            fixed(p.systematic_m * 1e3, 3),
             prob(pi),
             prob(lo),
             prob(hi)
@@ -712,16 +713,25 @@ fn terminal(r: &StudyResult) -> String {
             let (pi, lo, hi) = p.interference_probability;
             outln!(
                 out,
-                "  {:<10} min diameter {} mm, always assembles {} mm -> pretension {} mm; P(interference) {} [{}, {}]",
+                "  {:<10} min diameter {} mm, always assembles {} mm -> pretension {} mm (systematic {} mm); P(interference) {} [{}, {}]{}",
                 p.name,
                 fixed(p.roller_min_diameter_m * 1e3, 4),
                 fixed(p.always_assembling_diameter_m * 1e3, 4),
                 fixed(p.pretension_m * 1e3, 4),
+                fixed(p.systematic_m * 1e3, 4),
                 prob(pi),
                 prob(lo),
-                prob(hi)
+                prob(hi),
+                match p.solver_roller {
+                    Some(k) => format!("; the force solver's fit of roller {k}"),
+                    None => String::new(),
+                }
             );
         }
+        outln!(
+            out,
+            "  systematic: the pretension with every input at its mean, what no tightening of tolerances removes."
+        );
     }
     if let Some(mech) = &r.mechanism {
         let c = &mech.max_force.capability;

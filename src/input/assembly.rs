@@ -19,7 +19,7 @@ use super::quantity::quantity;
 use super::raw::{
     FEATURE_KINDS, MATERIAL_CONDITIONS, MEASURE_KINDS, MISALIGNMENT_OUTPUTS, MOVE_KINDS,
     RawFeature, RawMeasure, RawMove, RawPart, RawPretension, RawStudy, RawTolerance, RawVariation,
-    SDir, SValue, TOLERANCE_KINDS, VARIATION_KINDS,
+    SDir, SValue, TOLERANCE_KINDS, TWIST_FEATURES, VARIATION_KINDS, VARIATION_STATES,
 };
 use crate::assembly::distribution::{Dist, Shape};
 use crate::assembly::model::{
@@ -774,6 +774,45 @@ impl<'a> Ctx<'a> {
                     )?,
                     None => 0.0,
                 };
+                let assembly = match v.state.as_ref().map(|x| (x, x.get_ref().as_str())) {
+                    None | Some((_, "service")) => false,
+                    Some((_, "assembly")) => true,
+                    Some((x, other)) => {
+                        return Err(self.src.error(
+                            &x.span(),
+                            &format!("{field}.state"),
+                            format!(
+                                "unknown state `{other}`; valid: {}",
+                                VARIATION_STATES.join(", ")
+                            ),
+                        ));
+                    }
+                };
+                let from_datums = match v.features.as_ref().map(|x| (x, x.get_ref().as_str())) {
+                    None | Some((_, "follow")) => None,
+                    Some((x, "from_datums")) => {
+                        let f = format!("{field}.features");
+                        if !assembly {
+                            return Err(self.src.error(&x.span(), &f, "`features = \"from_datums\"` says how the part's features are made while it is deformed for assembly: it needs `state = \"assembly\"`"));
+                        }
+                        let d = &self.part_datums[part];
+                        if d.len() < 2 {
+                            return Err(self.src.error(&x.span(), &f, format!("part `{}` has {} datum(s): features made from its datum frame need `datums` A, B[, C] on the part", self.parts[part].name, d.len())));
+                        }
+                        let datums = [Some(d[0]), Some(d[1]), d.get(2).copied()];
+                        Some(datums)
+                    }
+                    Some((x, other)) => {
+                        return Err(self.src.error(
+                            &x.span(),
+                            &format!("{field}.features"),
+                            format!(
+                                "unknown value `{other}`; valid: {}",
+                                TWIST_FEATURES.join(", ")
+                            ),
+                        ));
+                    }
+                };
                 (
                     Dim::ANGLE_PER_LENGTH,
                     Variation::Twist {
@@ -782,10 +821,21 @@ impl<'a> Ctx<'a> {
                         origin,
                         axis,
                         nominal,
+                        assembly,
+                        from_datums,
                     },
                 )
             }
             "scalar" => {
+                for (key, x) in [("state", &v.state), ("features", &v.features)] {
+                    if let Some(x) = x {
+                        return Err(self.src.error(
+                            &x.span(),
+                            &format!("{field}.{key}"),
+                            format!("`{key}` belongs to a twist (a deformation of a part); a scalar variation has none"),
+                        ));
+                    }
+                }
                 let (unit, dim) = match &v.unit {
                     None => (String::new(), Dim::NONE),
                     Some(u) => {
@@ -1264,6 +1314,37 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                 needs_features: vec![],
             })
         }
+        "release" => {
+            let v = m.variation.as_ref().ok_or_else(|| ctx.src.error(&span, &field, "a release move needs `variation = \"NAME\"`, the assembly-state twist it takes away"))?;
+            let f = format!("{field}.variation");
+            let Some(vi) = ctx.variations.iter().position(|x| x.name() == v.get_ref()) else {
+                let hint = nearest(v.get_ref(), ctx.variations.iter().map(|x| x.name()))
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(ctx.src.error(
+                    &v.span(),
+                    &f,
+                    format!("unknown variation `{}`{hint}", v.get_ref()),
+                ));
+            };
+            let Variation::Twist { part, assembly, .. } = ctx.variations[vi] else {
+                return Err(ctx.src.error(&v.span(), &f, format!("`{}` is a scalar; a release takes away a twist with `state = \"assembly\"`", v.get_ref())));
+            };
+            if !assembly {
+                return Err(ctx.src.error(&v.span(), &f, format!("twist `{}` acts in the service state: give it `state = \"assembly\"` to release it (a deformation that stays, like a load case, is not released)", v.get_ref())));
+            }
+            Ok(StepInfo {
+                step: Step::Release {
+                    variation: vi,
+                    replay: vec![],
+                },
+                span,
+                places: None,
+                drills: None,
+                needs_parts: vec![part],
+                needs_features: vec![],
+            })
+        }
         other => {
             let hint = nearest(other, MOVE_KINDS.iter().copied())
                 .map(|s| format!(" (did you mean `{s}`?)"))
@@ -1333,6 +1414,20 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
             }
         }
     }
+    // A release ends the assembly state: the moves written before it come before it, the
+    // moves written after it come after it.
+    for (r, s) in infos.iter().enumerate() {
+        if matches!(s.step, Step::Release { .. }) {
+            for (i, d) in deps.iter_mut().enumerate() {
+                if i < r {
+                    d.retain(|&j| j != r);
+                } else if i > r && !d.contains(&r) {
+                    d.push(r);
+                }
+            }
+            deps[r] = (0..r).collect();
+        }
+    }
     // Kahn's algorithm, lowest file index first.
     let n = infos.len();
     let mut indeg: Vec<usize> = deps.iter().map(|d| d.len()).collect();
@@ -1361,9 +1456,16 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
                 let names: Vec<String> = path[pos..]
                     .iter()
                     .chain(std::iter::once(&nxt))
-                    .map(|&k| match infos[k].places {
-                        Some(p) => ctx.parts[p].name.clone(),
-                        None => {
+                    .map(|&k| match (&infos[k].step, infos[k].places) {
+                        (Step::Release { variation, .. }, _) => {
+                            format!(
+                                "release {} (line {})",
+                                ctx.variations[*variation].name(),
+                                ctx.src.at(&infos[k].span).line
+                            )
+                        }
+                        (_, Some(p)) => ctx.parts[p].name.clone(),
+                        (_, None) => {
                             format!("drill {}", ctx.features[infos[k].drills.unwrap_or(0)].name)
                         }
                     })
@@ -1379,6 +1481,91 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
         .into_iter()
         .map(|i| infos[i].take().expect("each step once").step)
         .collect())
+}
+
+/// Fills each release's replay list and checks that every assembly-state twist is released
+/// exactly once. `spans`: the release moves' spans in file order.
+fn releases(
+    ctx: &Ctx,
+    steps: &mut [Step],
+    spans: &[Span],
+    raw: &super::raw::RawFile,
+) -> Result<(), InputError> {
+    let tool = |p: usize| ctx.parts[p].tool;
+    let mut seen: Vec<usize> = Vec::new();
+    let mut k_release = 0;
+    for r in 0..steps.len() {
+        let Step::Release { variation, .. } = steps[r] else {
+            continue;
+        };
+        let span = &spans[k_release.min(spans.len() - 1)];
+        k_release += 1;
+        if seen.contains(&variation) {
+            return Err(ctx.src.error(
+                span,
+                "move (release)",
+                format!(
+                    "twist `{}` is released twice; a deformation is taken away once",
+                    ctx.variations[variation].name()
+                ),
+            ));
+        }
+        seen.push(variation);
+        let Variation::Twist { part, .. } = ctx.variations[variation] else {
+            continue;
+        };
+        // Parts placed on the released part, directly or through each other, follow it; so
+        // does the part itself if it was located by its (deformed) datums.
+        let mut moves_with = vec![false; ctx.parts.len()];
+        moves_with[part] = true;
+        let mut replay = Vec::new();
+        for (j, st) in steps[..r].iter().enumerate() {
+            let (placed, on): (usize, Vec<usize>) = match st {
+                Step::Locate { part, targets, .. } => (
+                    *part,
+                    targets
+                        .iter()
+                        .flatten()
+                        .map(|&t| ctx.features[t].part)
+                        .collect(),
+                ),
+                Step::BestFit { part, pairs, .. } => (
+                    *part,
+                    pairs.iter().map(|&(_, t)| ctx.features[t].part).collect(),
+                ),
+                _ => continue,
+            };
+            if tool(placed) {
+                continue;
+            }
+            if placed == part || on.iter().any(|&p| moves_with[p]) {
+                moves_with[placed] = true;
+                replay.push(j);
+            }
+        }
+        if let Step::Release { replay: rp, .. } = &mut steps[r] {
+            *rp = replay;
+        }
+    }
+    for (vi, v) in ctx.variations.iter().enumerate() {
+        if let Variation::Twist {
+            assembly: true,
+            name,
+            ..
+        } = v
+            && !seen.contains(&vi)
+        {
+            let span = raw
+                .variation
+                .iter()
+                .flatten()
+                .find(|x| x.get_ref().name.get_ref() == name)
+                .map(|x| x.span())
+                .unwrap_or_else(|| raw.assembly.span());
+            return Err(ctx.src.error(&span, &format!("variation `{name}`.state"), format!("twist `{name}` acts in the assembly state but no move releases it: add `[[move]] kind = \"release\"`, `variation = \"{name}\"` after the moves made in that state")));
+        }
+    }
+    Ok(())
 }
 
 fn measure_dim(kind: &str, output: Option<&str>) -> Dim {
@@ -1695,6 +1882,7 @@ fn build_measure(
         lsl,
         usl,
         nominal: 0.0,
+        drawn: 0.0,
     })
 }
 
@@ -1768,6 +1956,7 @@ fn build_pretension(
         lsl: None,
         usl: None,
         nominal: 0.0,
+        drawn: 0.0,
     });
     measures.push(Measure {
         name: format!("{name}.interference"),
@@ -1781,11 +1970,63 @@ fn build_pretension(
         lsl: None,
         usl: None,
         nominal: 0.0,
+        drawn: 0.0,
+    });
+    let limit = |v: &Option<SValue>, key: &str| -> Result<Option<f64>, InputError> {
+        v.as_ref()
+            .map(|v| quantity(ctx.src, v, &format!("{field}.{key}"), Dim::LENGTH))
+            .transpose()
+    };
+    let (lsl, usl) = (
+        limit(&p.clearance_lsl, "clearance_lsl")?,
+        limit(&p.clearance_usl, "clearance_usl")?,
+    );
+    if let (Some(l), Some(u)) = (lsl, usl)
+        && l >= u
+    {
+        return Err(ctx.src.error(
+            &p.clearance_lsl.as_ref().expect("given").span(),
+            &format!("{field}.clearance_lsl"),
+            format!(
+                "clearance_lsl {:.4} mm is not below clearance_usl {:.4} mm",
+                l * 1e3,
+                u * 1e3
+            ),
+        ));
+    }
+    measures.push(Measure {
+        name: format!("{name}.misfit"),
+        kind: MeasureKind::Distance {
+            from: roller,
+            to: track,
+            direction: normal,
+        },
+        unit: "mm".into(),
+        unit_factor: 1e3,
+        lsl: None,
+        usl: None,
+        nominal: 0.0,
+        drawn: 0.0,
+    });
+    measures.push(Measure {
+        name: format!("{name}.clearance"),
+        kind: MeasureKind::Clearance {
+            outer: track,
+            inner: roller,
+        },
+        unit: "mm".into(),
+        unit_factor: 1e3,
+        lsl,
+        usl,
+        nominal: 0.0,
+        drawn: 0.0,
     });
     Ok(Pretension {
         name,
         assembling_measure: a,
         interference_measure: a + 1,
+        misfit_measure: a + 2,
+        clearance_measure: a + 3,
         roller_min_diameter: roller_min,
     })
 }
@@ -1958,7 +2199,13 @@ pub(crate) fn assembly(
     if !superseded_notes.is_empty() {
         warnings.push(src.warning(&moves[0].span(), "move (drill)", format!("{} features are passed from tools, so their own position, orientation and profile tolerances no longer apply: {}", superseded_notes.len(), superseded_notes.join(", "))));
     }
-    let steps = order_steps(&ctx, infos)?;
+    let release_spans: Vec<Span> = infos
+        .iter()
+        .filter(|i| matches!(i.step, Step::Release { .. }))
+        .map(|i| i.span.clone())
+        .collect();
+    let mut steps = order_steps(&ctx, infos)?;
+    releases(&ctx, &mut steps, &release_spans, raw)?;
     let mut names = Vec::new();
     let mut measures = Vec::new();
     for m in raw.measure.iter().flatten() {
@@ -1984,7 +2231,7 @@ pub(crate) fn assembly(
             Step::Fixed { part } | Step::Locate { part, .. } | Step::BestFit { part, .. } => {
                 Some(*part)
             }
-            Step::Drill { .. } => None,
+            Step::Drill { .. } | Step::Release { .. } => None,
         })
         .collect();
     for (pi, p) in ctx.parts.iter().enumerate() {
@@ -2018,10 +2265,14 @@ pub(crate) fn assembly(
     // Nominal evaluation: every mating must reproduce the nominal geometry (identity poses).
     // The drawn geometry is every deviation at zero (a zone off its nominal, or a mean shift,
     // moves the mean, not the drawing); the measures' nominals are at the inputs' means.
-    let mut scratch = asm.scratch();
-    asm.set_drawn(&mut scratch);
+    // The drawn geometry has no twist: a systematic (assembly-state) or service twist is a
+    // deformation of the process or of a load case, not part of the drawing.
+    let drawn = asm.drawn_variant();
+    let drawn_asm = drawn.as_ref().unwrap_or(&asm);
+    let mut scratch = drawn_asm.scratch();
+    drawn_asm.set_drawn(&mut scratch);
     let mut out = vec![0.0; asm.measures.len()];
-    asm.evaluate(&mut scratch, &mut out).map_err(|e| {
+    drawn_asm.evaluate(&mut scratch, &mut out).map_err(|e| {
         let msg = format!("the nominal assembly cannot be built: {e}");
         match (moves.first(), raw.measure.as_ref().and_then(|m| m.first())) {
             (Some(m), _) => src.error(&m.span(), "move", msg),
@@ -2048,6 +2299,10 @@ pub(crate) fn assembly(
             return Err(src.error(&span, "move", format!("at nominal, this mating puts part `{}` {:.6} mm and {:.6} deg away from where its features are drawn: features are given in assembly coordinates, so mating features must coincide at nominal (plane datums face to face, axes coaxial)", asm.parts[pi].name, dt * 1e3, dr.to_degrees())));
         }
     }
+    for (m, v) in asm.measures.iter_mut().zip(&out) {
+        m.drawn = *v;
+    }
+    let mut scratch = asm.scratch();
     asm.set_nominal(&mut scratch);
     asm.evaluate(&mut scratch, &mut out).map_err(|e| {
         src.error(

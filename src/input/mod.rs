@@ -283,10 +283,57 @@ fn coupling(
         }
         Ok(out)
     };
+    let (mut offset, mut clearance) = (
+        four(&r.offset, "mechanism.inputs.offset", "length")?,
+        four(&r.clearance, "mechanism.inputs.clearance", "length")?,
+    );
+    let mut fit = vec![None; rollers];
+    if let Some(list) = &r.fit {
+        let field = "mechanism.inputs.fit";
+        if let Some(other) = r.offset.as_ref().or(r.clearance.as_ref()) {
+            return Err(src.error(&other.span(), field, "`fit` gives each roller's offset and clearance from its [[pretension]]: give `fit`, or `offset` and `clearance`, not both"));
+        }
+        if list.get_ref().len() != rollers {
+            return Err(src.error(
+                &list.span(),
+                field,
+                format!(
+                    "`fit` names {} pretensions; the panel has {rollers} rollers (the \
+                     `roller_normal` list): name one [[pretension]] per roller, in that order",
+                    list.get_ref().len()
+                ),
+            ));
+        }
+        for (i, n) in list.get_ref().iter().enumerate() {
+            let Some(k) = asm.pretension.iter().position(|p| &p.name == n.get_ref()) else {
+                let hint =
+                    error::nearest(n.get_ref(), asm.pretension.iter().map(|p| p.name.as_str()))
+                        .map(|s| format!(" (did you mean `{s}`?)"))
+                        .unwrap_or_default();
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    format!("unknown [[pretension]] `{}`{hint}", n.get_ref()),
+                ));
+            };
+            if let Some(j) = fit.iter().position(|f| *f == Some(k)) {
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    format!("pretension `{}` is named for rollers {} and {}: each roller runs in its own track", n.get_ref(), j + 1, i + 1),
+                ));
+            }
+            let p = &asm.pretension[k];
+            fit[i] = Some(k);
+            offset[i] = Some(p.misfit_measure);
+            clearance[i] = Some(p.clearance_measure);
+        }
+    }
     let map = crate::study::CouplingMap {
         misalign: four(&r.misalign, "mechanism.inputs.misalign", "angle")?,
-        offset: four(&r.offset, "mechanism.inputs.offset", "length")?,
-        clearance: four(&r.clearance, "mechanism.inputs.clearance", "length")?,
+        offset,
+        clearance,
+        fit,
         stiffness_scale: r
             .stiffness_scale
             .as_ref()

@@ -281,7 +281,7 @@ mod tests {
     fn a_negative_clearance_is_warned_about() {
         let f = edited(
             "fowler_flap.toml",
-            "clearance = \"0.27 mm\"",
+            "clearance = \"0.21 mm\"",
             "clearance = \"-0.05 mm\"",
         )
         .unwrap();

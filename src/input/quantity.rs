@@ -68,6 +68,8 @@ fn example_unit(dim: Dim) -> &'static str {
         "kN"
     } else if dim == Dim::STIFFNESS {
         "kN/m"
+    } else if dim == Dim::ANGLE_PER_LENGTH {
+        "deg/m"
     } else {
         ""
     }

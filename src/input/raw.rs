@@ -34,7 +34,11 @@ pub(crate) const DISTRIBUTIONS: &[&str] = &["normal", "uniform", "triangular", "
 /// Valid `kind` of a `[[variation]]`.
 pub(crate) const VARIATION_KINDS: &[&str] = &["twist", "scalar"];
 /// Valid `kind` of a `[[move]]`.
-pub(crate) const MOVE_KINDS: &[&str] = &["fixed", "locate", "best_fit", "drill"];
+pub(crate) const MOVE_KINDS: &[&str] = &["fixed", "locate", "best_fit", "drill", "release"];
+/// Valid `state` of a `[[variation]]` of kind twist.
+pub(crate) const VARIATION_STATES: &[&str] = &["service", "assembly"];
+/// Valid `features` of a `[[variation]]` of kind twist in the assembly state.
+pub(crate) const TWIST_FEATURES: &[&str] = &["follow", "from_datums"];
 /// Valid `kind` of a `[[measure]]`.
 pub(crate) const MEASURE_KINDS: &[&str] = &[
     "distance",
@@ -239,7 +243,9 @@ pub(crate) struct RawTolerance {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawMove {
     /// Move kind: fixed (`part`), locate (`part` onto `onto` by its datums), best_fit
-    /// (`part` by `pairs`), drill (`feature` passed `through` a tool feature).
+    /// (`part` by `pairs`), drill (`feature` passed `through` a tool feature), release (the
+    /// assembly-state deformation `variation` is taken away: the deformed part returns to its
+    /// free shape, every feature on it moves with it, and the parts placed on it follow).
     #[schemars(with = "s::MoveKind")]
     pub kind: Spanned<String>,
     /// The part placed (fixed, locate, best_fit).
@@ -271,6 +277,9 @@ pub(crate) struct RawMove {
     /// Drill: position zone of the drilling process (length, positive; default none).
     #[schemars(with = "Option<s::Length>")]
     pub position: Option<SValue>,
+    /// Release: the `[[variation]]` (a twist with `state = "assembly"`) taken away.
+    #[schemars(with = "Option<String>")]
+    pub variation: Option<Spanned<String>>,
 }
 
 /// `[[variation]]`.
@@ -315,6 +324,19 @@ pub(crate) struct RawVariation {
     /// Mean shift, in the dimension of `value` (default 0).
     #[schemars(with = "Option<s::AnyQuantity>")]
     pub mean_shift: Option<SValue>,
+    /// Twist: `service` (default: the part stays deformed, e.g. a load case) or `assembly`
+    /// (the part is deformed only while it is assembled, e.g. a wing twisted by its jacks,
+    /// and a `release` move takes the deformation away; its `nominal` is then a systematic
+    /// value that no tightening of tolerances removes).
+    #[schemars(with = "Option<s::VariationState>")]
+    pub state: Option<Spanned<String>>,
+    /// Twist in the assembly state: `follow` (default: the part's features were made before
+    /// it was deformed and move with it) or `from_datums` (the features other than the part's
+    /// datums are made while it is deformed, located from its datum reference frame, as a
+    /// machine or a jig referencing those datums would; so they do not follow the deformation
+    /// where they sit, and the release moves them off their drawn positions).
+    #[schemars(with = "Option<s::TwistFeatures>")]
+    pub features: Option<Spanned<String>>,
 }
 
 /// `[[measure]]`.
@@ -449,7 +471,10 @@ pub(crate) struct RawContributor {
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPretension {
-    /// Pretension name; it prefixes the two measures it adds.
+    /// Pretension name; it prefixes the four measures it adds: `NAME.assembling_diameter`
+    /// (slot width - 2 |misfit|), `NAME.interference` (the fit: roller diameter minus that;
+    /// positive an interference, negative a clearance), `NAME.misfit` (track centre minus roller centre
+    /// along `normal`) and `NAME.clearance` (slot width minus roller diameter).
     #[schemars(with = "String")]
     pub name: Spanned<String>,
     /// The roller feature, `part.feature`.
@@ -461,6 +486,13 @@ pub(crate) struct RawPretension {
     /// The track normal the pretension is measured along (a direction).
     #[schemars(with = "s::Direction")]
     pub normal: SDir,
+    /// Lower limit of the design clearance, slot width minus roller diameter as drawn (length;
+    /// the limit of the `NAME.clearance` measure; default none).
+    #[schemars(with = "Option<s::Length>")]
+    pub clearance_lsl: Option<SValue>,
+    /// Upper limit of the design clearance (length; default none).
+    #[schemars(with = "Option<s::Length>")]
+    pub clearance_usl: Option<SValue>,
 }
 
 /// `[assembly]`: name and description.
@@ -568,6 +600,12 @@ pub(crate) struct RawCoupling {
     /// Length measures giving the roller clearances, one per roller.
     #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub clearance: Option<SNames>,
+    /// `[[pretension]]` names, one per roller: each roller's offset (the pretension's misfit)
+    /// and clearance (slot width minus roller diameter) come from it, so what the force solver
+    /// takes as a roller's clearance or preload is the sampled fit the pretension is computed
+    /// from. Instead of `offset` and `clearance`.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
+    pub fit: Option<SNames>,
     /// A dimensionless measure (positive at nominal) scaling the stiffness matrix.
     #[schemars(with = "Option<String>")]
     pub stiffness_scale: Option<Spanned<String>>,

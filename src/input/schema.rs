@@ -189,6 +189,16 @@ choice!(
     "Variation source kind."
 );
 choice!(MoveKind, raw::MOVE_KINDS, "Assembly move kind.");
+choice!(
+    VariationState,
+    raw::VARIATION_STATES,
+    "The state a twist acts in: service (stays) or assembly (taken away by a release move)."
+);
+choice!(
+    TwistFeatures,
+    raw::TWIST_FEATURES,
+    "How an assembly-state twist reaches the part's features: follow, or from_datums."
+);
 choice!(MeasureKind, raw::MEASURE_KINDS, "Measure kind.");
 choice!(
     MisalignmentOutput,
@@ -245,6 +255,7 @@ pub(crate) const KIND_NEEDS: &[(&str, &str, &[Needs])] = &[
             ("locate", &["part", "onto"]),
             ("best_fit", &["part", "pairs"]),
             ("drill", &["feature", "through"]),
+            ("release", &["variation"]),
         ],
     ),
     (

@@ -130,6 +130,7 @@ pub(super) fn add_stack(
         lsl,
         usl,
         nominal: 0.0,
+        drawn: 0.0,
     });
     Ok(())
 }

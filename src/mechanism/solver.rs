@@ -1476,6 +1476,7 @@ mod tests {
         let mut x = mech.nominal();
         x.misalign_rad = [0.8f64, -0.3, 0.5, -1.1].map(f64::to_radians).into();
         x.offset_m = [0.05e-3, -0.12e-3, 0.02e-3, 0.2e-3].into();
+        x.clearance_m = [0.27e-3; 4].into();
         let shipped = mech.spec().contact;
         assert!(matches!(shipped, ContactLaw::Linear { .. }), "{shipped:?}");
         let hertz = ContactLaw::PowerLaw {

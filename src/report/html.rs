@@ -227,7 +227,11 @@ struct PretensionRow {
     always: String,
     smallest: String,
     pretension: String,
+    /// The pretension with every input at its mean (what no tightening removes).
+    systematic: String,
     fit: String,
+    /// The roller whose force-solver fit this is.
+    solver: String,
     probability: String,
     interval: String,
     /// Cpk of the interference measure against its limit 0 (as the terminal shows it).
@@ -1072,6 +1076,11 @@ fn pretension(r: &StudyResult) -> PretensionView {
                 always: fmt::fixed(p.always_assembling_diameter_m * 1e3, 4),
                 smallest: fmt::fixed(p.min_assembling_diameter_m * 1e3, 4),
                 pretension: fmt::signed(p.pretension_m * 1e3, 4),
+                systematic: fmt::signed(p.systematic_m * 1e3, 4),
+                solver: match p.solver_roller {
+                    Some(k) => format!("roller {k}"),
+                    None => "not coupled".to_string(),
+                },
                 fit: if !p.pretension_m.is_finite() {
                     fmt::NA.to_string()
                 } else if interference {

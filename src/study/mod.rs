@@ -19,12 +19,16 @@ use crate::mechanism::{PanelSolver, PerRoller, SampleInputs};
 /// roller, in roller order.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CouplingMap {
-    /// Measure index of each track's angle (deviation from nominal is the misalignment, rad).
+    /// Measure index of each track's angle (deviation from drawn is the misalignment, rad).
     pub misalign: Vec<Option<usize>>,
-    /// Measure index of each roller's track offset (deviation from nominal, m).
+    /// Measure index of each roller's track offset (deviation from drawn, m).
     pub offset: Vec<Option<usize>>,
     /// Measure index of each roller's clearance (absolute, m).
     pub clearance: Vec<Option<usize>>,
+    /// Per roller, the pretension (index into `Assembly::pretension`) whose fit the solver
+    /// takes: its misfit is the roller's offset, taken as it is (not from drawn), and its
+    /// clearance the roller's clearance, so the solver's preload is the sampled fit.
+    pub fit: Vec<Option<usize>>,
     /// Measure index of the panel stiffness scale (absolute).
     pub stiffness_scale: Option<usize>,
     /// In-flight load-case misalignment (wing torsion under flight loads) added to one roller's
@@ -39,6 +43,7 @@ impl CouplingMap {
             misalign: vec![None; rollers],
             offset: vec![None; rollers],
             clearance: vec![None; rollers],
+            fit: vec![None; rollers],
             stiffness_scale: None,
             flight: None,
         }
@@ -101,17 +106,24 @@ impl Coupling {
         coupled_outputs(self.rollers(), self.actuators())
     }
 
-    /// Solver inputs of one sample from its measure values and the measures' nominals.
+    /// Solver inputs of one sample from its measure values and the measures' drawn values: a
+    /// track's misalignment and a roller's offset are deviations from the drawn geometry (so a
+    /// systematic assembly-state deformation and a mean shift reach the solver), a clearance
+    /// and the stiffness scale are absolute.
     #[inline]
-    pub fn inputs(&self, measures: &[f64], nominal: &[f64]) -> SampleInputs {
+    pub fn inputs(&self, measures: &[f64], drawn: &[f64]) -> SampleInputs {
         let mut x = self.base;
         let m = &self.map;
         for i in 0..x.rollers() {
             if let Some(k) = m.misalign[i] {
-                x.misalign_rad[i] = self.base.misalign_rad[i] + measures[k] - nominal[k];
+                x.misalign_rad[i] = self.base.misalign_rad[i] + measures[k] - drawn[k];
             }
             if let Some(k) = m.offset[i] {
-                x.offset_m[i] = self.base.offset_m[i] + measures[k] - nominal[k];
+                x.offset_m[i] = if m.fit[i].is_some() {
+                    measures[k]
+                } else {
+                    self.base.offset_m[i] + measures[k] - drawn[k]
+                };
             }
             if let Some(k) = m.clearance[i] {
                 x.clearance_m[i] = measures[k] + self.clearance_shift_m[i];
@@ -156,8 +168,8 @@ pub struct StudyModel<'a> {
     pub assembly: &'a Assembly,
     /// The coupled mechanism, if any.
     pub coupling: Option<&'a Coupling>,
-    /// Nominal measure values.
-    pub nominal: &'a [f64],
+    /// Drawn measure values (see [`Coupling::inputs`]).
+    pub drawn: &'a [f64],
 }
 
 impl<'a> StudyModel<'a> {
@@ -176,7 +188,7 @@ impl<'a> StudyModel<'a> {
             return;
         }
         if let Some(c) = self.coupling {
-            let x = c.inputs(meas, self.nominal);
+            let x = c.inputs(meas, self.drawn);
             c.outputs(&x, coupled);
         }
     }
@@ -220,7 +232,7 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
                         *o = scratch.lane_output(j, lane);
                     }
                     if let Some(c) = self.coupling {
-                        let x = c.inputs(meas, self.nominal);
+                        let x = c.inputs(meas, self.drawn);
                         c.outputs(&x, coupled);
                     }
                 }

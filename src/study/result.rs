@@ -96,6 +96,32 @@ pub struct PretensionResult {
     pub interference_measure: usize,
     /// Index of the assembling-diameter measure in `measures`.
     pub assembling_measure: usize,
+    /// The pretension with every input at its mean (roller minimum diameter minus the mean
+    /// assembling diameter), m: the systematic part, which tightening every tolerance spread
+    /// toward zero leaves (a systematic assembly-state deformation, a mean shift).
+    pub systematic_m: f64,
+    /// The roller (1-based) whose force-solver fit is this pretension's, if any.
+    pub solver_roller: Option<usize>,
+}
+
+/// What the force solver took as one roller's fit in its track.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RollerFit {
+    /// Roller number (1-based, roller order).
+    pub roller: usize,
+    /// The roller's normal DOF name.
+    pub dof: String,
+    /// Where its offset and clearance come from: `pretension NAME` (its misfit and clearance,
+    /// the sampled fit), `measures OFFSET / CLEARANCE`, or `file` (the [mechanism] values).
+    pub source: String,
+    /// The sampled fit the solver used, m (> 0 an interference it carries as a preload, < 0 a
+    /// clearance): its mean and sigma, from the pretension's interference measure; `None` when
+    /// the offset and clearance are not one sampled quantity.
+    pub fit_mean_m: Option<f64>,
+    /// Its sigma, m.
+    pub fit_sigma_m: Option<f64>,
+    /// P(fit > 0) with its interval (low, high).
+    pub interference_probability: Option<(f64, f64, f64)>,
 }
 
 /// The coupled mechanism: max actuator force and jam probability.
@@ -118,6 +144,8 @@ pub struct MechanismResult {
     pub peak_stroke: OutputSummary,
     /// Per roller max |normal reaction|, N.
     pub roller_max: Vec<OutputSummary>,
+    /// Per roller, the fit the solver used (roller order).
+    pub roller_fit: Vec<RollerFit>,
     /// Jam event: count, probability and exact interval, drivers.
     pub jam: EventSummary,
     /// Which solver inputs drive jamming: (measure name, mean over all, mean over jammed,

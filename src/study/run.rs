@@ -4,7 +4,7 @@
 
 use super::contrib::stacks;
 use super::result::{
-    Contributor, Envelope, Histogram, MeasureResult, MechanismResult, PretensionResult,
+    Contributor, Envelope, Histogram, MeasureResult, MechanismResult, PretensionResult, RollerFit,
     StudyResult, Timing,
 };
 use super::{Coupling, StudyModel};
@@ -37,7 +37,8 @@ pub struct Study<'a> {
     pub assembly: &'a Assembly,
     /// Coupled mechanism.
     pub coupling: Option<&'a Coupling>,
-    nominal: Vec<f64>,
+    /// Drawn measure values: the coupling's misalignments and offsets are deviations from them.
+    drawn: Vec<f64>,
     outputs: Vec<OutputSpec>,
 }
 
@@ -47,7 +48,7 @@ impl<'a> Study<'a> {
         assembly: &'a Assembly,
         coupling: Option<&'a Coupling>,
     ) -> Result<Study<'a>, StudyError> {
-        let nominal: Vec<f64> = assembly.measures.iter().map(|m| m.nominal).collect();
+        let drawn: Vec<f64> = assembly.measures.iter().map(|m| m.drawn).collect();
         let mut outputs = Vec::new();
         let interference: Vec<usize> = assembly
             .pretension
@@ -73,7 +74,7 @@ impl<'a> Study<'a> {
             let model = StudyModel {
                 assembly,
                 coupling: Some(c),
-                nominal: &nominal,
+                drawn: &drawn,
             };
             let mut scratch = assembly.scratch();
             assembly.set_nominal(&mut scratch);
@@ -102,7 +103,7 @@ impl<'a> Study<'a> {
         Ok(Study {
             assembly,
             coupling,
-            nominal,
+            drawn,
             outputs,
         })
     }
@@ -112,7 +113,7 @@ impl<'a> Study<'a> {
         StudyModel {
             assembly: self.assembly,
             coupling: self.coupling,
-            nominal: &self.nominal,
+            drawn: &self.drawn,
         }
     }
 
@@ -207,7 +208,7 @@ fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
     let model = super::StudyModel {
         assembly: asm,
         coupling: None,
-        nominal: &study.nominal,
+        drawn: &study.drawn,
     };
     let k = asm.measures.len();
     let mut rows = vec![0.0f64; n * k];
@@ -224,11 +225,11 @@ fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
         if meas.iter().any(|v| v.is_nan()) {
             continue;
         }
-        let x = c.inputs(meas, &study.nominal);
+        let x = c.inputs(meas, &study.drawn);
         samples.push((x.stiffness_scale, x.misalign_rad[0]));
         let (hist, _) = c.solver.history(&x);
         for (k, h) in hist.iter().enumerate() {
-            per_step[k].push(h.actuator_n[0].abs().max(h.actuator_n[1].abs()));
+            per_step[k].push(h.actuator_n.iter().fold(0.0f64, |m, f| m.max(f.abs())));
         }
         count += 1;
     }
@@ -353,9 +354,19 @@ pub fn finish(
                 ),
                 interference_measure: p.interference_measure,
                 assembling_measure: p.assembling_measure,
+                systematic_m: p.roller_min_diameter - asm.measures[p.assembling_measure].nominal,
+                solver_roller: None,
             }
         })
         .collect();
+    let mut pretension: Vec<PretensionResult> = pretension;
+    if let Some(c) = study.coupling {
+        for (r, f) in c.map.fit.iter().enumerate() {
+            if let Some(k) = f {
+                pretension[*k].solver_roller = Some(r + 1);
+            }
+        }
+    }
     let mechanism = match (study.coupling, &summary.event) {
         (Some(c), Some(jam)) => {
             let o = &summary.outputs;
@@ -388,7 +399,50 @@ pub fn finish(
                     )
                 })
                 .collect();
+            let roller_fit = (0..c.rollers())
+                .map(|r| {
+                    let dof = c.roller_dofs[r].clone();
+                    match (map.fit[r], map.offset[r], map.clearance[r]) {
+                        (Some(k), _, _) => {
+                            let p = &pretension[k];
+                            let cap = &summary.outputs[p.interference_measure].capability;
+                            RollerFit {
+                                roller: r + 1,
+                                dof,
+                                source: format!("pretension {}", p.name),
+                                fit_mean_m: Some(cap.mean),
+                                fit_sigma_m: Some(cap.sigma_overall),
+                                interference_probability: Some(p.interference_probability),
+                            }
+                        }
+                        (None, off, cl) => {
+                            let name = |k: Option<usize>, file: String| match k {
+                                Some(k) => asm.measures[k].name.clone(),
+                                None => file,
+                            };
+                            let source = if off.is_none() && cl.is_none() {
+                                "file".to_string()
+                            } else {
+                                format!(
+                                    "measures {} / {}",
+                                    name(off, "file offset".into()),
+                                    name(cl, "file clearance".into())
+                                )
+                            };
+                            RollerFit {
+                                roller: r + 1,
+                                dof,
+                                source,
+                                fit_mean_m: None,
+                                fit_sigma_m: None,
+                                interference_probability: None,
+                            }
+                        }
+                    }
+                })
+                .collect();
             Some(MechanismResult {
+                roller_fit,
                 actuator_limit_n: c.limit_n,
                 stroke_steps: c.solver.steps().len(),
                 roller_dofs: c.roller_dofs.clone(),

@@ -1249,9 +1249,9 @@ mod tests {
             );
         }
         assert_eq!(t.axes()[0].labels[5], "0.15 mm");
-        // The file's nominal clearance, the measure at the tolerances' means: slot 30.27 mm
-        // minus roller 30 +0/-0.02 mm centred at 29.99 mm = 0.28 mm.
-        assert!((t.axes()[0].file_value.unwrap() - 0.28e-3).abs() < 1e-15);
+        // The file's nominal clearance, the measure at the tolerances' means: slot 30.20 mm
+        // minus roller 30 +0/-0.02 mm centred at 29.99 mm = 0.21 mm.
+        assert!((t.axes()[0].file_value.unwrap() - 0.21e-3).abs() < 1e-15);
         // Default 5 steps; a grid of 5 x 3 runs the first axis fastest.
         let t = Trade::new(
             variant(&f),
