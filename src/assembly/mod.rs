@@ -8,7 +8,9 @@ mod fit_lanes;
 pub mod lanerng;
 pub(crate) mod lanes;
 pub mod model;
+mod scale;
 
 pub use distribution::{Dist, Shape};
 pub use lanerng::LaneRng;
 pub use model::{Assembly, EvalError, Scratch};
+pub use scale::ScaleError;
