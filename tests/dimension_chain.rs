@@ -32,6 +32,7 @@ fn study(file: &flapstack::input::AssemblyFile, n: u64) -> StudyResult {
         fingerprint: &file.fingerprint,
         warnings: vec![],
         assumptions: vec![],
+        tolerance_scale: 1.0,
     };
     let timing = Timing {
         elapsed_s: 0.0,

@@ -50,6 +50,7 @@ fn fowler() -> &'static (StudyResult, SweepResult) {
             fingerprint: &file.fingerprint,
             warnings: vec![],
             assumptions: flapstack::study::assumptions::assumptions(&file),
+            tolerance_scale: 1.0,
         };
         let timing = flapstack::study::result::Timing {
             elapsed_s: 1.0,

@@ -1,5 +1,6 @@
 //! `flapstack run` and `flapstack merge`: the study, its terminal summary and its reports.
 
+use std::borrow::Cow;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,6 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
+use flapstack::assembly::Assembly;
 use flapstack::input::AssemblyFile;
 use flapstack::montecarlo::{Observer, Partial, Shard};
 use flapstack::study::assumptions::assumptions;
@@ -15,7 +17,7 @@ use flapstack::study::rare::{
     EventSpec, RareEvent, RareMethod, RareSettings, cross_check_monte_carlo, estimate,
 };
 use flapstack::study::result::{StudyResult, Timing};
-use flapstack::study::run::{Provenance, Study, finish};
+use flapstack::study::run::{Provenance, Study, finish, parse_partial_source, partial_source};
 
 #[derive(Debug, Args)]
 pub(crate) struct RunArgs {
@@ -50,6 +52,17 @@ pub(crate) struct RunArgs {
     /// actuator limit, the jam).
     #[arg(long)]
     event: Option<String>,
+    /// Multiply every tolerance and variation spread by K about its mean (K > 0; default 1,
+    /// the file's tolerances): systematic values (nominals, mean shifts, a variation's nominal)
+    /// and mating floats stay, so a small K shows what no tightening removes.
+    #[arg(
+        long,
+        value_name = "K",
+        default_value = "1",
+        allow_negative_numbers = true,
+        value_parser = tolerance_scale_arg
+    )]
+    pub(crate) tolerance_scale: f64,
 }
 
 #[derive(Debug, Args)]
@@ -62,6 +75,28 @@ pub(crate) struct MergeArgs {
     /// Report folder root (default `flapstack-out`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The tolerance scale the shards were run with (`run --tolerance-scale K`); default:
+    /// the partials' own, which must all agree.
+    #[arg(
+        long,
+        value_name = "K",
+        allow_negative_numbers = true,
+        value_parser = tolerance_scale_arg
+    )]
+    tolerance_scale: Option<f64>,
+}
+
+/// `--tolerance-scale`: a finite number above zero.
+pub(crate) fn tolerance_scale_arg(s: &str) -> Result<f64, String> {
+    let k: f64 = s.trim().parse().map_err(|_| {
+        format!("`{s}` is not a number; the tolerance scale K multiplies every tolerance spread (e.g. 0.5)")
+    })?;
+    if !(k > 0.0 && k.is_finite()) {
+        return Err(format!(
+            "{s}: the tolerance scale must be a finite number > 0 (1 keeps the file's tolerances, 0.5 halves every spread)"
+        ));
+    }
+    Ok(k)
 }
 
 pub(crate) fn parse_shard(s: &str) -> Result<Shard, String> {
@@ -111,17 +146,38 @@ fn progress(samples: u64) -> Progress {
 }
 
 pub(crate) fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
-    let asm = file.assembly.as_ref().ok_or_else(|| anyhow!("{}: the file has no parts and measures to study; `flapstack sweep` or `solve` work on a mechanism alone", file.name))?;
-    Ok(Study::new(asm, file.coupling.as_ref())?)
+    Ok(Study::new(assembly_of(file)?, file.coupling.as_ref())?)
+}
+
+fn assembly_of(file: &AssemblyFile) -> Result<&Assembly> {
+    file.assembly.as_ref().ok_or_else(|| anyhow!("{}: the file has no parts and measures to study; `flapstack sweep` or `solve` work on a mechanism alone", file.name))
+}
+
+/// The file's tolerance model with every spread multiplied by `k` (borrowed when k = 1).
+pub(crate) fn scaled_assembly(file: &AssemblyFile, k: f64) -> Result<Cow<'_, Assembly>> {
+    let asm = assembly_of(file)?;
+    if k == 1.0 {
+        return Ok(Cow::Borrowed(asm));
+    }
+    let mut scaled = asm.clone();
+    scaled
+        .scale_spreads(k)
+        .with_context(|| format!("--tolerance-scale {k}"))?;
+    Ok(Cow::Owned(scaled))
 }
 
 pub(crate) fn provenance(file: &AssemblyFile) -> Provenance<'_> {
+    provenance_scaled(file, 1.0)
+}
+
+fn provenance_scaled(file: &AssemblyFile, tolerance_scale: f64) -> Provenance<'_> {
     Provenance {
         name: &file.name,
         description: &file.description,
         fingerprint: &file.fingerprint,
         warnings: file.warnings.iter().map(|w| w.to_string()).collect(),
         assumptions: assumptions(file),
+        tolerance_scale,
     }
 }
 
@@ -168,7 +224,9 @@ pub(crate) fn partial_name(index: u32, count: u32) -> String {
 pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let shard = a.shard.map(|s| s.resolve()).transpose()?;
     let file = super::load(&a.file)?;
-    let study = study_of(&file)?;
+    let k = a.tolerance_scale;
+    let scaled = scaled_assembly(&file, k)?;
+    let study = Study::new(&scaled, file.coupling.as_ref())?;
     let asm = study.assembly;
     let samples = a.samples.unwrap_or(asm.study.samples);
     let seed = a.seed.unwrap_or(asm.study.seed);
@@ -251,18 +309,23 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let mut files = Vec::new();
     if let Some(sh) = shard {
         let path = dir.join(partial_name(sh.index + 1, sh.count));
-        let partial = partial.with_source(&file.fingerprint);
+        let partial = partial.with_source(&partial_source(&file.fingerprint, k));
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));
         super::write_files(&files)?;
         eprintln!(
-            "shard {}/{}: {} samples in {:.2} s; merge all shards with `flapstack merge {} <partials>`",
+            "shard {}/{}: {} samples in {:.2} s; merge all shards with `flapstack merge {}{} <partials>`",
             sh.index + 1,
             sh.count,
             partial.samples().end - partial.samples().start,
             elapsed,
-            a.file.display()
+            a.file.display(),
+            if k == 1.0 {
+                String::new()
+            } else {
+                format!(" --tolerance-scale {k}")
+            }
         );
         return Ok(ExitCode::SUCCESS);
     }
@@ -277,7 +340,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         &study,
         &partial,
         asm.study.confidence,
-        provenance(&file),
+        provenance_scaled(&file, k),
         timing,
     )?;
     if a.method != "mc" {
@@ -390,7 +453,7 @@ fn monte_carlo_check(r: &StudyResult, ev: &mut RareEvent) {
 
 pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
     let file = super::load(&a.file)?;
-    let study = study_of(&file)?;
+    assembly_of(&file)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
     let mut parts: Vec<Partial> = Vec::new();
@@ -400,9 +463,15 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
         let text = std::fs::read_to_string(p).with_context(|| format!("reading {name}"))?;
         let part: Partial = serde_json::from_str(&text)
             .with_context(|| format!("{name}: not a flapstack partial result of this version"))?;
-        check_part_of(&part, &name, &file, &study, &a.file)?;
+        check_source_of(&part, &name, &file, &a.file)?;
         parts.push(part);
         names.push(name);
+    }
+    let k = merge_scale(&parts, &names, a.tolerance_scale)?;
+    let scaled = scaled_assembly(&file, k)?;
+    let study = Study::new(&scaled, file.coupling.as_ref())?;
+    for (part, name) in parts.iter().zip(&names) {
+        check_outputs_of(part, name, &study, &a.file)?;
     }
     let t0 = Instant::now();
     let merged = flapstack::montecarlo::merge_named(&parts, &names)?;
@@ -417,7 +486,7 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
         &study,
         &merged,
         study.assembly.study.confidence,
-        provenance(&file),
+        provenance_scaled(&file, k),
         timing,
     )?;
     result.timing.peak_rss_bytes = peak_rss_bytes();
@@ -425,11 +494,10 @@ pub(crate) fn merge(a: MergeArgs) -> Result<ExitCode> {
 }
 
 /// Refuses a partial that was not computed from `file` by this version of the tool, naming it.
-fn check_part_of(
+fn check_source_of(
     part: &Partial,
     name: &str,
     file: &AssemblyFile,
-    study: &Study,
     path: &std::path::Path,
 ) -> Result<()> {
     let version = env!("CARGO_PKG_VERSION");
@@ -440,15 +508,61 @@ fn check_part_of(
             part.version()
         ));
     }
-    if part.source() != file.fingerprint {
+    let (fingerprint, k) = parse_partial_source(part.source());
+    if fingerprint != file.fingerprint {
         return Err(anyhow!(
             "{name} was computed from another version of the input (file fingerprint {:?}, {} \
              has {:?}); rerun that shard on this file",
-            part.source(),
+            fingerprint,
             path.display(),
             file.fingerprint
         ));
     }
+    if k.is_none() {
+        return Err(anyhow!(
+            "{name}: its tolerance scale ({:?}) is not a number; rerun that shard",
+            part.source()
+        ));
+    }
+    Ok(())
+}
+
+/// The tolerance scale of the shards: every partial's must be the same, and `given`
+/// (`merge --tolerance-scale`) when there is one; a disagreement names the partials.
+fn merge_scale(parts: &[Partial], names: &[String], given: Option<f64>) -> Result<f64> {
+    let scale = |p: &Partial| parse_partial_source(p.source()).1.unwrap_or(f64::NAN);
+    let (Some(first), Some(first_name)) = (parts.first(), names.first()) else {
+        return Ok(given.unwrap_or(1.0));
+    };
+    let k0 = scale(first);
+    if let Some(k) = given
+        && k != k0
+    {
+        return Err(anyhow!(
+            "{first_name} was run with --tolerance-scale {k0}, not the --tolerance-scale {k} given \
+             to merge; give {k0} (or leave --tolerance-scale out: merge takes the partials' own)"
+        ));
+    }
+    for (p, name) in parts.iter().zip(names).skip(1) {
+        let k = scale(p);
+        if k != k0 {
+            return Err(anyhow!(
+                "{name} was run with --tolerance-scale {k}, {first_name} with --tolerance-scale \
+                 {k0}: the shards of one run share one tolerance scale; rerun {name} with \
+                 --tolerance-scale {k0} (or merge only the shards of one scale)"
+            ));
+        }
+    }
+    Ok(k0)
+}
+
+/// Refuses a partial whose outputs are not the study's, naming it.
+fn check_outputs_of(
+    part: &Partial,
+    name: &str,
+    study: &Study,
+    path: &std::path::Path,
+) -> Result<()> {
     if part.outputs().len() != study.outputs().len()
         || part
             .outputs()
@@ -636,6 +750,14 @@ fn terminal(r: &StudyResult) -> String {
         r.timing.samples_per_s,
         r.timing.threads
     );
+    if r.tolerance_scale != 1.0 {
+        outln!(
+            out,
+            "tolerance scale {}: every tolerance spread x {0}; systematic values unchanged \
+             (nominals, mean shifts, variation nominals, mating floats)",
+            r.tolerance_scale
+        );
+    }
     verdict(&mut out, r);
     outln!(
         out,

@@ -364,6 +364,14 @@ fn plan(a: &SubmitArgs) -> Result<Plan> {
             if let Some(o) = &r.out {
                 merge.extend(["--out".to_string(), o.to_string_lossy().into_owned()]);
             }
+            // The tasks run the command as given (its --tolerance-scale included); the merge
+            // checks every partial has that scale.
+            if r.tolerance_scale != 1.0 {
+                merge.extend([
+                    "--tolerance-scale".to_string(),
+                    r.tolerance_scale.to_string(),
+                ]);
+            }
             Ok(Plan {
                 kind: "run",
                 dir: super::report_dir(&r.out, &file.name),

@@ -128,6 +128,7 @@ struct Header {
     samples: String,
     method: String,
     confidence: String,
+    tolerance_scale: String,
     date: String,
     run_time: String,
     throughput: String,
@@ -452,6 +453,14 @@ fn header(r: &StudyResult) -> Header {
         samples: fmt::count(r.samples),
         method,
         confidence: fmt::percent(r.confidence),
+        tolerance_scale: if r.tolerance_scale == 1.0 {
+            "1 (the file's tolerances)".to_string()
+        } else {
+            format!(
+                "{}: every tolerance spread x {0}; systematic values unchanged",
+                r.tolerance_scale
+            )
+        },
         date: if r.timing.date.is_empty() {
             fmt::NA.to_string()
         } else {
@@ -2368,6 +2377,7 @@ mod tests {
             method: "monte_carlo".into(),
             confidence: f64::NAN,
             jam_target: None,
+            tolerance_scale: 1.0,
             assumptions: vec![],
             warnings: vec![],
             measures: vec![],

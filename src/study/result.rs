@@ -169,6 +169,9 @@ pub struct StudyResult {
     pub confidence: f64,
     /// Largest acceptable jam probability, if the study sets one (`[study] jam_target`).
     pub jam_target: Option<f64>,
+    /// Factor on every tolerance spread (`run --tolerance-scale`; 1: the file's tolerances).
+    #[serde(default = "one")]
+    pub tolerance_scale: f64,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// Input warnings.
@@ -183,4 +186,8 @@ pub struct StudyResult {
     pub rare_event: Option<crate::study::rare::RareEvent>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
+}
+
+fn one() -> f64 {
+    1.0
 }

@@ -9,7 +9,9 @@ use super::result::{
 };
 use super::{Coupling, StudyModel};
 use crate::assembly::Assembly;
-use crate::montecarlo::{self, McError, Observer, OutputSpec, Partial, RunSettings, Shard, Sink};
+use crate::montecarlo::{
+    self, McError, Observer, OutputSpec, Partial, RunSettings, RunSummary, Shard, Sink,
+};
 use crate::stats::{SpecLimits, clopper_pearson};
 
 /// Why a study could not run.
@@ -270,6 +272,78 @@ pub struct Provenance<'a> {
     pub warnings: Vec<String>,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
+    /// The factor every tolerance spread of the study's assembly was multiplied by
+    /// ([`Assembly::scale_spreads`]; 1: the file's tolerances).
+    pub tolerance_scale: f64,
+}
+
+/// The provenance label of a run's partial results ([`Partial::with_source`]): the file
+/// fingerprint, and ` tolerance_scale=K` after it when the run scaled every spread by K != 1,
+/// so partials of different scales are never merged.
+pub fn partial_source(fingerprint: &str, tolerance_scale: f64) -> String {
+    if tolerance_scale == 1.0 {
+        fingerprint.to_string()
+    } else {
+        format!("{fingerprint} tolerance_scale={tolerance_scale}")
+    }
+}
+
+/// The file fingerprint and tolerance scale of a [`partial_source`] label (the scale `None`
+/// when its text is not a number).
+pub fn parse_partial_source(source: &str) -> (&str, Option<f64>) {
+    match source.split_once(" tolerance_scale=") {
+        Some((fingerprint, k)) => (fingerprint, k.parse().ok()),
+        None => (source, Some(1.0)),
+    }
+}
+
+/// The assumption a study with scaled spreads states.
+pub fn tolerance_scale_assumption(k: f64) -> String {
+    format!(
+        "Tolerance scale {k}: every tolerance spread x {k} (each random tolerance and variation \
+         half-width, about its mean, with the same shape); systematic values unchanged (nominals, \
+         the mean shifts of asymmetric tolerances, each variation's nominal), and so are the mating \
+         floats of hole/pin and slot/pin clearances and the specification limits. What remains as \
+         k shrinks is what no tightening of the tolerances removes."
+    )
+}
+
+/// Every roller's pretension (paper section 4) from a complete partial and its summary.
+pub fn pretension(
+    asm: &Assembly,
+    partial: &Partial,
+    summary: &RunSummary,
+    confidence: f64,
+) -> Vec<PretensionResult> {
+    asm.pretension
+        .iter()
+        .map(|p| {
+            let sk = partial.sketch(p.assembling_measure);
+            let q = sk.and_then(|s| s.quantile(0.00135)).unwrap_or(f64::NAN);
+            let min = sk.and_then(|s| s.min()).unwrap_or(f64::NAN);
+            let o = &summary.outputs[p.interference_measure];
+            let n = o.capability.n;
+            let (lo, hi) = clopper_pearson(o.above_usl, n, confidence);
+            PretensionResult {
+                name: p.name.clone(),
+                roller_min_diameter_m: p.roller_min_diameter,
+                always_assembling_diameter_m: q,
+                min_assembling_diameter_m: min,
+                pretension_m: p.roller_min_diameter - q,
+                interference_probability: (
+                    if n > 0 {
+                        o.above_usl as f64 / n as f64
+                    } else {
+                        0.0
+                    },
+                    lo,
+                    hi,
+                ),
+                interference_measure: p.interference_measure,
+                assembling_measure: p.assembling_measure,
+            }
+        })
+        .collect()
 }
 
 /// Turn a complete (merged) partial into the study result.
@@ -326,36 +400,7 @@ pub fn finish(
             }
         })
         .collect();
-    let pretension = asm
-        .pretension
-        .iter()
-        .map(|p| {
-            let sk = partial.sketch(p.assembling_measure);
-            let q = sk.and_then(|s| s.quantile(0.00135)).unwrap_or(f64::NAN);
-            let min = sk.and_then(|s| s.min()).unwrap_or(f64::NAN);
-            let o = &summary.outputs[p.interference_measure];
-            let n = o.capability.n;
-            let (lo, hi) = clopper_pearson(o.above_usl, n, confidence);
-            PretensionResult {
-                name: p.name.clone(),
-                roller_min_diameter_m: p.roller_min_diameter,
-                always_assembling_diameter_m: q,
-                min_assembling_diameter_m: min,
-                pretension_m: p.roller_min_diameter - q,
-                interference_probability: (
-                    if n > 0 {
-                        o.above_usl as f64 / n as f64
-                    } else {
-                        0.0
-                    },
-                    lo,
-                    hi,
-                ),
-                interference_measure: p.interference_measure,
-                assembling_measure: p.assembling_measure,
-            }
-        })
-        .collect();
+    let pretension = pretension(asm, partial, &summary, confidence);
     let mechanism = match (study.coupling, &summary.event) {
         (Some(c), Some(jam)) => {
             let o = &summary.outputs;
@@ -419,7 +464,14 @@ pub fn finish(
         method: "monte_carlo".to_string(),
         confidence,
         jam_target: asm.study.jam_target,
-        assumptions: prov.assumptions,
+        tolerance_scale: prov.tolerance_scale,
+        assumptions: {
+            let mut v = prov.assumptions;
+            if prov.tolerance_scale != 1.0 {
+                v.push(tolerance_scale_assumption(prov.tolerance_scale));
+            }
+            v
+        },
         warnings: prov.warnings,
         measures,
         pretension,
