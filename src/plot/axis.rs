@@ -6,7 +6,7 @@
 //! at the axis minimum lands exactly on the plot edge, one at the maximum on the opposite edge.
 
 use super::PlotError;
-use super::ticks::{Tick, log_ticks, loose_linear, loose_log_range, pad_degenerate};
+use super::ticks::{NumLabel, Tick, log_ticks, loose_linear, loose_log_range, pad_degenerate};
 
 /// How data values are spaced along an axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -39,6 +39,7 @@ pub struct Axis {
     range: Option<(f64, f64)>,
     grid: bool,
     tick_hint: Option<usize>,
+    categories: Option<Vec<String>>,
 }
 
 impl Axis {
@@ -51,6 +52,19 @@ impl Axis {
             range: None,
             grid: true,
             tick_hint: None,
+            categories: None,
+        }
+    }
+
+    /// An axis of named categories (on/off settings, variants): category `i` sits at data
+    /// value `i`, labelled with its name, half a step of margin at each end; no numeric ticks.
+    /// Data of such an axis is placed at 0, 1, ... (points, not a continuous scale).
+    pub fn categories(name: impl Into<String>, labels: Vec<String>) -> Axis {
+        let n = labels.len().max(1) as f64;
+        Axis {
+            range: Some((-0.5, n - 0.5)),
+            categories: Some(labels),
+            ..Axis::linear(name, "")
         }
     }
 
@@ -121,6 +135,23 @@ impl Axis {
     /// The range and ticks to draw, given the data extent (None: no data) and a default number
     /// of tick intervals for the available length.
     pub(crate) fn resolve(&self, extent: Option<(f64, f64)>, default_target: usize) -> Resolved {
+        if let Some(labels) = &self.categories {
+            let (min, max) = self.range.unwrap_or((-0.5, labels.len() as f64 - 0.5));
+            return Resolved {
+                kind: ScaleKind::Linear,
+                min,
+                max,
+                ticks: labels
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| Tick {
+                        value: i as f64,
+                        label: NumLabel::plain(l.clone()),
+                    })
+                    .collect(),
+                minor: Vec::new(),
+            };
+        }
         let target = self.tick_hint.unwrap_or(default_target).max(2);
         match self.kind {
             ScaleKind::Linear => {
@@ -315,6 +346,24 @@ mod tests {
         assert!((s.map(1.0).unwrap() - 700.0).abs() < 1e-9);
         assert_eq!(s.map(0.0), None);
         assert_eq!(s.map(-1.0), None);
+    }
+
+    #[test]
+    fn categories_sit_at_whole_numbers_with_their_names() {
+        let ax = Axis::categories("tooling", vec!["on".into(), "off".into()]);
+        assert_eq!(ax.title(), "tooling");
+        let r = ax.resolve(Some((0.0, 1.0)), 7);
+        assert_eq!((r.min, r.max), (-0.5, 1.5));
+        let ticks: Vec<(f64, &str)> = r
+            .ticks
+            .iter()
+            .map(|t| (t.value, t.label.text.as_str()))
+            .collect();
+        assert_eq!(ticks, [(0.0, "on"), (1.0, "off")]);
+        // Category 0 a quarter of the way along, category 1 three quarters.
+        let s = Scale::new(&r, 0.0, 400.0);
+        assert_eq!(s.map(0.0), Some(100.0));
+        assert_eq!(s.map(1.0), Some(300.0));
     }
 
     #[test]

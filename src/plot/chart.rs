@@ -237,6 +237,7 @@ impl Chart {
                             style,
                             width_px: s.width_px,
                             marker: s.marker,
+                            joined: s.joined,
                         },
                     )
                 }
@@ -350,6 +351,13 @@ impl Chart {
     /// The SVG document: one `<svg>` element with inline presentation attributes only.
     /// Non-finite data is skipped; a chart without data shows its axes and a "no data" note.
     pub fn render(&self) -> String {
+        self.render_aligned(0.0, 0.0).0
+    }
+
+    /// [`Chart::render`] with at least `min_left` px left of the plot and `min_right` px right
+    /// of it (so stacked panels share their plot's left and right edges); returns the SVG and
+    /// the two margins used.
+    fn render_aligned(&self, min_left: f64, min_right: f64) -> (String, f64, f64) {
         let (xe, ye, has_data) = self.extents();
         let (w, h) = (self.width, self.height);
         let x_title = self.x.title();
@@ -362,7 +370,7 @@ impl Chart {
         let yr = self
             .y
             .resolve(ye.get(), ((plot_h / 45.0).round() as usize).clamp(2, 10));
-        let left = frame::axis_y_width(&yr, &y_title);
+        let left = frame::axis_y_width(&yr, &y_title).max(min_left);
 
         // Colour bar of the first heatmap with data.
         let heat = self.heatmaps.iter().find(|m| m.value_extent().is_some());
@@ -396,7 +404,7 @@ impl Chart {
                 .ticks
                 .last()
                 .map_or(0.0, |t| t.label.width(TICK_PX) / 2.0);
-            let right_margin = right_fixed + (last_half + 10.0).max(16.0);
+            let right_margin = (right_fixed + (last_half + 10.0).max(16.0)).max(min_right);
             let plot_w = (w - left - right_margin).max(20.0);
             let s = Scale::new(&xr, 0.0, plot_w);
             let crowded = xr.ticks.windows(2).any(|p| {
@@ -630,8 +638,10 @@ impl Chart {
             }
             svg.open(g);
             let pts: Vec<_> = s.points.iter().map(|&(x, y)| map(x, y)).collect();
-            for run in polyline_runs(&pts, &rect) {
-                svg.leaf(Tag::new("polyline").points(&run));
+            if s.joined {
+                for run in polyline_runs(&pts, &rect) {
+                    svg.leaf(Tag::new("polyline").points(&run));
+                }
             }
             svg.close();
             if s.marker != super::style::Marker::None {
@@ -805,8 +815,64 @@ impl Chart {
         if !has_data {
             frame::no_data(&mut svg, &rect);
         }
-        finalize_ids(svg.finish())
+        (finalize_ids(svg.finish()), left, right_margin)
     }
+}
+
+/// Charts drawn one above the other in one SVG document: the panels of one figure (for
+/// example two quantities against the same x), each at its own height, their plots sharing
+/// the left and right edges (the widest margins of any panel); the document is as wide as the
+/// widest panel and titled like the first. Each panel keeps its own element ids, so hatches
+/// of one never paint another.
+///
+/// ```
+/// use flapstack::plot::{Axis, Chart, Series, stack};
+/// let top = Chart::new("P(jam)", 600.0, 300.0)?
+///     .y_axis(Axis::linear("P(jam)", ""))
+///     .line(Series::new("", &[0.0, 1.0], &[0.1, 0.01])?);
+/// let bottom = Chart::new("", 600.0, 200.0)?
+///     .y_axis(Axis::linear("Pretension", "mm"))
+///     .line(Series::new("", &[0.0, 1.0], &[0.3, -0.2])?);
+/// let svg = stack(&[top, bottom]);
+/// assert!(svg.contains("height=\"500\"") && svg.contains("translate(0 300)"));
+/// # Ok::<(), flapstack::plot::PlotError>(())
+/// ```
+pub fn stack(charts: &[Chart]) -> String {
+    let w = charts.iter().map(|c| c.width).fold(100.0, f64::max);
+    let h = charts.iter().map(|c| c.height).sum::<f64>().max(100.0);
+    let title = charts.first().map_or("", |c| c.title.as_str());
+    let mut svg = Svg::new();
+    frame::open_root(&mut svg, w, h, title, "flapstack-chart");
+    let (left, right) = charts
+        .iter()
+        .map(|c| {
+            // Margins in the document: a narrower panel leaves its width's difference free on
+            // the right.
+            let (_, l, r) = c.render_aligned(0.0, 0.0);
+            (l, r + (w - c.width))
+        })
+        .fold((0.0f64, 0.0f64), |(a, b), (l, r)| (a.max(l), b.max(r)));
+    let mut y = 0.0;
+    for c in charts {
+        svg.open(
+            Tag::new("g")
+                .raw("class", "panel")
+                .raw("transform", &format!("translate(0 {})", super::svg::num(y))),
+        );
+        let (panel, _, _) = c.render_aligned(left, right - (w - c.width));
+        // The namespace is the document's; a nested <svg> inherits it.
+        let ns = "<svg xmlns=\"http://www.w3.org/2000/svg\"";
+        match panel.strip_prefix(ns) {
+            Some(rest) => {
+                svg.markup("<svg");
+                svg.markup(rest);
+            }
+            None => svg.markup(&panel),
+        }
+        svg.close();
+        y += c.height;
+    }
+    svg.finish()
 }
 
 /// Whether two boxes `(x0, y0, x1, y1)` intersect.

@@ -80,6 +80,7 @@ pub struct Series {
     pub(crate) style: Option<LineStyle>,
     pub(crate) width_px: f64,
     pub(crate) marker: Marker,
+    pub(crate) joined: bool,
 }
 
 impl Series {
@@ -108,7 +109,19 @@ impl Series {
             style: None,
             width_px: 1.6,
             marker: Marker::None,
+            joined: true,
         }
+    }
+
+    /// Draw the points as markers only, with no line between them (values of separate
+    /// categories, which have nothing in between); the legend shows the marker alone. Without
+    /// a marker of its own the series takes [`Marker::Circle`].
+    pub fn points_only(mut self) -> Series {
+        self.joined = false;
+        if self.marker == Marker::None {
+            self.marker = Marker::Circle;
+        }
+        self
     }
 
     /// Dash pattern (default: solid, dashed, dotted, ... in the order series are added).

@@ -21,6 +21,8 @@ pub(crate) enum Swatch {
         width_px: f64,
         /// Marker at the sample's centre.
         marker: Marker,
+        /// Whether the data is a line (false: markers only, the swatch shows no line).
+        joined: bool,
     },
     /// A filled rectangle.
     Area {
@@ -88,18 +90,21 @@ pub(crate) fn draw(svg: &mut Svg, x: f64, y: f64, entries: &[Entry], patterns: &
                 style,
                 width_px,
                 marker: m,
+                joined,
             } => {
-                let mut t = Tag::new("line")
-                    .num("x1", sx)
-                    .num("y1", cy)
-                    .num("x2", sx + SWATCH_PX)
-                    .num("y2", cy)
-                    .raw("stroke", &colour.hex())
-                    .num("stroke-width", *width_px);
-                if let Some(d) = style.dasharray(*width_px) {
-                    t = t.raw("stroke-dasharray", &d);
+                if *joined {
+                    let mut t = Tag::new("line")
+                        .num("x1", sx)
+                        .num("y1", cy)
+                        .num("x2", sx + SWATCH_PX)
+                        .num("y2", cy)
+                        .raw("stroke", &colour.hex())
+                        .num("stroke-width", *width_px);
+                    if let Some(d) = style.dasharray(*width_px) {
+                        t = t.raw("stroke-dasharray", &d);
+                    }
+                    svg.leaf(t);
                 }
-                svg.leaf(t);
                 marker(svg, *m, sx + SWATCH_PX / 2.0, cy, 3.0, *colour);
             }
             Swatch::Area { fill, outline } => {

@@ -55,7 +55,7 @@ mod tests;
 
 pub use axis::{Axis, ScaleKind};
 pub use bar::BarChart;
-pub use chart::{Chart, LegendPosition};
+pub use chart::{Chart, LegendPosition, stack};
 pub use layers::{
     Anchor, Annotation, Band, Heatmap, Histogram, Orientation, RefLine, Region, Scatter, Series,
 };

@@ -220,6 +220,11 @@ impl Svg {
         self.out.push_str("</text>");
     }
 
+    /// Writes trusted, balanced markup as it is (a whole chart rendered by this module).
+    pub(crate) fn markup(&mut self, s: &str) {
+        self.out.push_str(s);
+    }
+
     /// Closes every open element and returns the markup.
     pub(crate) fn finish(mut self) -> String {
         while !self.open.is_empty() {

@@ -962,3 +962,84 @@ fn extreme_and_random_inputs_stay_valid() {
         check(&bars);
     }
 }
+
+#[test]
+fn points_only_series_draw_markers_and_no_line() {
+    let svg = Chart::new("categories", 500.0, 300.0)
+        .unwrap()
+        .x_axis(Axis::categories("tooling", vec!["on".into(), "off".into()]))
+        .line(
+            Series::new("P(jam)", &[0.0, 1.0], &[0.2, 0.4])
+                .unwrap()
+                .points_only(),
+        )
+        .render();
+    let root = check(&svg);
+    assert_eq!(
+        count(&root, "line", "polyline"),
+        0,
+        "no line between categories"
+    );
+    assert_eq!(
+        count(&root, "markers", "circle"),
+        2,
+        "one marker per category"
+    );
+    // The legend shows the marker alone.
+    assert_eq!(count(&root, "legend", "line"), 0);
+    assert_eq!(count(&root, "legend", "circle"), 1);
+    // Two category labels on the x axis, no numbers.
+    let labels: Vec<String> = root.class("x-axis")[0]
+        .find_all("text")
+        .iter()
+        .map(|t| t.text.clone())
+        .collect();
+    assert!(labels.contains(&"on".to_string()) && labels.contains(&"off".to_string()));
+    assert!(
+        !labels.iter().any(|l| l.parse::<f64>().is_ok()),
+        "{labels:?}"
+    );
+    // The categories sit a quarter and three quarters of the way along the frame.
+    let (x0, _, x1, _) = frame_rect(&root);
+    let c: Vec<f64> = root.class("markers")[0]
+        .find_all("circle")
+        .iter()
+        .map(|n| num(n, "cx"))
+        .collect();
+    assert!((c[0] - (x0 + 0.25 * (x1 - x0))).abs() < 0.02, "{c:?}");
+    assert!((c[1] - (x0 + 0.75 * (x1 - x0))).abs() < 0.02, "{c:?}");
+}
+
+#[test]
+fn stacked_panels_share_the_plot_edges() {
+    let top = Chart::new("top", 600.0, 300.0)
+        .unwrap()
+        .y_axis(Axis::linear("force", "N"))
+        .line(Series::new("a", &[0.0, 1.0], &[1000.0, 123456.0]).unwrap())
+        .legend(LegendPosition::OutsideRight);
+    let bottom = Chart::new("", 500.0, 200.0)
+        .unwrap()
+        .y_axis(Axis::linear("p", "mm"))
+        .line(Series::new("a much longer legend label", &[0.0, 1.0], &[0.1, 0.2]).unwrap())
+        .legend(LegendPosition::OutsideRight);
+    // Alone, their plots start and end at different x.
+    let a = frame_rect(&check(&top.render()));
+    let b = frame_rect(&check(&bottom.render()));
+    assert!(a.0 != b.0 && a.2 != b.2, "{a:?} {b:?}");
+    let doc = stack(&[top, bottom]);
+    let root = check(&doc);
+    assert_eq!(root.attr("width"), Some("600"));
+    assert_eq!(root.attr("height"), Some("500"));
+    let panels = root.class("panel");
+    assert_eq!(panels.len(), 2);
+    assert_eq!(panels[1].attr("transform"), Some("translate(0 300)"));
+    let frames: Vec<_> = panels
+        .iter()
+        .map(|g| frame_rect(g.children.iter().find(|c| c.name == "svg").unwrap()))
+        .collect();
+    assert_eq!(frames[0].0, frames[1].0, "{frames:?}");
+    assert_eq!(frames[0].2, frames[1].2, "{frames:?}");
+    // The shared edges are the wider of the two: the top's y labels, the bottom's legend.
+    assert_eq!(frames[0].0, a.0.max(b.0));
+    assert!(frames[0].2 <= a.2.min(b.2));
+}
