@@ -13,7 +13,7 @@ use flapstack::study::rare::RareMethod;
 use flapstack::study::result::Timing;
 use flapstack::study::trade::shard::{TradePartial, TradeShardError};
 use flapstack::study::trade::{
-    AxisSpec, Param, Threshold, Trade, TradeObserver, TradePoint, TradeResult, Variant,
+    AxisSpec, Threshold, Trade, TradeObserver, TradePoint, TradeResult, Variant,
 };
 
 #[derive(Debug, Args)]
@@ -45,6 +45,11 @@ pub(crate) struct TradeArgs {
     ///   tooling    on,off: off runs the file's `[study] without_tooling` variant. The two files
     ///              share random numbers only if their input lists are the same (the output
     ///              says whether they are).
+    ///   tolerance_scale  every tolerance and variation spread multiplied by the value (number
+    ///              > 0, e.g. 1,0.5,0.1 or 0.1..1:4) about its mean; nominals, mean shifts and
+    ///              mating floats stay: what remains at small values no tightening removes.
+    ///   flight     on,off: off drops the mechanism's in-flight load case (flight_misalign),
+    ///              leaving the assembled state alone.
     #[arg(
         long = "vary",
         value_name = "NAME=LO..HI[:STEPS]",
@@ -380,12 +385,13 @@ fn terminal(r: &TradeResult) -> String {
     }
     outln!(
         out,
-        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}{}",
+        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}  {:>15}{}",
         "P(jam)",
         conf,
         "jammed",
         "max F mean kN",
         "max F 99.865%",
+        "pretension mm",
         match r.points.first().and_then(|p| p.rare.as_ref()) {
             Some(x) => format!(
                 "  {:>10}  {:>23}",
@@ -432,12 +438,25 @@ fn terminal(r: &TradeResult) -> String {
                 )
             })
             .unwrap_or_default();
+        let pre = p
+            .pretension
+            .as_ref()
+            .map(|x| format!("{:.4}", x.pretension_m * 1e3))
+            .unwrap_or_else(|| "-".into());
         outln!(
             out,
-            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}{rare}",
+            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}  {pre:>15}{rare}",
             format!("{}/{}", p.jam.events, p.jam.trials),
             p.max_force.mean_n / 1e3,
             p.max_force.q99865_n / 1e3
+        );
+    }
+    if r.points.iter().any(|p| p.pretension.is_some()) {
+        outln!(
+            out,
+            "  pretension: of the roller with the largest (paper section 4: roller minimum \
+             diameter - the diameter that always assembles; > 0 is an interference, < 0 a \
+             clearance)"
         );
     }
     if let (Some(target), Some(first)) = (r.jam_target, r.axes.first()) {
@@ -449,8 +468,8 @@ fn terminal(r: &TradeResult) -> String {
                 format!("[{}] ", c.fixed.join(", "))
             };
             let value = |i: usize| first.labels.get(i).cloned().unwrap_or_default();
-            if first.param == Param::Tooling {
-                // Tooling has no order: say with which settings the target is met.
+            if first.param.is_categorical() {
+                // On and off have no order: say with which settings the target is met.
                 for (what, th) in [
                     ("P(jam) < target", &c.below),
                     (
@@ -467,7 +486,7 @@ fn terminal(r: &TradeResult) -> String {
                     } else {
                         met.join(" and ")
                     };
-                    outln!(out, "  {pre}{what} with tooling: {met}");
+                    outln!(out, "  {pre}{what} with {}: {met}", first.name);
                 }
                 continue;
             }

@@ -1,15 +1,18 @@
 //! Rendering of a trade study: `trade.csv` (one row per grid point), `trade.json` (the whole
 //! [`TradeResult`]) and `trade.svg`, the chart an engineer reads the design choice from: jam
 //! probability with its Clopper-Pearson interval against the first varied parameter, one curve
-//! per value of the other parameters, and the jam target as a horizontal line.
+//! per value of the other parameters, and the jam target as a horizontal line, over a panel of
+//! each point's largest roller pretension.
 
 use crate::plot::{Axis, Chart, Colour, LegendPosition, LineStyle, Marker, PlotError, Series};
-use crate::study::trade::{Param, TradeResult};
+use crate::study::trade::{TradePoint, TradeResult};
 
 /// Chart width, px.
 const WIDTH_PX: f64 = 900.0;
 /// Chart height, px.
 const HEIGHT_PX: f64 = 540.0;
+/// Height of the pretension panel under the chart, px.
+const PRETENSION_HEIGHT_PX: f64 = 320.0;
 
 /// Curve colours: Okabe-Ito black, blue, vermillion, bluish green, reddish purple, orange
 /// (colour-blind safe; each curve also has its own marker and dash pattern).
@@ -55,7 +58,8 @@ fn column(name: &str, unit: &str) -> String {
 }
 
 /// `trade.csv`: one row per grid point (first axis fastest); axis values in their display
-/// unit (tooling as `on`/`off`), forces in N, probabilities with their interval.
+/// unit (tooling and flight as `on`/`off`), forces in N, probabilities with their interval,
+/// the largest roller pretension in mm with its P(interference).
 pub fn render_csv(r: &TradeResult) -> Vec<u8> {
     let mut w = super::csv::writer(Vec::new());
     let mut head: Vec<String> = r
@@ -68,6 +72,14 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             .split(',')
             .map(String::from),
     );
+    let pretension = r.points.iter().any(|p| p.pretension.is_some());
+    if pretension {
+        head.extend(
+            "pretension_roller,pretension_mm,p_interference,p_interference_low,p_interference_high"
+                .split(',')
+                .map(String::from),
+        );
+    }
     let rare = r.points.iter().any(|p| p.rare.is_some());
     if rare {
         head.extend(
@@ -80,7 +92,7 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
     for p in &r.points {
         let mut row: Vec<String> = Vec::with_capacity(head.len());
         for (k, a) in r.axes.iter().enumerate() {
-            if a.param == Param::Tooling {
+            if a.param.is_categorical() {
                 row.push(super::csv::text(&p.labels[k]).into_owned());
             } else {
                 row.push((p.values[k] * a.unit_factor).to_string());
@@ -108,6 +120,18 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
             f.q99865_n.to_string(),
             f.max_n.to_string(),
         ]);
+        if let Some(t) = &p.pretension {
+            let (pi, lo, hi) = t.interference_probability;
+            row.extend([
+                super::csv::text(&t.roller).into_owned(),
+                (t.pretension_m * 1e3).to_string(),
+                pi.to_string(),
+                lo.to_string(),
+                hi.to_string(),
+            ]);
+        } else if pretension {
+            row.extend(std::iter::repeat_n(String::new(), 5));
+        }
         if let Some(x) = &p.rare {
             row.extend([
                 label(&x.method),
@@ -126,9 +150,11 @@ pub fn render_csv(r: &TradeResult) -> Vec<u8> {
     super::csv::into_bytes(w)
 }
 
-/// `trade.svg`: P(jam) against the first axis (its display unit; tooling as positions 0, 1),
-/// one curve per combination of the other axes, each point with its Clopper-Pearson interval
-/// as an error bar, the jam target as a dashed line. The y axis is log10 when the positive
+/// `trade.svg`: P(jam) against the first axis (its display unit; tooling or flight as two
+/// labelled categories, points without a line between them), one curve per combination of
+/// the other axes, each point with its Clopper-Pearson interval as an error bar, the jam
+/// target as a dashed line; under it, when the file defines pretension, a second panel with
+/// each point's largest roller pretension in mm. The y axis is log10 when the positive
 /// probabilities and bounds span more than a decade (a zero estimate then has only its upper
 /// bar), linear otherwise. Never fails: invalid data gives a small SVG saying why.
 pub fn render_svg(r: &TradeResult) -> Vec<u8> {
@@ -167,30 +193,80 @@ fn y_range(r: &TradeResult) -> (bool, f64, f64) {
     }
 }
 
+/// The curves of a trade: one per combination of the axes after the first, its points in
+/// first-axis order; (legend label, points).
+fn curves(r: &TradeResult) -> Vec<(String, &[TradePoint])> {
+    let n0 = r.axes.first().map_or(1, |a| a.values.len().max(1));
+    r.points
+        .chunks(n0)
+        .map(|curve| {
+            let label = curve
+                .first()
+                .map(|p| {
+                    r.axes
+                        .iter()
+                        .zip(&p.labels)
+                        .skip(1)
+                        .map(|(a, l)| format!("{}={l}", a.name))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .unwrap_or_default();
+            (label, curve)
+        })
+        .collect()
+}
+
+/// The x axis of the first trade parameter and each grid value's position on it: a numeric
+/// parameter on its scale (display unit), a categorical one (tooling, flight) as labelled
+/// positions 0, 1, ...
+fn x_axis(r: &TradeResult) -> Result<(Axis, Vec<f64>), PlotError> {
+    let first = &r.axes[0];
+    if first.param.is_categorical() {
+        let xs = (0..first.values.len()).map(|i| i as f64).collect();
+        return Ok((Axis::categories(&first.name, first.labels.clone()), xs));
+    }
+    let xs: Vec<f64> = first.values.iter().map(|v| v * first.unit_factor).collect();
+    let mut axis = Axis::linear(&first.name, first.unit.clone());
+    if let (Some(a), Some(b)) = (xs.first(), xs.last())
+        && b > a
+    {
+        let pad = 0.04 * (b - a);
+        axis = axis.range(a - pad, b + pad)?;
+    }
+    Ok((axis, xs))
+}
+
+/// Horizontal offset of curve `ci` of `n` so that their error bars and markers sit side by
+/// side: a small fraction of the span on a numeric axis, a tenth of a category apart on a
+/// categorical one.
+fn offset(ci: usize, n: usize, span: f64, categorical: bool) -> f64 {
+    if n <= 1 {
+        return 0.0;
+    }
+    let step = if categorical { 0.1 } else { 0.008 * span };
+    step * (ci as f64 - 0.5 * (n - 1) as f64)
+}
+
+/// A curve's line through its points, or markers alone between categories.
+fn curve_series(label: String, pts: Vec<(f64, f64)>, ci: usize, categorical: bool) -> Series {
+    let s = Series::from_points(label, pts)
+        .colour(COLOURS[ci % COLOURS.len()])
+        .style(STYLES[ci % STYLES.len()])
+        .width(1.6)
+        .marker(MARKERS[ci % MARKERS.len()]);
+    if categorical { s.points_only() } else { s }
+}
+
 fn chart(r: &TradeResult) -> Result<String, PlotError> {
     let Some(first) = r.axes.first() else {
         return Ok(fallback_svg(&r.assembly, "the trade has no axes"));
     };
-    let n0 = first.values.len().max(1);
-    let tooling_x = first.param == Param::Tooling;
-    let xs: Vec<f64> = if tooling_x {
-        (0..first.values.len()).map(|i| i as f64).collect()
-    } else {
-        first.values.iter().map(|v| v * first.unit_factor).collect()
-    };
-    let x_name = if tooling_x {
-        format!(
-            "tooling ({})",
-            first
-                .labels
-                .iter()
-                .enumerate()
-                .map(|(i, l)| format!("{i} = {l}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )
-    } else {
-        first.name.clone()
+    let categorical = first.param.is_categorical();
+    let (x_axis, xs) = x_axis(r)?;
+    let span = match (xs.first(), xs.last()) {
+        (Some(a), Some(b)) if b > a => b - a,
+        _ => 1.0,
     };
     let (log, ymin, ymax) = y_range(r);
     let y_axis = if log {
@@ -199,13 +275,6 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
         Axis::linear("Jam probability", "")
     }
     .range(ymin, ymax)?;
-    let mut x_axis = Axis::linear(x_name, first.unit.clone());
-    if let (Some(a), Some(b)) = (xs.first(), xs.last())
-        && b > a
-    {
-        let pad = 0.04 * (b - a);
-        x_axis = x_axis.range(a - pad, b + pad)?;
-    }
     let conf = format!("{} %", crate::plot::format_sig(r.confidence * 100.0, 3));
     let mut c = Chart::new(
         format!("{}: jam probability vs {}", r.assembly, first.name),
@@ -216,35 +285,14 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
         "{} samples per point, seed {}, common random numbers · bars: {conf} Clopper-Pearson interval",
         r.samples, r.seed
     ))
-    .x_axis(x_axis)
+    .x_axis(x_axis.clone())
     .y_axis(y_axis)
     .legend(LegendPosition::OutsideRight);
-    let curves = r.points.len().div_ceil(n0);
-    let span = match (xs.first(), xs.last()) {
-        (Some(a), Some(b)) if b > a => b - a,
-        _ => 1.0,
-    };
-    for (ci, curve) in r.points.chunks(n0).enumerate() {
+    let curves = curves(r);
+    let n = curves.len();
+    for (ci, (label, curve)) in curves.iter().enumerate() {
         let colour = COLOURS[ci % COLOURS.len()];
-        // Side by side error bars when several curves share the x values.
-        let dx = if curves > 1 {
-            0.008 * span * (ci as f64 - 0.5 * (curves - 1) as f64)
-        } else {
-            0.0
-        };
-        let label = curve
-            .first()
-            .map(|p| {
-                r.axes
-                    .iter()
-                    .zip(&p.labels)
-                    .skip(1)
-                    .map(|(a, l)| format!("{}={l}", a.name))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            })
-            .filter(|l| !l.is_empty())
-            .unwrap_or_else(|| "P(jam)".to_string());
+        let dx = offset(ci, n, span, categorical);
         let mut pts = Vec::new();
         let mut bars = Vec::new();
         for (p, x) in curve.iter().zip(&xs) {
@@ -258,13 +306,12 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
                 None => pts.push((f64::NAN, f64::NAN)),
             }
         }
-        c = c.line(
-            Series::from_points(label, pts)
-                .colour(colour)
-                .style(STYLES[ci % STYLES.len()])
-                .width(1.6)
-                .marker(MARKERS[ci % MARKERS.len()]),
-        );
+        let label = if label.is_empty() {
+            "P(jam)".to_string()
+        } else {
+            label.clone()
+        };
+        c = c.line(curve_series(label, pts, ci, categorical));
         let bar_label = if ci == 0 {
             format!("{conf} interval")
         } else {
@@ -288,7 +335,49 @@ fn chart(r: &TradeResult) -> Result<String, PlotError> {
             .width(1.4),
         );
     }
-    Ok(c.render())
+    if !r.points.iter().any(|p| p.pretension.is_some()) {
+        return Ok(c.render());
+    }
+    // Second panel: the largest roller pretension of each point, in mm.
+    let mut pc = Chart::new(
+        format!(
+            "{}: largest roller pretension vs {}",
+            r.assembly, first.name
+        ),
+        WIDTH_PX,
+        PRETENSION_HEIGHT_PX,
+    )?
+    .subtitle(
+        "roller minimum diameter - the diameter that always assembles (paper section 4); \
+         > 0: interference, the assembly preloads the panel; < 0: clearance",
+    )
+    .x_axis(x_axis)
+    .y_axis(Axis::linear("Pretension", "mm"))
+    .legend(LegendPosition::OutsideRight);
+    for (ci, (label, curve)) in curves.iter().enumerate() {
+        let dx = offset(ci, n, span, categorical);
+        let pts = curve
+            .iter()
+            .zip(&xs)
+            .map(|(p, x)| match &p.pretension {
+                Some(t) => (x + dx, t.pretension_m * 1e3),
+                None => (f64::NAN, f64::NAN),
+            })
+            .collect();
+        let label = if label.is_empty() {
+            "pretension".to_string()
+        } else {
+            label.clone()
+        };
+        pc = pc.line(curve_series(label, pts, ci, categorical));
+    }
+    pc = pc.ref_line(
+        crate::plot::RefLine::horizontal(0.0, "0: no interference")
+            .colour(Colour::rgb(0x55, 0x55, 0x55))
+            .style(LineStyle::Dotted)
+            .width(1.0),
+    );
+    Ok(crate::plot::stack(&[c, pc]))
 }
 
 /// A minimal valid SVG stating why the chart could not be drawn.
@@ -329,7 +418,7 @@ mod tests {
     use super::*;
     use crate::montecarlo::EventSummary;
     use crate::stats::{Estimate, clopper_pearson};
-    use crate::study::trade::{ForceStats, TradeAxis, TradePoint};
+    use crate::study::trade::{ForceStats, Param, PointPretension, TradeAxis, TradePoint};
 
     /// Two limits x two tooling settings with jam counts 0, 3, 40 and 400 of 10 000.
     fn synthetic() -> TradeResult {
@@ -370,6 +459,7 @@ mod tests {
                         non_finite: 0,
                     },
                     measures: vec![],
+                    pretension: None,
                 }
             })
             .collect();
@@ -443,6 +533,88 @@ mod tests {
         r.jam_target = Some(0.03);
         let (log, lo, _) = y_range(&r);
         assert!(!log && lo == 0.0);
+    }
+
+    /// The synthetic trade with tooling as the first axis and a pretension per point.
+    fn tooling_first() -> TradeResult {
+        let mut r = synthetic();
+        r.axes.swap(0, 1);
+        for (i, p) in r.points.iter_mut().enumerate() {
+            p.index.swap(0, 1);
+            p.values.swap(0, 1);
+            p.labels.swap(0, 1);
+            p.pretension = Some(PointPretension {
+                roller: "roller4".into(),
+                pretension_m: [-0.22e-3, 0.34e-3][i / 2],
+                interference_probability: (0.01, 0.008, 0.012),
+            });
+        }
+        // Grid order, first axis fastest: (on, 4.5), (off, 4.5), (on, 5), (off, 5).
+        let p = std::mem::take(&mut r.points);
+        r.points = vec![p[0].clone(), p[2].clone(), p[1].clone(), p[3].clone()];
+        r
+    }
+
+    #[test]
+    fn a_categorical_axis_is_drawn_as_labelled_points() {
+        let r = tooling_first();
+        let svg = String::from_utf8(render_svg(&r)).unwrap();
+        // Two panels in one document.
+        assert!(svg.contains("synthetic: jam probability vs tooling"));
+        assert!(svg.contains("synthetic: largest roller pretension vs tooling"));
+        assert_eq!(svg.matches("class=\"panel\"").count(), 2);
+        assert!(svg.contains(">Pretension [mm]<"), "the panel's unit");
+        assert!(svg.contains(">0: no interference<"));
+        // The x axis names its two categories, with no 0..1 number scale.
+        assert!(svg.contains(">on<") && svg.contains(">off<"));
+        assert!(!svg.contains(">0.5<") && !svg.contains("0 = on"), "{svg}");
+        // P(jam) curves: markers, no line from on to off; only the error bars are drawn
+        // as polylines (two curves x two categories).
+        let lines: Vec<&str> = svg.split("<g class=\"line\"").skip(1).collect();
+        let polylines: usize = lines
+            .iter()
+            .map(|g| g.split("</g>").next().unwrap().matches("<polyline").count())
+            .sum();
+        assert_eq!(polylines, 4, "{svg}");
+        assert!(!svg.contains("NaN"));
+        // A numeric first axis still joins its points.
+        let svg = String::from_utf8(render_svg(&synthetic())).unwrap();
+        assert!(!svg.contains("class=\"panel\""), "no pretension: one chart");
+        let joined = svg
+            .split("<g class=\"line\"")
+            .nth(1)
+            .unwrap()
+            .split("</g>")
+            .next()
+            .unwrap()
+            .matches("<polyline")
+            .count();
+        assert_eq!(joined, 1);
+    }
+
+    #[test]
+    fn csv_carries_the_pretension_in_mm() {
+        let csv = String::from_utf8(render_csv(&tooling_first())).unwrap();
+        let rows: Vec<&str> = csv.lines().collect();
+        assert!(
+            rows[0].ends_with(
+                ",pretension_roller,pretension_mm,p_interference,p_interference_low,p_interference_high"
+            ),
+            "{}",
+            rows[0]
+        );
+        assert!(rows[1].starts_with("on,4.5,"), "{}", rows[1]);
+        assert!(
+            rows[1].ends_with(",roller4,-0.22,0.01,0.008,0.012"),
+            "{}",
+            rows[1]
+        );
+        assert!(rows[2].starts_with("off,4.5,"), "{}", rows[2]);
+        assert!(
+            rows[2].ends_with(",roller4,0.34,0.01,0.008,0.012"),
+            "{}",
+            rows[2]
+        );
     }
 
     #[test]

@@ -1,14 +1,16 @@
 //! Trade studies (issue 4, the paper's design alternatives of section 6): the coupled study of
 //! `flapstack run` re-run over a grid of design parameters (nominal clearance, actuator force
-//! limit, panel stiffness, a tolerance's value, tooling on or off), to read off which design
-//! keeps the jam probability below its target.
+//! limit, panel stiffness, a tolerance's value, every spread at once by a tolerance scale, the
+//! in-flight load case on or off, tooling on or off), to read off which design keeps the jam
+//! probability below its target; every point also carries its largest roller pretension.
 //!
 //! Common random numbers: every grid point runs the same [`Study`] with the same seed, so the
 //! same per-batch streams and the same draws of every input. A parameter never changes the
-//! number or order of draws: clearance and stiffness act on the coupling after the draws, the
-//! limit only on the jam verdict, and a tolerance keeps its distribution's shape and sigma
-//! level and only rescales it about its mean (each shape maps its draws linearly through the
-//! half-width, and the truncated normal's rejection test does not depend on it). So differences
+//! number or order of draws: clearance, stiffness and the load case act on the coupling after
+//! the draws, the limit only on the jam verdict, and a tolerance (or the tolerance scale) keeps
+//! each distribution's shape and sigma level and only rescales it about its mean (each shape
+//! maps its draws linearly through the half-width, and the truncated normal's rejection test
+//! does not depend on it). So differences
 //! between grid points are differences of the design, not of sampling noise. Tooling off is
 //! another file: its random numbers agree only as far as its input list agrees (see
 //! [`TradeResult::notes`]).
@@ -36,7 +38,14 @@ pub const MAX_POINTS: usize = 10_000;
 pub const DEFAULT_STEPS: usize = 5;
 
 /// The names of the built-in parameters, for messages.
-const BUILT_IN: [&str; 4] = ["clearance", "limit", "stiffness", "tooling"];
+const BUILT_IN: [&str; 6] = [
+    "clearance",
+    "limit",
+    "stiffness",
+    "tooling",
+    "tolerance_scale",
+    "flight",
+];
 
 /// Why a trade study cannot be set up or run.
 #[derive(Debug, thiserror::Error)]
@@ -85,6 +94,11 @@ pub enum TradeError {
         "--vary tooling: the file names no no-tooling variant; add `without_tooling = \"FILE.toml\"` to its [study] section"
     )]
     NoToolingVariant,
+    /// `flight` varied on a file without an in-flight load case.
+    #[error(
+        "--vary flight: the file has no in-flight load case to switch off; name its angle measure with `flight_misalign = \"MEASURE\"` in [mechanism.inputs]"
+    )]
+    NoFlightCase,
     /// A tolerance missing from the no-tooling variant.
     #[error("--vary {name}: the no-tooling variant has no tolerance or variation `{source_name}`")]
     NotInVariant {
@@ -110,7 +124,7 @@ pub enum TradeError {
 /// A `--vary` argument as written: the name and its range or list, units still as text.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisSpec {
-    /// `clearance`, `limit`, `stiffness`, `tooling` or `tol:NAME`.
+    /// `clearance`, `limit`, `stiffness`, `tooling`, `tolerance_scale`, `flight` or `tol:NAME`.
     pub name: String,
     /// The values.
     pub values: ValueSpec,
@@ -192,6 +206,20 @@ pub enum Param {
     },
     /// Tooling on (1) or off (0, the file's `without_tooling` variant).
     Tooling,
+    /// Every tolerance and variation spread multiplied by the value about its mean
+    /// ([`Assembly::scale_spreads`]); systematic values (nominals, mean shifts, a variation's
+    /// nominal) and mating floats unchanged.
+    ToleranceScale,
+    /// The mechanism's in-flight load case on (1) or off (0: `CouplingMap::flight` dropped, the
+    /// assembled state alone).
+    Flight,
+}
+
+impl Param {
+    /// Whether the parameter takes named settings (on, off) rather than numbers on a scale.
+    pub fn is_categorical(&self) -> bool {
+        matches!(self, Param::Tooling | Param::Flight)
+    }
 }
 
 /// How a tolerance's value (as the trade takes it) maps to its inputs' half-width h.
@@ -334,7 +362,8 @@ pub struct Variant<'a> {
 /// One varied parameter with its grid values.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TradeAxis {
-    /// The name as given: `clearance`, `limit`, `stiffness`, `tooling` or `tol:NAME`.
+    /// The name as given: `clearance`, `limit`, `stiffness`, `tooling`, `tolerance_scale`,
+    /// `flight` or `tol:NAME`.
     pub name: String,
     /// What it changes.
     pub param: Param,
@@ -344,7 +373,7 @@ pub struct TradeAxis {
     pub unit_factor: f64,
     /// The file's value, SI (none for tooling).
     pub file_value: Option<f64>,
-    /// Grid values, SI, ascending (tooling: 1 = on, 0 = off, in the order given).
+    /// Grid values, SI, ascending (tooling and flight: 1 = on, 0 = off, in the order given).
     pub values: Vec<f64>,
     /// The values for display, e.g. `0.15 mm`, `on`.
     pub labels: Vec<String>,
@@ -397,9 +426,26 @@ pub struct TradePoint {
     pub max_force: ForceStats,
     /// Every measure's mean and sigma.
     pub measures: Vec<MeasureStat>,
+    /// The pretension of the roller with the largest one at this point (none without a
+    /// `[[pretension]]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretension: Option<PointPretension>,
     /// The rare-event estimate of the jam at this point, when the trade asked for one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rare: Option<TradeRare>,
+}
+
+/// The largest roller pretension of a grid point (paper section 4; see
+/// [`super::result::PretensionResult`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PointPretension {
+    /// The roller's pretension name.
+    pub roller: String,
+    /// Pretension = roller minimum diameter - the diameter that always assembles, m (> 0: an
+    /// interference the assembly carries as a preload).
+    pub pretension_m: f64,
+    /// P(interference) of that roller with its Clopper-Pearson interval (value, low, high).
+    pub interference_probability: (f64, f64, f64),
 }
 
 /// A grid point's rare-event estimate of the jam (the jam targets that matter are below what
@@ -647,14 +693,22 @@ impl<'a> Trade<'a> {
                 };
                 (Param::Stiffness, Dim::NONE, String::new(), Some(nominal))
             }
-            "tooling" => {
-                if without.is_none() {
-                    return Err(TradeError::NoToolingVariant);
-                }
+            "tooling" | "flight" => {
+                let param = if name == "tooling" {
+                    if without.is_none() {
+                        return Err(TradeError::NoToolingVariant);
+                    }
+                    Param::Tooling
+                } else {
+                    if c.map.flight.is_none() {
+                        return Err(TradeError::NoFlightCase);
+                    }
+                    Param::Flight
+                };
                 let ValueSpec::List(list) = &spec.values else {
-                    return Err(invalid(
-                        "tooling takes a list of on and off, e.g. tooling=on,off".into(),
-                    ));
+                    return Err(invalid(format!(
+                        "{name} takes a list of on and off, e.g. {name}=on,off"
+                    )));
                 };
                 let mut values = Vec::new();
                 for v in list {
@@ -663,7 +717,7 @@ impl<'a> Trade<'a> {
                         "off" => 0.0,
                         other => {
                             return Err(invalid(format!(
-                                "`{other}` is not a tooling value; valid: on, off"
+                                "`{other}` is not a {name} value; valid: on, off"
                             )));
                         }
                     };
@@ -678,7 +732,7 @@ impl<'a> Trade<'a> {
                     .collect();
                 return Ok(TradeAxis {
                     name: name.to_string(),
-                    param: Param::Tooling,
+                    param,
                     unit: String::new(),
                     unit_factor: 1.0,
                     file_value: None,
@@ -686,6 +740,7 @@ impl<'a> Trade<'a> {
                     labels,
                 });
             }
+            "tolerance_scale" => (Param::ToleranceScale, Dim::NONE, String::new(), Some(1.0)),
             _ => {
                 let key = name.strip_prefix("tol:").ok_or_else(|| {
                     let hint = crate::input::error::nearest(name, BUILT_IN)
@@ -695,7 +750,8 @@ impl<'a> Trade<'a> {
                         name: name.to_string(),
                         hint,
                         valid: "clearance (length), limit (force), stiffness (number), \
-                                tooling (on,off), tol:NAME (a tolerance or variation source)"
+                                tooling (on,off), tolerance_scale (number > 0), flight (on,off), \
+                                tol:NAME (a tolerance or variation source)"
                             .to_string(),
                     }
                 })?;
@@ -805,6 +861,9 @@ impl<'a> Trade<'a> {
             let bad = match &param {
                 Param::Limit if v <= 0.0 => Some("the actuator force limit must be positive"),
                 Param::Stiffness if v <= 0.0 => Some("the stiffness scale must be positive"),
+                Param::ToleranceScale if !(v > 0.0 && v.is_finite()) => Some(
+                    "the tolerance scale must be a finite number > 0 (1: the file's tolerances)",
+                ),
                 Param::Stiffness if file_value.is_some_and(|n| n <= 0.0) => {
                     Some("the file's nominal stiffness scale is not positive")
                 }
@@ -868,8 +927,9 @@ impl<'a> Trade<'a> {
             .collect()
     }
 
-    /// The model of grid point `point`: the variant, its assembly with any tolerance rescaled,
-    /// and its coupling with clearance, stiffness and limit applied.
+    /// The model of grid point `point`: the variant, its assembly with any tolerance rescaled
+    /// and then every spread scaled by the tolerance scale, and its coupling with clearance,
+    /// stiffness, limit and the in-flight load case applied.
     pub fn model_at(&self, point: usize) -> Result<(Cow<'a, Assembly>, Coupling), TradeError> {
         let idx = self.grid_index(point);
         let mut variant = self.with;
@@ -878,6 +938,7 @@ impl<'a> Trade<'a> {
                 variant = self.without.ok_or(TradeError::NoToolingVariant)?;
             }
         }
+        let mut scale = None;
         let mut asm: Cow<'a, Assembly> = Cow::Borrowed(variant.assembly);
         let mut c = variant.coupling.clone();
         for (a, &i) in self.axes.iter().zip(&idx) {
@@ -906,13 +967,28 @@ impl<'a> Trade<'a> {
                                 reason,
                             }
                         })?;
-                        if let Effect::PositionBonus { zone, .. } = &mut input.effect {
-                            *zone = v;
-                        }
+                    }
+                    // A position zone with a bonus, an MMC size, a roller's minimum diameter
+                    // follow the new value.
+                    m.sync_tolerance_limits();
+                }
+                Param::Flight => {
+                    if v == 0.0 {
+                        c.map.flight = None;
                     }
                 }
+                Param::ToleranceScale => scale = Some((a, v)),
                 Param::Tooling => {}
             }
+        }
+        // The scale multiplies the point's spreads, whatever tol:NAME set them to.
+        if let Some((a, k)) = scale.filter(|&(_, k)| k != 1.0) {
+            asm.to_mut()
+                .scale_spreads(k)
+                .map_err(|e| TradeError::Invalid {
+                    name: a.name.clone(),
+                    reason: e.to_string(),
+                })?;
         }
         Ok((asm, c))
     }
@@ -1023,6 +1099,14 @@ impl<'a> Trade<'a> {
                     sigma: o.capability.sigma_overall,
                 })
                 .collect(),
+            pretension: super::run::pretension(&asm, partial, &s, confidence)
+                .into_iter()
+                .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
+                .map(|p| PointPretension {
+                    roller: p.name,
+                    pretension_m: p.pretension_m,
+                    interference_probability: p.interference_probability,
+                }),
             rare,
         })
     }
@@ -1092,7 +1176,8 @@ impl<'a> Trade<'a> {
                 Param::Clearance => "clearance: the nominal roller/track clearance (the \
                      clearance measure with every tolerance at its mean); each sampled clearance \
                      is shifted by (value - that nominal), as if the slots were machined wider \
-                     (unmapped rollers take the value)"
+                     (unmapped rollers take the value); this is the solver's clearance: the \
+                     assembled geometry, and so each point's pretension, stays the file's"
                     .to_string(),
                 Param::Limit => "limit: the actuator force limit per actuator".to_string(),
                 Param::Stiffness => "stiffness: the nominal panel stiffness scale; each sampled \
@@ -1114,6 +1199,16 @@ impl<'a> Trade<'a> {
                     Some(w) => tooling_note(self.with.assembly, w),
                     None => String::new(),
                 },
+                Param::ToleranceScale => "tolerance_scale: every tolerance and variation \
+                     spread multiplied by the value about its mean (same shape and sigma level, \
+                     so the same draws); systematic values (nominals, mean shifts, a \
+                     variation's nominal) and mating floats unchanged; applied after any tol:NAME \
+                     of the point. What remains at small values is what no tightening removes"
+                    .to_string(),
+                Param::Flight => "flight: on keeps the mechanism's in-flight load case (the \
+                     flight_misalign measure added to its track's angle); off drops it, so the \
+                     jam probability is that of the assembled state alone (same draws)"
+                    .to_string(),
             };
             notes.push(text);
         }
@@ -1439,6 +1534,141 @@ mod tests {
             (mis.sigma / want - 1.0).abs() < 0.05,
             "{} vs {want}",
             mis.sigma
+        );
+    }
+
+    /// The flap without its in-flight load case ([mechanism.inputs] flight_misalign).
+    fn without_flight_text() -> String {
+        let text = std::fs::read_to_string(path()).unwrap();
+        let cut = text
+            .replace(
+                "flight_misalign = \"in_flight_misalignment\"   # load case added to track 1's angle\n",
+                "",
+            )
+            .replace("flight_roller = 1\n", "");
+        assert_ne!(cut, text, "the flap names its load case");
+        cut
+    }
+
+    #[test]
+    fn tolerance_scale_and_flight_axes() {
+        let f = flap();
+        let t = Trade::new(
+            variant(&f),
+            None,
+            &specs(&["tolerance_scale=0.1..1:4", "flight=on,off"]),
+        )
+        .unwrap();
+        let (k, fl) = (&t.axes()[0], &t.axes()[1]);
+        assert_eq!(k.param, Param::ToleranceScale);
+        assert_eq!(k.values.len(), 4);
+        for (v, want) in k.values.iter().zip([0.1, 0.4, 0.7, 1.0]) {
+            assert!((v - want).abs() < 1e-15, "{v}");
+        }
+        assert_eq!(k.labels, ["0.1", "0.4", "0.7", "1"]);
+        assert_eq!(k.file_value, Some(1.0));
+        assert_eq!(fl.param, Param::Flight);
+        assert!(fl.param.is_categorical() && !k.param.is_categorical());
+        assert_eq!(
+            (fl.values.clone(), fl.labels.clone()),
+            (vec![1.0, 0.0], vec!["on".to_string(), "off".to_string()])
+        );
+        // Point (0.1, off): every non-float spread x 0.1 about its mean, the load case dropped.
+        let (asm, c) = t.model_at(4).unwrap();
+        let base = f.assembly.as_ref().unwrap();
+        for (a, b) in base.inputs.iter().zip(&asm.inputs) {
+            if matches!(a.effect, Effect::Float { .. }) {
+                assert_eq!(a.dist, b.dist);
+            } else {
+                assert_eq!(
+                    b.dist,
+                    a.dist.with_half_width(a.dist.half_width() * 0.1).unwrap()
+                );
+            }
+        }
+        assert_eq!(c.map.flight, None);
+        // Point (1, on) is the file itself.
+        let (asm, c) = t.model_at(3).unwrap();
+        assert!(matches!(asm, Cow::Borrowed(_)));
+        assert_eq!(c.map.flight, f.coupling.as_ref().unwrap().map.flight);
+        assert!(c.map.flight.is_some());
+        // With tol:NAME the scale applies to the point's value: 2 deg x 0.5 = 1 deg.
+        let t = Trade::new(
+            variant(&f),
+            None,
+            &specs(&["tolerance_scale=0.5", "tol:flight_torsion=2deg"]),
+        )
+        .unwrap();
+        let (asm, _) = t.model_at(0).unwrap();
+        let h = asm
+            .inputs
+            .iter()
+            .find(|i| i.source == "variation flight_torsion")
+            .unwrap()
+            .dist
+            .half_width();
+        assert!((h - 1f64.to_radians()).abs() < 1e-15, "{h}");
+    }
+
+    #[test]
+    fn a_roller_size_point_moves_that_roller_s_minimum_diameter() {
+        // fowler_flap: rollers 30 +0/-0.02 mm (mean 29.99 mm, minimum 29.98 mm). At
+        // tol:panel.roller1.size = 0.005 mm (+/-, about the mean) roller 1's minimum is
+        // 29.985 mm, the pretension's too; the other rollers keep 29.98 mm.
+        let f = flap();
+        let t = Trade::new(
+            variant(&f),
+            None,
+            &specs(&["tol:panel.roller1.size=0.005mm"]),
+        )
+        .unwrap();
+        let (asm, _) = t.model_at(0).unwrap();
+        let min: Vec<f64> = asm
+            .pretension
+            .iter()
+            .map(|p| p.roller_min_diameter)
+            .collect();
+        assert_eq!(min.len(), 4);
+        assert!((min[0] - 29.985e-3).abs() < 1e-15, "{min:?}");
+        for m in &min[1..] {
+            assert!((m - 29.98e-3).abs() < 1e-15, "{min:?}");
+        }
+    }
+
+    #[test]
+    fn bad_scales_and_flight_settings_say_what_is_valid() {
+        let f = flap();
+        let err = |a: &str| {
+            let s =
+                AxisSpec::parse(a).and_then(|s| Trade::new(variant(&f), None, &[s]).map(|_| ()));
+            s.expect_err(a).to_string()
+        };
+        for bad in [
+            "tolerance_scale=0,1",
+            "tolerance_scale=-0.5",
+            "tolerance_scale=0..1:3",
+        ] {
+            let e = err(bad);
+            assert!(e.contains("finite number > 0"), "{bad}: {e}");
+        }
+        let e = err("tolerance_scale=0.5mm");
+        assert!(e.contains("--vary tolerance_scale"), "{e}");
+        let e = err("flight=on,maybe");
+        assert!(
+            e.contains("`maybe` is not a flight value; valid: on, off"),
+            "{e}"
+        );
+        let e = err("flight=0..1");
+        assert!(e.contains("flight=on,off"), "{e}");
+        let e = err("tolerance_scal=1,0.5");
+        assert!(e.contains("did you mean `tolerance_scale`"), "{e}");
+        // A file without the in-flight load case has nothing to switch off.
+        let g = flap_text(without_flight_text());
+        let s = specs(&["flight=on,off"]);
+        let e = Trade::new(variant(&g), None, &s).unwrap_err().to_string();
+        assert!(
+            e.contains("no in-flight load case") && e.contains("flight_misalign"),
+            "{e}"
         );
     }
 
