@@ -351,3 +351,50 @@ fn the_force_solver_takes_the_sampled_fit_of_each_roller() {
     // The shipped flap's systematic twist leaves every roller interfering.
     assert_eq!(interfering, 800);
 }
+
+/// The worst roller's pretension and its systematic part, m, of the shipped flap's text with
+/// every tolerance spread times `k`.
+fn flap_pretension(text: &str, k: f64) -> (f64, f64) {
+    use flapstack::study::run::{Study, pretension};
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml");
+    let file = flapstack::input::parse(&p, text.to_string()).unwrap_or_else(|e| panic!("{e}"));
+    let mut asm = file.assembly.unwrap();
+    asm.scale_spreads(k).unwrap();
+    let study = Study::new(&asm, None).unwrap();
+    let partial = study
+        .run(40_000, 7, None, None, &flapstack::montecarlo::NoObserver)
+        .unwrap();
+    let s = flapstack::montecarlo::summarize(&partial, 0.95).unwrap();
+    let all = pretension(&asm, &partial, &s, 0.95);
+    let worst = all
+        .iter()
+        .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
+        .unwrap();
+    (worst.pretension_m, worst.systematic_m)
+}
+
+#[test]
+fn the_systematic_pretension_stays_when_every_tolerance_is_ten_times_tighter() {
+    // Paper section 4: "it is not possible to decrease this assembly interference even working
+    // with very small tolerances". The shipped flap is calibrated to its 0.7585 mm with tooling.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/fowler_flap.toml"),
+    )
+    .unwrap();
+    let (full, systematic) = flap_pretension(&text, 1.0);
+    assert!((full - 0.7585e-3).abs() < 0.02e-3, "{full}");
+    let (tight, systematic_tight) = flap_pretension(&text, 0.1);
+    // The systematic part does not depend on the spreads; ten times tighter leaves it and a
+    // tenth of the rest.
+    assert!((systematic_tight - systematic).abs() < 1e-15);
+    assert!(systematic > 0.5e-3, "{systematic}");
+    assert!(
+        tight > systematic && tight - systematic < 0.2 * (full - systematic),
+        "{tight} vs systematic {systematic}, full {full}"
+    );
+    // Without the jack twist the same tightening leaves a clearance: the pretension vanishes.
+    let twist = "nominal = \"-0.1184 deg/m\"";
+    assert!(text.contains(twist));
+    let (untwisted, s0) = flap_pretension(&text.replace(twist, "nominal = \"0 deg/m\""), 0.1);
+    assert!(untwisted < 0.0 && s0 < 0.0, "{untwisted} {s0}");
+}

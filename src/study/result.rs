@@ -96,9 +96,9 @@ pub struct PretensionResult {
     pub interference_measure: usize,
     /// Index of the assembling-diameter measure in `measures`.
     pub assembling_measure: usize,
-    /// The pretension with every input at its mean (roller minimum diameter minus the mean
-    /// assembling diameter), m: the systematic part, which tightening every tolerance spread
-    /// toward zero leaves (a systematic assembly-state deformation, a mean shift).
+    /// The systematic part, m: the interference with every input at its mean, which the
+    /// pretension tends to as every tolerance spread goes to zero (what a systematic
+    /// assembly-state deformation or a mean shift leaves, and no tightening removes).
     pub systematic_m: f64,
     /// The roller (1-based) whose force-solver fit is this pretension's, if any.
     pub solver_roller: Option<usize>,
@@ -197,6 +197,9 @@ pub struct StudyResult {
     pub confidence: f64,
     /// Largest acceptable jam probability, if the study sets one (`[study] jam_target`).
     pub jam_target: Option<f64>,
+    /// Factor on every tolerance spread (`run --tolerance-scale`; 1: the file's tolerances).
+    #[serde(default = "one")]
+    pub tolerance_scale: f64,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// Input warnings.
@@ -211,4 +214,8 @@ pub struct StudyResult {
     pub rare_event: Option<crate::study::rare::RareEvent>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
+}
+
+fn one() -> f64 {
+    1.0
 }
