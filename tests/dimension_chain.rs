@@ -424,7 +424,7 @@ fn an_axisymmetric_part_locates_on_a_plane_and_a_pin_alone() {
     assert!(
         file.warnings
             .iter()
-            .any(|w| w.to_string().contains("symmetric about the axis")),
+            .any(|w| w.to_string().contains("symmetric about the axis") && w.is_note()),
         "{:?}",
         file.warnings
     );

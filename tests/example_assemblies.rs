@@ -98,7 +98,7 @@ fn tolerance_models_reproduce_the_drawn_layout() {
         assert_eq!(
             f.warnings
                 .iter()
-                .any(|w| w.message.contains("lie on one line")),
+                .any(|w| w.message.contains("lie on one line") && w.is_note()),
             l.rollers.len() == 2,
             "{}: the best fit on one line is noted where it applies: {:?}",
             l.file,

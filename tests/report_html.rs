@@ -197,7 +197,12 @@ fn odd_data_renders_as_not_available() {
     let (r, s) = fowler();
     let mut odd = r.clone();
     odd.mechanism = None;
-    odd.warnings = vec!["clearance below zero <&>".into()];
+    odd.warnings = vec![flapstack::input::InputWarning {
+        severity: flapstack::input::Severity::Warning,
+        location: "f.toml:1:1".into(),
+        field: "mechanism.clearance".into(),
+        message: "clearance below zero <&>".into(),
+    }];
     for m in &mut odd.measures {
         m.histogram.edges.clear();
         m.histogram.counts.clear();

@@ -49,7 +49,10 @@ fn trial(file: &flapstack::input::AssemblyFile) -> Result<()> {
 }
 
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
-    let file = super::load(&a.file)?;
+    let file = super::load_quiet(&a.file)?;
+    for w in file.warnings_to_act_on() {
+        eprintln!("warning: {w}");
+    }
     trial(&file).map_err(|e| {
         e.context(format!(
             "{}: the file reads, but its study fails on a trial of {TRIAL_SAMPLES} samples",
@@ -133,6 +136,17 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
             asm.study.seed,
             asm.study.confidence
         );
+    }
+    let notes: Vec<_> = file.notes().collect();
+    if !notes.is_empty() {
+        outln!(
+            out,
+            "\nnotes ({}: facts about the input, nothing to act on):",
+            notes.len()
+        );
+        for n in notes {
+            outln!(out, "  note: {n}");
+        }
     }
     if let Some(m) = &file.mechanism {
         let s = m.spec();

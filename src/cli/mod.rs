@@ -158,13 +158,34 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::Threa
     Ok((threads, pool))
 }
 
-/// Load and validate an assembly file, printing its warnings on stderr.
+/// Load and validate an assembly file, printing on stderr its warnings (what to act on) and,
+/// when it has notes (facts about the input), one line saying how many and where to read them.
 pub(crate) fn load(path: &Path) -> Result<flapstack::input::AssemblyFile> {
-    let file = flapstack::input::load(path).map_err(anyhow::Error::new)?;
-    for w in &file.warnings {
+    let file = load_quiet(path)?;
+    for w in file.warnings_to_act_on() {
         eprintln!("warning: {w}");
     }
+    if let Some(line) = notes_line(&file, path) {
+        eprintln!("{line}");
+    }
     Ok(file)
+}
+
+/// Load and validate an assembly file without printing anything.
+pub(crate) fn load_quiet(path: &Path) -> Result<flapstack::input::AssemblyFile> {
+    flapstack::input::load(path).map_err(anyhow::Error::new)
+}
+
+/// `N notes: see `flapstack check FILE`` when the file has notes.
+fn notes_line(file: &flapstack::input::AssemblyFile, path: &Path) -> Option<String> {
+    match file.notes().count() {
+        0 => None,
+        n => Some(format!(
+            "{n} {} about the input: see `flapstack check {}`",
+            if n == 1 { "note" } else { "notes" },
+            path.display()
+        )),
+    }
 }
 
 /// The default report folder root: in the working directory, apart from the repository's

@@ -120,7 +120,7 @@ pub(crate) fn provenance(file: &AssemblyFile) -> Provenance<'_> {
         name: &file.name,
         description: &file.description,
         fingerprint: &file.fingerprint,
-        warnings: file.warnings.iter().map(|w| w.to_string()).collect(),
+        warnings: file.warnings.clone(),
         assumptions: assumptions(file),
     }
 }

@@ -119,7 +119,7 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
             "actuator_limit_N": limit,
             "jam": jam,
             "history": hist,
-            "warnings": file.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+            "warnings": &file.warnings,
         });
         super::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
         return Ok(ExitCode::SUCCESS);

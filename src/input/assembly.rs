@@ -999,7 +999,7 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                 if let Some(f) = off {
                     return Err(ctx.src.error(&span, &format!("{field}.datums"), format!("under-constrained: a datum axis B leaves rotation about it free, and `{}` is not symmetric about that axis (so the rotation would move it); add a tertiary datum C (a slot on a pin, or a plane)", f.name)));
                 }
-                ctx.warnings.push(ctx.src.warning(&span, &format!("{field}.datums"), format!("part `{}` is located on a plane and an axis without a third datum: it is symmetric about the axis, so the free rotation changes no measure and is kept at nominal", ctx.parts[part].name)));
+                ctx.warnings.push(ctx.src.note(&span, &format!("{field}.datums"), format!("part `{}` is located on a plane and an axis without a third datum: it is symmetric about the axis, so the free rotation changes no measure and is kept at nominal", ctx.parts[part].name)));
                 spin_hint = Some([axis.rot()[(0, 0)], axis.rot()[(1, 0)], axis.rot()[(2, 0)]]);
             }
             if kinds[1].is_plane() && kinds.len() == 3 && !kinds[2].is_plane() {
@@ -1176,7 +1176,7 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                         "under-constrained: the best-fit points coincide",
                     ));
                 }
-                let w = ctx.src.warning(
+                let w = ctx.src.note(
                     &pairs_raw.span(),
                     &format!("{field}.pairs"),
                     format!(
@@ -1956,7 +1956,7 @@ pub(crate) fn assembly(
         }
     }
     if !superseded_notes.is_empty() {
-        warnings.push(src.warning(&moves[0].span(), "move (drill)", format!("{} features are passed from tools, so their own position, orientation and profile tolerances no longer apply: {}", superseded_notes.len(), superseded_notes.join(", "))));
+        warnings.push(src.note(&moves[0].span(), "move (drill)", format!("{} features are passed from tools, so their own position, orientation and profile tolerances no longer apply: {}", superseded_notes.len(), superseded_notes.join(", "))));
     }
     let steps = order_steps(&ctx, infos)?;
     let mut names = Vec::new();

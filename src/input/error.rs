@@ -37,15 +37,47 @@ pub struct InputError {
     pub message: String,
 }
 
-/// A suspicious but usable input, with the figure that makes it suspicious.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// How much an input message asks of the user.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Severity {
+    /// A fact about the input, nothing to act on (features passed from tools, a published
+    /// table's rounding within its size, a free rotation kept at nominal): shown by `check`
+    /// and in the report's input section, not before every command's output.
+    Note,
+    /// Something the user should act on (most often a slip in the file).
+    Warning,
+}
+
+impl Severity {
+    /// `note` or `warning`, as the terminal prefixes the message.
+    pub fn label(self) -> &'static str {
+        match self {
+            Severity::Note => "note",
+            Severity::Warning => "warning",
+        }
+    }
+}
+
+/// A usable input worth a message: a suspicious value with the figure that makes it
+/// suspicious (a [`Severity::Warning`]), or a fact about the input (a [`Severity::Note`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct InputWarning {
+    /// Note or warning.
+    pub severity: Severity,
     /// Where (file:line:col).
     pub location: String,
     /// Dotted field path.
     pub field: String,
-    /// What is suspicious, with the figure.
+    /// What is suspicious (or the fact), with the figure.
     pub message: String,
+}
+
+impl InputWarning {
+    /// Whether this is a note (a fact about the input, nothing to act on).
+    pub fn is_note(&self) -> bool {
+        self.severity == Severity::Note
+    }
 }
 
 impl fmt::Display for InputWarning {
@@ -173,14 +205,36 @@ impl Source {
         }
     }
 
-    /// A warning at a span.
+    /// A warning (something to act on) at a span.
     pub fn warning(
         &self,
         span: &Range<usize>,
         field: &str,
         message: impl Into<String>,
     ) -> InputWarning {
+        self.message(Severity::Warning, span, field, message)
+    }
+
+    /// A note (a fact about the input, nothing to act on) at a span.
+    pub fn note(
+        &self,
+        span: &Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> InputWarning {
+        self.message(Severity::Note, span, field, message)
+    }
+
+    /// A message of `severity` at a span.
+    pub fn message(
+        &self,
+        severity: Severity,
+        span: &Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> InputWarning {
         InputWarning {
+            severity,
             location: self.at(span).to_string(),
             field: field.to_string(),
             message: message.into(),

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::error::{InputError, InputWarning, Source};
+use super::error::{InputError, InputWarning, Severity, Source};
 use super::quantity::{per_roller, quantity};
 use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
 use crate::mechanism::stiffness::{Layout, StiffnessError};
@@ -431,7 +431,12 @@ fn stiffness(
         _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
     })?;
     for w in warns {
-        warnings.push(src.warning(&sspan, "mechanism.stiffness", w.message));
+        let severity = if w.rounding {
+            Severity::Note
+        } else {
+            Severity::Warning
+        };
+        warnings.push(src.message(severity, &sspan, "mechanism.stiffness", w.message));
     }
     Ok(stiff)
 }

@@ -19,7 +19,7 @@ mod stack;
 
 use std::path::Path;
 
-pub use error::{InputError, InputWarning, Location, Source};
+pub use error::{InputError, InputWarning, Location, Severity, Source};
 pub use schema::schema;
 
 use crate::mechanism::Mechanism;
@@ -45,8 +45,21 @@ pub struct AssemblyFile {
     /// The file's no-tooling variant (`[study] without_tooling`, resolved against the file's
     /// folder), for `flapstack trade --vary tooling=on,off`; not read here.
     pub without_tooling: Option<std::path::PathBuf>,
-    /// Suspicious but accepted inputs.
+    /// Messages about accepted inputs: warnings (to act on) and notes (facts), in file order
+    /// of the checks that made them.
     pub warnings: Vec<InputWarning>,
+}
+
+impl AssemblyFile {
+    /// The messages that ask for action (severity warning), in order.
+    pub fn warnings_to_act_on(&self) -> impl Iterator<Item = &InputWarning> {
+        self.warnings.iter().filter(|w| !w.is_note())
+    }
+
+    /// The notes (facts about the input), in order.
+    pub fn notes(&self) -> impl Iterator<Item = &InputWarning> {
+        self.warnings.iter().filter(|w| w.is_note())
+    }
 }
 
 fn fnv1a(text: &str) -> String {

@@ -172,8 +172,9 @@ mod tests {
         parse(&p, text.replacen(from, to, 1))
     }
 
+    /// The messages of severity warning (every check here asks the user to act).
     fn warnings(f: &AssemblyFile) -> Vec<String> {
-        f.warnings.iter().map(|w| w.to_string()).collect()
+        f.warnings_to_act_on().map(|w| w.to_string()).collect()
     }
 
     /// 1-based line of the first occurrence of `needle` in `name` after the edit.

@@ -193,11 +193,15 @@ pub struct PanelStiffness {
     diagnostics: StiffnessDiagnostics,
 }
 
-/// A figure that is suspicious but not fatal, e.g. the rounding residual of a published table.
+/// A figure that is suspicious but not fatal, or the rounding residual of a published table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StiffnessWarning {
     /// What the warning is about, in words, with the figure.
     pub message: String,
+    /// The figure is within the rounding of a printed matrix (at most [`ROUNDING_RESIDUAL`]
+    /// of the largest entry, or symmetrised within [`SYMMETRY_TOLERANCE`]): a fact about the
+    /// input, nothing to act on.
+    pub rounding: bool,
 }
 
 fn eig_min_max(m: &DMatrix<f64>) -> (f64, f64) {
@@ -362,6 +366,8 @@ impl PanelStiffness {
                     sym_err,
                     sym_err / max_abs
                 ),
+                // Larger asymmetries are refused above: what is left is a printed table's.
+                rounding: true,
             });
         }
         if along_res > 1e-9 * max_abs {
@@ -379,13 +385,23 @@ impl PanelStiffness {
                      on {} ({:.2e} of the largest entry), {judged}",
                     along_res, names[along_dof], rel
                 ),
+                rounding: rel <= ROUNDING_RESIDUAL,
             });
         }
         if normal_res > 1e-9 * max_abs {
+            let rel = normal_res / max_abs;
+            let judged = if rel <= ROUNDING_RESIDUAL {
+                "a size a table rounded to about six digits leaves"
+            } else {
+                "too large for rounding: check the matrix's units and which DOFs are normal to \
+                 the tracks"
+            };
             warnings.push(StiffnessWarning {
                 message: format!(
-                    "rigid-body residual: K times a 1 m rigid normal translation leaves {normal_res:.4} N"
+                    "rigid-body residual: K times a 1 m rigid normal translation leaves \
+                     {normal_res:.4} N ({rel:.2e} of the largest entry), {judged}"
                 ),
+                rounding: rel <= ROUNDING_RESIDUAL,
             });
         }
         if min_eig < 0.0 {
@@ -400,6 +416,7 @@ impl PanelStiffness {
                     "smallest eigenvalue is {min_eig:.4e} N/m ({rel:.2e} of the largest): slightly \
                      indefinite, {judged}"
                 ),
+                rounding: rel <= ROUNDING_RESIDUAL,
             });
         }
         if kuu_max / kuu_min > KUU_CONDITION_WARNING {
@@ -408,6 +425,7 @@ impl PanelStiffness {
                     "the free block (along-track DOFs and extras) is ill-conditioned (condition number {:.3e})",
                     kuu_max / kuu_min
                 ),
+                rounding: false,
             });
         }
         Ok((
@@ -537,6 +555,10 @@ pub(crate) mod tests {
             .unwrap()
             .message;
         assert!(m.contains("rounded to about six digits"), "{m}");
+        assert!(
+            w.iter().all(|w| w.rounding),
+            "Table 1's figures are its rounding: {w:?}"
+        );
         // 1000 kN/m more on v1's diagonal: 1.6 % of the largest entry, no rounding.
         let mut k = table1();
         k[(0, 0)] += 1e6;
@@ -547,6 +569,12 @@ pub(crate) mod tests {
             .unwrap()
             .message;
         assert!(m.contains("too large for rounding"), "{m}");
+        assert!(
+            !w.iter()
+                .find(|w| w.message.contains("rigid-body residual"))
+                .unwrap()
+                .rounding
+        );
     }
 
     #[test]

@@ -132,7 +132,10 @@ struct Header {
     run_time: String,
     throughput: String,
     assumptions: Vec<String>,
+    /// Input warnings (to act on), shown open.
     warnings: Vec<String>,
+    /// Input notes (facts about the input), collapsed.
+    notes: Vec<String>,
 }
 
 /// Section 2.
@@ -468,7 +471,18 @@ fn header(r: &StudyResult) -> Header {
             format!("n/a (merged from shards) · {} {threads}", t.threads)
         },
         assumptions: r.assumptions.clone(),
-        warnings: r.warnings.clone(),
+        warnings: r
+            .warnings
+            .iter()
+            .filter(|w| !w.is_note())
+            .map(|w| w.to_string())
+            .collect(),
+        notes: r
+            .warnings
+            .iter()
+            .filter(|w| w.is_note())
+            .map(|w| w.to_string())
+            .collect(),
     }
 }
 

@@ -171,8 +171,8 @@ pub struct StudyResult {
     pub jam_target: Option<f64>,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
-    /// Input warnings.
-    pub warnings: Vec<String>,
+    /// Input warnings (to act on) and notes (facts about the input), each with its severity.
+    pub warnings: Vec<crate::input::InputWarning>,
     /// Measures.
     pub measures: Vec<MeasureResult>,
     /// Pretension per roller.

@@ -266,8 +266,8 @@ pub struct Provenance<'a> {
     pub description: &'a str,
     /// File fingerprint.
     pub fingerprint: &'a str,
-    /// Input warnings.
-    pub warnings: Vec<String>,
+    /// Input warnings and notes, each with its severity.
+    pub warnings: Vec<crate::input::InputWarning>,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
 }
