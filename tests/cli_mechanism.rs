@@ -50,9 +50,29 @@ fn table2_through_the_cli_json() {
     let max = v["max_actuator_force_N"].as_f64().unwrap();
     assert!((max / 1e3 - 147.8).abs() < 0.1);
     assert_eq!(v["jam"], true);
-    // The rounding residual of Table 1 is reported, not hidden.
+    // The rounding residual of Table 1 is reported, not hidden: a note in the JSON (within
+    // the rounding of a printed table), counted on stderr, not printed as a warning.
+    let notes: Vec<&serde_json::Value> = v["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|w| {
+            w["message"]
+                .as_str()
+                .unwrap()
+                .contains("rigid-body residual")
+        })
+        .collect();
+    assert_eq!(notes.len(), 1, "{}", v["warnings"]);
+    assert_eq!(notes[0]["severity"], "note");
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("rigid-body residual"), "{stderr}");
+    assert!(
+        stderr.contains(
+            "2 notes about the input: see `flapstack check assemblies/paper_table2.toml`"
+        ),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("warning:"), "{stderr}");
 }
 
 #[test]

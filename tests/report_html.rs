@@ -117,15 +117,16 @@ fn every_section_and_chart_is_present() {
     }
     let charts = svgs(&html);
     // 20 measure histograms (24 measures less 4 interference ones), 6 Pareto charts (measures
-    // with limits), 4 interference histograms, the force envelope, the max-force distribution
-    // and exceedance, the sweep chart.
+    // with limits), the Pareto chart of the max actuator force beside the jam verdict, 4
+    // interference histograms, the force envelope, the max-force distribution and exceedance,
+    // the sweep chart.
     let pretension = r.pretension.len();
     let with_limits = r
         .measures
         .iter()
         .filter(|m| m.lsl.is_some() || m.usl.is_some())
         .count();
-    let expected = (r.measures.len() - pretension) + with_limits + pretension + 3 + 1;
+    let expected = (r.measures.len() - pretension) + with_limits + 1 + pretension + 3 + 1;
     assert_eq!(charts.len(), expected, "number of inline charts");
     assert_eq!((r.measures.len(), pretension, with_limits), (24, 4, 6));
     for svg in &charts {
@@ -260,7 +261,8 @@ fn failing_capability_is_marked_without_colour() {
     assert!(row.contains("roller1_clearance") && row.contains("✗ Cpk &lt; 1.33"));
     assert!(row.contains(">1.10<") && row.contains("[1.05, 1.15]"));
     assert!(html.contains("<div class=\"big\">1.10</div>"));
-    assert!(html.contains("<div class=\"big\">1 of 6</div>"));
+    // Of 10 rated characteristics: 6 with limits, 4 interferences one-sided against 0.
+    assert!(html.contains("<div class=\"big\">1 of 10</div>"));
     assert!(html.contains("✗ below 1.33"));
     assert!(html.contains("<div class=\"card fail\">"));
 }

@@ -566,6 +566,14 @@ fn verdict(out: &mut String, r: &StudyResult) {
                 j.trials
             ),
         }
+        if let Some(c) = mech.force_contributions.contributors.first() {
+            outln!(
+                out,
+                "  force driven by   {} ({:.1} % of the max actuator force's HLM variance)",
+                c.source,
+                c.variance_share * 100.0
+            );
+        }
     }
     let worst = r
         .measures
@@ -653,10 +661,13 @@ fn terminal(r: &StudyResult) -> String {
         "WC half",
         "RSS sigma"
     );
-    for m in &r.measures {
+    for (i, m) in r.measures.iter().enumerate() {
         let c = &m.mc.capability;
         let f = m.unit_factor;
+        // A roller's interference is rated one-sided against 0, as the study counts it.
+        let interference = r.pretension.iter().any(|p| p.interference_measure == i);
         let lim = match (m.lsl, m.usl) {
+            (None, None) if interference => format!("-/{}", fixed(0.0, 3)),
             (Some(l), Some(u)) => format!("{}/{}", fixed(l * f, 3), fixed(u * f, 3)),
             (Some(l), None) => format!("{}/-", fixed(l * f, 3)),
             (None, Some(u)) => format!("-/{}", fixed(u * f, 3)),
@@ -700,8 +711,15 @@ fn terminal(r: &StudyResult) -> String {
             "  LSL/USL: lower/upper specification limit. Cp = (USL - LSL) / 6 sigma, Cpk = distance from the mean\n  \
              to the nearer limit / 3 sigma. PPM: parts per million outside the limits, obs counted, norm from a\n  \
              normal fit. WC half: worst-case half-width, RSS sigma: root-sum-square stack, both linearised from\n  \
-             the high-low-median runs of each source."
+             the high-low-median (HLM) runs of each source."
         );
+        if !r.pretension.is_empty() {
+            outln!(
+                out,
+                "  A roller's interference is rated one-sided against USL 0 (above it the roller is larger than\n  \
+                 its gap)."
+            );
+        }
     }
     if !r.pretension.is_empty() {
         outln!(
@@ -748,6 +766,7 @@ fn terminal(r: &StudyResult) -> String {
             ),
             None => outln!(out, "jam probability: not available ({} samples)", j.trials),
         }
+        force_drivers(&mut out, mech);
         if let Some([a, b]) = j.bounds_with_unknown {
             outln!(
                 out,
@@ -764,6 +783,46 @@ fn terminal(r: &StudyResult) -> String {
         rare_terminal(&mut out, r, ev);
     }
     out
+}
+
+/// Sources shown on the terminal's line of what drives the max actuator force.
+const FORCE_DRIVERS_SHOWN: usize = 3;
+
+/// The line of what drives the max actuator force (and so the jam): the largest variance
+/// shares of its HLM stack through the solver, and the linearised stacks.
+fn force_drivers(out: &mut String, mech: &flapstack::study::result::MechanismResult) {
+    let f = &mech.force_contributions;
+    if f.contributors.is_empty() {
+        return;
+    }
+    let share = |v: f64| {
+        if v >= 0.01 {
+            format!("{:.1} %", v * 100.0)
+        } else if v >= 1e-4 {
+            format!("{:.2} %", v * 100.0)
+        } else {
+            "< 0.01 %".to_string()
+        }
+    };
+    let top: Vec<String> = f
+        .contributors
+        .iter()
+        .take(FORCE_DRIVERS_SHOWN)
+        .map(|c| format!("{} {}", c.source, share(c.variance_share)))
+        .collect();
+    let more = f.contributors.len().saturating_sub(FORCE_DRIVERS_SHOWN);
+    outln!(
+        out,
+        "what drives the max actuator force (share of its HLM variance): {}{}; WC half {:.3} kN, RSS sigma {:.3} kN",
+        top.join(", "),
+        if more > 0 {
+            format!(" and {more} more")
+        } else {
+            String::new()
+        },
+        f.worst_case_half_n / 1e3,
+        f.rss_sigma_n / 1e3
+    );
 }
 
 /// The rare-event lines of the terminal summary: the estimate, its design points and checks,

@@ -159,6 +159,8 @@ struct Verdict {
     failing_any: bool,
     pretension: String,
     driver: String,
+    /// What drives the max actuator force (HLM through the solver), with a mechanism.
+    force: Option<ContribBlock>,
 }
 
 /// One row of the capability table.
@@ -368,11 +370,18 @@ fn has_limits(m: &MeasureResult) -> bool {
     m.lsl.is_some() || m.usl.is_some()
 }
 
-/// Whether a measure with limits fails the capability target: its Cpk is below it or, where
-/// Cpk cannot be computed (zero sigma), any sample is outside the limits. `None` without limits
-/// or with neither a Cpk nor a sample to judge by.
-fn fails_target(m: &MeasureResult) -> Option<bool> {
-    if !has_limits(m) {
+/// Whether measure `i` is rated against a limit: its own LSL/USL, or, for a roller's
+/// interference measure, the one-sided limit 0 (a roller larger than its gap) that the study
+/// counts and the terminal's capability table rates.
+fn rated(r: &StudyResult, i: usize) -> bool {
+    has_limits(&r.measures[i]) || is_interference(r, i)
+}
+
+/// Whether a rated measure (see [`rated`]) fails the capability target: its Cpk is below it
+/// or, where Cpk cannot be computed (zero sigma), any sample is outside the limits. `None`
+/// when not rated or with neither a Cpk nor a sample to judge by.
+fn fails_target(m: &MeasureResult, rated: bool) -> Option<bool> {
+    if !rated {
         return None;
     }
     match m.mc.capability.cpk.as_ref().filter(|e| e.value.is_finite()) {
@@ -402,7 +411,12 @@ fn page(r: &StudyResult, sweep: Option<(&SweepResult, &str)>) -> Page {
             .collect(),
         header: header(r),
         verdict: verdict(r),
-        capability: r.measures.iter().map(cap_row).collect(),
+        capability: r
+            .measures
+            .iter()
+            .enumerate()
+            .map(|(i, m)| cap_row(m, is_interference(r, i)))
+            .collect(),
         distributions: distributions(r),
         top_n: TOP_CONTRIBUTORS.to_string(),
         contributors: r
@@ -585,12 +599,13 @@ fn verdict(r: &StudyResult) -> Verdict {
             )
         })
         .unwrap_or_default();
-    // Lowest Cpk among measures with limits.
-    let rated: Vec<(&MeasureResult, &Estimate)> = r
+    // Lowest Cpk among rated measures (as the terminal's verdict).
+    let rated_cpk: Vec<(&MeasureResult, &Estimate)> = r
         .measures
         .iter()
-        .filter(|m| has_limits(m))
-        .filter_map(|m| {
+        .enumerate()
+        .filter(|&(i, _)| rated(r, i))
+        .filter_map(|(_, m)| {
             m.mc.capability
                 .cpk
                 .as_ref()
@@ -598,12 +613,15 @@ fn verdict(r: &StudyResult) -> Verdict {
                 .map(|e| (m, e))
         })
         .collect();
-    let worst = rated.iter().min_by(|a, b| a.1.value.total_cmp(&b.1.value));
+    let worst = rated_cpk
+        .iter()
+        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
     // Every measure judged: by its Cpk, or without one (zero sigma) by its samples.
     let judged: Vec<(&MeasureResult, bool)> = r
         .measures
         .iter()
-        .filter_map(|m| fails_target(m).map(|f| (m, f)))
+        .enumerate()
+        .filter_map(|(i, m)| fails_target(m, rated(r, i)).map(|f| (m, f)))
         .collect();
     let failing: Vec<&str> = judged
         .iter()
@@ -613,7 +631,7 @@ fn verdict(r: &StudyResult) -> Verdict {
     // A measure out of its limits in every sample without a Cpk (zero sigma) is the worst.
     let out_without_cpk = judged
         .iter()
-        .find(|(m, f)| *f && !rated.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
+        .find(|(m, f)| *f && !rated_cpk.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
         .map(|(m, _)| *m);
     let target = fmt::fixed(CPK_TARGET, 2);
     let (worst_cpk, worst_interval, worst_measure, worst_status, worst_fail) = match worst {
@@ -701,6 +719,46 @@ fn verdict(r: &StudyResult) -> Verdict {
         failing_any: !failing.is_empty(),
         pretension,
         driver: strongest_driver(r),
+        force: r.mechanism.as_ref().map(force_drivers),
+    }
+}
+
+/// The HLM stack of the max actuator force: which sources drive it (and so the jam), in kN.
+fn force_drivers(m: &MechanismResult) -> ContribBlock {
+    let f = &m.force_contributions;
+    let d = Disp::new("kN", 1e-3, f.rss_sigma_n, f.nominal_n);
+    let (svg, rows, shown, all, rest) =
+        share_chart("Max actuator force: share of variance", &f.contributors, &d);
+    let mut note = if all == 0 {
+        "No source moves the max actuator force at nominal.".to_string()
+    } else if all > shown {
+        format!(
+            "{} further sources contribute {} of the variance together.",
+            all - shown,
+            fmt::share(rest)
+        )
+    } else {
+        format!("All {all} contributing sources shown.")
+    };
+    note.push_str(&format!(
+        " Each source at its low end, median and high end, every other input at nominal, \
+         through the assembly and the force solver (force at nominal {} kN; limit {} kN); \
+         linearised stacks: worst case ±{} kN, RSS σ {} kN; Monte Carlo σ {} kN. The jam is \
+         the force above the limit, so these sources drive it; the correlations in section 7 \
+         and a rare-event estimate's design points (--method is) name the inputs of the jammed \
+         samples themselves.",
+        d.v(f.nominal_n),
+        fmt::sig(m.actuator_limit_n / 1e3, 4),
+        d.v(f.worst_case_half_n),
+        d.v(f.rss_sigma_n),
+        d.v(m.max_force.capability.sigma_overall),
+    ));
+    ContribBlock {
+        measure: "max actuator force".to_string(),
+        unit: d.unit_text(),
+        svg,
+        rows,
+        note,
     }
 }
 
@@ -725,12 +783,17 @@ fn strongest_driver(r: &StudyResult) -> String {
         .unwrap_or_default()
 }
 
-fn cap_row(m: &MeasureResult) -> CapRow {
+/// One capability row; `interference`: the measure is a roller's interference, rated
+/// one-sided against 0 (USL 0, no Cp or Pp) as the study counts it.
+fn cap_row(m: &MeasureResult, interference: bool) -> CapRow {
     let d = Disp::of(m);
     let c = &m.mc.capability;
-    let limits = has_limits(m);
+    let one_sided_zero = interference && !has_limits(m);
+    let limits = has_limits(m) || one_sided_zero;
     let idx = |e: &Option<Estimate>| {
-        if limits {
+        if one_sided_zero && e.is_none() {
+            fmt::DASH.to_string()
+        } else if limits {
             fmt::index(est(e))
         } else {
             fmt::DASH.to_string()
@@ -740,13 +803,15 @@ fn cap_row(m: &MeasureResult) -> CapRow {
     let (status, class) = if !limits {
         ("no limits".to_string(), "")
     } else if !cpk.is_finite() {
-        match fails_target(m) {
+        match fails_target(m, limits) {
             Some(true) => ("✗ out of limits, zero sigma".to_string(), "fail"),
             Some(false) => ("✓ zero sigma, within limits".to_string(), ""),
             None => (fmt::NA.to_string(), ""),
         }
     } else if cpk < CPK_TARGET {
         (format!("✗ Cpk < {}", fmt::fixed(CPK_TARGET, 2)), "fail")
+    } else if one_sided_zero {
+        ("✓ capable (interference ≤ 0)".to_string(), "")
     } else {
         ("✓ capable".to_string(), "")
     };
@@ -760,7 +825,11 @@ fn cap_row(m: &MeasureResult) -> CapRow {
         unit: d.unit_text(),
         nominal: d.v(m.nominal),
         lsl: d.opt(m.lsl),
-        usl: d.opt(m.usl),
+        usl: if one_sided_zero {
+            d.v(0.0)
+        } else {
+            d.opt(m.usl)
+        },
         mean: d.v(c.mean),
         sigma: d.v(c.sigma_overall),
         rss: d.v(m.rss_sigma),
@@ -995,10 +1064,14 @@ fn nice_ceiling(v: f64) -> f64 {
         .unwrap_or(10.0 * p)
 }
 
-fn contributors(m: &MeasureResult) -> ContribBlock {
-    let d = Disp::of(m);
-    let mut all: Vec<_> = m
-        .contributors
+/// The Pareto chart and HLM rows of the top sources of `contributors` in display `d`:
+/// (chart, rows, sources shown, sources with a finite share, share of those not shown).
+fn share_chart(
+    title: &str,
+    contributors: &[crate::study::result::Contributor],
+    d: &Disp,
+) -> (String, Vec<HlmRow>, usize, usize, f64) {
+    let mut all: Vec<_> = contributors
         .iter()
         .filter(|c| c.variance_share.is_finite())
         .collect();
@@ -1011,17 +1084,12 @@ fn contributors(m: &MeasureResult) -> ContribBlock {
     let rest: f64 = all.iter().skip(top.len()).map(|c| c.variance_share).sum();
     let largest = top.first().map_or(0.0, |c| c.variance_share * 100.0);
     let svg = chart_or_note(
-        BarChart::new(
-            format!("{}: share of variance", m.name),
-            HIST_W,
-            110.0 + 28.0 * top.len().max(1) as f64,
-        )
-        .and_then(|b| {
+        BarChart::new(title, HIST_W, 110.0 + 28.0 * top.len().max(1) as f64).and_then(|b| {
             // Room right of the longest bar for its value label.
             let axis =
                 Axis::linear("Share of variance", "%").range(0.0, nice_ceiling(largest * 1.2))?;
             Ok(b.subtitle(format!(
-                "linearised (HLM) variance share · top {} of {} sources",
+                "linearised (HLM: high-low-median) variance share · top {} of {} sources",
                 top.len(),
                 all.len()
             ))
@@ -1046,14 +1114,24 @@ fn contributors(m: &MeasureResult) -> ContribBlock {
             high: d.v(c.high),
         })
         .collect();
-    let mut note = if all.len() > top.len() {
+    (svg, rows, top.len(), all.len(), rest)
+}
+
+fn contributors(m: &MeasureResult) -> ContribBlock {
+    let d = Disp::of(m);
+    let (svg, rows, shown, all, rest) = share_chart(
+        &format!("{}: share of variance", m.name),
+        &m.contributors,
+        &d,
+    );
+    let mut note = if all > shown {
         format!(
             "{} further sources contribute {} of the variance together.",
-            all.len() - top.len(),
+            all - shown,
             fmt::share(rest)
         )
     } else {
-        format!("All {} contributing sources shown.", all.len())
+        format!("All {all} contributing sources shown.")
     };
     note.push_str(&format!(
         " Linearised stacks: worst case ±{} {u}, RSS σ {} {u}; Monte Carlo σ {} {u}.",

@@ -72,9 +72,32 @@ fn ends(asm: &Assembly, i: usize) -> (f64, f64, f64) {
     }
 }
 
+/// How a member's low and high runs turn into its linearised half-range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Linearise {
+    /// `|high - low| / 2`: the secant through both ends (the measures' stacks).
+    Secant,
+    /// The secant where the output is monotone across the member's range (low and high on
+    /// either side of the value at nominal); where it turns back (both on one side: a minimum
+    /// or a kink at nominal, as the largest |force| of the actuators has with aligned tracks)
+    /// the larger departure `max(|high - median|, |low - median|)`, which the secant would
+    /// call zero.
+    SecantOrDeparture,
+}
+
 /// Run the HLM evaluations of every source. `f(values, out)` evaluates the measures for a full
 /// set of input values (the assembly's own evaluation, or a coupled one).
-pub fn stacks(asm: &Assembly, outputs: usize, mut f: impl FnMut(&[f64], &mut [f64])) -> Stacks {
+pub fn stacks(asm: &Assembly, outputs: usize, f: impl FnMut(&[f64], &mut [f64])) -> Stacks {
+    stacks_with(asm, outputs, Linearise::Secant, f)
+}
+
+/// [`stacks`] with the half-range rule `rule` (see [`Linearise`]).
+pub fn stacks_with(
+    asm: &Assembly,
+    outputs: usize,
+    rule: Linearise,
+    mut f: impl FnMut(&[f64], &mut [f64]),
+) -> Stacks {
     let mut scratch = asm.scratch();
     asm.set_nominal(&mut scratch);
     let nominal_values = scratch.values.clone();
@@ -136,7 +159,11 @@ pub fn stacks(asm: &Assembly, outputs: usize, mut f: impl FnMut(&[f64], &mut [f6
             f(&values, &mut hi_out);
             let ratio = sd / (0.5 * (hi - lo));
             for m in 0..outputs {
-                let h = 0.5 * (hi_out[m] - lo_out[m]).abs();
+                let (up, down) = (hi_out[m] - median[m], lo_out[m] - median[m]);
+                let h = match rule {
+                    Linearise::SecantOrDeparture if up * down > 0.0 => up.abs().max(down.abs()),
+                    _ => 0.5 * (hi_out[m] - lo_out[m]).abs(),
+                };
                 half_range[m] += h;
                 var[m] += (h * ratio) * (h * ratio);
             }

@@ -123,9 +123,32 @@ pub struct MechanismResult {
     /// Which solver inputs drive jamming: (measure name, mean over all, mean over jammed,
     /// correlation with the jam indicator).
     pub drivers: Vec<(String, f64, Option<f64>, Option<f64>)>,
+    /// Which tolerances and variation sources drive the max actuator force (and so the jam):
+    /// HLM runs of each source through the solver, the others at nominal.
+    #[serde(default)]
+    pub force_contributions: ForceContributions,
     /// Force history envelope over a subset of samples: stroke (m), and per step the 5 %, 50 %
     /// and 95 % quantiles and the max of the max |actuator force|, N.
     pub envelope: Envelope,
+}
+
+/// The HLM stack of the max actuator force over the stroke: each source at its low end, its
+/// median and its high end with every other input at nominal (the mean of a symmetric
+/// distribution), through the assembly and the force solver. Each input's half-range is the
+/// secant |high - low| / 2 where the force is monotone across the input's range, the larger
+/// departure from the force at nominal where it turns back (a minimum there, e.g. aligned
+/// tracks without load); its sigma is that times the input's sigma over its half-width, summed
+/// in quadrature over the source's inputs; shares are of the sum of those variances.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ForceContributions {
+    /// Max actuator force with every input at nominal, N.
+    pub nominal_n: f64,
+    /// Linearised worst-case half-width (sum of the inputs' half-ranges), N.
+    pub worst_case_half_n: f64,
+    /// Linearised RSS sigma (root sum of the sources' sigma contributions squared), N.
+    pub rss_sigma_n: f64,
+    /// Sources with a share above zero, largest first (SI: N).
+    pub contributors: Vec<Contributor>,
 }
 
 /// Percentile bands of the actuator force along the stroke.

@@ -2,10 +2,10 @@
 //! (merged) partial result into a [`StudyResult`] with capability, contributions, pretension and
 //! jam probability. Pure: no printing, no files.
 
-use super::contrib::stacks;
+use super::contrib::{Linearise, Stacks, stacks, stacks_with};
 use super::result::{
-    Contributor, Envelope, Histogram, MeasureResult, MechanismResult, PretensionResult,
-    StudyResult, Timing,
+    Contributor, Envelope, ForceContributions, Histogram, MeasureResult, MechanismResult,
+    PretensionResult, StudyResult, Timing,
 };
 use super::{Coupling, StudyModel};
 use crate::assembly::Assembly;
@@ -258,6 +258,51 @@ fn envelope(study: &Study, c: &Coupling, seed: u64, n: usize) -> Envelope {
     e
 }
 
+/// The contributors of output `k` of `st`, largest variance share first (zero shares left
+/// out).
+fn contributors_of(st: &Stacks, k: usize) -> Vec<Contributor> {
+    st.shares(k)
+        .into_iter()
+        .filter(|(_, share)| *share > 0.0)
+        .map(|(i, share)| {
+            let s = &st.sources[i];
+            Contributor {
+                source: s.source.clone(),
+                variance_share: share,
+                sigma: s.sigma[k],
+                low: s.low[k],
+                median: s.median[k],
+                high: s.high[k],
+            }
+        })
+        .collect()
+}
+
+/// The HLM stack of the max actuator force (output 0 of the coupling, after the measures):
+/// every source's runs through the assembly and the coupling's solver.
+pub fn force_contributions(study: &Study) -> Option<ForceContributions> {
+    study.coupling?;
+    let asm = study.assembly;
+    let model = study.model();
+    let k = asm.measures.len();
+    let st = stacks_with(
+        asm,
+        model.output_count(),
+        Linearise::SecantOrDeparture,
+        |values, out| {
+            let mut s = asm.scratch();
+            s.values.copy_from_slice(values);
+            model.evaluate(&mut s, out);
+        },
+    );
+    Some(ForceContributions {
+        nominal_n: st.sources.first().map_or(f64::NAN, |s| s.median[k]),
+        worst_case_half_n: st.worst_case[k],
+        rss_sigma_n: st.rss_sigma[k],
+        contributors: contributors_of(&st, k),
+    })
+}
+
 /// Facts about the file the result names.
 pub struct Provenance<'a> {
     /// Assembly name.
@@ -295,22 +340,7 @@ pub fn finish(
         .iter()
         .enumerate()
         .map(|(i, meas)| {
-            let contributors = st
-                .shares(i)
-                .into_iter()
-                .filter(|(_, share)| *share > 0.0)
-                .map(|(k, share)| {
-                    let s = &st.sources[k];
-                    Contributor {
-                        source: s.source.clone(),
-                        variance_share: share,
-                        sigma: s.sigma[i],
-                        low: s.low[i],
-                        median: s.median[i],
-                        high: s.high[i],
-                    }
-                })
-                .collect();
+            let contributors = contributors_of(&st, i);
             MeasureResult {
                 name: meas.name.clone(),
                 unit: meas.unit.clone(),
@@ -399,6 +429,7 @@ pub fn finish(
                 roller_max: o[m + 2 + c.actuators()..m + 2 + c.actuators() + c.rollers()].to_vec(),
                 jam: jam.clone(),
                 drivers,
+                force_contributions: force_contributions(study).unwrap_or_default(),
                 envelope: envelope(
                     study,
                     c,
