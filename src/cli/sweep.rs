@@ -103,7 +103,11 @@ pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
         ),
         (
             dir.join("sweep.svg"),
-            flapstack::report::sweep::render_svg(&result, &file.name),
+            flapstack::report::sweep::render_svg(
+                &result,
+                &file.name,
+                Some(mech.actuator_limit_n()),
+            ),
         ),
     ];
     super::write_files(&files)?;

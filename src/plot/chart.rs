@@ -271,7 +271,11 @@ impl Chart {
                     },
                 ),
             };
-            if !label.is_empty() {
+            let listed = match *r {
+                LayerRef::Region(i) => self.regions[i].in_legend,
+                _ => true,
+            };
+            if listed && !label.is_empty() {
                 out.push(Entry {
                     label: label.clone(),
                     swatch,
@@ -779,14 +783,19 @@ impl Chart {
                         .raw("fill", &a.colour.hex()),
                 );
             }
-            svg.text(
-                Tag::new("text")
-                    .num("x", p.0 + a.offset_px.0)
-                    .num("y", p.1 + a.offset_px.1 + 0.35 * TICK_PX)
-                    .raw("text-anchor", a.anchor.svg())
-                    .raw("fill", &a.colour.hex()),
-                &a.text,
-            );
+            let (x, y) = (p.0 + a.offset_px.0, p.1 + a.offset_px.1 + 0.35 * TICK_PX);
+            if a.backdrop {
+                frame::backdrop_label(&mut svg, x, y, a.anchor.svg(), &a.text, TICK_PX, a.colour);
+            } else {
+                svg.text(
+                    Tag::new("text")
+                        .num("x", x)
+                        .num("y", y)
+                        .raw("text-anchor", a.anchor.svg())
+                        .raw("fill", &a.colour.hex()),
+                    &a.text,
+                );
+            }
             svg.close();
         }
 

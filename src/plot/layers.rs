@@ -264,6 +264,7 @@ pub struct Region {
     pub(crate) outline: bool,
     pub(crate) label_inside: bool,
     pub(crate) label_at: Option<(f64, f64)>,
+    pub(crate) in_legend: bool,
 }
 
 impl Region {
@@ -281,6 +282,7 @@ impl Region {
             outline: true,
             label_inside: true,
             label_at: None,
+            in_legend: true,
         })
     }
 
@@ -305,6 +307,12 @@ impl Region {
     /// Places the inside label at data point `(x, y)` instead of the region's centroid.
     pub fn label_at(mut self, x: f64, y: f64) -> Region {
         self.label_at = Some((x, y));
+        self
+    }
+
+    /// Lists the region in the legend (default true); a region labelled inside needs no entry.
+    pub fn legend(mut self, on: bool) -> Region {
+        self.in_legend = on;
         self
     }
 }
@@ -405,6 +413,7 @@ pub struct Annotation {
     pub(crate) offset_px: (f64, f64),
     pub(crate) dot: bool,
     pub(crate) colour: Colour,
+    pub(crate) backdrop: bool,
 }
 
 impl Annotation {
@@ -418,6 +427,7 @@ impl Annotation {
             offset_px: (4.0, 0.0),
             dot: false,
             colour: Colour::BLACK,
+            backdrop: false,
         }
     }
 
@@ -443,6 +453,13 @@ impl Annotation {
     /// Text colour (default black).
     pub fn colour(mut self, colour: Colour) -> Annotation {
         self.colour = colour;
+        self
+    }
+
+    /// Writes the text on a white, slightly transparent box, readable over fills and hatches
+    /// (default false).
+    pub fn backdrop(mut self, on: bool) -> Annotation {
+        self.backdrop = on;
         self
     }
 }

@@ -962,3 +962,37 @@ fn extreme_and_random_inputs_stay_valid() {
         check(&bars);
     }
 }
+
+#[test]
+fn a_region_labelled_inside_can_stay_out_of_the_legend_and_text_can_have_a_backdrop() {
+    let xs = [0.0, 1.0, 1.0, 0.0];
+    let ys = [0.0, 0.0, 1.0, 1.0];
+    let doc = Chart::new("", 400.0, 300.0)
+        .unwrap()
+        .region(Region::new("inside only", &xs, &ys).unwrap().legend(false))
+        .region(Region::new("listed", &xs, &[1.0, 1.0, 2.0, 2.0]).unwrap())
+        .annotate(Annotation::new(0.5, 0.5, "boxed").backdrop(true))
+        .annotate(Annotation::new(0.5, 1.5, "plain"))
+        .render();
+    let root = check(&doc);
+    let legend: Vec<String> = root.class("legend")[0]
+        .find_all("text")
+        .iter()
+        .map(|t| t.deep_text())
+        .collect();
+    assert_eq!(legend, ["listed"]);
+    let texts: Vec<String> = root
+        .find_all("text")
+        .iter()
+        .map(|t| t.deep_text())
+        .collect();
+    // Both region labels are drawn inside their regions.
+    assert!(texts.iter().any(|t| t == "inside only"));
+    assert_eq!(texts.iter().filter(|t| *t == "listed").count(), 2);
+    // The boxed annotation has its white box; the plain one none.
+    let notes = root.class("annotation");
+    assert_eq!(notes.len(), 2);
+    assert_eq!(notes[0].find_all("rect").len(), 1);
+    assert_eq!(notes[0].find_all("rect")[0].attr("fill"), Some("#ffffff"));
+    assert!(notes[1].find_all("rect").is_empty());
+}

@@ -1634,7 +1634,8 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
         (s.settings.roller == 0 && !m.envelope.misalignment_samples.is_empty())
             .then(|| m.envelope.misalignment_samples.clone())
     });
-    let bytes = crate::report::sweep::render_svg_with(s, name, overlay.as_deref());
+    let limit = r.mechanism.as_ref().map(|m| m.actuator_limit_n);
+    let bytes = crate::report::sweep::render_svg_with(s, name, limit, overlay.as_deref());
     let svg = String::from_utf8(bytes)
         .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
     let scale = 1.0;
@@ -1689,8 +1690,10 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
             s.settings.roller + 1
         ),
         svg,
-        caption: "Heatmap: max actuator force of the grid; lines: boundaries solved by \
-                  bisection; markers: what interpolating the grid would give."
+        caption: "Heatmap: max actuator force of the grid; lines: the boundaries solved by \
+                  bisection, one per actuator limit, each named at its right end; markers on \
+                  them: what interpolating the grid would give; hatched: above the boundary of \
+                  the limit the study uses, where the flap jams."
             .to_string(),
         scale: fmt::sig(scale, 3),
         allowable,

@@ -8,8 +8,8 @@
 
 use crate::mechanism::sweep::{Boundary, BoundaryPoint, BoundaryStatus, SweepResult};
 use crate::plot::{
-    Axis, Chart, Colour, ColourRamp, Fill, Hatch, Heatmap, LegendPosition, LineStyle, Marker,
-    PlotError, Region, Scatter, Series, format_sig,
+    Anchor, Annotation, Axis, Chart, Colour, ColourRamp, Fill, Hatch, Heatmap, LegendPosition,
+    LineStyle, Marker, PlotError, Region, Scatter, Series, format_sig,
 };
 use std::fmt::Write;
 
@@ -87,9 +87,9 @@ const LIMIT_MARKERS: [Marker; 4] = [
 ];
 
 /// `sweep.svg`: the design chart of the paper's Fig. 6 (see [`render_svg_with`]), without an
-/// overlay.
-pub fn render_svg(r: &SweepResult, name: &str) -> Vec<u8> {
-    render_svg_with(r, name, None)
+/// overlay; `study_limit_n` is the actuator limit the study uses (the mechanism's).
+pub fn render_svg(r: &SweepResult, name: &str, study_limit_n: Option<f64>) -> Vec<u8> {
+    render_svg_with(r, name, study_limit_n, None)
 }
 
 /// `sweep.svg` with an optional overlay of study samples, each `(stiffness scale,
@@ -97,15 +97,23 @@ pub fn render_svg(r: &SweepResult, name: &str) -> Vec<u8> {
 ///
 /// The chart: x panel stiffness scale, y track misalignment in deg; the grid's max actuator
 /// force as a grey heatmap with a colour bar in kN; per limit the solved boundary (a line, one
-/// dash pattern per limit) and the grid-interpolated one (markers); the region below the
-/// strictest boundary hatched "operates", the one above the most lenient boundary hatched
-/// "jams". Where a boundary is not solved (the flap jams even aligned, or the limit is not
-/// reached in the swept range) the line stops, markers on the bottom or top edge show where,
-/// and a legend row names the stiffness stretch. Overlay points outside the chart are counted
-/// in the legend; more than 4000 are thinned by a fixed stride. Never fails: malformed data
-/// gives a small SVG stating what is wrong.
-pub fn render_svg_with(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Vec<u8> {
-    match chart(r, name, overlay) {
+/// dash pattern per limit, labelled at its right end) and the grid-interpolated one (markers,
+/// not in the legend: the subtitle says what they are). The regions are labelled by the limit
+/// the study uses (`study_limit_n`, when it is one of the swept limits): below its boundary
+/// "operates", above it "jams", hatched; without it, below the strictest boundary and above
+/// the most lenient one. Where a boundary is not solved (the flap jams even aligned, or the
+/// limit is not reached in the swept range) the line stops, markers on the bottom or top edge
+/// show where, and the limit's legend entry names the stiffness stretch. The legend has one
+/// entry per limit and one for the overlay, whose points outside the chart it counts; more
+/// than 4000 are thinned by a fixed stride. Never fails: malformed data gives a small SVG
+/// stating what is wrong.
+pub fn render_svg_with(
+    r: &SweepResult,
+    name: &str,
+    study_limit_n: Option<f64>,
+    overlay: Option<&[(f64, f64)]>,
+) -> Vec<u8> {
+    match chart(r, name, study_limit_n, overlay) {
         Ok(svg) => svg.into_bytes(),
         Err(e) => fallback_svg(name, &e.to_string()).into_bytes(),
     }
@@ -151,8 +159,8 @@ fn interpolation_error_rad(r: &SweepResult) -> Option<f64> {
 }
 
 /// Runs of consecutive boundary points with the same unsolved status: (status, first stiffness,
-/// last stiffness, touches the low end, touches the high end).
-fn unsolved_runs(points: &[BoundaryPoint]) -> Vec<(BoundaryStatus, f64, f64, bool, bool)> {
+/// last stiffness).
+fn unsolved_runs(points: &[BoundaryPoint]) -> Vec<(BoundaryStatus, f64, f64)> {
     let mut runs = Vec::new();
     let mut i = 0;
     while i < points.len() {
@@ -162,29 +170,11 @@ fn unsolved_runs(points: &[BoundaryPoint]) -> Vec<(BoundaryStatus, f64, f64, boo
             j += 1;
         }
         if s != BoundaryStatus::Solved {
-            runs.push((
-                s,
-                points[i].stiffness_scale,
-                points[j].stiffness_scale,
-                i == 0,
-                j + 1 == points.len(),
-            ));
+            runs.push((s, points[i].stiffness_scale, points[j].stiffness_scale));
         }
         i = j + 1;
     }
     runs
-}
-
-/// "scale ≤ 0.25", "scale ≥ 1.8", "scale 0.5 to 0.8" or "every stiffness scale".
-fn scale_range_text(a: f64, b: f64, at_low: bool, at_high: bool) -> String {
-    let f = |v: f64| format_sig(v, 3);
-    match (at_low, at_high) {
-        (true, true) => "every stiffness scale".into(),
-        (true, false) => format!("scale ≤ {}", f(b)),
-        (false, true) => format!("scale ≥ {}", f(a)),
-        (false, false) if a == b => format!("scale {}", f(a)),
-        (false, false) => format!("scale {} to {}", f(a), f(b)),
-    }
 }
 
 /// The region between boundary `b` and the horizontal chart edge at `edge_deg` (0: the bottom,
@@ -268,7 +258,12 @@ fn label_spot(
 }
 
 /// Builds the chart; any invalid input surfaces as a [`PlotError`].
-fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<String, PlotError> {
+fn chart(
+    r: &SweepResult,
+    name: &str,
+    study_limit_n: Option<f64>,
+    overlay: Option<&[(f64, f64)]>,
+) -> Result<String, PlotError> {
     let (klo, khi) = r.settings.stiffness_range;
     let top_deg = r.settings.misalign_max_rad.to_degrees();
     let n_k = r.stiffness_scale.len();
@@ -285,12 +280,15 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
          {fine} stiffness scales",
         r.settings.roller + 1
     );
-    if let Some(e) = interpolation_error_rad(r) {
-        let _ = write!(
-            subtitle,
-            " (grid interpolation within {} deg)",
-            format_sig(e.to_degrees(), 2)
-        );
+    match interpolation_error_rad(r) {
+        Some(e) => {
+            let _ = write!(
+                subtitle,
+                " · markers: grid interpolation, within {} deg",
+                format_sig(e.to_degrees(), 2)
+            );
+        }
+        None => subtitle.push_str(" · markers: grid interpolation"),
     }
 
     let mut c = Chart::new(title, WIDTH_PX, HEIGHT_PX)?
@@ -329,30 +327,55 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
     let mut order: Vec<usize> = (0..r.boundaries.len()).collect();
     order.sort_by(|&a, &b| r.boundaries[a].limit_n.total_cmp(&r.boundaries[b].limit_n));
 
-    // Regions: below the strictest boundary the max force is within every limit, above the
-    // most lenient one it exceeds every limit. Unsolved points sit at 0 (jams aligned) or at
-    // the range end (beyond range), which is where the region edge really is within the chart.
-    if let (Some(&lo), Some(&hi)) = (order.first(), order.last()) {
-        let (bl, bh) = (&r.boundaries[lo], &r.boundaries[hi]);
-        let fill = Fill::Hatched {
-            hatch: Hatch::BackDiagonal,
-            colour: Colour::grey(0.6),
-            background: None,
-            spacing_px: 10.0,
-        };
-        let label = format!("operates (force ≤ {})", kn(bl.limit_n));
-        if let Some(reg) = region(bl, (klo, khi), 0.0, top_deg, label, fill)? {
-            c = c.region(reg);
+    // Regions, labelled by the limit the study uses: below its boundary the flap operates,
+    // above it it jams. Without it (not among the swept limits), below the strictest boundary
+    // the max force is within every limit, above the most lenient one it exceeds every limit.
+    // Unsolved points sit at 0 (jams aligned) or at the range end (beyond range), which is
+    // where the region edge really is within the chart.
+    let study = study_limit_n.and_then(|l| {
+        order
+            .iter()
+            .position(|&i| (r.boundaries[i].limit_n - l).abs() <= 1e-9 * l.abs())
+    });
+    let regions = match (study, order.first(), order.last()) {
+        (Some(rank), _, _) => {
+            let b = &r.boundaries[order[rank]];
+            Some((
+                b,
+                b,
+                format!("operates: force within the {} limit", kn(b.limit_n)),
+                format!("jams: force above the {} limit", kn(b.limit_n)),
+            ))
+        }
+        (None, Some(&lo), Some(&hi)) => {
+            let (bl, bh) = (&r.boundaries[lo], &r.boundaries[hi]);
+            Some((
+                bl,
+                bh,
+                format!("operates with every limit (force ≤ {})", kn(bl.limit_n)),
+                format!("jams with every limit (force > {})", kn(bh.limit_n)),
+            ))
+        }
+        _ => None,
+    };
+    if let Some((bl, bh, below, above)) = regions {
+        // The operating side only labelled, so the heatmap shows through; the jamming side
+        // hatched.
+        let fill = Fill::solid(Colour::WHITE, 0.0);
+        // A region too thin for its label keeps it in the legend.
+        if let Some(reg) = region(bl, (klo, khi), 0.0, top_deg, below, fill)? {
+            let listed = !reg.label_inside;
+            c = c.region(reg.legend(listed));
         }
         let fill = Fill::Hatched {
             hatch: Hatch::Diagonal,
-            colour: Colour::grey(0.4),
+            colour: Colour::grey(0.35),
             background: None,
-            spacing_px: 7.0,
+            spacing_px: 8.0,
         };
-        let label = format!("jams (force > {})", kn(bh.limit_n));
-        if let Some(reg) = region(bh, (klo, khi), top_deg, top_deg, label, fill)? {
-            c = c.region(reg);
+        if let Some(reg) = region(bh, (klo, khi), top_deg, top_deg, above, fill)? {
+            let listed = !reg.label_inside;
+            c = c.region(reg.legend(listed));
         }
     }
 
@@ -365,9 +388,13 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
             .find(|p| (p.stiffness_scale - k).abs() <= tol)
             .map(|p| p.status)
     };
+    // Whether any boundary leaves the chart at the top (limit not reached) or the bottom
+    // (jams when aligned): one legend key each for the edge markers.
+    let mut edge_marks = (false, false);
     for (rank, &bi) in order.iter().enumerate() {
         let b = &r.boundaries[bi];
         let colour = LIMIT_COLOURS[rank % LIMIT_COLOURS.len()];
+        let is_study = study == Some(rank);
         let solved = |i: usize| {
             b.solved
                 .get(i)
@@ -386,12 +413,41 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
                 }
             })
             .collect();
+        let mut label = format!("{} limit", kn(b.limit_n));
+        if is_study {
+            label.push_str(", used by the study");
+        }
+        for (status, ..) in unsolved_runs(&b.solved) {
+            match status {
+                BoundaryStatus::BeyondRange => edge_marks.0 = true,
+                _ => edge_marks.1 = true,
+            }
+        }
         c = c.line(
-            Series::new(format!("{} limit (solved)", kn(b.limit_n)), &xs, &ys)?
+            Series::new(label, &xs, &ys)?
                 .colour(colour)
                 .style(LIMIT_STYLES[rank % LIMIT_STYLES.len()])
-                .width(2.0),
+                .width(if is_study { 2.6 } else { 2.0 }),
         );
+        // The limit written at the right end of its line, above it.
+        if let Some((k, t)) = (0..b.solved.len())
+            .rev()
+            .find(|&i| solved(i))
+            .map(|i| (xs[i], ys[i]))
+        {
+            let text = if is_study {
+                format!("{} (study)", kn(b.limit_n))
+            } else {
+                kn(b.limit_n)
+            };
+            c = c.annotate(
+                Annotation::new(k, t, text)
+                    .anchor(Anchor::End)
+                    .offset(-4.0, -9.0)
+                    .colour(colour)
+                    .backdrop(true),
+            );
+        }
         // A solved point between two unsolved ones makes no line: mark it with a dot.
         let isolated: Vec<(f64, f64)> = b
             .solved
@@ -421,33 +477,21 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
             .collect();
         let n = ys_grid.len().min(r.stiffness_scale.len());
         c = c.line(
-            Series::new(
-                format!("{} limit (grid interpolation)", kn(b.limit_n)),
-                &r.stiffness_scale[..n],
-                &ys_grid[..n],
-            )?
-            .colour(colour)
-            .style(LineStyle::Dotted)
-            .width(0.5)
-            .marker(LIMIT_MARKERS[rank % LIMIT_MARKERS.len()]),
+            Series::new("", &r.stiffness_scale[..n], &ys_grid[..n])?
+                .colour(colour)
+                .style(LineStyle::Dotted)
+                .width(0.5)
+                .marker(LIMIT_MARKERS[rank % LIMIT_MARKERS.len()]),
         );
-        // Unsolved stretches: markers on the chart edge where the boundary leaves it, and a
-        // legend row saying why. A limit beyond the range at some scale implies every larger
+        // Unsolved stretches: markers on the chart edge where the boundary leaves it (the
+        // limit's legend entry says why). A limit beyond the range at some scale implies every larger
         // limit is too, and jamming aligned implies every smaller limit jams aligned: each edge
         // position gets one marker, of the limit closest to the chart.
-        for (status, a, z, at_low, at_high) in unsolved_runs(&b.solved) {
+        for (status, a, z) in unsolved_runs(&b.solved) {
             // Just inside the edge (1.5 % of the height), clear of the frame line.
-            let (y, marker, what) = match status {
-                BoundaryStatus::BeyondRange => (
-                    0.985 * top_deg,
-                    Marker::Triangle,
-                    format!("above {} deg", format_sig(top_deg, 3)),
-                ),
-                _ => (
-                    0.015 * top_deg,
-                    Marker::Cross,
-                    "jams when aligned".to_string(),
-                ),
+            let (y, marker) = match status {
+                BoundaryStatus::BeyondRange => (0.985 * top_deg, Marker::Triangle),
+                _ => (0.015 * top_deg, Marker::Cross),
             };
             let covered = |k: f64| match status {
                 BoundaryStatus::BeyondRange => (0..rank).any(|j| status_of(j, k) == Some(status)),
@@ -460,20 +504,37 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
                 .filter(|p| !covered(p.stiffness_scale))
                 .flat_map(|p| [(p.stiffness_scale, y), (f64::NAN, f64::NAN)]);
             c = c.line(
-                Series::from_points(
-                    format!(
-                        "{}: {what} ({})",
-                        kn(b.limit_n),
-                        scale_range_text(a, z, at_low, at_high)
-                    ),
-                    pts,
-                )
-                .colour(colour)
-                .style(LineStyle::Solid)
-                .width(0.2)
-                .marker(marker),
+                Series::from_points("", pts)
+                    .colour(colour)
+                    .style(LineStyle::Solid)
+                    .width(0.2)
+                    .marker(marker),
             );
         }
+    }
+
+    // One key per kind of edge marker, in neutral grey (each limit's markers have its colour).
+    if edge_marks.0 {
+        c = c.line(
+            Series::from_points(
+                format!(
+                    "limit not reached below {} deg (top edge)",
+                    format_sig(top_deg, 3)
+                ),
+                [],
+            )
+            .colour(Colour::grey(0.3))
+            .width(0.2)
+            .marker(Marker::Triangle),
+        );
+    }
+    if edge_marks.1 {
+        c = c.line(
+            Series::from_points("jams even with aligned tracks (bottom edge)", [])
+                .colour(Colour::grey(0.3))
+                .width(0.2)
+                .marker(Marker::Cross),
+        );
     }
 
     // Study samples.
@@ -492,7 +553,7 @@ fn chart(r: &SweepResult, name: &str, overlay: Option<&[(f64, f64)]>) -> Result<
             let _ = write!(label, ", 1 in {stride} shown");
         }
         if outside > 0 {
-            let _ = write!(label, ", {outside} outside the chart");
+            let _ = write!(label, ", {outside} outside");
         }
         label.push(')');
         let xs: Vec<f64> = shown.iter().map(|p| p.0).collect();
@@ -559,7 +620,8 @@ mod tests {
     }
 
     fn text(r: &SweepResult, overlay: Option<&[(f64, f64)]>) -> String {
-        String::from_utf8(render_svg_with(r, "fowler_flap", overlay)).expect("SVG is UTF-8")
+        String::from_utf8(render_svg_with(r, "fowler_flap", Some(5000.0), overlay))
+            .expect("SVG is UTF-8")
     }
 
     /// Contents of every `<g ...>` whose start tag contains `tag_part`, up to its `</g>`
@@ -612,15 +674,23 @@ mod tests {
         let heat = groups(&svg, "class=\"heatmap\"");
         assert_eq!(heat.len(), 1);
         assert_eq!(heat[0].matches("<rect").count(), 25);
-        // One solved boundary line (2 px) per limit, each with its own dash pattern, each
-        // named once in the legend.
-        let solved = groups(&svg, "stroke-width=\"2\"");
+        // One solved boundary line (2 px, the study's 2.6 px) per limit, each with its own
+        // dash pattern, each named once in the legend and once at its right end.
+        let solved: Vec<&str> = groups(&svg, "class=\"line\"")
+            .into_iter()
+            .zip(svg.split("<g class=\"line\"").skip(1))
+            .filter(|(_, head)| {
+                let head = head.split('>').next().unwrap_or("");
+                head.contains("stroke-width=\"2\"") || head.contains("stroke-width=\"2.6\"")
+            })
+            .map(|(g, _)| g)
+            .collect();
         assert_eq!(solved.len(), 3);
         let dashes: std::collections::HashSet<_> = svg
             .split("<g class=\"line\"")
             .skip(1)
             .filter_map(|t| t.split('>').next())
-            .filter(|t| t.contains("stroke-width=\"2\""))
+            .filter(|t| t.contains("stroke-width=\"2\"") || t.contains("stroke-width=\"2.6\""))
             .map(|t| {
                 t.split("stroke-dasharray=")
                     .nth(1)
@@ -629,13 +699,16 @@ mod tests {
             })
             .collect();
         assert_eq!(dashes.len(), 3, "{dashes:?}");
-        for (label, b) in ["4.5 kN", "5 kN", "6 kN"].iter().zip(&r.boundaries) {
-            assert_eq!(svg.matches(&format!(">{label} limit (solved)<")).count(), 1);
-            assert_eq!(
-                svg.matches(&format!(">{label} limit (grid interpolation)<"))
-                    .count(),
-                1
-            );
+        for ((legend, end), b) in [
+            ("4.5 kN limit", "4.5 kN"),
+            ("5 kN limit, used by the study", "5 kN (study)"),
+            ("6 kN limit", "6 kN"),
+        ]
+        .iter()
+        .zip(&r.boundaries)
+        {
+            assert_eq!(svg.matches(&format!(">{legend}<")).count(), 1, "{legend}");
+            assert_eq!(svg.matches(&format!(">{end}<")).count(), 1, "{end}");
             // Every solved point of the boundary is drawn on the line.
             let n_solved = b
                 .solved
@@ -659,10 +732,32 @@ mod tests {
             drawn, expected,
             "one polyline vertex per solved point, limits ascending"
         );
-        // Region labels: inside the region and in the legend.
-        assert_eq!(svg.matches(">operates (force ≤ 4.5 kN)<").count(), 2);
-        assert_eq!(svg.matches(">jams (force &gt; 6 kN)<").count(), 2);
+        // Region labels by the study's limit, inside the regions only; the grid interpolation
+        // is named by the subtitle, not the legend.
+        assert_eq!(
+            svg.matches(">operates: force within the 5 kN limit<")
+                .count(),
+            1
+        );
+        assert_eq!(svg.matches(">jams: force above the 5 kN limit<").count(), 1);
         assert_eq!(groups(&svg, "class=\"region\"").len(), 2);
+        assert!(svg.contains("markers: grid interpolation, within"));
+        assert!(!svg.contains("(grid interpolation)") && !svg.contains("(solved)"));
+        // Without the study's limit among the swept ones: the strictest and the most lenient.
+        let other = String::from_utf8(render_svg(&r, "fowler_flap", Some(3000.0))).unwrap();
+        assert_eq!(
+            other
+                .matches(">operates with every limit (force ≤ 4.5 kN)<")
+                .count(),
+            1
+        );
+        assert_eq!(
+            other
+                .matches(">jams with every limit (force &gt; 6 kN)<")
+                .count(),
+            1
+        );
+        assert!(!other.contains("used by the study"));
         assert!(!svg.contains("study samples"));
     }
 
@@ -683,7 +778,7 @@ mod tests {
         }
         assert!(worst > 0.0);
         let want = format!(
-            "(grid interpolation within {} deg)",
+            "markers: grid interpolation, within {} deg",
             format_sig(worst.to_degrees(), 2)
         );
         assert!(text(&r, None).contains(&want), "missing {want}");
@@ -697,13 +792,6 @@ mod tests {
         assert_eq!(kn(4500.0), "4.5 kN");
         assert_eq!(kn(5000.0), "5 kN");
         assert_eq!(kn(3805.0), "3.805 kN");
-        assert_eq!(scale_range_text(0.25, 0.5, true, false), "scale ≤ 0.5");
-        assert_eq!(scale_range_text(1.5, 2.0, false, true), "scale ≥ 1.5");
-        assert_eq!(scale_range_text(1.0, 1.5, false, false), "scale 1 to 1.5");
-        assert_eq!(
-            scale_range_text(0.25, 2.0, true, true),
-            "every stiffness scale"
-        );
     }
 
     /// A hand-made result exercising every boundary status; 0..10 deg, stiffness 0.5..2.
@@ -744,16 +832,16 @@ mod tests {
     #[test]
     fn unsolved_points_are_clipped_and_explained() {
         let r = synthetic();
-        let svg = String::from_utf8(render_svg(&r, "synthetic")).expect("UTF-8");
+        let svg = String::from_utf8(render_svg(&r, "synthetic", None)).expect("UTF-8");
         assert!(!svg.contains("NaN") && !svg.contains("inf"));
         assert!(svg.contains("Misaligned track: roller 3 · 2 × 2 grid"));
-        // Legend rows name the stretch of each unsolved status.
+        // One legend key per kind of edge marker, beside one entry per limit.
         for row in [
-            ">4 kN: above 10 deg (scale ≤ 0.5)<",
-            ">4 kN: jams when aligned (scale ≥ 2)<",
-            ">5 kN: above 10 deg (scale ≤ 1)<",
-            ">6 kN: above 10 deg (scale ≤ 1)<",
-            ">6 kN: above 10 deg (scale ≥ 2)<",
+            ">limit not reached below 10 deg (top edge)<",
+            ">jams even with aligned tracks (bottom edge)<",
+            ">4 kN limit<",
+            ">5 kN limit<",
+            ">6 kN limit<",
         ] {
             assert_eq!(svg.matches(row).count(), 1, "{row}");
         }
@@ -793,8 +881,9 @@ mod tests {
             (3.0, 1f64.to_radians()),
             (1.0, -0.5f64.to_radians()),
         ];
-        let svg = String::from_utf8(render_svg_with(&r, "synthetic", Some(&pts))).expect("UTF-8");
-        assert!(svg.contains(">study samples (n = 5, 2 outside the chart)<"));
+        let svg =
+            String::from_utf8(render_svg_with(&r, "synthetic", None, Some(&pts))).expect("UTF-8");
+        assert!(svg.contains(">study samples (n = 5, 2 outside)<"));
         let scatter = groups(&svg, "class=\"scatter\"");
         assert_eq!(scatter.len(), 1);
         assert_eq!(scatter[0].matches("<circle").count(), 3);
@@ -803,7 +892,8 @@ mod tests {
         let many: Vec<(f64, f64)> = (0..10_000)
             .map(|i| (0.5 + 1.5 * f64::from(i) / 10_000.0, 0.05))
             .collect();
-        let svg = String::from_utf8(render_svg_with(&r, "synthetic", Some(&many))).expect("UTF-8");
+        let svg =
+            String::from_utf8(render_svg_with(&r, "synthetic", None, Some(&many))).expect("UTF-8");
         assert!(svg.contains(">study samples (n = 10000, 1 in 3 shown)<"));
         let scatter = groups(&svg, "class=\"scatter\"");
         assert_eq!(scatter[0].matches("<circle").count(), 3334);
@@ -814,7 +904,7 @@ mod tests {
         // Reversed stiffness range: the axis cannot be drawn.
         let mut r = synthetic();
         r.settings.stiffness_range = (2.0, 0.5);
-        let svg = String::from_utf8(render_svg(&r, "bad<name>")).expect("UTF-8");
+        let svg = String::from_utf8(render_svg(&r, "bad<name>", None)).expect("UTF-8");
         assert!(svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""));
         assert!(svg.ends_with("</svg>"));
         assert!(svg.contains("bad&lt;name&gt;: sweep chart not drawn"));
@@ -824,11 +914,11 @@ mod tests {
         r.max_force_n = vec![vec![f64::NAN], vec![]];
         r.boundaries[0].solved[2].max_misalign_rad = f64::NAN;
         r.boundaries[1].interpolated_rad.clear();
-        let svg = String::from_utf8(render_svg(&r, "ragged")).expect("UTF-8");
+        let svg = String::from_utf8(render_svg(&r, "ragged", None)).expect("UTF-8");
         assert!(svg.contains("class=\"flapstack-chart\"") && !svg.contains("NaN"));
         r.boundaries.clear();
         r.stiffness_scale.clear();
-        let svg = String::from_utf8(render_svg(&r, "")).expect("UTF-8");
+        let svg = String::from_utf8(render_svg(&r, "", None)).expect("UTF-8");
         assert!(svg.contains("Allowable track misalignment vs panel stiffness"));
         assert!(!svg.contains("NaN"));
     }
