@@ -88,6 +88,19 @@ fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
     }
     assert_eq!(seen, 4, "{text}");
 
+    // Every abbreviation of the terminal's table is defined in its footer.
+    for def in [
+        "LSL/USL: lower/upper specification limit",
+        "Cp = (USL - LSL) / 6 sigma",
+        "Cpk = distance from the mean",
+        "PPM: parts per million",
+        "WC half: worst-case half-width",
+        "RSS sigma: root-sum-square stack",
+        "high-low-median (HLM) runs",
+    ] {
+        assert!(text.contains(def), "{def} missing: {text}");
+    }
+
     // What drives the force: summary.json, the terminal's verdict and the report's verdict
     // section (before section 2, so on the report's first screen).
     let fc = &summary["mechanism"]["force_contributions"];

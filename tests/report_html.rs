@@ -12,7 +12,7 @@ use flapstack::mechanism::sweep::SweepResult;
 use flapstack::study::result::StudyResult;
 
 /// Section ids and headings, in page order.
-const SECTIONS: [(&str, &str); 8] = [
+const SECTIONS: [(&str, &str); 9] = [
     ("verdict", "Verdict"),
     ("study", "Study"),
     ("capability", "Capability"),
@@ -21,6 +21,7 @@ const SECTIONS: [(&str, &str); 8] = [
     ("pretension", "Pretension per roller"),
     ("mechanism", "Mechanism"),
     ("design", "Design procedure"),
+    ("abbreviations", "Abbreviations"),
 ];
 
 /// The fowler_flap study at 20 000 samples and its design sweep, computed once per binary.
@@ -390,4 +391,54 @@ fn headless_chromium_renders_the_page() {
         "chromium rendered the page; screenshot at {}",
         art.join("report_fowler_flap.png").display()
     );
+}
+
+#[test]
+fn every_abbreviation_of_the_page_is_defined_in_its_glossary() {
+    let html = fowler_html();
+    let at = html.find("<section id=\"abbreviations\">").unwrap();
+    let glossary = &html[at..html[at..].find("</section>").unwrap() + at];
+    let terms: Vec<&str> = glossary
+        .split("<dt>")
+        .skip(1)
+        .filter_map(|t| t.split("</dt>").next())
+        .collect();
+    for abbr in [
+        "LSL",
+        "USL",
+        "MC",
+        "C<sub>p</sub>",
+        "C<sub>pk</sub>",
+        "P<sub>p</sub>",
+        "P<sub>pk</sub>",
+        "PPM",
+        "HLM",
+        "WC",
+        "RSS",
+        "CI",
+        "P(jam)",
+        "FORM",
+        "IS",
+        "CoV",
+        "DOF",
+    ] {
+        assert!(
+            terms.iter().any(|t| t.contains(abbr)),
+            "{abbr} not in the glossary: {terms:?}"
+        );
+    }
+    // The capability table's abbreviated headers carry their meaning as a tooltip.
+    let cap = &html[html.find("<table class=\"cap wide\">").unwrap()..];
+    let head = &cap[..cap.find("</thead>").unwrap()];
+    for title in [
+        "lower specification limit",
+        "upper specification limit",
+        "parts per million",
+        "Monte Carlo standard deviation",
+    ] {
+        assert!(
+            head.contains(&format!("<abbr title=\"{title}\">")),
+            "{title}"
+        );
+    }
 }

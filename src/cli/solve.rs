@@ -187,6 +187,12 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         limit / 1e3,
         if jam { "JAMS" } else { "operates" }
     );
+    outln!(
+        out,
+        "  DOF: degree of freedom of the panel stiffness matrix, named as in the file (rollers' \
+         normal DOFs, then the actuators'); defl: the flap deflection at the step, which the \
+         aerodynamic load is proportional to."
+    );
     super::emit(&out)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -12,10 +12,11 @@
 //! below. Every number is formatted by the helpers in `fmt`, in the measure's display unit.
 //! Odd data (NaN, empty histograms, no mechanism, no sweep) renders as "n/a", never a panic.
 //!
-//! Sections, in the order a reviewer reads them: 1 study (provenance and assumptions),
-//! 2 verdict, 3 capability table, 4 distributions, 5 contributors, 6 pretension per roller,
+//! Sections, in the order a reviewer reads them: 1 verdict (with what drives the actuator
+//! force), 2 study (provenance, assumptions, the input's warnings open and its notes
+//! collapsed), 3 capability table, 4 distributions, 5 contributors, 6 pretension per roller,
 //! 7 mechanism (force envelope, max-force distribution, jam drivers), 8 design procedure
-//! (the sweep chart of the paper's Fig. 6).
+//! (the sweep chart of the paper's Fig. 6), 9 abbreviations (every one the page uses).
 
 use serde::Serialize;
 
@@ -106,7 +107,7 @@ struct NavEntry {
 
 /// Section headings: (id, number, title). The template spells them out as well; a unit test
 /// checks that the two agree.
-const SECTIONS: [(&str, &str, &str); 8] = [
+const SECTIONS: [(&str, &str, &str); 9] = [
     ("verdict", "1", "Verdict"),
     ("study", "2", "Study"),
     ("capability", "3", "Capability"),
@@ -115,6 +116,7 @@ const SECTIONS: [(&str, &str, &str); 8] = [
     ("pretension", "6", "Pretension per roller"),
     ("mechanism", "7", "Mechanism"),
     ("design", "8", "Design procedure"),
+    ("abbreviations", "9", "Abbreviations"),
 ];
 
 /// Section 1.
