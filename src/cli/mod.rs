@@ -176,7 +176,7 @@ pub(crate) fn load_quiet(path: &Path) -> Result<flapstack::input::AssemblyFile> 
     flapstack::input::load(path).map_err(anyhow::Error::new)
 }
 
-/// `N notes: see `flapstack check FILE`` when the file has notes.
+/// The line ``N notes about the input: see `flapstack check FILE` `` when the file has notes.
 fn notes_line(file: &flapstack::input::AssemblyFile, path: &Path) -> Option<String> {
     match file.notes().count() {
         0 => None,

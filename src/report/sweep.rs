@@ -102,10 +102,10 @@ pub fn render_svg(r: &SweepResult, name: &str, study_limit_n: Option<f64>) -> Ve
 /// the study uses (`study_limit_n`, when it is one of the swept limits): below its boundary
 /// "operates", above it "jams", hatched; without it, below the strictest boundary and above
 /// the most lenient one. Where a boundary is not solved (the flap jams even aligned, or the
-/// limit is not reached in the swept range) the line stops, markers on the bottom or top edge
-/// show where, and the limit's legend entry names the stiffness stretch. The legend has one
-/// entry per limit and one for the overlay, whose points outside the chart it counts; more
-/// than 4000 are thinned by a fixed stride. Never fails: malformed data gives a small SVG
+/// limit is not reached in the swept range) the line stops and markers in the limit's colour
+/// on the bottom or top edge show where. The legend has one entry per limit, one key per kind
+/// of edge marker drawn and one for the overlay, whose points outside the chart it counts;
+/// more than 4000 are thinned by a fixed stride. Never fails: malformed data gives a small SVG
 /// stating what is wrong.
 pub fn render_svg_with(
     r: &SweepResult,
