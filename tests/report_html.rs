@@ -12,7 +12,7 @@ use flapstack::mechanism::sweep::SweepResult;
 use flapstack::study::result::StudyResult;
 
 /// Section ids and headings, in page order.
-const SECTIONS: [(&str, &str); 8] = [
+const SECTIONS: [(&str, &str); 9] = [
     ("verdict", "Verdict"),
     ("study", "Study"),
     ("capability", "Capability"),
@@ -21,6 +21,7 @@ const SECTIONS: [(&str, &str); 8] = [
     ("pretension", "Pretension per roller"),
     ("mechanism", "Mechanism"),
     ("design", "Design procedure"),
+    ("abbreviations", "Abbreviations"),
 ];
 
 /// The fowler_flap study at 20 000 samples and its design sweep, computed once per binary.
@@ -118,15 +119,16 @@ fn every_section_and_chart_is_present() {
     }
     let charts = svgs(&html);
     // 20 measure histograms (24 measures less 4 interference ones), 6 Pareto charts (measures
-    // with limits), 4 interference histograms, the force envelope, the max-force distribution
-    // and exceedance, the sweep chart.
+    // with limits), the Pareto chart of the max actuator force beside the jam verdict, 4
+    // interference histograms, the force envelope, the max-force distribution and exceedance,
+    // the sweep chart.
     let pretension = r.pretension.len();
     let with_limits = r
         .measures
         .iter()
         .filter(|m| m.lsl.is_some() || m.usl.is_some())
         .count();
-    let expected = (r.measures.len() - pretension) + with_limits + pretension + 3 + 1;
+    let expected = (r.measures.len() - pretension) + with_limits + 1 + pretension + 3 + 1;
     assert_eq!(charts.len(), expected, "number of inline charts");
     assert_eq!((r.measures.len(), pretension, with_limits), (24, 4, 5));
     for svg in &charts {
@@ -198,7 +200,12 @@ fn odd_data_renders_as_not_available() {
     let (r, s) = fowler();
     let mut odd = r.clone();
     odd.mechanism = None;
-    odd.warnings = vec!["clearance below zero <&>".into()];
+    odd.warnings = vec![flapstack::input::InputWarning {
+        severity: flapstack::input::Severity::Warning,
+        location: "f.toml:1:1".into(),
+        field: "mechanism.clearance".into(),
+        message: "clearance below zero <&>".into(),
+    }];
     for m in &mut odd.measures {
         m.histogram.edges.clear();
         m.histogram.counts.clear();
@@ -265,7 +272,8 @@ fn failing_capability_is_marked_without_colour() {
     assert!(row.contains("roller1.clearance") && row.contains("✗ Cpk &lt; 1.33"));
     assert!(row.contains(">1.10<") && row.contains("[1.05, 1.15]"));
     assert!(html.contains("<div class=\"big\">1.10</div>"));
-    assert!(html.contains("<div class=\"big\">1 of 5</div>"));
+    // Of 9 rated characteristics: 5 with limits, 4 interferences one-sided against 0.
+    assert!(html.contains("<div class=\"big\">1 of 9</div>"));
     assert!(html.contains("✗ below 1.33"));
     assert!(html.contains("<div class=\"card fail\">"));
 }
@@ -393,4 +401,54 @@ fn headless_chromium_renders_the_page() {
         "chromium rendered the page; screenshot at {}",
         art.join("report_fowler_flap.png").display()
     );
+}
+
+#[test]
+fn every_abbreviation_of_the_page_is_defined_in_its_glossary() {
+    let html = fowler_html();
+    let at = html.find("<section id=\"abbreviations\">").unwrap();
+    let glossary = &html[at..html[at..].find("</section>").unwrap() + at];
+    let terms: Vec<&str> = glossary
+        .split("<dt>")
+        .skip(1)
+        .filter_map(|t| t.split("</dt>").next())
+        .collect();
+    for abbr in [
+        "LSL",
+        "USL",
+        "MC",
+        "C<sub>p</sub>",
+        "C<sub>pk</sub>",
+        "P<sub>p</sub>",
+        "P<sub>pk</sub>",
+        "PPM",
+        "HLM",
+        "WC",
+        "RSS",
+        "CI",
+        "P(jam)",
+        "FORM",
+        "IS",
+        "CoV",
+        "DOF",
+    ] {
+        assert!(
+            terms.iter().any(|t| t.contains(abbr)),
+            "{abbr} not in the glossary: {terms:?}"
+        );
+    }
+    // The capability table's abbreviated headers carry their meaning as a tooltip.
+    let cap = &html[html.find("<table class=\"cap wide\">").unwrap()..];
+    let head = &cap[..cap.find("</thead>").unwrap()];
+    for title in [
+        "lower specification limit",
+        "upper specification limit",
+        "parts per million",
+        "Monte Carlo standard deviation",
+    ] {
+        assert!(
+            head.contains(&format!("<abbr title=\"{title}\">")),
+            "{title}"
+        );
+    }
 }

@@ -119,7 +119,7 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
             "actuator_limit_N": limit,
             "jam": jam,
             "history": hist,
-            "warnings": file.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+            "warnings": &file.warnings,
         });
         super::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
         return Ok(ExitCode::SUCCESS);
@@ -186,6 +186,12 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         sum.max_stroke_m * 1e3,
         limit / 1e3,
         if jam { "JAMS" } else { "operates" }
+    );
+    outln!(
+        out,
+        "  DOF: degree of freedom of the panel stiffness matrix, named as in the file (rollers' \
+         normal DOFs, then the actuators'); defl: the flap deflection at the step, which the \
+         aerodynamic load is proportional to."
     );
     super::emit(&out)?;
     Ok(ExitCode::SUCCESS)

@@ -12,10 +12,11 @@
 //! below. Every number is formatted by the helpers in `fmt`, in the measure's display unit.
 //! Odd data (NaN, empty histograms, no mechanism, no sweep) renders as "n/a", never a panic.
 //!
-//! Sections, in the order a reviewer reads them: 1 study (provenance and assumptions),
-//! 2 verdict, 3 capability table, 4 distributions, 5 contributors, 6 pretension per roller,
+//! Sections, in the order a reviewer reads them: 1 verdict (with what drives the actuator
+//! force), 2 study (provenance, assumptions, the input's warnings open and its notes
+//! collapsed), 3 capability table, 4 distributions, 5 contributors, 6 pretension per roller,
 //! 7 mechanism (force envelope, max-force distribution, jam drivers), 8 design procedure
-//! (the sweep chart of the paper's Fig. 6).
+//! (the sweep chart of the paper's Fig. 6), 9 abbreviations (every one the page uses).
 
 use serde::Serialize;
 
@@ -106,7 +107,7 @@ struct NavEntry {
 
 /// Section headings: (id, number, title). The template spells them out as well; a unit test
 /// checks that the two agree.
-const SECTIONS: [(&str, &str, &str); 8] = [
+const SECTIONS: [(&str, &str, &str); 9] = [
     ("verdict", "1", "Verdict"),
     ("study", "2", "Study"),
     ("capability", "3", "Capability"),
@@ -115,6 +116,7 @@ const SECTIONS: [(&str, &str, &str); 8] = [
     ("pretension", "6", "Pretension per roller"),
     ("mechanism", "7", "Mechanism"),
     ("design", "8", "Design procedure"),
+    ("abbreviations", "9", "Abbreviations"),
 ];
 
 /// Section 1.
@@ -133,7 +135,10 @@ struct Header {
     run_time: String,
     throughput: String,
     assumptions: Vec<String>,
+    /// Input warnings (to act on), shown open.
     warnings: Vec<String>,
+    /// Input notes (facts about the input), collapsed.
+    notes: Vec<String>,
 }
 
 /// Section 2.
@@ -157,6 +162,8 @@ struct Verdict {
     failing_any: bool,
     pretension: String,
     driver: String,
+    /// What drives the max actuator force (HLM through the solver), with a mechanism.
+    force: Option<ContribBlock>,
 }
 
 /// One row of the capability table.
@@ -370,11 +377,18 @@ fn has_limits(m: &MeasureResult) -> bool {
     m.lsl.is_some() || m.usl.is_some()
 }
 
-/// Whether a measure with limits fails the capability target: its Cpk is below it or, where
-/// Cpk cannot be computed (zero sigma), any sample is outside the limits. `None` without limits
-/// or with neither a Cpk nor a sample to judge by.
-fn fails_target(m: &MeasureResult) -> Option<bool> {
-    if !has_limits(m) {
+/// Whether measure `i` is rated against a limit: its own LSL/USL, or, for a roller's
+/// interference measure, the one-sided limit 0 (a roller larger than its gap) that the study
+/// counts and the terminal's capability table rates.
+fn rated(r: &StudyResult, i: usize) -> bool {
+    has_limits(&r.measures[i]) || is_interference(r, i)
+}
+
+/// Whether a rated measure (see [`rated`]) fails the capability target: its Cpk is below it
+/// or, where Cpk cannot be computed (zero sigma), any sample is outside the limits. `None`
+/// when not rated or with neither a Cpk nor a sample to judge by.
+fn fails_target(m: &MeasureResult, rated: bool) -> Option<bool> {
+    if !rated {
         return None;
     }
     match m.mc.capability.cpk.as_ref().filter(|e| e.value.is_finite()) {
@@ -404,7 +418,12 @@ fn page(r: &StudyResult, sweep: Option<(&SweepResult, &str)>) -> Page {
             .collect(),
         header: header(r),
         verdict: verdict(r),
-        capability: r.measures.iter().map(cap_row).collect(),
+        capability: r
+            .measures
+            .iter()
+            .enumerate()
+            .map(|(i, m)| cap_row(m, is_interference(r, i)))
+            .collect(),
         distributions: distributions(r),
         top_n: TOP_CONTRIBUTORS.to_string(),
         contributors: r
@@ -481,7 +500,18 @@ fn header(r: &StudyResult) -> Header {
             format!("n/a (merged from shards) · {} {threads}", t.threads)
         },
         assumptions: r.assumptions.clone(),
-        warnings: r.warnings.clone(),
+        warnings: r
+            .warnings
+            .iter()
+            .filter(|w| !w.is_note())
+            .map(|w| w.to_string())
+            .collect(),
+        notes: r
+            .warnings
+            .iter()
+            .filter(|w| w.is_note())
+            .map(|w| w.to_string())
+            .collect(),
     }
 }
 
@@ -584,12 +614,13 @@ fn verdict(r: &StudyResult) -> Verdict {
             )
         })
         .unwrap_or_default();
-    // Lowest Cpk among measures with limits.
-    let rated: Vec<(&MeasureResult, &Estimate)> = r
+    // Lowest Cpk among rated measures (as the terminal's verdict).
+    let rated_cpk: Vec<(&MeasureResult, &Estimate)> = r
         .measures
         .iter()
-        .filter(|m| has_limits(m))
-        .filter_map(|m| {
+        .enumerate()
+        .filter(|&(i, _)| rated(r, i))
+        .filter_map(|(_, m)| {
             m.mc.capability
                 .cpk
                 .as_ref()
@@ -597,12 +628,15 @@ fn verdict(r: &StudyResult) -> Verdict {
                 .map(|e| (m, e))
         })
         .collect();
-    let worst = rated.iter().min_by(|a, b| a.1.value.total_cmp(&b.1.value));
+    let worst = rated_cpk
+        .iter()
+        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
     // Every measure judged: by its Cpk, or without one (zero sigma) by its samples.
     let judged: Vec<(&MeasureResult, bool)> = r
         .measures
         .iter()
-        .filter_map(|m| fails_target(m).map(|f| (m, f)))
+        .enumerate()
+        .filter_map(|(i, m)| fails_target(m, rated(r, i)).map(|f| (m, f)))
         .collect();
     let failing: Vec<&str> = judged
         .iter()
@@ -612,7 +646,7 @@ fn verdict(r: &StudyResult) -> Verdict {
     // A measure out of its limits in every sample without a Cpk (zero sigma) is the worst.
     let out_without_cpk = judged
         .iter()
-        .find(|(m, f)| *f && !rated.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
+        .find(|(m, f)| *f && !rated_cpk.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
         .map(|(m, _)| *m);
     let target = fmt::fixed(CPK_TARGET, 2);
     let (worst_cpk, worst_interval, worst_measure, worst_status, worst_fail) = match worst {
@@ -700,6 +734,46 @@ fn verdict(r: &StudyResult) -> Verdict {
         failing_any: !failing.is_empty(),
         pretension,
         driver: strongest_driver(r),
+        force: r.mechanism.as_ref().map(force_drivers),
+    }
+}
+
+/// The HLM stack of the max actuator force: which sources drive it (and so the jam), in kN.
+fn force_drivers(m: &MechanismResult) -> ContribBlock {
+    let f = &m.force_contributions;
+    let d = Disp::new("kN", 1e-3, f.rss_sigma_n, f.nominal_n);
+    let (svg, rows, shown, all, rest) =
+        share_chart("Max actuator force: share of variance", &f.contributors, &d);
+    let mut note = if all == 0 {
+        "No source moves the max actuator force at nominal.".to_string()
+    } else if all > shown {
+        format!(
+            "{} further sources contribute {} of the variance together.",
+            all - shown,
+            fmt::share(rest)
+        )
+    } else {
+        format!("All {all} contributing sources shown.")
+    };
+    note.push_str(&format!(
+        " Each source at its low end, median and high end, every other input at nominal, \
+         through the assembly and the force solver (force at nominal {} kN; limit {} kN); \
+         linearised stacks: worst case ±{} kN, RSS σ {} kN; Monte Carlo σ {} kN. The jam is \
+         the force above the limit, so these sources drive it; the correlations in section 7 \
+         and a rare-event estimate's design points (--method is) name the inputs of the jammed \
+         samples themselves.",
+        d.v(f.nominal_n),
+        fmt::sig(m.actuator_limit_n / 1e3, 4),
+        d.v(f.worst_case_half_n),
+        d.v(f.rss_sigma_n),
+        d.v(m.max_force.capability.sigma_overall),
+    ));
+    ContribBlock {
+        measure: "max actuator force".to_string(),
+        unit: d.unit_text(),
+        svg,
+        rows,
+        note,
     }
 }
 
@@ -724,12 +798,17 @@ fn strongest_driver(r: &StudyResult) -> String {
         .unwrap_or_default()
 }
 
-fn cap_row(m: &MeasureResult) -> CapRow {
+/// One capability row; `interference`: the measure is a roller's interference, rated
+/// one-sided against 0 (USL 0, no Cp or Pp) as the study counts it.
+fn cap_row(m: &MeasureResult, interference: bool) -> CapRow {
     let d = Disp::of(m);
     let c = &m.mc.capability;
-    let limits = has_limits(m);
+    let one_sided_zero = interference && !has_limits(m);
+    let limits = has_limits(m) || one_sided_zero;
     let idx = |e: &Option<Estimate>| {
-        if limits {
+        if one_sided_zero && e.is_none() {
+            fmt::DASH.to_string()
+        } else if limits {
             fmt::index(est(e))
         } else {
             fmt::DASH.to_string()
@@ -739,13 +818,15 @@ fn cap_row(m: &MeasureResult) -> CapRow {
     let (status, class) = if !limits {
         ("no limits".to_string(), "")
     } else if !cpk.is_finite() {
-        match fails_target(m) {
+        match fails_target(m, limits) {
             Some(true) => ("✗ out of limits, zero sigma".to_string(), "fail"),
             Some(false) => ("✓ zero sigma, within limits".to_string(), ""),
             None => (fmt::NA.to_string(), ""),
         }
     } else if cpk < CPK_TARGET {
         (format!("✗ Cpk < {}", fmt::fixed(CPK_TARGET, 2)), "fail")
+    } else if one_sided_zero {
+        ("✓ capable (interference ≤ 0)".to_string(), "")
     } else {
         ("✓ capable".to_string(), "")
     };
@@ -759,7 +840,11 @@ fn cap_row(m: &MeasureResult) -> CapRow {
         unit: d.unit_text(),
         nominal: d.v(m.nominal),
         lsl: d.opt(m.lsl),
-        usl: d.opt(m.usl),
+        usl: if one_sided_zero {
+            d.v(0.0)
+        } else {
+            d.opt(m.usl)
+        },
         mean: d.v(c.mean),
         sigma: d.v(c.sigma_overall),
         rss: d.v(m.rss_sigma),
@@ -994,10 +1079,14 @@ fn nice_ceiling(v: f64) -> f64 {
         .unwrap_or(10.0 * p)
 }
 
-fn contributors(m: &MeasureResult) -> ContribBlock {
-    let d = Disp::of(m);
-    let mut all: Vec<_> = m
-        .contributors
+/// The Pareto chart and HLM rows of the top sources of `contributors` in display `d`:
+/// (chart, rows, sources shown, sources with a finite share, share of those not shown).
+fn share_chart(
+    title: &str,
+    contributors: &[crate::study::result::Contributor],
+    d: &Disp,
+) -> (String, Vec<HlmRow>, usize, usize, f64) {
+    let mut all: Vec<_> = contributors
         .iter()
         .filter(|c| c.variance_share.is_finite())
         .collect();
@@ -1010,17 +1099,12 @@ fn contributors(m: &MeasureResult) -> ContribBlock {
     let rest: f64 = all.iter().skip(top.len()).map(|c| c.variance_share).sum();
     let largest = top.first().map_or(0.0, |c| c.variance_share * 100.0);
     let svg = chart_or_note(
-        BarChart::new(
-            format!("{}: share of variance", m.name),
-            HIST_W,
-            110.0 + 28.0 * top.len().max(1) as f64,
-        )
-        .and_then(|b| {
+        BarChart::new(title, HIST_W, 110.0 + 28.0 * top.len().max(1) as f64).and_then(|b| {
             // Room right of the longest bar for its value label.
             let axis =
                 Axis::linear("Share of variance", "%").range(0.0, nice_ceiling(largest * 1.2))?;
             Ok(b.subtitle(format!(
-                "linearised (HLM) variance share · top {} of {} sources",
+                "linearised (HLM: high-low-median) variance share · top {} of {} sources",
                 top.len(),
                 all.len()
             ))
@@ -1045,14 +1129,24 @@ fn contributors(m: &MeasureResult) -> ContribBlock {
             high: d.v(c.high),
         })
         .collect();
-    let mut note = if all.len() > top.len() {
+    (svg, rows, top.len(), all.len(), rest)
+}
+
+fn contributors(m: &MeasureResult) -> ContribBlock {
+    let d = Disp::of(m);
+    let (svg, rows, shown, all, rest) = share_chart(
+        &format!("{}: share of variance", m.name),
+        &m.contributors,
+        &d,
+    );
+    let mut note = if all > shown {
         format!(
             "{} further sources contribute {} of the variance together.",
-            all.len() - top.len(),
+            all - shown,
             fmt::share(rest)
         )
     } else {
-        format!("All {} contributing sources shown.", all.len())
+        format!("All {all} contributing sources shown.")
     };
     note.push_str(&format!(
         " Linearised stacks: worst case ±{} {u}, RSS σ {} {u}; Monte Carlo σ {} {u}.",
@@ -1560,7 +1654,8 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
         (s.settings.roller == 0 && !m.envelope.misalignment_samples.is_empty())
             .then(|| m.envelope.misalignment_samples.clone())
     });
-    let bytes = crate::report::sweep::render_svg_with(s, name, overlay.as_deref());
+    let limit = r.mechanism.as_ref().map(|m| m.actuator_limit_n);
+    let bytes = crate::report::sweep::render_svg_with(s, name, limit, overlay.as_deref());
     let svg = String::from_utf8(bytes)
         .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
     let scale = 1.0;
@@ -1615,8 +1710,10 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
             s.settings.roller + 1
         ),
         svg,
-        caption: "Heatmap: max actuator force of the grid; lines: boundaries solved by \
-                  bisection; markers: what interpolating the grid would give."
+        caption: "Heatmap: max actuator force of the grid; lines: the boundaries solved by \
+                  bisection, one per actuator limit, each named at its right end; markers on \
+                  them: what interpolating the grid would give; hatched: above the boundary of \
+                  the limit the study uses, where the flap jams."
             .to_string(),
         scale: fmt::sig(scale, 3),
         allowable,
