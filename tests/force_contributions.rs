@@ -37,6 +37,7 @@ fn study_result(file: &AssemblyFile, samples: u64) -> StudyResult {
         fingerprint: &file.fingerprint,
         warnings: vec![],
         assumptions: vec![],
+        tolerance_scale: 1.0,
     };
     let timing = flapstack::study::result::Timing {
         elapsed_s: 1.0,
@@ -60,17 +61,19 @@ fn the_in_flight_load_case_drives_the_shipped_flaps_force() {
     let file = load("fowler_flap.toml");
     let asm = file.assembly.as_ref().unwrap();
     let c = file.coupling.as_ref().unwrap();
-    // Solver inputs at nominal, by hand from the file: aligned tracks but for the load case's
-    // 2.5 deg on track 1, no offsets, each roller's clearance measure at its nominal, the
-    // stiffness scale 1.
-    let mut x0 = c.base;
-    for i in 0..x0.rollers() {
-        x0.clearance_m[i] = asm.measures[c.map.clearance[i].unwrap()].nominal;
-    }
-    x0.stiffness_scale = 1.0;
-    let (roller, _) = c.map.flight.unwrap();
+    // Solver inputs at nominal: the measures with every input at its mean (the jack twist's
+    // systematic track angles and fits, the load case's 2.5 deg on track 1, the stiffness
+    // scale 1) through the coupling.
+    let mut s = asm.scratch();
+    asm.set_nominal(&mut s);
+    let mut meas = vec![0.0; asm.measures.len()];
+    asm.evaluate(&mut s, &mut meas).unwrap();
+    let drawn: Vec<f64> = asm.measures.iter().map(|m| m.drawn).collect();
+    let x0 = c.inputs(&meas, &drawn);
+    assert!((x0.stiffness_scale - 1.0).abs() < 1e-15);
+    let (roller, k) = c.map.flight.unwrap();
     assert_eq!(roller, 0);
-    x0.misalign_rad[0] += 2.5f64.to_radians();
+    assert!((meas[k] - 2.5f64.to_radians()).abs() < 1e-15);
     let at = |dm: f64, ds: f64| {
         let mut x = x0;
         x.misalign_rad[0] += dm.to_radians();

@@ -61,12 +61,18 @@ fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
     let cap = &html[html.find("<table class=\"cap wide\">").unwrap()..];
     let cap = &cap[..cap.find("</table>").unwrap()];
     let mut seen = 0;
-    for line in text.lines().filter(|l| l.contains(".interference ")) {
+    // Table rows start with the measure's name (the verdict line names one too).
+    for line in text.lines().filter(|l| {
+        l.split_whitespace()
+            .next()
+            .is_some_and(|w| w.ends_with(".interference"))
+    }) {
         // measure, unit, nominal, mean, sigma, LSL/USL, Cp, Cpk, ...
         let cols: Vec<&str> = line.split_whitespace().collect();
         let (name, limits, cpk) = (cols[0], cols[5], cols[7]);
         assert_eq!(limits, "-/0.000", "{line}");
-        assert!(cpk.parse::<f64>().unwrap() > 1.33, "{line}");
+        // Every roller of the shipped flap carries the jack twist's pretension: a negative Cpk.
+        assert!(cpk.parse::<f64>().unwrap() < 0.0, "{line}");
         // The row of the same measure in the report: its Cpk cell carries the same figure.
         let row_at = cap.find(&format!("<td class=\"name\">{name} ")).unwrap();
         let row = &cap[row_at..cap[row_at..].find("</tr>").unwrap() + row_at];
