@@ -1943,35 +1943,6 @@ fn build_pretension(
     let normal = direction(ctx.src, &p.normal, &format!("{field}.normal"))?;
     let (_, minus) = ctx.size_limits(roller);
     let roller_min = ctx.features[roller].size - minus;
-    let a = measures.len();
-    measures.push(Measure {
-        name: format!("{name}.assembling_diameter"),
-        kind: MeasureKind::AssemblingDiameter {
-            roller,
-            track,
-            normal,
-        },
-        unit: "mm".into(),
-        unit_factor: 1e3,
-        lsl: None,
-        usl: None,
-        nominal: 0.0,
-        drawn: 0.0,
-    });
-    measures.push(Measure {
-        name: format!("{name}.interference"),
-        kind: MeasureKind::Interference {
-            roller,
-            track,
-            normal,
-        },
-        unit: "mm".into(),
-        unit_factor: 1e3,
-        lsl: None,
-        usl: None,
-        nominal: 0.0,
-        drawn: 0.0,
-    });
     let limit = |v: &Option<SValue>, key: &str| -> Result<Option<f64>, InputError> {
         v.as_ref()
             .map(|v| quantity(ctx.src, v, &format!("{field}.{key}"), Dim::LENGTH))
@@ -1994,33 +1965,57 @@ fn build_pretension(
             ),
         ));
     }
-    measures.push(Measure {
-        name: format!("{name}.misfit"),
-        kind: MeasureKind::Distance {
-            from: roller,
-            to: track,
-            direction: normal,
-        },
-        unit: "mm".into(),
-        unit_factor: 1e3,
-        lsl: None,
-        usl: None,
-        nominal: 0.0,
-        drawn: 0.0,
-    });
-    measures.push(Measure {
-        name: format!("{name}.clearance"),
-        kind: MeasureKind::Clearance {
-            outer: track,
-            inner: roller,
-        },
+    // The four measures a pretension adds, in mm.
+    let mm = |suffix: &str, kind: MeasureKind, lsl: Option<f64>, usl: Option<f64>| Measure {
+        name: format!("{name}.{suffix}"),
+        kind,
         unit: "mm".into(),
         unit_factor: 1e3,
         lsl,
         usl,
         nominal: 0.0,
         drawn: 0.0,
-    });
+    };
+    let a = measures.len();
+    measures.push(mm(
+        "assembling_diameter",
+        MeasureKind::AssemblingDiameter {
+            roller,
+            track,
+            normal,
+        },
+        None,
+        None,
+    ));
+    measures.push(mm(
+        "interference",
+        MeasureKind::Interference {
+            roller,
+            track,
+            normal,
+        },
+        None,
+        None,
+    ));
+    measures.push(mm(
+        "misfit",
+        MeasureKind::Distance {
+            from: roller,
+            to: track,
+            direction: normal,
+        },
+        None,
+        None,
+    ));
+    measures.push(mm(
+        "clearance",
+        MeasureKind::Clearance {
+            outer: track,
+            inner: roller,
+        },
+        lsl,
+        usl,
+    ));
     Ok(Pretension {
         name,
         assembling_measure: a,
