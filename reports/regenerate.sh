@@ -15,3 +15,8 @@ for f in three_track_flap slat_two_track; do
   ./target/release/flapstack sweep "assemblies/$f.toml" --out reports
   ./target/release/flapstack trade "assemblies/$f.toml" --vary clearance=0.10mm..0.30mm:5 --out reports
 done
+# The README's picture: the first screen of the flap's report (needs Debian's chromium).
+if command -v chromium >/dev/null; then
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1280,1400 \
+    --screenshot=reports/fowler_flap/report.png "file://$PWD/reports/fowler_flap/report.html"
+fi
