@@ -1367,7 +1367,15 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
     // Who places each part, who drills each feature.
     let mut placer: HashMap<usize, usize> = HashMap::new();
     let mut driller: HashMap<usize, usize> = HashMap::new();
+    let mut releaser: HashMap<usize, usize> = HashMap::new();
     for (i, s) in infos.iter().enumerate() {
+        if let Step::Release { variation, .. } = s.step {
+            if let Some(&j) = releaser.get(&variation) {
+                let first = ctx.src.at(&infos[j].span);
+                return Err(ctx.src.error(&s.span, "move (release)", format!("twist `{}` is released twice (already at line {}); a deformation is taken away once", ctx.variations[variation].name(), first.line)));
+            }
+            releaser.insert(variation, i);
+        }
         if let Some(p) = s.places {
             if let Some(&j) = placer.get(&p) {
                 let first = ctx.src.at(&infos[j].span);
@@ -1484,32 +1492,14 @@ fn order_steps(ctx: &Ctx, infos: Vec<StepInfo>) -> Result<Vec<Step>, InputError>
 }
 
 /// Fills each release's replay list and checks that every assembly-state twist is released
-/// exactly once. `spans`: the release moves' spans in file order.
-fn releases(
-    ctx: &Ctx,
-    steps: &mut [Step],
-    spans: &[Span],
-    raw: &super::raw::RawFile,
-) -> Result<(), InputError> {
+/// (once: [`order_steps`] refuses a second release).
+fn releases(ctx: &Ctx, steps: &mut [Step], raw: &super::raw::RawFile) -> Result<(), InputError> {
     let tool = |p: usize| ctx.parts[p].tool;
     let mut seen: Vec<usize> = Vec::new();
-    let mut k_release = 0;
     for r in 0..steps.len() {
         let Step::Release { variation, .. } = steps[r] else {
             continue;
         };
-        let span = &spans[k_release.min(spans.len() - 1)];
-        k_release += 1;
-        if seen.contains(&variation) {
-            return Err(ctx.src.error(
-                span,
-                "move (release)",
-                format!(
-                    "twist `{}` is released twice; a deformation is taken away once",
-                    ctx.variations[variation].name()
-                ),
-            ));
-        }
         seen.push(variation);
         let Variation::Twist { part, .. } = ctx.variations[variation] else {
             continue;
@@ -2194,13 +2184,8 @@ pub(crate) fn assembly(
     if !superseded_notes.is_empty() {
         warnings.push(src.note(&moves[0].span(), "move (drill)", format!("{} features are passed from tools, so their own position, orientation and profile tolerances no longer apply: {}", superseded_notes.len(), superseded_notes.join(", "))));
     }
-    let release_spans: Vec<Span> = infos
-        .iter()
-        .filter(|i| matches!(i.step, Step::Release { .. }))
-        .map(|i| i.span.clone())
-        .collect();
     let mut steps = order_steps(&ctx, infos)?;
-    releases(&ctx, &mut steps, &release_spans, raw)?;
+    releases(&ctx, &mut steps, raw)?;
     let mut names = Vec::new();
     let mut measures = Vec::new();
     for m in raw.measure.iter().flatten() {
