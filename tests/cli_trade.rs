@@ -2,40 +2,16 @@
 //! numbers), parameters move the jam probability in the paper's directions, results do not
 //! depend on the thread count, and bad `--vary` arguments fail with a message naming them.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use serde_json::Value;
+
+mod cli_common;
+use cli_common::{exec, json, ok, root};
 
 const FLAP: &str = "assemblies/fowler_flap.toml";
 /// Samples per grid point: 5 batches, about 2 s per point in the test profile.
 const N: &str = "20000";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn exec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = exec(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
-fn json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// `flapstack trade FLAP --samples N --vary ... --out dir`, returning trade.json.
 fn trade(dir: &Path, vary: &[&str], extra: &[&str]) -> Value {

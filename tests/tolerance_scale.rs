@@ -3,47 +3,17 @@
 //! scaled run bit for bit, shards of different K are never merged, `flight=off` is the file
 //! without its load case, and every trade point carries its largest roller pretension.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 use serde_json::Value;
+
+mod cli_common;
+use cli_common::{fails, json, ok, root};
 
 const FLAP: &str = "assemblies/fowler_flap.toml";
 /// Samples per flap run or trade point: 5 batches.
 const N: &str = "20000";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn exec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = exec(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
-/// The error text of a command that must fail.
-fn fails(args: &[&str]) -> String {
-    let out = exec(args);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    String::from_utf8_lossy(&out.stderr).to_string()
-}
-
-fn json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// summary.json without its timing block.
 fn summary(dir: &Path, name: &str) -> Value {
