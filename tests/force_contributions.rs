@@ -71,8 +71,8 @@ fn the_in_flight_load_case_drives_the_shipped_flaps_force() {
     let drawn: Vec<f64> = asm.measures.iter().map(|m| m.drawn).collect();
     let x0 = c.inputs(&meas, &drawn);
     assert!((x0.stiffness_scale - 1.0).abs() < 1e-15);
-    let (roller, k) = c.map.flight.unwrap();
-    assert_eq!(roller, 0);
+    let (rollers, k) = c.map.flight.clone().unwrap();
+    assert_eq!(rollers, vec![0]);
     assert!((meas[k] - 2.5f64.to_radians()).abs() < 1e-15);
     let at = |dm: f64, ds: f64| {
         let mut x = x0;

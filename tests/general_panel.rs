@@ -4,7 +4,8 @@
 //! DOFs, written as an inline matrix in a shuffled DOF order and read through the assembly
 //! reader (so the roles, the reordering and the load-time condensation of the extras are
 //! exercised too). The reference works on the whole matrix, without any condensation: it
-//! rotates the full matrix (paper eq. 3), prescribes the actuators, and finds the contact state
+//! rotates the full matrix (paper eq. 3) and the aerodynamic load on the panel with it
+//! (`F' = T^t F`), prescribes the actuators, and finds the contact state
 //! by trying every combination of free / lower face / upper face per roller with a straight
 //! nalgebra solve of the full system, keeping the one whose positions satisfy it. The solver
 //! (condensation, active set, affine maps) must agree with it at every stroke step.
@@ -175,10 +176,18 @@ fn reference(c: &Case, p: &Panel, s: f64, defl: f64) -> (Vec<f64>, Vec<f64>, Vec
         let mut rhs = DVector::from_fn(nu, |r, _| {
             -act.iter().map(|&j| k[(unknown[r], j)] * s).sum::<f64>()
         });
+        // The aero load acts on the panel: along the panel opposing deployment, normal to it
+        // along +w; in the turned DOFs it is T^t F (the same T as the stiffness).
+        let mut f_panel = DVector::zeros(d);
         for i in 0..n {
-            // Along-track aero load opposing deployment; normal aero load along +w.
-            rhs[i] -= along * q[i];
-            rhs[n + i] += normal * q[i];
+            f_panel[i] = -along * q[i];
+            f_panel[n + i] = normal * q[i];
+        }
+        let f_turned = t.transpose() * &f_panel;
+        for (r, &g) in unknown.iter().enumerate() {
+            rhs[r] += f_turned[g];
+        }
+        for i in 0..n {
             let lo = p.offset[i] - 0.5 * p.clearance[i];
             let hi = p.offset[i] + 0.5 * p.clearance[i];
             match st[i] {
@@ -213,7 +222,9 @@ fn reference(c: &Case, p: &Panel, s: f64, defl: f64) -> (Vec<f64>, Vec<f64>, Vec
             for &j in &act {
                 u[j] = s;
             }
-            let f = &k * &u;
+            // The actuators carry what the panel's stiffness asks of them minus the loads at
+            // their DOFs (none: the aero load acts at the rollers).
+            let f = &k * &u - &f_turned;
             let forces: Vec<f64> = act.iter().map(|&j| f[j]).collect();
             let w: Vec<f64> = (0..n).map(|i| u[n + i]).collect();
             let react: Vec<f64> = (0..n)

@@ -47,13 +47,18 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         None => mech.clone(),
     };
     let mut x = mech.nominal();
+    // A track is the unit of the track inputs: the roller named turns (or moves) its track.
     for (r, v) in &a.misalign {
         let i = args::resolve_roller(&mech, r).map_err(|e| anyhow!("--misalign {r}: {e}"))?;
-        x.misalign_rad[i] = *v;
+        for j in mech.track_rollers(i) {
+            x.misalign_rad[j] = *v;
+        }
     }
     for (r, v) in &a.offset {
         let i = args::resolve_roller(&mech, r).map_err(|e| anyhow!("--offset {r}: {e}"))?;
-        x.offset_m[i] = *v;
+        for j in mech.track_rollers(i) {
+            x.offset_m[j] = *v;
+        }
     }
     if let Some(c) = a.clearance {
         x.clearance_m = flapstack::mechanism::PerRoller::filled(mech.rollers(), c);
@@ -105,6 +110,8 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
                 "offset_m": x.offset_m,
                 "clearance_m": x.clearance_m,
                 "stiffness_scale": x.stiffness_scale,
+                "actuator_offset_m": x.actuator_offset_m,
+                "tracks": mech.track_of().iter().map(|t| t + 1).collect::<Vec<_>>(),
                 "stroke_m": mech.spec().stroke_m,
                 "contact": mech.spec().contact,
                 "aero_load_N": mech.spec().aero_load_n,
@@ -138,13 +145,33 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
     );
     outln!(
         out,
+        "loads act on the panel: the aerodynamic load is its share at each roller, along the \
+         panel (opposing deployment) and normal to it, resolved into each turned track's frame \
+         (F' = T^t F, as the stiffness); its part along a turned track reaches the actuators"
+    );
+    if x.rigged() {
+        let offsets: Vec<String> = x
+            .actuator_offset_m
+            .iter()
+            .enumerate()
+            .map(|(k, d)| format!("{} {:+.4} mm", names[2 * n + k], d * 1e3))
+            .collect();
+        outln!(
+            out,
+            "actuators rigged apart (stroke + offset): {}",
+            offsets.join(", ")
+        );
+    }
+    outln!(
+        out,
         "track  roller DOF   misalign [deg]   offset [mm]   clearance [mm]"
     );
+    let track_of = mech.track_of();
     for i in 0..n {
         outln!(
             out,
             "  {:<4} {:<10} {:>14.4}   {:>11.4}   {:>14.4}",
-            i + 1,
+            track_of[i] + 1,
             names[n + i],
             x.misalign_rad[i].to_degrees(),
             x.offset_m[i] * 1e3,

@@ -3,12 +3,12 @@
 use std::path::Path;
 
 use super::error::{InputError, InputWarning, Severity, Source};
-use super::quantity::{per_roller, quantity};
+use super::quantity::{per_actuator, per_roller, quantity};
 use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
 use crate::mechanism::stiffness::{Layout, StiffnessError};
 use crate::mechanism::sweep::SweepSettings;
 use crate::mechanism::{
-    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerRoller, SampleInputs,
+    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerActuator, PerRoller, SampleInputs,
 };
 use crate::mechanism::{MAX_ACTUATORS, MAX_ROLLERS, TrackShape};
 use crate::units::{Dim, unit_factor};
@@ -525,11 +525,47 @@ pub(crate) fn mechanism(
         }
     };
     let n = stiffness.layout().rollers;
+    let tracks = match &m.tracks {
+        None => None,
+        Some(t) => {
+            let mut out = Vec::with_capacity(t.get_ref().len());
+            for (i, v) in t.get_ref().iter().enumerate() {
+                let k = *v.get_ref();
+                if !(1..=n as i64).contains(&k) {
+                    return Err(src.error(
+                        &v.span(),
+                        &format!("mechanism.tracks[{i}]"),
+                        format!(
+                            "a track number is 1..{n} (the panel has {n} rollers, so at most \
+                             {n} tracks), got {k}"
+                        ),
+                    ));
+                }
+                out.push((k - 1) as usize);
+            }
+            Some(out)
+        }
+    };
+    let track_count = tracks
+        .as_ref()
+        .and_then(|t| t.iter().max().map(|m| m + 1))
+        .unwrap_or(n);
+    // One value for all, one per roller, or (when the tracks hold several rollers) one per
+    // track, given to every roller in it.
     let opt4 =
         |v: &Option<super::raw::SValue>, field: &str, dim: Dim| -> Result<PerRoller, InputError> {
-            match v {
-                Some(v) => Ok(PerRoller::from_slice(&per_roller(src, v, field, dim, n)?)),
-                None => Ok(PerRoller::zeros(n)),
+            match (v, &tracks) {
+                (Some(v), Some(t))
+                    if track_count != n
+                        && matches!(v.get_ref(), toml::Value::Array(a) if a.len() == track_count) =>
+                {
+                    let per_track = per_roller(src, v, field, dim, track_count)?;
+                    Ok(PerRoller::from_slice(
+                        &t.iter().map(|&k| per_track[k]).collect::<Vec<f64>>(),
+                    ))
+                }
+                (Some(v), _) => Ok(PerRoller::from_slice(&per_roller(src, v, field, dim, n)?)),
+                (None, _) => Ok(PerRoller::zeros(n)),
             }
         };
     let aero_weights = m.aero_weights.as_ref().map(|w| {
@@ -580,6 +616,7 @@ pub(crate) fn mechanism(
         }
     };
     let steps = *m.steps.get_ref();
+    let actuators = stiffness.layout().actuators;
     let spec = MechanismSpec {
         stiffness,
         stroke_m: quantity(src, &m.stroke, "mechanism.stroke", Dim::LENGTH)?,
@@ -593,6 +630,7 @@ pub(crate) fn mechanism(
         aero_load_n: opt(&m.aero_load, "mechanism.aero_load", Dim::FORCE, 0.0)?,
         aero_weights,
         track,
+        tracks: tracks.clone(),
         contact: contact(src, &m.contact)?,
         friction: opt(&m.friction, "mechanism.friction", Dim::NONE, 0.0)?,
         actuator_limit_n: quantity(
@@ -611,6 +649,17 @@ pub(crate) fn mechanism(
                 Dim::NONE,
                 1.0,
             )?,
+            actuator_offset_m: match &m.actuator_offset {
+                Some(v) => PerActuator::from_slice(&per_actuator(
+                    src,
+                    v,
+                    "mechanism.actuator_offset",
+                    Dim::LENGTH,
+                    actuators,
+                )?),
+                None => PerActuator::zeros(0),
+            },
+            ..SampleInputs::aligned(n)
         },
     };
     Mechanism::new(spec).map_err(|e| {
@@ -633,6 +682,12 @@ pub(crate) fn mechanism(
             "misalign" => m.misalign.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "offset" => m.offset.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "clearance" => m.clearance.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "tracks" => m.tracks.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "actuator_offset" => m
+                .actuator_offset
+                .as_ref()
+                .map(|v| v.span())
+                .unwrap_or(raw.span()),
             "aero_weights" => match (&m.aero_weights, e.index) {
                 (Some(w), Some(i)) => w.get_ref()[i].span(),
                 (Some(w), None) => w.span(),

@@ -254,24 +254,43 @@ fn coupling(
             })
     };
     let rollers = mech.rollers();
+    let track_of = mech.track_of();
+    let tracks = mech.track_count();
+    // A list of one entry per roller, or (where tracks hold several rollers) one per track: the
+    // roller each entry is given to, per entry.
+    let per_roller_or_track =
+        |list: &toml::Spanned<Vec<toml::Spanned<String>>>, field: &str, what: &str| {
+            let len = list.get_ref().len();
+            if len == rollers {
+                Ok((0..rollers).map(|i| vec![i]).collect::<Vec<Vec<usize>>>())
+            } else if len == tracks {
+                Ok((0..tracks)
+                    .map(|t| (0..rollers).filter(|&i| track_of[i] == t).collect())
+                    .collect())
+            } else {
+                let per_track = if tracks == rollers {
+                    String::new()
+                } else {
+                    format!(" or one per track ({tracks}, the `tracks` list)")
+                };
+                Err(src.error(
+                    &list.span(),
+                    field,
+                    format!(
+                        "`{field}` names {len} {what}; the panel has {rollers} rollers (the \
+                         `roller_normal` list): name one per roller, in that order{per_track}"
+                    ),
+                ))
+            }
+        };
     let four = |v: &Option<raw::SNames>,
                 field: &str,
                 unit: &str|
      -> Result<Vec<Option<usize>>, InputError> {
         let mut out = vec![None; rollers];
         if let Some(list) = v {
-            if list.get_ref().len() != rollers {
-                return Err(src.error(
-                    &list.span(),
-                    field,
-                    format!(
-                        "`{field}` names {} measures; the panel has {rollers} rollers (the \
-                         `roller_normal` list): name one measure per roller, in that order",
-                        list.get_ref().len()
-                    ),
-                ));
-            }
-            for (i, n) in list.get_ref().iter().enumerate() {
+            let targets = per_roller_or_track(list, field, "measures")?;
+            for (e, n) in list.get_ref().iter().enumerate() {
                 let k = find(n, field)?;
                 let mu = &asm.measures[k].unit;
                 let ok = match unit {
@@ -291,7 +310,9 @@ fn coupling(
                         ),
                     ));
                 }
-                out[i] = Some(k);
+                for &i in &targets[e] {
+                    out[i] = Some(k);
+                }
             }
         }
         Ok(out)
@@ -306,18 +327,8 @@ fn coupling(
         if let Some(other) = r.offset.as_ref().or(r.clearance.as_ref()) {
             return Err(src.error(&other.span(), field, "`fit` gives each roller's offset and clearance from its [[pretension]]: give `fit`, or `offset` and `clearance`, not both"));
         }
-        if list.get_ref().len() != rollers {
-            return Err(src.error(
-                &list.span(),
-                field,
-                format!(
-                    "`fit` names {} pretensions; the panel has {rollers} rollers (the \
-                     `roller_normal` list): name one [[pretension]] per roller, in that order",
-                    list.get_ref().len()
-                ),
-            ));
-        }
-        for (i, n) in list.get_ref().iter().enumerate() {
+        let targets = per_roller_or_track(list, field, "pretensions")?;
+        for (e, n) in list.get_ref().iter().enumerate() {
             let Some(k) = asm.pretension.iter().position(|p| &p.name == n.get_ref()) else {
                 let hint =
                     error::nearest(n.get_ref(), asm.pretension.iter().map(|p| p.name.as_str()))
@@ -329,17 +340,24 @@ fn coupling(
                     format!("unknown [[pretension]] `{}`{hint}", n.get_ref()),
                 ));
             };
-            if let Some(j) = fit.iter().position(|f| *f == Some(k)) {
+            let i = targets[e][0];
+            if let Some(j) = fit
+                .iter()
+                .position(|f| *f == Some(k))
+                .filter(|&j| track_of[j] != track_of[i])
+            {
                 return Err(src.error(
                     &n.span(),
                     field,
-                    format!("pretension `{}` is named for rollers {} and {}: each roller runs in its own track", n.get_ref(), j + 1, i + 1),
+                    format!("pretension `{}` is named for rollers {} and {}, which run in different tracks: a pretension is the fit of one track's rollers (rollers of one track may share it, see `tracks`)", n.get_ref(), j + 1, i + 1),
                 ));
             }
             let p = &asm.pretension[k];
-            fit[i] = Some(k);
-            offset[i] = Some(p.misfit_measure);
-            clearance[i] = Some(p.clearance_measure);
+            for &i in &targets[e] {
+                fit[i] = Some(k);
+                offset[i] = Some(p.misfit_measure);
+                clearance[i] = Some(p.clearance_measure);
+            }
         }
     }
     let map = crate::study::CouplingMap {
@@ -353,6 +371,9 @@ fn coupling(
             .map(|n| find(n, "mechanism.inputs.stiffness_scale"))
             .transpose()?,
         flight: None,
+        actuator_offset: Vec::new(),
+        aero_load: None,
+        friction: None,
     };
     if let Some(k) = map.stiffness_scale
         && asm.measures[k].nominal.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
@@ -388,7 +409,8 @@ fn coupling(
                 }
                 None => 0,
             };
-            Some((roller, k))
+            // The in-flight misalignment turns the roller's whole track.
+            Some((mech.track_rollers(roller), k))
         }
         (None, Some(v)) => {
             return Err(src.error(
@@ -398,7 +420,102 @@ fn coupling(
             ));
         }
     };
-    let map = crate::study::CouplingMap { flight, ..map };
+    // A measure of the dimension `dim`, named in `field`.
+    let of_dim = |n: &toml::Spanned<String>,
+                  field: &str,
+                  dim: crate::units::Dim,
+                  what: &str|
+     -> Result<usize, InputError> {
+        let k = find(n, field)?;
+        let unit = &asm.measures[k].unit;
+        let fits = if unit == "1" {
+            dim == crate::units::Dim::NONE
+        } else {
+            crate::units::unit_factor(unit, dim).is_ok()
+        };
+        if !fits {
+            return Err(src.error(
+                &n.span(),
+                field,
+                format!(
+                    "measure `{}` is in {unit}; this input needs {what} ({})",
+                    n.get_ref(),
+                    dim.describe()
+                ),
+            ));
+        }
+        Ok(k)
+    };
+    let actuators = mech.actuators();
+    let mut actuator_offset = Vec::new();
+    if let Some(list) = &r.actuator_offset {
+        let field = "mechanism.inputs.actuator_offset";
+        if list.get_ref().len() != actuators {
+            return Err(src.error(
+                &list.span(),
+                field,
+                format!(
+                    "`actuator_offset` names {} measures; the panel has {actuators} actuators \
+                     (the `actuators` list): name one length measure per actuator, in that order",
+                    list.get_ref().len()
+                ),
+            ));
+        }
+        for n in list.get_ref() {
+            actuator_offset.push(Some(of_dim(
+                n,
+                field,
+                crate::units::Dim::LENGTH,
+                "a length measure",
+            )?));
+        }
+    }
+    let aero_load = match &r.aero_load {
+        None => None,
+        Some(n) => {
+            let field = "mechanism.inputs.aero_load";
+            if mech.spec().aero_load_n <= 0.0 {
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    "a sampled aerodynamic load scales the mechanism's `aero_load`, which is 0 \
+                     here: give [mechanism] aero_load the nominal load",
+                ));
+            }
+            Some(of_dim(
+                n,
+                field,
+                crate::units::Dim::FORCE,
+                "a force measure",
+            )?)
+        }
+    };
+    let friction = match &r.friction {
+        None => None,
+        Some(n) => {
+            let field = "mechanism.inputs.friction";
+            let k = of_dim(n, field, crate::units::Dim::NONE, "a dimensionless measure")?;
+            let nominal = asm.measures[k].nominal;
+            if !(0.0..1.0).contains(&nominal) {
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    format!(
+                        "the friction measure is {nominal} at nominal; a rolling friction \
+                         coefficient is in [0, 1)"
+                    ),
+                ));
+            }
+            Some(k)
+        }
+    };
+    let map = crate::study::CouplingMap {
+        flight,
+        actuator_offset,
+        aero_load,
+        friction,
+        ..map
+    };
     let names = mech.spec().stiffness.names();
     Ok(crate::study::Coupling {
         map,
@@ -409,5 +526,6 @@ fn coupling(
         roller_dofs: names[rollers..2 * rollers].to_vec(),
         actuator_dofs: names[2 * rollers..2 * rollers + mech.actuators()].to_vec(),
         stiffness_factor: 1.0,
+        aero_load_n: mech.spec().aero_load_n,
     })
 }

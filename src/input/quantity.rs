@@ -83,28 +83,66 @@ pub(crate) fn per_roller(
     dim: Dim,
     rollers: usize,
 ) -> Result<Vec<f64>, InputError> {
+    per_item(
+        src,
+        v,
+        field,
+        dim,
+        rollers,
+        ("rollers", "roller", "roller_normal"),
+    )
+}
+
+/// One value for all actuators or one per actuator, in the order of `actuators`.
+pub(crate) fn per_actuator(
+    src: &Source,
+    v: &SValue,
+    field: &str,
+    dim: Dim,
+    actuators: usize,
+) -> Result<Vec<f64>, InputError> {
+    per_item(
+        src,
+        v,
+        field,
+        dim,
+        actuators,
+        ("actuators", "actuator", "actuators"),
+    )
+}
+
+/// One value for all `count` items or an array of one per item; `(items, item, list)` name
+/// them in the message.
+fn per_item(
+    src: &Source,
+    v: &SValue,
+    field: &str,
+    dim: Dim,
+    count: usize,
+    (items, item, list): (&str, &str, &str),
+) -> Result<Vec<f64>, InputError> {
     match v.get_ref() {
-        toml::Value::Array(items) => {
-            if items.len() != rollers {
+        toml::Value::Array(values) => {
+            if values.len() != count {
                 return Err(src.error(
                     &v.span(),
                     field,
                     format!(
-                        "give one value for all rollers or an array of exactly {rollers} (one per \
-                         roller, in the order of `roller_normal`), found {} values",
-                        items.len()
+                        "give one value for all {items} or an array of exactly {count} (one per \
+                         {item}, in the order of `{list}`), found {} values",
+                        values.len()
                     ),
                 ));
             }
-            let mut out = vec![0.0; rollers];
-            for (i, item) in items.iter().enumerate() {
-                out[i] = scalar(src, item, &v.span(), &format!("{field}[{i}]"), dim)?;
+            let mut out = vec![0.0; count];
+            for (i, value) in values.iter().enumerate() {
+                out[i] = scalar(src, value, &v.span(), &format!("{field}[{i}]"), dim)?;
             }
             Ok(out)
         }
         _ => {
             let x = quantity(src, v, field, dim)?;
-            Ok(vec![x; rollers])
+            Ok(vec![x; count])
         }
     }
 }

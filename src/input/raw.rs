@@ -520,6 +520,13 @@ pub(crate) struct RawMechanism {
     /// The roller normal DOF names, in the same roller order (default w1..w4).
     #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub roller_normal: Option<Spanned<Vec<Spanned<String>>>>,
+    /// The track each roller runs in, one entry per roller in roller order, tracks numbered
+    /// 1, 2, ... (default: every roller in a track of its own). A track is the unit of the
+    /// track inputs: its misalignment (in `misalign`, `[mechanism.inputs]`, the in-flight
+    /// load case and the sweep) turns every roller in it and its offset moves them all, e.g.
+    /// `[1, 1, 2, 2]` for two carriages of two rollers each.
+    #[schemars(with = "Option<Vec<i64>>", length(min = 1, max = 8))]
+    pub tracks: Option<Spanned<Vec<Spanned<i64>>>>,
     /// The actuator DOF names, 1 to 4 actuators (default v7, v8). Matrix DOFs named in none
     /// of the three lists are free (hinge fittings, extra attachment points) and condensed out.
     #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 4))]
@@ -561,10 +568,17 @@ pub(crate) struct RawMechanism {
     /// Actuator force limit: above it the flap jams (force, positive).
     #[schemars(with = "s::Force")]
     pub actuator_limit: SValue,
-    /// Nominal track misalignment (angle): one for all rollers or one per roller (default 0).
+    /// Each actuator's rigging offset (length): its position at retracted against the common
+    /// stroke, one for all actuators or one per actuator in the order of `actuators`
+    /// (default 0). Redundant actuators rigged apart fight each other through the panel.
+    #[schemars(with = "Option<s::PerActuatorLength>")]
+    pub actuator_offset: Option<SValue>,
+    /// Nominal track misalignment (angle): one for all rollers, one per roller or one per
+    /// track (default 0).
     #[schemars(with = "Option<s::PerRollerAngle>")]
     pub misalign: Option<SValue>,
-    /// Nominal track normal offset (length): one for all rollers or one per roller (default 0).
+    /// Nominal track normal offset (length): one for all rollers, one per roller or one per
+    /// track (default 0).
     #[schemars(with = "Option<s::PerRollerLength>")]
     pub offset: Option<SValue>,
     /// `[mechanism.inputs]`: measures that feed the force solver per sample.
@@ -612,7 +626,21 @@ pub(crate) struct RawCoupling {
     /// An angle measure: the in-flight misalignment load case added to one track.
     #[schemars(with = "Option<String>")]
     pub flight_misalign: Option<Spanned<String>>,
-    /// The roller (1-based, in roller order) whose track takes `flight_misalign` (default 1).
+    /// Length measures giving each actuator's rigging offset (its position at retracted
+    /// against the common stroke; deviation from drawn), one per actuator, in the order of
+    /// `actuators`: actuators rigged apart fight each other through the panel.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 4))]
+    pub actuator_offset: Option<SNames>,
+    /// A force measure giving the total aerodynamic load at full deployment of each sample
+    /// (absolute; it scales the mechanism's `aero_load`, which must then be positive).
+    #[schemars(with = "Option<String>")]
+    pub aero_load: Option<Spanned<String>>,
+    /// A dimensionless measure giving the rolling friction coefficient of each sample
+    /// (absolute, in [0, 1)).
+    #[schemars(with = "Option<String>")]
+    pub friction: Option<Spanned<String>>,
+    /// The roller (1-based, in roller order) whose track takes `flight_misalign` (default 1):
+    /// the in-flight misalignment turns that roller's whole track (every roller in it).
     #[schemars(with = "Option<i64>", range(min = 1, max = 8))]
     pub flight_roller: Option<Spanned<i64>>,
 }

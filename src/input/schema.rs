@@ -142,8 +142,28 @@ fn per_roller(generator: &mut SchemaGenerator, one: Schema, what: &str) -> Schem
             { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ROLLERS }
         ],
         "description": format!("{what}: one value for all rollers, or an array with one value \
-                                per roller, in the order of `roller_normal`.")
+                                per roller, in the order of `roller_normal` (or, with `tracks`, \
+                                one per track).")
     })
+}
+
+/// A length per actuator.
+pub(crate) struct PerActuatorLength;
+impl JsonSchema for PerActuatorLength {
+    fn schema_name() -> Cow<'static, str> {
+        "PerActuatorLength".into()
+    }
+    fn json_schema(generator: &mut SchemaGenerator) -> Schema {
+        let one = generator.subschema_for::<Length>();
+        json_schema!({
+            "anyOf": [
+                one.clone(),
+                { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ACTUATORS }
+            ],
+            "description": "A length: one value for all actuators, or an array with one value \
+                            per actuator, in the order of `actuators`."
+        })
+    }
 }
 
 /// A length per roller.

@@ -22,6 +22,10 @@ pub(crate) struct Condensed {
     /// along-track load at roller `j` to the prescribed DOFs (w1..w4, a1, a2); independent of
     /// the stiffness scale.
     pub gt: [[f64; 6]; N_ROLLERS],
+    /// `cos(theta_j)`, `sin(theta_j)` of each track's misalignment (1 and 0 exactly when
+    /// aligned): the loads on the panel are resolved into the turned tracks' frames with them.
+    pub cs: [f64; N_ROLLERS],
+    pub sn: [f64; N_ROLLERS],
 }
 
 /// `(sin x, cos x)`: the fdlibm kernels for `|x| <= pi/4` (error below one unit in the last
@@ -165,6 +169,8 @@ pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Co
     Some(Condensed {
         s,
         gt: [x0, x1, x2, x3],
+        cs,
+        sn,
     })
 }
 

@@ -26,6 +26,10 @@ pub struct MechanismSpec {
     pub aero_weights: Option<Vec<f64>>,
     /// Straight or circular-arc tracks.
     pub track: TrackShape,
+    /// The track each roller runs in (0-based, one entry per roller; tracks numbered from 0
+    /// with none skipped); `None`: every roller in a track of its own. A track is the unit of
+    /// the track inputs: its misalignment turns, and its offset moves, every roller in it.
+    pub tracks: Option<Vec<usize>>,
     /// Roller/track contact law.
     pub contact: ContactLaw,
     /// Rolling friction coefficient (along-track resistance per unit normal load).
@@ -208,6 +212,73 @@ impl Mechanism {
                 ));
             }
         }
+        let m = s.stiffness.layout().actuators;
+        let rig = &s.nominal.actuator_offset_m;
+        if !rig.is_empty() && rig.len() != m {
+            return Err(err(
+                "actuator_offset",
+                None,
+                format!(
+                    "`actuator_offset` has {} values; the panel has {m} actuators, one each",
+                    rig.len()
+                ),
+            ));
+        }
+        if let Some(i) = rig.iter().position(|d| !d.is_finite()) {
+            return Err(err(
+                "actuator_offset",
+                Some(i),
+                "an actuator's rigging offset must be finite".to_string(),
+            ));
+        }
+        if let Some(t) = &s.tracks {
+            if t.len() != n {
+                return Err(err(
+                    "tracks",
+                    None,
+                    format!(
+                        "`tracks` has {} values; the panel has {n} rollers: give the track (1, \
+                         2, ...) each roller runs in, in roller order",
+                        t.len()
+                    ),
+                ));
+            }
+            let count = t.iter().max().map_or(0, |m| m + 1);
+            if let Some(k) = (0..count).find(|k| !t.contains(k)) {
+                return Err(err(
+                    "tracks",
+                    None,
+                    format!(
+                        "`tracks` names tracks up to {count} but no roller runs in track {}: \
+                         number the tracks 1, 2, ... with none skipped",
+                        k + 1
+                    ),
+                ));
+            }
+            for i in 0..n {
+                for j in 0..i {
+                    if t[i] == t[j] {
+                        let (a, b) = (s.nominal.misalign_rad[i], s.nominal.misalign_rad[j]);
+                        if a != b {
+                            return Err(err(
+                                "misalign",
+                                Some(i),
+                                format!(
+                                    "rollers {} and {} run in track {} but are given different \
+                                     misalignments ({:.4} and {:.4} deg): a track turns all its \
+                                     rollers; give one value per track",
+                                    j + 1,
+                                    i + 1,
+                                    t[i] + 1,
+                                    b.to_degrees(),
+                                    a.to_degrees()
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
         if let TrackShape::Arc { radius_m } = s.track {
             if !(radius_m > 0.0 && radius_m.is_finite()) {
                 return Err(err(
@@ -286,6 +357,25 @@ impl Mechanism {
     /// Number of actuators.
     pub fn actuators(&self) -> usize {
         self.spec.stiffness.layout().actuators
+    }
+
+    /// The track each roller runs in (0-based), in roller order.
+    pub fn track_of(&self) -> Vec<usize> {
+        match &self.spec.tracks {
+            Some(t) => t.clone(),
+            None => (0..self.rollers()).collect(),
+        }
+    }
+
+    /// Number of tracks.
+    pub fn track_count(&self) -> usize {
+        self.track_of().iter().max().map_or(0, |m| m + 1)
+    }
+
+    /// The rollers (0-based) that run in the track of roller `roller`, in roller order.
+    pub fn track_rollers(&self, roller: usize) -> Vec<usize> {
+        let t = self.track_of();
+        (0..t.len()).filter(|&i| t[i] == t[roller]).collect()
     }
 
     /// Actuator force limit per actuator, N.

@@ -5,11 +5,21 @@
 //! 2 x 2 rotations on rows and columns; scale by the panel stiffness scale (modulus of
 //! elasticity); condense out the free along-track roller DOFs, `S = Kpp - Kpu Kuu^-1 Kup`
 //! (eq. 5-6), with a hand-written 4 x 4 Cholesky. Per stroke step: the actuators are displaced
-//! together by `s`, the aerodynamic load is applied at the four rollers (its along-track part on
-//! the free DOFs, carried to the actuators through `G = Kpu Kuu^-1`; its normal part on the
-//! roller normal DOFs), the roller normal positions follow from the contact problem
-//! (`contact.rs`), and the actuator forces and roller reactions follow from
-//! `r_p = S a_p + G f_u - f_p`.
+//! together by `s`, the aerodynamic load is applied at the rollers, the roller normal positions
+//! follow from the contact problem (`contact.rs`), and the actuator forces and roller reactions
+//! follow from `r_p = S a_p + G f_u - f_p`.
+//!
+//! Loads act on the panel, not on the tracks. The aerodynamic load at roller `j` is `-q_j A`
+//! along the panel (opposing deployment) and `+q_j N` along its normal (shares `q_j`, totals
+//! `A` and `N` of the step), and it is transformed with the DOFs, `F' = T^t F`, with the same
+//! `T` as `K' = T^t K T` (eq. 3). At a track turned by `theta` the part along the track is
+//! `f_u = -q_j (A cos theta + N sin theta)`, which the roller cannot react and which reaches
+//! the actuators through `G = Kpu Kuu^-1`; the part normal to the track is
+//! `f_w = q_j (N cos theta - A sin theta)`, on the roller normal DOF. So the normal load on a
+//! turned track loads the actuators even when every other track is aligned, with the sign of
+//! the turn: a statically determinate panel shows it by hand (tests/hand_statics.rs). On an
+//! arc track the turn is the track's local direction against the panel at each step
+//! ([`TrackTurns`]).
 //!
 //! Two implementations of that model: [`PanelSolver::solve`], [`PanelSolver::solve_observed`]
 //! and [`PanelSolver::history`] take the fast path (`condense.rs`, `stroke.rs`: the condensation
@@ -74,6 +84,80 @@ impl TrackShape {
             TrackShape::Arc { radius_m } => theta.tan() * (s - radius_m * (s / radius_m).sin()),
         }
     }
+
+    /// The angle (rad) between a track misaligned by `theta` (rad) and the panel's along-track
+    /// direction at stroke `s` (m): `theta` on a straight track; on an arc, see [`TrackTurns`].
+    #[inline]
+    pub fn local_turn(&self, theta: f64, s: f64) -> f64 {
+        match *self {
+            TrackShape::Straight => theta,
+            TrackShape::Arc { radius_m } => {
+                let phi = s / radius_m;
+                if phi == 0.0 {
+                    return theta;
+                }
+                let (sp, cp) = phi.sin_cos();
+                let (sd, cd) = (phi - theta).sin_cos();
+                (sp - sd).atan2(1.0 - cp + cd)
+            }
+        }
+    }
+}
+
+/// The direction of each track against the panel at one stroke step, for resolving the loads
+/// that act on the panel (the aerodynamic load) into each turned track's frame: `F' = T^t F`
+/// with the `T` of eq. 3, so at a track turned by `psi` a normal load `N` has the part
+/// `N sin(psi)` along the track, which the roller cannot react and the actuators carry. A
+/// straight track keeps its misalignment `theta` along the stroke. A circular-arc track
+/// misaligned by `theta` (its arc rotated in its plane about the retracted roller) meets the
+/// roller, at arc angle `phi = s / R` of the panel, at the angle
+/// `psi = atan2(sin phi - sin(phi - theta), 1 - cos phi + cos(phi - theta))` against the
+/// panel's own arc (the angle between the two circles' radii through the roller: `theta` at
+/// retracted, about `theta cos phi` for small angles, the slope of the arc's departure
+/// `R sin(theta) sin(s / R)`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TrackTurns<const N: usize> {
+    /// `cos(psi_j)`, `sin(psi_j)` per roller.
+    pub(crate) cos: [f64; N],
+    pub(crate) sin: [f64; N],
+    /// The same times each roller's load share.
+    pub(crate) q_cos: [f64; N],
+    pub(crate) q_sin: [f64; N],
+}
+
+impl<const N: usize> TrackTurns<N> {
+    /// The turns at the retracted position (an aligned track is the identity exactly).
+    pub(crate) fn new(x: &SampleInputs, track: TrackShape) -> TrackTurns<N> {
+        let mut t = TrackTurns {
+            cos: [1.0; N],
+            sin: [0.0; N],
+            q_cos: [0.0; N],
+            q_sin: [0.0; N],
+        };
+        t.at_stroke(x, track, 0.0);
+        t
+    }
+
+    /// The turns at stroke `s` (m).
+    pub(crate) fn at_stroke(&mut self, x: &SampleInputs, track: TrackShape, s: f64) {
+        for i in 0..N {
+            let th = x.misalign_rad[i];
+            if th == 0.0 {
+                (self.sin[i], self.cos[i]) = (0.0, 1.0);
+                continue;
+            }
+            let psi = track.local_turn(th, s);
+            (self.sin[i], self.cos[i]) = psi.sin_cos();
+        }
+    }
+
+    /// `q_cos`, `q_sin` for the load shares `q`.
+    pub(crate) fn shares(&mut self, q: &[f64]) {
+        for i in 0..N {
+            self.q_cos[i] = q[i] * self.cos[i];
+            self.q_sin[i] = q[i] * self.sin[i];
+        }
+    }
 }
 
 /// The largest along-track load magnitude any roller sees over `steps`, N: per roller, the sum
@@ -109,6 +193,14 @@ pub struct SampleInputs {
     pub clearance_m: PerRoller,
     /// Multiplier on the panel stiffness matrix (ratio of moduli of elasticity), > 0.
     pub stiffness_scale: f64,
+    /// Each actuator's rigging offset, m: its displacement is the stroke plus this, so
+    /// redundant actuators rigged apart fight each other through the panel. Empty (the
+    /// default) or one per actuator; all zero is the common rigging of the fast path.
+    pub actuator_offset_m: PerActuator,
+    /// Multiplier on the aerodynamic load of every step (1 = the file's load).
+    pub aero_scale: f64,
+    /// The rolling friction coefficient of this sample; `None`: the solver's.
+    pub friction: Option<f64>,
 }
 
 impl SampleInputs {
@@ -119,7 +211,16 @@ impl SampleInputs {
             offset_m: PerRoller::zeros(rollers),
             clearance_m: PerRoller::zeros(rollers),
             stiffness_scale: 1.0,
+            actuator_offset_m: PerActuator::zeros(0),
+            aero_scale: 1.0,
+            friction: None,
         }
+    }
+
+    /// Whether any actuator is rigged off the common stroke.
+    #[inline]
+    pub fn rigged(&self) -> bool {
+        self.actuator_offset_m.iter().any(|d| *d != 0.0)
     }
 
     /// The number of rollers.
@@ -524,11 +625,11 @@ impl PanelSolver {
         x: &SampleInputs,
         f: impl FnOnce(&Panel) -> Option<R>,
     ) -> Option<R> {
-        if !self.fast || !Self::finite_inputs(x) {
+        if !self.fast || !Self::fast_inputs(x) {
             return None;
         }
         let cd = condense::condense(&self.k, x)?;
-        let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
+        let panel = Panel::new(&cd, x, self.contact, self.mu(x), &self.scale_steps);
         f(&panel)
     }
 
@@ -539,14 +640,14 @@ impl PanelSolver {
         observe: &mut impl FnMut(&StepResult),
     ) -> Option<SolveSummary> {
         if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
-            if !self.fast || !Self::finite_inputs(x) {
+            if !self.fast || !Self::fast_inputs(x) {
                 return None;
             }
             return stroke::spring::portable::solve(
                 &self.k,
                 x,
                 stiffness_n_per_m,
-                self.friction,
+                self.mu(x),
                 &self.steps,
                 observe,
             );
@@ -620,35 +721,72 @@ impl PanelSolver {
         let mut problem = contact_problem_n(sww, x, self.contact, floor);
         let mut warm: ContactWarm<N> = problem.cold();
         // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
-        // stroke s, total along-track aero load A and total normal aero load N:
-        // beta_s = S_wa 1 (every actuator moves by s), beta_a = -G_w q (the along-track load,
-        // shared by the rollers in proportions q, opposing deployment), beta_n = -q (the normal
-        // load).
-        let q = &self.weights;
+        // stroke s, total along-track aero load A and total normal aero load N: beta_s = S_wa 1
+        // (every actuator moves by s). The aerodynamic load acts on the panel: at roller j,
+        // -q_j A along the panel and +q_j N along its normal (shares q). At a track turned by
+        // theta_j it is transformed with the DOFs, F' = T^t F (eq. 3): along the track
+        // f_u,j = -q_j (A cos theta_j + N sin theta_j), normal to it
+        // f_w,j = q_j (N cos theta_j - A sin theta_j). The roller loads reach the prescribed DOFs
+        // as G f_u - f_w, so beta_a = -G_w (q cos) + q sin and beta_n = -G_w (q sin) - q cos.
+        let mut turn = TrackTurns::<N>::new(x, self.track);
         let mut basis = [[0.0; N]; 3];
-        for i in 0..N {
-            let mut bs = cd.s[i][n];
-            for a in 1..m {
-                bs += cd.s[i][n + a];
-            }
-            basis[0][i] = bs;
-            basis[1][i] = -self.shared(&cd.g[i]);
-            basis[2][i] = -q[i];
-        }
-        let tols = problem.tolerances(load_scale(&basis, &self.steps));
-        let mut aff = None;
-        let mut w = [0.0; N];
-        let mut rw = [0.0; N];
-        let mut sa_s = [0.0; MAX_ACTUATORS];
         let mut ga_q = [0.0; MAX_ACTUATORS];
+        let mut gn_q = [0.0; MAX_ACTUATORS];
+        let mut sa_s = [0.0; MAX_ACTUATORS];
         for a in 0..m {
             let mut v = cd.s[n + a][n];
             for b in 1..m {
                 v += cd.s[n + a][n + b];
             }
             sa_s[a] = v;
-            ga_q[a] = self.shared(&cd.g[n + a]);
         }
+        // Actuators rigged apart: actuator a sits at s + d_a, so the prescribed DOFs take the
+        // constant load S_pa d besides the stroke's; the step's stroke term is then
+        // s beta_s + S_wa d with coefficient 1, rebuilt at every step.
+        let rigged = x.rigged();
+        let mut rig_w = [0.0; N];
+        let mut rig_a = [0.0; MAX_ACTUATORS];
+        if rigged {
+            for (r, v) in rig_w.iter_mut().enumerate() {
+                *v = (0..m)
+                    .map(|b| cd.s[r][n + b] * x.actuator_offset_m[b])
+                    .sum();
+            }
+            for (a, v) in rig_a.iter_mut().enumerate().take(m) {
+                *v = (0..m)
+                    .map(|b| cd.s[n + a][n + b] * x.actuator_offset_m[b])
+                    .sum();
+            }
+        }
+        let k_aero = x.aero_scale;
+        let load_basis = |turn: &TrackTurns<N>,
+                          basis: &mut [[f64; N]; 3],
+                          ga_q: &mut [f64; MAX_ACTUATORS],
+                          gn_q: &mut [f64; MAX_ACTUATORS]| {
+            for i in 0..N {
+                let mut bs = cd.s[i][n];
+                for a in 1..m {
+                    bs += cd.s[i][n + a];
+                }
+                basis[0][i] = bs;
+                basis[1][i] = k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g[i], &turn.cos));
+                basis[2][i] = -k_aero * (self.shared_turned(&cd.g[i], &turn.sin) + turn.q_cos[i]);
+            }
+            for a in 0..m {
+                ga_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.cos);
+                gn_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.sin);
+            }
+        };
+        turn.shares(&self.weights);
+        load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
+        let tols = problem.tolerances(
+            load_scale(&basis, &self.steps) + rig_w.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        );
+        let mu = self.mu(x);
+        let stroke_basis = basis[0];
+        let mut aff = None;
+        let mut w = [0.0; N];
+        let mut rw = [0.0; N];
         let mut summary = SolveSummary {
             max_actuator_force_n: 0.0,
             max_actuator: 0,
@@ -663,31 +801,44 @@ impl PanelSolver {
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
             if arc {
-                // The track positions move along the stroke: the state's affine map (built
-                // for other face positions) does not carry over.
+                // The track positions move along the stroke, and each misaligned track's local
+                // direction turns against the panel's: the state's affine map (built for other
+                // face positions and loads) does not carry over.
                 for i in 0..N {
                     let d = x.offset_m[i] + self.track.arc_shift(x.misalign_rad[i], s);
                     problem.mid[i] = d;
                     problem.lo[i] = d - 0.5 * x.clearance_m[i];
                     problem.hi[i] = d + 0.5 * x.clearance_m[i];
                 }
+                turn.at_stroke(x, self.track, s);
+                turn.shares(&self.weights);
+                load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
                 aff = None;
             }
-            let c = [s, load.aero_along_n, load.aero_normal_n];
+            let mut c = [s, load.aero_along_n, load.aero_normal_n];
+            if rigged {
+                for i in 0..N {
+                    basis[0][i] = stroke_basis[i] * s + rig_w[i];
+                }
+                c[0] = 1.0;
+                aff = None;
+            }
             let (fallback, iterations) =
                 problem.step(&mut warm, &mut aff, &basis, c, tols, &mut w, &mut rw);
-            // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u = -A q plus
-            // rolling friction below.
+            // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u the turned aero load
+            // above plus rolling friction below.
             let mut act = PerActuator::zeros(m);
             for a in 0..m {
                 let r = n + a;
-                let mut v = sa_s[a] * s - ga_q[a] * load.aero_along_n;
+                let mut v =
+                    sa_s[a] * s - ga_q[a] * load.aero_along_n - gn_q[a] * load.aero_normal_n
+                        + rig_a[a];
                 for i in 0..N {
                     v += cd.s[r][i] * w[i];
                 }
                 act[a] = v;
             }
-            if self.friction > 0.0 {
+            if mu > 0.0 {
                 // Rolling friction from the frictionless face loads, one explicit pass: the extra
                 // along-track load reaches the actuators through G_a and changes the normal
                 // reactions through G_w (the panel's v-w coupling); its effect on the roller
@@ -695,7 +846,7 @@ impl PanelSolver {
                 let face = problem.face_loads(&w, &rw);
                 let mut df = [0.0; N];
                 for j in 0..N {
-                    df[j] = -self.friction * face[j];
+                    df[j] = -mu * face[j];
                 }
                 for (r, row) in cd.g.iter().enumerate().take(n + m) {
                     let mut v = 0.0;
@@ -740,19 +891,19 @@ impl PanelSolver {
         summary
     }
 
-    /// `sum_j q_j row_j` for the load shares `q` (with equal shares `q_0 sum_j row_j`, the
-    /// fast path's order of operations).
+    /// `sum_j q_j t_j row_j` for the load shares `q` and per-roller factors `t` (with equal
+    /// shares `q_0 sum_j t_j row_j`, the fast path's order of operations).
     #[inline(always)]
-    fn shared(&self, row: &[f64]) -> f64 {
+    fn shared_turned<const N: usize>(&self, row: &[f64], t: &[f64; N]) -> f64 {
         let q = &self.weights;
         if self.uniform {
-            let mut v = row[0];
-            for r in &row[1..q.len()] {
-                v += r;
+            let mut v = t[0] * row[0];
+            for j in 1..N {
+                v += t[j] * row[j];
             }
             q[0] * v
         } else {
-            (0..q.len()).map(|j| q[j] * row[j]).sum()
+            (0..N).map(|j| (q[j] * t[j]) * row[j]).sum()
         }
     }
 
@@ -799,11 +950,11 @@ impl PanelSolver {
                 stroke::walk_power(panel, &self.steps, &mut |_| {})
             });
         }
-        if !self.fast || !Self::finite_inputs(x) {
+        if !self.fast || !Self::fast_inputs(x) {
             return None;
         }
         if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
-            let (k, mu, steps) = (&self.k, self.friction, &self.steps[..]);
+            let (k, mu, steps) = (&self.k, self.mu(x), &self.steps[..]);
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: `avx2` is only set by the AVX2 build, which runs after the CPU was
@@ -822,8 +973,23 @@ impl PanelSolver {
             );
         }
         let cd = condense::condense(&self.k, x)?;
-        let panel = Panel::new(&cd, x, self.contact, self.friction, &self.scale_steps);
+        let panel = Panel::new(&cd, x, self.contact, self.mu(x), &self.scale_steps);
         stroke::walk_linear(&panel, &self.steps, &mut |_| {})
+    }
+
+    /// The rolling friction coefficient of sample `x`.
+    #[inline(always)]
+    fn mu(&self, x: &SampleInputs) -> f64 {
+        x.friction.unwrap_or(self.friction)
+    }
+
+    /// Whether the fast path takes sample `x`: every input finite and the actuators rigged
+    /// together (else the reference solve decides).
+    #[inline(always)]
+    fn fast_inputs(x: &SampleInputs) -> bool {
+        Self::finite_inputs(x)
+            && !x.rigged()
+            && (x.aero_scale + x.friction.unwrap_or(0.0)).is_finite()
     }
 
     /// Whether every sampled input is finite (else the reference solve decides).
@@ -1148,25 +1314,38 @@ mod tests {
 
     /// The loads on the roller normal DOFs at each step from the reference condensation: b for
     /// every step, N.
-    fn loads(solver: &PanelSolver, cd: &Condensed<4>) -> Vec<[f64; 4]> {
+    fn loads(solver: &PanelSolver, cd: &Condensed<4>, x: &SampleInputs) -> Vec<[f64; 4]> {
         solver
             .steps()
             .iter()
             .map(|load| {
+                let (fu, fw) = turned_aero(x, load);
                 std::array::from_fn(|i| {
-                    let g_sum: f64 = (0..4).map(|j| cd.g[i][j]).sum();
-                    (cd.s[i][4] + cd.s[i][5]) * load.stroke_m
-                        - 0.25 * g_sum * load.aero_along_n
-                        - 0.25 * load.aero_normal_n
+                    let g: f64 = (0..4).map(|j| cd.g[i][j] * fu[j]).sum();
+                    (cd.s[i][4] + cd.s[i][5]) * load.stroke_m + g - fw[i]
                 })
             })
             .collect()
     }
 
+    /// The aerodynamic load of a step on the panel (along: -A/4 at each roller, normal: +N/4)
+    /// in each turned track's frame, `T^t F` written out: (along-track, normal) per roller, N.
+    fn turned_aero(x: &SampleInputs, load: &StepLoad) -> ([f64; 4], [f64; 4]) {
+        let (fv, fw) = (-0.25 * load.aero_along_n, 0.25 * load.aero_normal_n);
+        let mut u = [0.0; 4];
+        let mut w = [0.0; 4];
+        for i in 0..4 {
+            let (s, c) = x.misalign_rad[i].sin_cos();
+            u[i] = c * fv - s * fw;
+            w[i] = s * fv + c * fw;
+        }
+        (u, w)
+    }
+
     /// The largest load on a roller normal DOF over the stroke, N.
     fn load_scale(solver: &PanelSolver, x: &SampleInputs) -> f64 {
         let cd = solver.condense::<4>(x);
-        loads(solver, &cd)
+        loads(solver, &cd, x)
             .iter()
             .flatten()
             .fold(0.0f64, |m, v| m.max(v.abs()))
@@ -1207,7 +1386,7 @@ mod tests {
                 0.0
             }
         };
-        let bs = loads(solver, &cd);
+        let bs = loads(solver, &cd, x);
         for ((h, load), b) in hist.iter().zip(solver.steps()).zip(&bs) {
             let w = h.roller_position_m;
             let mut face = [0.0; 4];
@@ -1246,9 +1425,10 @@ mod tests {
                     (react[r] + friction, h.roller_normal_n[r])
                 } else {
                     let a = r - 4;
-                    let g_sum: f64 = (0..4).map(|j| cd.g[r][j]).sum();
+                    let (fu, _) = turned_aero(x, load);
+                    let g: f64 = (0..4).map(|j| cd.g[r][j] * fu[j]).sum();
                     let v = (cd.s[r][4] + cd.s[r][5]) * load.stroke_m
-                        - 0.25 * g_sum * load.aero_along_n
+                        + g
                         + (0..4).map(|i| cd.s[r][i] * w[i]).sum::<f64>();
                     (v + friction, h.actuator_n[a])
                 };

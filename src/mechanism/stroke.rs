@@ -161,10 +161,11 @@ pub(crate) struct Panel {
     scol: [[f64; 6]; 4],
     /// `S_aa (1, 1)`: actuator forces per unit stroke of both actuators, N/m.
     sa_s: [f64; N_ACTUATORS],
-    /// `G_a 1`: actuator share of a unit along-track load at every roller.
-    ga_1: [f64; N_ACTUATORS],
-    /// `-G_a 1 / 4`: actuator forces per unit total along-track aero load.
+    /// `-G_a cos(theta) / 4`: actuator forces per unit total along-track aero load.
     ga_q: [f64; N_ACTUATORS],
+    /// `-G_a sin(theta) / 4`: actuator forces per unit total normal aero load (its part along
+    /// the turned tracks).
+    gn_q: [f64; N_ACTUATORS],
     /// State decision tolerances of the rigid law (position m, force N).
     tol_w: f64,
     tol_f: f64,
@@ -221,11 +222,22 @@ impl Panel {
     ) -> Panel {
         let s = cd.s;
         let problem = contact_problem(&s, x, law);
+        // The aerodynamic load resolved into each turned track's frame (see
+        // `solver::TrackTurns`): with equal shares 1/4, along the track
+        // -(A cos theta_j + N sin theta_j) / 4, normal to it (N cos theta_j - A sin theta_j) / 4.
+        let (cs, sn) = (cd.cs, cd.sn);
+        let gc = |r: usize| {
+            cd.gt[0][r] * cs[0] + cd.gt[1][r] * cs[1] + cd.gt[2][r] * cs[2] + cd.gt[3][r] * cs[3]
+        };
+        let gs = |r: usize| {
+            cd.gt[0][r] * sn[0] + cd.gt[1][r] * sn[1] + cd.gt[2][r] * sn[2] + cd.gt[3][r] * sn[3]
+        };
+        let ka = x.aero_scale;
         let mut basis = [[0.0; 4]; 3];
         for i in 0..4 {
             basis[0][i] = s[i][4] + s[i][5];
-            basis[1][i] = -0.25 * (cd.gt[0][i] + cd.gt[1][i] + cd.gt[2][i] + cd.gt[3][i]);
-            basis[2][i] = -0.25;
+            basis[1][i] = ka * (0.25 * sn[i] - 0.25 * gc(i));
+            basis[2][i] = -ka * (0.25 * gs(i) + 0.25 * cs[i]);
         }
         let (mut tol_w, mut tol_f) = (0.0, 0.0);
         if matches!(law, ContactLaw::Rigid) {
@@ -237,12 +249,8 @@ impl Panel {
             basis,
             scol: std::array::from_fn(|j| [0.0, 0.0, 0.0, 0.0, s[4][j], s[5][j]]),
             sa_s: [s[4][4] + s[4][5], s[5][4] + s[5][5]],
-            ga_1: std::array::from_fn(|a| {
-                cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a]
-            }),
-            ga_q: std::array::from_fn(|a| {
-                -0.25 * (cd.gt[0][4 + a] + cd.gt[1][4 + a] + cd.gt[2][4 + a] + cd.gt[3][4 + a])
-            }),
+            ga_q: std::array::from_fn(|a| ka * (-0.25 * gc(4 + a))),
+            gn_q: std::array::from_fn(|a| ka * (-0.25 * gs(4 + a))),
             tol_w,
             tol_f,
             mu,
@@ -509,6 +517,7 @@ impl Panel {
         for a in 0..N_ACTUATORS {
             yt[1][4 + a] += self.sa_s[a];
             yt[2][4 + a] += self.ga_q[a];
+            yt[3][4 + a] += self.gn_q[a];
         }
         maps.yt = yt;
     }
@@ -525,7 +534,7 @@ impl Panel {
         let w: [f64; 4] = std::array::from_fn(|j| maps.alpha[j] * z[j] + maps.beta[j]);
         for a in 0..N_ACTUATORS {
             let r = &self.s[4 + a];
-            y[4 + a] = (self.sa_s[a] * c[0] + self.ga_q[a] * c[1])
+            y[4 + a] = (self.sa_s[a] * c[0] + self.ga_q[a] * c[1] + self.gn_q[a] * c[2])
                 + (r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3]);
         }
         if self.mu > 0.0 {
@@ -976,7 +985,9 @@ pub(crate) fn walk_power(
         let mut rw = panel_force(pr, &w, &b);
         let mut act = [0.0; N_ACTUATORS];
         for (a, f) in act.iter_mut().enumerate() {
-            let mut v = panel.sa_s[a] * load.stroke_m - 0.25 * panel.ga_1[a] * load.aero_along_n;
+            let mut v = panel.sa_s[a] * load.stroke_m
+                + panel.ga_q[a] * load.aero_along_n
+                + panel.gn_q[a] * load.aero_normal_n;
             for i in 0..4 {
                 v += panel.s[4 + a][i] * w[i];
             }

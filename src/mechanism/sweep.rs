@@ -13,7 +13,8 @@ use super::solver::{PanelSolver, SampleInputs};
 /// Settings of a sweep.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepSettings {
-    /// Roller whose track is misaligned (0-based; paper: roller 1, index 0).
+    /// Roller whose track is misaligned (0-based; paper: roller 1, index 0): the track turns
+    /// every roller that runs in it.
     pub roller: usize,
     /// Largest misalignment of the grid, rad.
     pub misalign_max_rad: f64,
@@ -120,16 +121,19 @@ pub struct SweepResult {
     pub boundaries: Vec<Boundary>,
 }
 
-/// Max actuator force over the stroke at a misalignment and stiffness scale.
+/// Max actuator force over the stroke at a misalignment of one track (the rollers that run in
+/// it) and a stiffness scale.
 pub fn max_force(
     solver: &PanelSolver,
     base: &SampleInputs,
-    roller: usize,
+    track: &[usize],
     theta: f64,
     scale: f64,
 ) -> f64 {
     let mut x = *base;
-    x.misalign_rad[roller] = theta;
+    for &r in track {
+        x.misalign_rad[r] = theta;
+    }
     x.stiffness_scale = scale;
     solver.solve(&x).max_actuator_force_n
 }
@@ -154,12 +158,12 @@ fn bisect(mut a: f64, mut b: f64, target: f64, f: impl Fn(f64) -> f64) -> f64 {
 pub fn allowable_misalignment(
     solver: &PanelSolver,
     base: &SampleInputs,
-    roller: usize,
+    track: &[usize],
     scale: f64,
     max_rad: f64,
     limit_n: f64,
 ) -> BoundaryPoint {
-    let f = |t: f64| max_force(solver, base, roller, t, scale);
+    let f = |t: f64| max_force(solver, base, track, t, scale);
     let status;
     let value;
     if f(0.0) > limit_n {
@@ -185,12 +189,12 @@ pub fn allowable_misalignment(
 pub fn jamming_stiffness(
     solver: &PanelSolver,
     base: &SampleInputs,
-    roller: usize,
+    track: &[usize],
     theta: f64,
     (lo, hi): (f64, f64),
     limit_n: f64,
 ) -> Option<f64> {
-    let f = |k: f64| max_force(solver, base, roller, theta, k);
+    let f = |k: f64| max_force(solver, base, track, theta, k);
     if f(lo) > limit_n {
         return Some(lo);
     }
@@ -204,6 +208,7 @@ pub fn jamming_stiffness(
 pub fn run(mech: &Mechanism, settings: &SweepSettings) -> SweepResult {
     let solver = mech.solver();
     let base = mech.nominal();
+    let track = mech.track_rollers(settings.roller);
     let n = settings.grid;
     let (klo, khi) = settings.stiffness_range;
     let lin = |a: f64, b: f64, n: usize| -> Vec<f64> {
@@ -217,7 +222,7 @@ pub fn run(mech: &Mechanism, settings: &SweepSettings) -> SweepResult {
         .iter()
         .map(|&k| {
             mis.iter()
-                .map(|&t| max_force(&solver, &base, settings.roller, t, k))
+                .map(|&t| max_force(&solver, &base, &track, t, k))
                 .collect()
         })
         .collect();
@@ -232,7 +237,7 @@ pub fn run(mech: &Mechanism, settings: &SweepSettings) -> SweepResult {
                     allowable_misalignment(
                         &solver,
                         &base,
-                        settings.roller,
+                        &track,
                         k,
                         settings.misalign_max_rad,
                         limit,

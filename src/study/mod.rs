@@ -31,9 +31,16 @@ pub struct CouplingMap {
     pub fit: Vec<Option<usize>>,
     /// Measure index of the panel stiffness scale (absolute).
     pub stiffness_scale: Option<usize>,
-    /// In-flight load-case misalignment (wing torsion under flight loads) added to one roller's
-    /// track angle: (roller, measure index of an angle), absolute.
-    pub flight: Option<(usize, usize)>,
+    /// In-flight load-case misalignment (wing torsion under flight loads) added to one track's
+    /// angle: (the rollers that run in it, measure index of an angle), absolute.
+    pub flight: Option<(Vec<usize>, usize)>,
+    /// Measure index of each actuator's rigging offset (deviation from drawn, m); empty when
+    /// none is mapped.
+    pub actuator_offset: Vec<Option<usize>>,
+    /// Measure index of the total aerodynamic load at full deployment (absolute, N).
+    pub aero_load: Option<usize>,
+    /// Measure index of the rolling friction coefficient (absolute).
+    pub friction: Option<usize>,
 }
 
 impl CouplingMap {
@@ -46,6 +53,9 @@ impl CouplingMap {
             fit: vec![None; rollers],
             stiffness_scale: None,
             flight: None,
+            actuator_offset: Vec::new(),
+            aero_load: None,
+            friction: None,
         }
     }
 }
@@ -83,6 +93,9 @@ pub struct Coupling {
     pub roller_dofs: Vec<String>,
     /// Each actuator's DOF name as the file gives it.
     pub actuator_dofs: Vec<String>,
+    /// The mechanism's aerodynamic load at full deployment, N (a mapped aerodynamic load
+    /// measure scales the solver's load by its ratio to this).
+    pub aero_load_n: f64,
 }
 
 impl Coupling {
@@ -132,8 +145,26 @@ impl Coupling {
         if let Some(k) = m.stiffness_scale {
             x.stiffness_scale = measures[k] * self.stiffness_factor;
         }
-        if let Some((r, k)) = m.flight {
-            x.misalign_rad[r] += measures[k];
+        if let Some((rollers, k)) = &m.flight {
+            for &r in rollers {
+                x.misalign_rad[r] += measures[*k];
+            }
+        }
+        if !m.actuator_offset.is_empty() {
+            if x.actuator_offset_m.is_empty() {
+                x.actuator_offset_m = crate::mechanism::PerActuator::zeros(m.actuator_offset.len());
+            }
+            for (a, k) in m.actuator_offset.iter().enumerate() {
+                if let Some(k) = k {
+                    x.actuator_offset_m[a] += measures[*k] - drawn[*k];
+                }
+            }
+        }
+        if let Some(k) = m.aero_load {
+            x.aero_scale = measures[k] / self.aero_load_n;
+        }
+        if let Some(k) = m.friction {
+            x.friction = Some(measures[k]);
         }
         x
     }
@@ -146,7 +177,10 @@ impl Coupling {
                 .iter()
                 .chain(x.offset_m.iter())
                 .chain(x.clearance_m.iter())
+                .chain(x.actuator_offset_m.iter())
+                .chain([x.aero_scale, x.friction.unwrap_or(0.0)].iter())
                 .any(|v| !v.is_finite())
+            || !(0.0..1.0).contains(&x.friction.unwrap_or(0.0))
         {
             out.iter_mut().for_each(|o| *o = f64::NAN);
             return;

@@ -458,8 +458,11 @@ pub fn finish(
             if let Some(k) = map.stiffness_scale {
                 driver_idx.push(k);
             }
-            if let Some((_, k)) = map.flight {
-                driver_idx.push(k);
+            driver_idx.extend(map.actuator_offset.iter().flatten());
+            driver_idx.extend(map.aero_load);
+            driver_idx.extend(map.friction);
+            if let Some((_, k)) = &map.flight {
+                driver_idx.push(*k);
             }
             let drivers = driver_idx
                 .iter()

@@ -101,6 +101,10 @@ struct Cond {
     swa: [Q; 4],
     saa: [f64; 4],
     g: [Out; 4],
+    /// `cos(theta_j)`, `sin(theta_j)` of each track's misalignment (the aerodynamic load is
+    /// resolved into the turned tracks' frames with them).
+    cs: [f64; 4],
+    sn: [f64; 4],
 }
 
 /// Rotate each track (eq. 3), scale and condense (eq. 5-6); `None` if the rotated `Kuu` is
@@ -214,6 +218,8 @@ fn condense_lanes(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Cond> {
         swa,
         saa: [a0[0], a0[1], a1[0], a1[1]],
         g: [x0, x1, x2, x3],
+        cs,
+        sn,
     })
 }
 
@@ -234,9 +240,10 @@ struct Lanes {
     /// (roller position to the actuators, reaction half zero).
     g: [Out; 4],
     saw: [Q; 4],
-    /// Actuator forces per unit stroke and per unit along-track aero load.
+    /// Actuator forces per unit stroke, per unit along-track and per unit normal aero load.
     sa: Q,
     ga: Q,
+    gn: Q,
     /// `-mu` (rolling friction), and whether it is non-zero.
     neg_mu: Q,
     fric: bool,
@@ -276,7 +283,18 @@ impl Lanes {
             wa[3][0] + wa[3][1],
         ]);
         let quarter = Q::splat(-0.25);
-        let gsum = (g[0].add(g[1]).add(g[2])).add(g[3]);
+        // The aerodynamic load on the panel resolved into each turned track's frame (see
+        // `solver::TrackTurns`): per unit A, -cos(theta_j) / 4 along track j and -sin(theta_j) / 4
+        // normal to it; per unit N, -sin(theta_j) / 4 along and cos(theta_j) / 4 normal.
+        let (cs, sn) = (cd.cs, cd.sn);
+        let gsum = ((g[0].scale(Q::splat(cs[0])).add(g[1].scale(Q::splat(cs[1]))))
+            .add(g[2].scale(Q::splat(cs[2]))))
+        .add(g[3].scale(Q::splat(cs[3])));
+        let gsin = ((g[0].scale(Q::splat(sn[0])).add(g[1].scale(Q::splat(sn[1]))))
+            .add(g[2].scale(Q::splat(sn[2]))))
+        .add(g[3].scale(Q::splat(sn[3])));
+        let (cq, sq) = (Q::from_array(cs), Q::from_array(sn));
+        let ka = Q::splat(x.aero_scale);
         let a = &cd.saa;
         Lanes {
             k: kq,
@@ -288,13 +306,14 @@ impl Lanes {
             khi: kq.mul(hi),
             nb: [
                 Q::zero().sub(b0),
-                Q::zero().sub(quarter.mul(gsum.r)),
-                Q::zero().sub(quarter),
+                ka.mul(quarter.mul(sq).sub(quarter.mul(gsum.r))),
+                ka.mul(Q::zero().sub(quarter.mul(gsin.r)).sub(quarter.mul(cq))),
             ],
             g,
             saw,
             sa: Q::from_array([a[0] + a[1], a[2] + a[3], 0.0, 0.0]),
-            ga: quarter.mul(gsum.a),
+            ga: ka.mul(quarter.mul(gsum.a)),
+            gn: ka.mul(quarter.mul(gsin.a)),
             neg_mu: Q::splat(-mu),
             fric: mu > 0.0,
             base: hi.lt_mask(lo),
@@ -581,7 +600,7 @@ impl Columns {
         let y = y.add(self.col[1].scale(z.lane::<1>()));
         let y = y.add(self.col[2].scale(z.lane::<2>()));
         let mut y = y.add(self.col[3].scale(z.lane::<3>()));
-        y.a = y.a.add(ln.sa.mul(c[0]).add(ln.ga.mul(c[1])));
+        y.a = y.a.add(ln.sa.mul(c[0]).add(ln.ga.mul(c[1])).add(ln.gn.mul(c[2])));
         y
     }
 
@@ -603,6 +622,7 @@ impl Columns {
         }
         yt[1].a = yt[1].a.add(ln.sa);
         yt[2].a = yt[2].a.add(ln.ga);
+        yt[3].a = yt[3].a.add(ln.gn);
         yt
     }
 }
