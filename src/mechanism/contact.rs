@@ -12,9 +12,12 @@
 //! the panel twist stores energy) and the load vector `b`, the roller positions minimise
 //! `E(w) = 1/2 w'S w + b'w + sum_i Phi_i(w_i)` with `Phi_i` the contact energy. The track reaction
 //! on the panel is `r = S w + b`. Rigid contact turns this into a box-constrained QP, solved by a
-//! primal-dual active set iteration warm-started from the previous stroke step, with exhaustive
-//! enumeration of the contact states (3 or 4 per roller) as a fallback; linear contact is piecewise linear and
-//! solved the same way; the power law (Hertz-like) is solved by Newton's method with an energy line
+//! primal-dual active set iteration warm-started from the previous stroke step; linear contact is
+//! piecewise linear and solved the same way. Where those full updates cycle, Murty's least-index
+//! principal pivoting takes over from the state reached: it changes one roller face at a time and
+//! is finite on both problems (see [`ContactProblem::pivot`]), so it settles every sample. The
+//! exhaustive enumeration of the contact states (3 or 4 per roller) is kept only for a singular
+//! contact system. The power law (Hertz-like) is solved by Newton's method with an energy line
 //! search. A tiny spring `eps` to the track centre (1e-9 of the twist stiffness) makes the free
 //! rigid-body modes of a floating panel well-posed without changing any force by more than
 //! micro-newtons.
@@ -128,6 +131,9 @@ pub(crate) const LOWER: u8 = 1;
 pub(crate) const UPPER: u8 = 2;
 pub(crate) const BOTH: u8 = 3;
 
+/// State solves a least-index pivot sequence may take before the exhaustive search decides.
+const PIVOT_CAP: u32 = 256;
+
 /// LU factors of an N x N matrix with partial pivoting.
 #[derive(Debug, Clone, Copy)]
 struct Lu<const N: usize> {
@@ -217,7 +223,8 @@ pub(crate) struct ContactSolution<const N: usize> {
     pub w: [f64; N],
     /// Net track reaction on the panel per roller, N (positive along +w).
     pub r: [f64; N],
-    /// True if the iteration needed the exhaustive fallback.
+    /// True if the solve needed the exhaustive search (a singular contact system) or, for the
+    /// power law, Newton's method missed its tolerance.
     pub fallback: bool,
     /// Linear solves (active-set iterations or Newton steps) used.
     pub iterations: u32,
@@ -454,7 +461,9 @@ impl<const N: usize> ContactProblem<N> {
         }
         let mut state = warm.state;
         let mut seen = [[0u8; N]; 24];
+        let mut used = 0;
         for it in 0..24 {
+            used = it + 1;
             let Some(w) = self.solve_state(warm, state, b) else {
                 break;
             };
@@ -475,25 +484,102 @@ impl<const N: usize> ContactProblem<N> {
             }
             state = next;
         }
-        // The linear law's energy is convex and piecewise quadratic: where the full active-set
-        // steps cycle, Newton's method with an energy line search (the power law's solver)
-        // comes close to the minimum; the state its positions imply is then solved exactly and
-        // kept if it is consistent (at the exhaustive search's tolerances).
-        if let ContactLaw::Linear { .. } = self.law {
-            let (w0, _) = self.newton(warm.w, b, tol_f);
-            let f0 = self.panel_force(&w0, b);
-            let st = self.next_state(&warm.state, &w0, &f0, tol_w, tol_f);
-            warm.cached = None;
-            if let Some(w) = self.solve_state(warm, st, b) {
-                let f = self.panel_force(&w, b);
-                if self.consistent(&st, &w, &f, tol_w * 1e3, tol_f * 1e3) {
-                    warm.state = st;
-                    warm.w = w;
-                    return self.finish(w, b, true);
+        // Where the full active-set updates cycle, single least-index pivots settle the state
+        // (see `pivot`); the exhaustive search is left for a singular contact system.
+        if let Some((st, w, its)) = self.pivot(warm, state, b, tol_w, tol_f) {
+            warm.state = st;
+            warm.w = w;
+            let mut sol = self.finish(w, b, false);
+            sol.iterations = used + its;
+            return sol;
+        }
+        let sol = self.exhaustive(warm, b, tol_w, tol_f);
+        ContactSolution {
+            iterations: used + PIVOT_CAP,
+            ..sol
+        }
+    }
+
+    /// The contact conditions of roller `i` at positions `w` and panel forces `f`: the state
+    /// the roller should take in a least-index pivot, or `None` if its state holds (at
+    /// tolerances `tol_w`, m, and `tol_f`, N). Rigid contact: a free roller past a face takes
+    /// that face, a roller on a face pulling away is freed. Compliant contact: each face's
+    /// complementary pair (face force, gap) flips alone, the lower face first.
+    #[inline]
+    fn violation(
+        &self,
+        i: usize,
+        state: u8,
+        w: &[f64; N],
+        f: &[f64; N],
+        tol_w: f64,
+        tol_f: f64,
+    ) -> Option<u8> {
+        match self.law {
+            ContactLaw::Rigid => match state {
+                FREE if w[i] > self.hi[i] + tol_w => Some(UPPER),
+                FREE if w[i] < self.lo[i] - tol_w => Some(LOWER),
+                LOWER if f[i] < -tol_f => Some(FREE),
+                UPPER if f[i] > tol_f => Some(FREE),
+                _ => None,
+            },
+            _ => {
+                let lower = state & LOWER != 0;
+                if (lower && w[i] > self.lo[i] + tol_w) || (!lower && w[i] < self.lo[i] - tol_w) {
+                    return Some(state ^ LOWER);
                 }
+                let upper = state & UPPER != 0;
+                if (upper && w[i] < self.hi[i] - tol_w) || (!upper && w[i] > self.hi[i] + tol_w) {
+                    return Some(state ^ UPPER);
+                }
+                None
             }
         }
-        // Exhaustive fallback over all contact states (3 per roller that can move).
+    }
+
+    /// Murty's least-index principal pivoting from contact state `state`: solve the state,
+    /// change only the first roller (and face) whose contact condition fails, repeat. For the
+    /// linear law the problem is the linear complementarity problem of the face forces
+    /// `l = (l_lo, l_hi) >= 0` with `M = B'(S + eps)^-1 B + I/k` (`B = [I, -I]`), symmetric
+    /// positive definite, and each state solve is one of its principal pivots; for rigid
+    /// contact it is the box-constrained problem of the positive definite `S + eps` in the
+    /// positions. Least-index pivoting is finite on both (it cannot cycle, whatever the start),
+    /// and every state it visits is solved exactly, so the state it stops at is the unique
+    /// solution's. Returns (state, positions, state solves), or `None` if a state's system is
+    /// singular or the pivots did not settle within `PIVOT_CAP` solves (rounding at a
+    /// degenerate vertex).
+    pub(crate) fn pivot(
+        &self,
+        warm: &mut ContactWarm<N>,
+        mut state: [u8; N],
+        b: &[f64; N],
+        tol_w: f64,
+        tol_f: f64,
+    ) -> Option<([u8; N], [f64; N], u32)> {
+        for it in 0..PIVOT_CAP {
+            let w = self.solve_state(warm, state, b)?;
+            let f = self.panel_force(&w, b);
+            match (0..N).find_map(|i| {
+                self.violation(i, state[i], &w, &f, tol_w, tol_f)
+                    .map(|s| (i, s))
+            }) {
+                None => return Some((state, w, it + 1)),
+                Some((i, s)) => state[i] = s,
+            }
+        }
+        None
+    }
+
+    /// The first contact state in lexicographic order (roller 0 slowest) whose solution meets
+    /// its contact conditions at 1e3 times the tolerances: the last resort of [`Self::solve`]
+    /// and an independent check of [`Self::pivot`] in tests (`4^N` state solves at most).
+    pub(crate) fn exhaustive(
+        &self,
+        warm: &mut ContactWarm<N>,
+        b: &[f64; N],
+        tol_w: f64,
+        tol_f: f64,
+    ) -> ContactSolution<N> {
         let mut best: Option<([u8; N], [f64; N])> = None;
         let options = |i: usize| -> &'static [u8] {
             if self.fixed(i) {
@@ -600,8 +686,9 @@ impl<const N: usize> ContactProblem<N> {
 
     /// One stroke step with load coefficients `c` (see [`ContactProblem::affine`]), updating
     /// the contact state as needed; writes the roller positions and track reactions into `w`
-    /// and `f`. Falls back to the general solve if the state iteration does not settle. Returns
-    /// (used the exhaustive fallback, state iterations).
+    /// and `f`. Where the full state updates cycle, least-index pivots from the state reached
+    /// settle it (see [`ContactProblem::pivot`]). Returns (used the exhaustive fallback, state
+    /// iterations).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn step(
@@ -624,7 +711,9 @@ impl<const N: usize> ContactProblem<N> {
         // The states visited: an update back to one of them is a cycle, which more updates
         // would only repeat (the general solve below takes over at once).
         let mut seen = [[0u8; N]; 24];
+        let mut used = 0;
         for it in 0..24u32 {
+            used = it + 1;
             match aff.as_ref() {
                 Some(a) if a.state == state => a.eval_into(c, w, f),
                 _ => {
@@ -652,11 +741,21 @@ impl<const N: usize> ContactProblem<N> {
             }
             state = next;
         }
+        // A cycle of full updates: least-index pivots from the state reached (see `pivot`).
+        let b = combine(basis, c);
+        if let Some((st, x, its)) = self.pivot(warm, state, &b, tol_w, tol_f) {
+            *w = x;
+            *f = self.panel_force(w, &b);
+            *aff = self.affine(warm, st, basis);
+            warm.state = st;
+            warm.w = x;
+            return (false, used + its);
+        }
         *aff = None;
-        let sol = self.solve(warm, &combine(basis, c));
+        let sol = self.exhaustive(warm, &b, tol_w, tol_f);
         *w = sol.w;
         *f = sol.r;
-        (true, sol.iterations)
+        (true, used + PIVOT_CAP)
     }
 
     fn energy(&self, w: &[f64; N], b: &[f64; N]) -> f64 {
@@ -751,5 +850,240 @@ impl<const N: usize> ContactProblem<N> {
         }
         let g = self.residual(&w, b);
         (w, g.iter().all(|x| x.abs() <= tol_f * 1e3))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+
+    /// A random contact problem over `N` rollers: `S = G G'` of rank `rank` (a panel's twist
+    /// block is rank-deficient) scaled to `k_panel` N/m, bands of -0.1..0.5 mm around offsets of
+    /// +-0.3 mm (negative: interference), and a load of the size that pushes rollers through
+    /// their bands.
+    fn problem<const N: usize>(
+        rng: &mut ChaCha8Rng,
+        rank: usize,
+        k_panel: f64,
+        law: ContactLaw,
+    ) -> (ContactProblem<N>, [f64; N]) {
+        let g: Vec<[f64; N]> = (0..rank)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+            .collect();
+        let mut s = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                s[i][j] = k_panel * g.iter().map(|r| r[i] * r[j]).sum::<f64>();
+            }
+        }
+        let mut lo = [0.0; N];
+        let mut hi = [0.0; N];
+        let mut mid = [0.0; N];
+        for i in 0..N {
+            mid[i] = rng.random_range(-0.3e-3..0.3e-3);
+            let c = if matches!(law, ContactLaw::Rigid) {
+                rng.random_range(0.0..0.5e-3)
+            } else {
+                rng.random_range(-0.1e-3..0.5e-3)
+            };
+            lo[i] = mid[i] - 0.5 * c;
+            hi[i] = mid[i] + 0.5 * c;
+        }
+        let b = std::array::from_fn(|_| rng.random_range(-1.0..1.0) * k_panel * 1e-3);
+        let trace: f64 = (0..N).map(|i| s[i][i]).sum();
+        let p = ContactProblem {
+            s,
+            eps: (1e-8 * trace / N as f64).max(1e-3),
+            lo,
+            hi,
+            mid,
+            law,
+        };
+        (p, b)
+    }
+
+    /// The tolerances `solve` uses for load `b`.
+    fn tols<const N: usize>(p: &ContactProblem<N>, b: &[f64; N]) -> (f64, f64) {
+        p.tolerances(b.iter().fold(1.0f64, |m, x| m.max(x.abs())))
+    }
+
+    /// The optimality conditions of the contact energy at `w`, checked directly: for compliant
+    /// contact the residual `S w + eps (w - mid) + b - face forces` vanishes; for rigid contact
+    /// `w` is in its band, the reaction `r` is zero inside it and pushes away from the face it
+    /// touches. Returns the largest violation relative to the tolerances.
+    fn kkt<const N: usize>(p: &ContactProblem<N>, w: &[f64; N], b: &[f64; N]) -> f64 {
+        let (tol_w, tol_f) = tols(p, b);
+        let r = p.panel_force(w, b);
+        let mut worst = 0.0f64;
+        for i in 0..N {
+            match p.law {
+                ContactLaw::Rigid => {
+                    if p.fixed(i) {
+                        worst = worst.max((w[i] - p.mid[i]).abs() / tol_w);
+                        continue;
+                    }
+                    let below = (p.lo[i] - w[i]).max(0.0) / tol_w;
+                    let above = (w[i] - p.hi[i]).max(0.0) / tol_w;
+                    worst = worst.max(below).max(above);
+                    let at_lo = w[i] - p.lo[i] <= 1e3 * tol_w;
+                    let at_hi = p.hi[i] - w[i] <= 1e3 * tol_w;
+                    // A reaction the position cannot carry: pushing +w away from the lower
+                    // face only, -w away from the upper face only.
+                    let bad = if r[i] > 0.0 && !at_lo {
+                        r[i]
+                    } else if r[i] < 0.0 && !at_hi {
+                        -r[i]
+                    } else {
+                        0.0
+                    };
+                    worst = worst.max(bad / tol_f);
+                }
+                law => {
+                    let face =
+                        law.force((p.lo[i] - w[i]).max(0.0)) - law.force((w[i] - p.hi[i]).max(0.0));
+                    worst = worst.max((r[i] - face).abs() / tol_f);
+                }
+            }
+        }
+        worst
+    }
+
+    /// Every law's solve on random problems: no exhaustive search, the optimality conditions
+    /// hold, and the positions are the exhaustive search's (for rigid and linear contact) or
+    /// meet the residual (power law). For the linear law, also from random starting states
+    /// (the least-index pivots alone, whatever state they start from).
+    fn check_random<const N: usize>(seed: u64, cases: usize) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut pivoted = 0;
+        for case in 0..cases {
+            let law = match case % 3 {
+                0 => ContactLaw::Rigid,
+                1 => ContactLaw::Linear {
+                    stiffness_n_per_m: 2e8,
+                },
+                _ => ContactLaw::PowerLaw {
+                    coefficient: 1e13,
+                    exponent: 1.5,
+                },
+            };
+            let rank = rng.random_range(1..=N);
+            let k_panel = 10f64.powf(rng.random_range(4.0..8.0));
+            let (p, b) = problem::<N>(&mut rng, rank, k_panel, law);
+            let mut warm = p.cold();
+            let sol = p.solve(&mut warm, &b);
+            assert!(!sol.fallback, "case {case}: fallback on {p:?} {b:?}");
+            let v = kkt(&p, &sol.w, &b);
+            assert!(v <= 1e3, "case {case}: optimality off by {v} x tol, {p:?}");
+            if matches!(law, ContactLaw::PowerLaw { .. }) {
+                continue;
+            }
+            let (tol_w, tol_f) = tols(&p, &b);
+            let mut ew = p.cold();
+            let ex = p.exhaustive(&mut ew, &b, tol_w, tol_f);
+            assert!(kkt(&p, &ex.w, &b) <= 1e3, "exhaustive search off");
+            let band = (0..N).fold(1e-6f64, |m, i| m.max((p.hi[i] - p.lo[i]).abs()));
+            for i in 0..N {
+                assert!(
+                    (sol.w[i] - ex.w[i]).abs() <= 1e-6 * band,
+                    "case {case} roller {i}: {} vs exhaustive {}",
+                    sol.w[i],
+                    ex.w[i]
+                );
+                assert!(
+                    (sol.r[i] - ex.r[i]).abs() <= 1e-5 * tol_f / 1e-9,
+                    "case {case} roller {i}: reaction {} vs exhaustive {}",
+                    sol.r[i],
+                    ex.r[i]
+                );
+            }
+            // The pivots alone from a random state reach the same solution.
+            let start: [u8; N] = std::array::from_fn(|i| {
+                if p.fixed(i) {
+                    BOTH
+                } else if matches!(law, ContactLaw::Rigid) {
+                    [FREE, LOWER, UPPER][rng.random_range(0..3)]
+                } else {
+                    rng.random_range(0..4u8)
+                }
+            });
+            let mut pw = p.cold();
+            let (_, w, its) = p
+                .pivot(&mut pw, start, &b, tol_w, tol_f)
+                .unwrap_or_else(|| panic!("case {case}: pivots did not settle on {p:?}"));
+            if its > 1 {
+                pivoted += 1;
+            }
+            for i in 0..N {
+                assert!(
+                    (w[i] - ex.w[i]).abs() <= 1e-6 * band,
+                    "case {case} roller {i}: pivots {} vs exhaustive {}",
+                    w[i],
+                    ex.w[i]
+                );
+            }
+        }
+        assert!(pivoted > cases / 4, "the pivots were exercised: {pivoted}");
+    }
+
+    #[test]
+    fn random_problems_match_the_exhaustive_search_2_rollers() {
+        check_random::<2>(1, 600);
+    }
+
+    #[test]
+    fn random_problems_match_the_exhaustive_search_4_rollers() {
+        check_random::<4>(2, 600);
+    }
+
+    #[test]
+    fn random_problems_match_the_exhaustive_search_6_rollers() {
+        check_random::<6>(3, 150);
+    }
+
+    #[test]
+    fn random_problems_match_the_exhaustive_search_8_rollers() {
+        check_random::<8>(4, 30);
+    }
+
+    /// A 2-roller problem with a known answer by hand: two rollers on a beam of stiffness `k`
+    /// coupling them (S = k [[1, -1], [-1, 1]]), roller 0 pushed down by 100 N against its
+    /// rigid lower face at 0, roller 1 free in a band of +-1 mm around 0. The coupling spring
+    /// pulls roller 1 toward roller 0 until the energy is at its minimum: both at 0 with no
+    /// force in the beam, roller 0's face carrying the 100 N.
+    #[test]
+    fn two_rollers_by_hand() {
+        let k = 1e6;
+        let p = ContactProblem::<2> {
+            s: [[k, -k], [-k, k]],
+            eps: 1e-3,
+            lo: [0.0, -1e-3],
+            hi: [1e-3, 1e-3],
+            mid: [0.5e-3, 0.0],
+            law: ContactLaw::Rigid,
+        };
+        let b = [100.0, 0.0];
+        let mut warm = p.cold();
+        let sol = p.solve(&mut warm, &b);
+        assert!(!sol.fallback);
+        // eps pulls roller 0 toward 0.5 mm and roller 1 toward 0, both by micro-newtons.
+        assert!(sol.w[0].abs() < 1e-12, "{:?}", sol.w);
+        assert!(sol.w[1].abs() < 1e-9, "{:?}", sol.w);
+        assert!((sol.r[0] - 100.0).abs() < 1e-6, "{:?}", sol.r);
+        assert!(sol.r[1].abs() < 1e-6, "{:?}", sol.r);
+        // Linear contact of stiffness kc: roller 0 sinks by 100 N / kc.
+        let kc = 2e8;
+        let lin = ContactProblem {
+            law: ContactLaw::Linear {
+                stiffness_n_per_m: kc,
+            },
+            ..p
+        };
+        let mut warm = lin.cold();
+        let sol = lin.solve(&mut warm, &b);
+        assert!(!sol.fallback);
+        assert!((sol.w[0] + 100.0 / kc).abs() < 1e-12, "{:?}", sol.w);
+        assert!((sol.w[1] + 100.0 / kc).abs() < 1e-9, "{:?}", sol.w);
     }
 }
