@@ -3,21 +3,81 @@
 //! 5.3 and 5.5, exact P = 1 - (1 - 2Φ(-5.3))(1 - 2Φ(-5.5)) = 1.54e-7) in `d` inputs.
 //!
 //!     cargo run --release --example rare_bench [-- DIM [RUNS]]
+//!     cargo run --release --example rare_bench -- seeds [SEEDS]
 //!
 //! Prints, for FORM + importance sampling and for subset simulation (each with its
 //! cross-check) at the library defaults, the median wall time of RUNS runs (default 5) on
-//! all cores, the evaluations and the estimate.
+//! all cores, the evaluations and the estimate. With `seeds`: subset simulation at 1000
+//! samples per level over SEEDS seeds (default 400) on four modes in 10 inputs at
+//! P = 1.3e-5, 1.5e-7 and 6.4e-10: the mean against the exact value in standard errors, the
+//! observed and stated CoV and the coverage of the 95 % intervals.
 
 use std::time::Instant;
 
 use flapstack::rare::{
     FnLimitState, ImportanceOptions, RareEventResult, SubsetOptions, importance_sampling,
-    subset_simulation_checked,
+    subset_simulation, subset_simulation_checked,
 };
 use statrs::distribution::{ContinuousCDF, Normal};
 
+/// Subset simulation over `seeds` seeds on four modes at three depths.
+fn over_seeds(seeds: u64) {
+    use rayon::prelude::*;
+    let phi = |b: f64| Normal::standard().cdf(-b);
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    for (b1, b2) in [(4.4, 4.7), (5.3, 5.5), (6.2, 6.5)] {
+        let exact = 1.0 - (1.0 - 2.0 * phi(b1)) * (1.0 - 2.0 * phi(b2));
+        let ls = FnLimitState::new(10, move |u: &[f64]| {
+            (b1 - (s * (u[0] + u[1])).abs()).min(b2 - (s * (u[0] - u[1])).abs())
+        });
+        let t0 = Instant::now();
+        let runs: Vec<RareEventResult> = (0..seeds)
+            .into_par_iter()
+            .map(|seed| {
+                subset_simulation(
+                    &ls,
+                    &SubsetOptions {
+                        samples_per_level: 1_000,
+                        seed,
+                        ..Default::default()
+                    },
+                )
+                .unwrap()
+            })
+            .collect();
+        let wall = t0.elapsed().as_secs_f64();
+        let n = seeds as f64;
+        let ps: Vec<f64> = runs.iter().map(|r| r.probability).collect();
+        let mean = ps.iter().sum::<f64>() / n;
+        let sd = (ps.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let mut covs: Vec<f64> = runs
+            .iter()
+            .map(|r| r.cov.unwrap_or(f64::INFINITY))
+            .collect();
+        let rms = (covs.iter().map(|c| c * c).sum::<f64>() / n).sqrt();
+        covs.sort_by(f64::total_cmp);
+        let covered = runs
+            .iter()
+            .filter(|r| r.ci_low <= exact && exact <= r.ci_high)
+            .count();
+        let evals = runs.iter().map(|r| r.evaluations).sum::<u64>() / seeds;
+        println!(
+            "P = {exact:.3e}: mean {:+.2} % ({:+.2} standard errors), CoV observed {:.3}, stated rms \
+             {rms:.3} median {:.3}, coverage {covered}/{seeds}, {evals} evaluations per run, {wall:.2} s",
+            100.0 * (mean / exact - 1.0),
+            (mean - exact) / (sd / n.sqrt()),
+            sd / mean,
+            covs[covs.len() / 2],
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("seeds") {
+        over_seeds(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(400));
+        return;
+    }
     let d: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
     let runs: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
     let (b1, b2) = (5.3, 5.5);

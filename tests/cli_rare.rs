@@ -104,8 +104,13 @@ fn every_jam_mode_of_the_force_only_model_is_found_and_both_methods_agree() {
         ));
     }
     eprintln!("IS {:?}, subset {:?}", p[0], p[1]);
-    // The two estimates' intervals overlap, and P is of the order the jam model gives (~1e-7).
-    assert!(p[0].1 <= p[1].2 && p[1].1 <= p[0].2);
+    // The two estimates agree as the cross-check judges (logs within 3 combined standard
+    // deviations, each s = ln(hi/lo)/(2·1.96) from its 95 % interval; subset simulation's
+    // interval is somewhat narrow at these depths), and P is of the order the jam model
+    // gives (~1e-7).
+    let s = |q: (f64, f64, f64)| (q.2 / q.1).ln() / (2.0 * 1.959_964);
+    let combined = (s(p[0]).powi(2) + s(p[1]).powi(2)).sqrt();
+    assert!((p[0].0.ln() - p[1].0.ln()).abs() <= 3.0 * combined);
     assert!(p[0].0 > 1e-8 && p[0].0 < 1e-6);
 }
 
@@ -260,4 +265,132 @@ fn trade_with_a_rare_event_method_per_point() {
         .collect();
     // A higher limit jams less: ~1e-7 at 3 kN, several times that at 2.6 kN.
     assert!(p[0] > 2.0 * p[1] && p[1] > 1e-8, "{p:?}");
+}
+
+/// A shipped mechanism with its actuator limit `from` replaced by `to` (text replacement).
+fn with_limit(dir: &Path, name: &str, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(root().join(format!("assemblies/{name}.toml"))).unwrap();
+    let old = format!("actuator_limit = \"{from}\"");
+    assert!(text.contains(&old), "{name}: no `{old}`");
+    // The files it reads (stiffness tables, panel matrices) beside it.
+    for e in std::fs::read_dir(root().join("assemblies")).unwrap() {
+        let f = e.unwrap().path();
+        if matches!(f.extension().and_then(|x| x.to_str()), Some("csv" | "pch")) {
+            std::fs::copy(&f, dir.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &p,
+        text.replace(&old, &format!("actuator_limit = \"{to}\"")),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn the_slat_and_the_three_track_flap_agree_with_monte_carlo_by_both_methods() {
+    // Limits lowered to where plain Monte Carlo counts jams: the slat's max actuator force is
+    // 2.68 ± 0.14 kN (99.865 % quantile 3.21 kN), the three-track flap's 5.062 kN ± 6 N
+    // (99.865 % quantile 5.080 kN). Both estimators, each with its own cross-check, and the
+    // run's Monte Carlo count of the same jam must agree (status converged), and the two
+    // estimates' intervals must overlap each other.
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, from, to, samples) in [
+        ("slat_two_track", "3.5 kN", "3.1 kN", "12000"),
+        ("three_track_flap", "7 kN", "5.08 kN", "20000"),
+    ] {
+        let file = with_limit(tmp.path(), name, from, to);
+        let mut p = Vec::new();
+        for method in ["is", "subset"] {
+            let out = tmp.path().join(format!("{name}-{method}"));
+            let (ok, _, stderr) = run(&[
+                "run",
+                file.to_str().unwrap(),
+                "--samples",
+                samples,
+                "--method",
+                method,
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert!(ok, "{name} {method}: {stderr}");
+            let s = summary(&out, name);
+            let r = &s["rare_event"]["result"];
+            let mc = &s["mechanism"]["jam"];
+            eprintln!(
+                "{name} {method}: {} [{}, {}] CoV {}, {} evaluations vs MC {} jams of {}",
+                r["probability"],
+                r["ci_low"],
+                r["ci_high"],
+                r["cov"],
+                r["evaluations"],
+                mc["events"],
+                mc["trials"]
+            );
+            assert!(
+                mc["events"].as_u64().unwrap() >= 10,
+                "{name}: MC cannot count"
+            );
+            assert_eq!(r["status"], "converged", "{name} {method}: {}", r["notes"]);
+            let checks = r["cross_checks"].as_array().unwrap();
+            assert!(
+                checks.iter().any(|c| c["method"] == "monte_carlo"),
+                "{name} {method}: no Monte Carlo check"
+            );
+            assert!(checks.iter().all(|c| c["agrees"] == true), "{checks:?}");
+            p.push((
+                r["probability"].as_f64().unwrap(),
+                r["ci_low"].as_f64().unwrap(),
+                r["ci_high"].as_f64().unwrap(),
+            ));
+        }
+        assert!(
+            p[0].1 <= p[1].2 && p[1].1 <= p[0].2,
+            "{name}: IS {:?} and subset {:?} disagree",
+            p[0],
+            p[1]
+        );
+    }
+}
+
+#[test]
+fn the_slat_at_its_own_limit_is_estimated_alike_by_both_methods() {
+    // At the slat's 3.5 kN the jam is too rare for Monte Carlo (P ~ 6e-6): importance
+    // sampling and subset simulation, independent estimators, must agree within their
+    // stated uncertainty (the cross-check's 3 combined log standard deviations).
+    let tmp = tempfile::tempdir().unwrap();
+    let file = root().join("assemblies/slat_two_track.toml");
+    let mut r = Vec::new();
+    for method in ["is", "subset"] {
+        let out = tmp.path().join(method);
+        let (ok, _, stderr) = run(&[
+            "run",
+            file.to_str().unwrap(),
+            "--samples",
+            "1024",
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{method}: {stderr}");
+        let s = summary(&out, "slat_two_track");
+        let e = s["rare_event"]["result"].clone();
+        assert_eq!(e["status"], "converged", "{method}: {}", e["notes"]);
+        eprintln!(
+            "slat {method}: {} CoV {} [{}, {}]",
+            e["probability"], e["cov"], e["ci_low"], e["ci_high"]
+        );
+        r.push((
+            e["probability"].as_f64().unwrap(),
+            e["cov"].as_f64().unwrap(),
+        ));
+    }
+    let s2 = (1.0 + r[0].1 * r[0].1).ln() + (1.0 + r[1].1 * r[1].1).ln();
+    assert!(
+        (r[0].0.ln() - r[1].0.ln()).abs() <= 3.0 * s2.sqrt(),
+        "{r:?}"
+    );
+    assert!(r[0].0 > 1e-7 && r[0].0 < 1e-4, "{r:?}");
 }

@@ -184,3 +184,115 @@ fn importance_sampling_of_one_linear_mode_reaches_five_percent_in_1e4_evaluation
     );
     assert!(rel.abs() < 0.05 && covered * 100 >= 85 * SEEDS as usize);
 }
+
+/// Four modes |a1·u| >= b1 or |a2·u| >= b2 in 10 inputs, exact P = 1 - (1 - 2Φ(-b1))(1 - 2Φ(-b2)).
+fn four_modes(b1: f64, b2: f64) -> (impl LimitState, f64) {
+    let ls = FnLimitState::new(10, move |u: &[f64]| {
+        (b1 - a1(u).abs()).min(b2 - a2(u).abs())
+    });
+    (
+        ls,
+        1.0 - (1.0 - 2.0 * phi_tail(b1)) * (1.0 - 2.0 * phi_tail(b2)),
+    )
+}
+
+/// Statistics of an estimator over seeds against the exact value.
+struct OverSeeds {
+    /// (mean - exact) / standard error of the mean.
+    z: f64,
+    /// Mean relative error.
+    rel: f64,
+    /// Observed CoV: standard deviation of the estimates / their mean.
+    observed_cov: f64,
+    /// Root mean square of the stated CoVs.
+    stated_cov: f64,
+    /// Standard deviation of ln(estimate).
+    observed_log_sd: f64,
+    /// Root mean square of the stated log-normal sigmas sqrt(ln(1 + CoV²)).
+    stated_log_sd: f64,
+    /// Fraction of the runs whose interval holds the exact value.
+    coverage: f64,
+}
+
+fn over_seeds(runs: &[RareEventResult], exact: f64) -> OverSeeds {
+    let n = runs.len() as f64;
+    let mean = runs.iter().map(|r| r.probability).sum::<f64>() / n;
+    let sd = |x: &[f64]| {
+        let m = x.iter().sum::<f64>() / n;
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    };
+    let ps: Vec<f64> = runs.iter().map(|r| r.probability).collect();
+    let logs: Vec<f64> = ps.iter().map(|p| p.ln()).collect();
+    // A run without a CoV counts as CoV infinite (its interval is uninformative).
+    let covs: Vec<f64> = runs
+        .iter()
+        .map(|r| r.cov.unwrap_or(f64::INFINITY))
+        .collect();
+    let rms = |x: &[f64]| (x.iter().map(|c| c * c).sum::<f64>() / n).sqrt();
+    let log_sds: Vec<f64> = covs.iter().map(|c| (1.0 + c * c).ln().sqrt()).collect();
+    let covered = runs
+        .iter()
+        .filter(|r| r.ci_low <= exact && exact <= r.ci_high)
+        .count();
+    OverSeeds {
+        z: (mean - exact) / (sd(&ps) / n.sqrt()),
+        rel: mean / exact - 1.0,
+        observed_cov: sd(&ps) / mean,
+        stated_cov: rms(&covs),
+        observed_log_sd: sd(&logs),
+        stated_log_sd: rms(&log_sds),
+        coverage: covered as f64 / n,
+    }
+}
+
+#[test]
+fn subset_simulation_over_400_seeds_is_unbiased() {
+    // Four modes at P = 1.3e-5, 1.5e-7 and 6.4e-10 (4 to 10 levels), 1000 samples per level,
+    // 400 seeds each: the mean is within 2.5 standard errors of the exact value (thresholds
+    // chosen from a run's own samples gave +7 % at 6e-10, three standard errors). The stated
+    // CoV and the intervals are checked to the extent they hold: the stated CoV is smaller
+    // than the spread (by 5 % at 1e-5 to 25 % at 6e-10) and the 95 % intervals cover the exact
+    // value in 87-92 % of the runs (see `src/rare/subset.rs`).
+    use rayon::prelude::*;
+    let seeds: u64 = 400;
+    let mut failures = Vec::new();
+    for (b1, b2) in [(4.4, 4.7), (5.3, 5.5), (6.2, 6.5)] {
+        let (ls, exact) = four_modes(b1, b2);
+        let runs: Vec<RareEventResult> = (0..seeds)
+            .into_par_iter()
+            .map(|seed| {
+                subset_simulation(
+                    &ls,
+                    &SubsetOptions {
+                        samples_per_level: 1_000,
+                        seed,
+                        ..SubsetOptions::default()
+                    },
+                )
+                .unwrap()
+            })
+            .collect();
+        let s = over_seeds(&runs, exact);
+        let evals = runs.iter().map(|r| r.evaluations).sum::<u64>() / seeds;
+        eprintln!(
+            "subset, four modes beta {b1}/{b2}, exact {exact:.4e}, {seeds} seeds: mean {:+.2} % \
+             ({:+.2} standard errors), CoV observed {:.3} stated (rms) {:.3}, ln sd observed \
+             {:.3} stated {:.3}, coverage {:.3}, {evals} evaluations",
+            100.0 * s.rel,
+            s.z,
+            s.observed_cov,
+            s.stated_cov,
+            s.observed_log_sd,
+            s.stated_log_sd,
+            s.coverage,
+        );
+        if s.z.abs() > 2.5
+            || s.stated_log_sd < 0.7 * s.observed_log_sd
+            || s.stated_log_sd > 1.3 * s.observed_log_sd
+            || s.coverage < 0.84
+        {
+            failures.push((b1, b2));
+        }
+    }
+    assert!(failures.is_empty(), "failed at {failures:?}");
+}

@@ -154,6 +154,8 @@ impl ImportanceOptions {
             max_evaluations: self
                 .max_evaluations
                 .max(self.pilot_samples_per_level as u64),
+            // One adaptive run: only its failing samples and a rough estimate are needed.
+            pilot_samples_per_level: 0,
             ..SubsetOptions::default()
         }
     }

@@ -324,6 +324,8 @@ pub(crate) enum StreamPurpose {
     Importance = 1,
     /// Subset simulation: level-0 batches and Markov chains of later levels.
     Subset = 2,
+    /// The pilot run of a subset simulation, which fixes the final run's thresholds.
+    SubsetPilot = 3,
 }
 
 /// The RNG for one batch or chain: ChaCha8 seeded from `seed`, on stream

@@ -17,6 +17,22 @@
 //! (beta - |u_0|) and for the chi-square sphere, where modified Metropolis chains
 //! rarely cross between regions and its reported CoV came out 1.6 to 2 times too small.
 //!
+//! Thresholds from a pilot (the default, `pilot_samples_per_level` > 0): a run whose
+//! thresholds are the quantiles of its own samples overestimates: its levels are positively
+//! correlated (a level whose samples happen to sit deep in the failure region seeds the next
+//! level deep), and its chain lengths N/hits and thresholds depend on the level's samples.
+//! Measured over 400 seeds at P = 6.4e-10 (four modes, 1000 per level): +7 to +12 %, three
+//! standard errors. So an adaptive pilot run (its own random streams) fixes the thresholds
+//! and the aCS scales, and an independent final run keeps them, with floor(p0 N) chains of
+//! fixed lengths whose seeds are drawn from the samples below the threshold, each chain's
+//! seed uniform over them ([`resample_seeds`]). The expected hit fraction of a level given
+//! the one before is then that level's empirical measure pushed through one fixed kernel, a
+//! Feynman-Kac particle system, whose product of level fractions is unbiased for any N (Del
+//! Moral 2004, Thm 7.4.2; Cérou, Del Moral, Furon & Guyader 2012). Measured over 2000 seeds
+//! at 1.3e-5, 1.5e-7 and 6.4e-10: +0.6, +0.9 and +1.9 %, each within 1.1 standard errors.
+//! Without a pilot the run is Au & Beck's adaptive one (it stays the importance-sampling
+//! pilot: there only its failing samples matter).
+//!
 //! Ties (a plateau of the margin) are handled by keeping every sample with
 //! g <= b as a seed and using the actual fraction as the level probability; chain
 //! lengths are then N/seeds, rounded so they add up to N.
@@ -39,12 +55,18 @@
 //! Var(ln P̂) ≈ Σ_g T_g², lineages taken independent. Measured over 100 seeds at
 //! N = 2000 (plane at beta 6, P ≈ 1e-9; two modes at beta 6; four modes at 5.5/5.7):
 //! 95 % intervals cover the exact value in 88, 93 and 94 runs (85, 90 and 93 with Au &
-//! Beck's CoV alone); the stated CoV is still somewhat small at P ≈ 1e-9 (0.38 against
-//! 0.47 observed). The estimator has an O(1/N) bias.
+//! Beck's CoV alone), with adaptive thresholds. With pilot thresholds (pilot 500, final run
+//! 1000 per level, four modes, 400 seeds) the stated CoV is still small where the levels are many: rms
+//! 0.36 / 0.46 / 0.56 against 0.39 / 0.51 / 0.73 observed at 1.3e-5 / 1.5e-7 / 6.4e-10,
+//! intervals covering in 91 / 91 / 89 % of the runs (2000 seeds at 6.4e-10: 86 %); sums
+//! over ancestors 1 to 3 levels back instead of level 0 were no closer. The final level's
+//! failures descend from a few level-0 samples, and a variance estimated from a few
+//! lineages is mostly too small.
 //!
 //! Determinism: level-0 batch b uses ChaCha8 stream (seed, subset, 0, b); chain c of
 //! level j uses (seed, subset, j, c) (aCS also shuffles its adaptation groups on
-//! stream (seed, subset, j, 2^40 - 1)); chains run in parallel (aCS: in parallel
+//! stream (seed, subset, j, 2^40 - 1), a final run draws its seeds on (seed, subset, j,
+//! 2^40 - 2)); the pilot uses the same streams of purpose `subset_pilot`; chains run in parallel (aCS: in parallel
 //! within each adaptation group, groups in turn) and are concatenated in chain
 //! order, so results are bit-identical for any rayon thread count.
 
@@ -107,6 +129,11 @@ pub struct SubsetOptions {
     /// Level-0 samples per batch (one RNG stream each; fixed so results do not depend on
     /// the thread count). Default 1 000.
     pub batch_size: usize,
+    /// Samples per level of the pilot run that fixes the thresholds (and the aCS scales) of
+    /// an independent final run of `samples_per_level` per level, whose estimate is then
+    /// free of the bias of thresholds chosen from its own samples. 0: one run with adaptive
+    /// thresholds (Au & Beck's estimator, biased by O(1/N)). Default 500.
+    pub pilot_samples_per_level: usize,
 }
 
 impl Default for SubsetOptions {
@@ -121,6 +148,7 @@ impl Default for SubsetOptions {
             confidence: 0.95,
             max_evaluations: 1_000_000,
             batch_size: 1_000,
+            pilot_samples_per_level: 500,
         }
     }
 }
@@ -159,6 +187,14 @@ impl SubsetOptions {
         }
         if self.batch_size == 0 {
             return bad("batch_size", 0.0, "an integer >= 1, e.g. 1000");
+        }
+        let np = self.pilot_samples_per_level;
+        if np != 0 && (np < 2 || (self.p0 * np as f64).floor() < 1.0) {
+            return bad(
+                "pilot_samples_per_level",
+                np as f64,
+                "0 (no pilot: adaptive thresholds) or an integer with floor(p0 · pilot_samples_per_level) >= 1, e.g. 500",
+            );
         }
         check_confidence(self.confidence)
     }
@@ -315,9 +351,9 @@ fn acs_level<L: LimitState + ?Sized>(
     seeds: &[usize],
     lengths: &[usize],
     thr: f64,
-    level_index: u64,
-    seed: u64,
+    (purpose, level_index, seed): (StreamPurpose, u64, u64),
     lambda: &mut f64,
+    adapt: bool,
 ) -> Result<Samples, RareError> {
     let d = ls.dim();
     let ns = seeds.len();
@@ -329,7 +365,7 @@ fn acs_level<L: LimitState + ?Sized>(
     let sig_hat = vec![1.0; d];
     // Random group order (Fisher-Yates on its own stream, index 2^40 - 1 never used by a chain).
     let mut order: Vec<usize> = (0..ns).collect();
-    let mut rng = stream_rng(seed, StreamPurpose::Subset, level_index, (1 << 40) - 1);
+    let mut rng = stream_rng(seed, purpose, level_index, (1 << 40) - 1);
     for i in (1..ns).rev() {
         let j = rng.random_range(0..=i);
         order.swap(i, j);
@@ -342,7 +378,7 @@ fn acs_level<L: LimitState + ?Sized>(
         let out: Vec<Result<Samples, RareError>> = members
             .par_iter()
             .map(|&c| {
-                let mut rng = stream_rng(seed, StreamPurpose::Subset, level_index, c as u64);
+                let mut rng = stream_rng(seed, purpose, level_index, c as u64);
                 let i = seeds[c];
                 let u0 = &level.us[i * d..(i + 1) * d];
                 acs_chain(
@@ -363,7 +399,7 @@ fn acs_level<L: LimitState + ?Sized>(
             prop += r.proposals;
             slots[c] = Some(r);
         }
-        if prop > 0 {
+        if adapt && prop > 0 {
             let rate = acc as f64 / prop as f64;
             *lambda = (lambda.ln() + (rate - ACS_TARGET) / ((gi + 1) as f64).sqrt()).exp();
         }
@@ -375,6 +411,29 @@ fn acs_level<L: LimitState + ?Sized>(
             .map(|s| Ok(s.expect("every chain ran")))
             .collect(),
     )
+}
+
+/// `chains` chain seeds drawn from `survivors` (non-empty): every survivor `chains / h`
+/// times (h survivors), `chains % h` distinct survivors, chosen uniformly, once more, then
+/// shuffled, so each chain's seed is uniform over the survivors and every survivor is
+/// expected to start `chains / h` (fractional) chains.
+fn resample_seeds(survivors: &[usize], chains: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let h = survivors.len();
+    let mut out = Vec::with_capacity(chains);
+    for _ in 0..chains / h {
+        out.extend_from_slice(survivors);
+    }
+    let mut pool = survivors.to_vec();
+    for k in 0..chains % h {
+        let m = rng.random_range(k..h);
+        pool.swap(k, m);
+        out.push(pool[k]);
+    }
+    for i in (1..out.len()).rev() {
+        let j = rng.random_range(0..=i);
+        out.swap(i, j);
+    }
+    out
 }
 
 /// γ over chain families: 1 + γ = N Var(P̂)/(P(1-P)), with Var(P̂) the between-family
@@ -419,15 +478,88 @@ pub fn subset_simulation<L: LimitState + ?Sized>(
 /// Subset simulation that also returns the last level's samples at or below its
 /// threshold (the failing samples when it converged), most probable (smallest |u|)
 /// first: the starts of a design-point search.
+///
+/// With a pilot (`pilot_samples_per_level > 0`): an adaptive run of the pilot's size on its
+/// own streams fixes the thresholds and the proposal scales; the final run, on the
+/// estimator's streams, tests its levels against those fixed thresholds. When the pilot does
+/// not converge its partial result is returned.
 pub(crate) fn subset_core<L: LimitState + ?Sized>(
     ls: &L,
     opts: &SubsetOptions,
 ) -> Result<(RareEventResult, Vec<Vec<f64>>), RareError> {
     opts.validate()?;
-    let d = ls.dim();
-    if d == 0 {
+    if ls.dim() == 0 {
         return Err(RareError::ZeroDimension);
     }
+    if opts.pilot_samples_per_level == 0 {
+        return run_levels(ls, opts, StreamPurpose::Subset, &Plan::Adaptive)
+            .map(|(r, tail, _)| (r, tail));
+    }
+    let pilot_opts = SubsetOptions {
+        samples_per_level: opts.pilot_samples_per_level,
+        ..opts.clone()
+    };
+    let (pilot, pilot_tail, plan) =
+        run_levels(ls, &pilot_opts, StreamPurpose::SubsetPilot, &Plan::Adaptive)?;
+    if pilot.status != EstimateStatus::Converged {
+        let mut pilot = pilot;
+        pilot.notes.push(format!(
+            "the pilot run ({} per level) did not converge; its partial result is reported",
+            opts.pilot_samples_per_level
+        ));
+        return Ok((pilot, pilot_tail));
+    }
+    let final_opts = SubsetOptions {
+        max_evaluations: opts.max_evaluations.saturating_sub(pilot.evaluations),
+        ..opts.clone()
+    };
+    if final_opts.max_evaluations < opts.samples_per_level as u64 {
+        let mut pilot = pilot;
+        pilot.status = EstimateStatus::BudgetExhausted;
+        pilot.notes.push(format!(
+            "the final run would pass max_evaluations = {} ({} used by the pilot); the pilot's \
+             estimate (adaptive thresholds, {} per level) is reported",
+            opts.max_evaluations, pilot.evaluations, opts.pilot_samples_per_level
+        ));
+        return Ok((pilot, pilot_tail));
+    }
+    let (mut r, tail, _) = run_levels(ls, &final_opts, StreamPurpose::Subset, &plan)?;
+    r.evaluations += pilot.evaluations;
+    r.notes.insert(
+        0,
+        format!(
+            "thresholds fixed by an independent pilot run ({} per level, {} levels, {} evaluations, \
+             estimate {:.4e}); the final run's estimate does not depend on its own quantiles",
+            opts.pilot_samples_per_level,
+            pilot.levels.len(),
+            pilot.evaluations,
+            pilot.probability
+        ),
+    );
+    Ok((r, tail))
+}
+
+/// How a run chooses its thresholds.
+enum Plan {
+    /// Each threshold is the p0-quantile of the level's own margins; aCS adapts λ.
+    Adaptive,
+    /// Fixed thresholds (the last one 0) and, per level after the first, the aCS scale λ
+    /// that generates it (kept constant within the level).
+    Fixed {
+        thresholds: Vec<f64>,
+        lambdas: Vec<f64>,
+    },
+}
+
+/// One run of subset simulation under `plan`, on the streams of `purpose`; also returns the
+/// run's thresholds and scales as a fixed plan.
+fn run_levels<L: LimitState + ?Sized>(
+    ls: &L,
+    opts: &SubsetOptions,
+    purpose: StreamPurpose,
+    plan: &Plan,
+) -> Result<(RareEventResult, Vec<Vec<f64>>, Plan), RareError> {
+    let d = ls.dim();
     let n = opts.samples_per_level;
     let nf = n as f64;
     let nc = (opts.p0 * nf).floor() as usize;
@@ -438,7 +570,7 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
         .into_par_iter()
         .map(|b| {
             let count = opts.batch_size.min(n - b * opts.batch_size);
-            let mut rng = stream_rng(opts.seed, StreamPurpose::Subset, 0, b as u64);
+            let mut rng = stream_rng(opts.seed, purpose, 0, b as u64);
             let mut s = Samples {
                 us: Vec::with_capacity(count * d),
                 gs: Vec::with_capacity(count),
@@ -478,13 +610,17 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
     let mut level_scale: Option<f64> = None;
     let (status, probability, cov, ci_low, ci_high) = loop {
         let j = levels.len();
-        let mut sorted = level.gs.clone();
-        sorted.sort_by(f64::total_cmp);
-        let (lo, hi) = (sorted[nc - 1], sorted[nc]);
-        let mid = 0.5 * (lo + hi);
-        let b = if mid.is_finite() { mid } else { lo };
-        let final_level = b <= 0.0;
-        let thr = if final_level { 0.0 } else { b };
+        let (thr, final_level) = match plan {
+            Plan::Adaptive => {
+                let mut sorted = level.gs.clone();
+                sorted.sort_by(f64::total_cmp);
+                let (lo, hi) = (sorted[nc - 1], sorted[nc]);
+                let mid = 0.5 * (lo + hi);
+                let b = if mid.is_finite() { mid } else { lo };
+                if b <= 0.0 { (0.0, true) } else { (b, false) }
+            }
+            Plan::Fixed { thresholds, .. } => (thresholds[j], j + 1 == thresholds.len()),
+        };
         let ind: Vec<bool> = level.gs.iter().map(|g| *g <= thr).collect();
         let hits = ind.iter().filter(|x| **x).count();
         let pj = hits as f64 / nf;
@@ -527,30 +663,42 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
                     ));
                     break (EstimateStatus::Converged, p, Some(cov), lo, hi);
                 }
-                // Cannot happen: b <= 0 means at least nc >= 1 samples have g <= b <= 0.
+                // Adaptive: cannot happen (b <= 0 means at least nc >= 1 samples have
+                // g <= b <= 0). Fixed: no sample of the last level failed.
                 None => {
+                    notes.push(format!(
+                        "no sample of the last level (level {j}) failed: the estimate is 0; \
+                         ci_high = {:.3e}, the probability of the level's event times 3/N",
+                        p_prev * 3.0 / nf
+                    ));
                     break (
-                        EstimateStatus::Converged,
+                        EstimateStatus::NoFailureFound,
                         0.0,
                         None,
                         0.0,
-                        p_prev * nc as f64 / nf,
+                        p_prev * 3.0 / nf,
                     );
                 }
             }
         }
-        let stop = if hits == n {
+        let fixed = matches!(plan, Plan::Fixed { .. });
+        let stop = if fixed && hits == 0 {
+            notes.push(format!(
+                "level {j}: no sample has margin <= the pilot's threshold {thr}; the estimate is 0"
+            ));
+            Some(EstimateStatus::NoFailureFound)
+        } else if !fixed && hits == n {
             notes.push(format!(
                 "level {j}: every sample has margin <= {thr} (a plateau); the threshold cannot be lowered"
             ));
             Some(EstimateStatus::Stalled)
-        } else if j + 1 >= opts.max_levels {
+        } else if !fixed && j + 1 >= opts.max_levels {
             notes.push(format!(
                 "{} levels used without reaching margin <= 0",
                 opts.max_levels
             ));
             Some(EstimateStatus::MaxLevelsReached)
-        } else if evaluations + (n - hits) as u64 > opts.max_evaluations {
+        } else if evaluations + (n - if fixed { nc } else { hits }) as u64 > opts.max_evaluations {
             notes.push(format!(
                 "level {} would pass max_evaluations = {} ({} used)",
                 j + 1,
@@ -576,11 +724,22 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
             var_sum += dl * dl;
         }
 
-        // Next level: chains from every sample below the threshold, in sample order.
-        let seeds: Vec<usize> = (0..n).filter(|&i| ind[i]).collect();
-        let lengths: Vec<usize> = (0..hits)
-            .map(|c| n / hits + usize::from(c < n % hits))
-            .collect();
+        // Next level. Adaptive: chains from every sample below the threshold, in sample
+        // order, lengths N/hits. Fixed: floor(p0 N) chains of fixed lengths whose seeds are
+        // drawn from the samples below the threshold, each equally likely to start any chain
+        // (see `resample_seeds`), so that the level's expected hit fraction given the level
+        // before is linear in that level's samples and the product of the levels unbiased.
+        let survivors: Vec<usize> = (0..n).filter(|&i| ind[i]).collect();
+        let (seeds, lengths) = if fixed {
+            let mut rng = stream_rng(opts.seed, purpose, (j + 1) as u64, (1 << 40) - 2);
+            let lengths: Vec<usize> = (0..nc).map(|c| n / nc + usize::from(c < n % nc)).collect();
+            (resample_seeds(&survivors, nc, &mut rng), lengths)
+        } else {
+            let lengths: Vec<usize> = (0..hits)
+                .map(|c| n / hits + usize::from(c < n % hits))
+                .collect();
+            (survivors, lengths)
+        };
         let (next, scale) = match opts.sampler {
             McmcSampler::ModifiedMetropolis => {
                 let chains: Vec<Result<Samples, RareError>> = seeds
@@ -588,8 +747,7 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
                     .zip(lengths.par_iter())
                     .enumerate()
                     .map(|(c, (&i, &len))| {
-                        let mut rng =
-                            stream_rng(opts.seed, StreamPurpose::Subset, (j + 1) as u64, c as u64);
+                        let mut rng = stream_rng(opts.seed, purpose, (j + 1) as u64, c as u64);
                         let u0 = &level.us[i * d..(i + 1) * d];
                         mma_chain(
                             ls,
@@ -605,15 +763,18 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
                 (concat_chains(chains)?, opts.proposal_spread)
             }
             McmcSampler::AdaptiveConditional => {
+                if let Plan::Fixed { lambdas, .. } = plan {
+                    lambda = lambdas[j + 1];
+                }
                 let next = acs_level(
                     ls,
                     &level,
                     &seeds,
                     &lengths,
                     thr,
-                    (j + 1) as u64,
-                    opts.seed,
+                    (purpose, (j + 1) as u64, opts.seed),
                     &mut lambda,
+                    !fixed,
                 )?;
                 (next, lambda)
             }
@@ -646,6 +807,13 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
     tail.sort_by(|a, b| norm2(a).total_cmp(&norm2(b)));
     // Chains repeat states; keep each distinct sample once.
     tail.dedup();
+    let schedule = Plan::Fixed {
+        thresholds: levels.iter().map(|l| l.threshold).collect(),
+        lambdas: levels
+            .iter()
+            .map(|l| l.proposal_scale.unwrap_or(ACS_LAMBDA0))
+            .collect(),
+    };
     let result = RareEventResult {
         method: Method::SubsetSimulation,
         probability,
@@ -662,7 +830,7 @@ pub(crate) fn subset_core<L: LimitState + ?Sized>(
         cross_checks: Vec::new(),
         notes,
     };
-    Ok((result, tail))
+    Ok((result, tail, schedule))
 }
 
 #[cfg(test)]
@@ -690,6 +858,76 @@ mod tests {
         let pairs: Vec<usize> = (0..20).map(|c| c / 2).collect();
         assert!((family_gamma(&ind, &lengths, &pairs, 0.5) - 19.0).abs() < 1e-12);
         assert!((family_gamma(&ind, &lengths, &own, 0.5) - 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn resampled_seeds_are_uniform_over_the_survivors() {
+        // 7 survivors, 10 chains: each survivor starts 10/7 chains on average (once or
+        // twice), so over 7000 draws every survivor starts 10 000/7 = 1428.6 chains
+        // (binomial-like spread < 40) and every chain slot sees each survivor 1/7 of the time.
+        let survivors: Vec<usize> = (0..7).map(|i| 3 * i + 1).collect();
+        let mut per_survivor = [0usize; 7];
+        let mut slot0 = [0usize; 7];
+        for k in 0..1_000 {
+            let mut rng = stream_rng(k, StreamPurpose::Subset, 1, (1 << 40) - 2);
+            let s = resample_seeds(&survivors, 10, &mut rng);
+            assert_eq!(s.len(), 10);
+            for &i in &s {
+                let pos = survivors.iter().position(|&x| x == i).unwrap();
+                per_survivor[pos] += 1;
+                let copies = s.iter().filter(|&&x| x == i).count();
+                assert!(copies == 1 || copies == 2, "{copies} copies");
+            }
+            slot0[survivors.iter().position(|&x| x == s[0]).unwrap()] += 1;
+        }
+        for (c, s0) in per_survivor.iter().zip(slot0) {
+            assert!(
+                (*c as f64 - 10_000.0 / 7.0).abs() < 40.0,
+                "{per_survivor:?}"
+            );
+            // Slot 0: binomial(1000, 1/7), sd 11.1.
+            assert!((s0 as f64 - 1000.0 / 7.0).abs() < 45.0, "{slot0:?}");
+        }
+        // More survivors than chains: distinct seeds.
+        let many: Vec<usize> = (0..50).collect();
+        let mut rng = stream_rng(1, StreamPurpose::Subset, 1, (1 << 40) - 2);
+        let mut s = resample_seeds(&many, 20, &mut rng);
+        s.sort_unstable();
+        s.dedup();
+        assert_eq!(s.len(), 20);
+    }
+
+    #[test]
+    fn pilot_thresholds_give_an_unbiased_mean_over_seeds() {
+        // Plane at beta 4 in 4 inputs, Φ(-4) = 3.167e-5 (A&S 26.1), 200 per level (small, so
+        // that an adaptive run's bias would show): over 300 seeds the mean is within 3
+        // standard errors of the exact value.
+        use rayon::prelude::*;
+        let exact = normal_cdf(-4.0);
+        let ls = plane(4, 4.0);
+        let ps: Vec<f64> = (0..300u64)
+            .into_par_iter()
+            .map(|seed| {
+                let r = subset_simulation(
+                    &ls,
+                    &SubsetOptions {
+                        samples_per_level: 200,
+                        pilot_samples_per_level: 200,
+                        seed,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                assert_eq!(r.status, EstimateStatus::Converged);
+                r.probability
+            })
+            .collect();
+        let m = ps.iter().sum::<f64>() / 300.0;
+        let se = (ps.iter().map(|p| (p - m).powi(2)).sum::<f64>() / 299.0 / 300.0).sqrt();
+        assert!(
+            (m - exact).abs() < 3.0 * se,
+            "mean {m} exact {exact} se {se}"
+        );
     }
 
     #[test]
@@ -736,7 +974,9 @@ mod tests {
                     ..Default::default()
                 };
                 let r = subset_simulation(&ls, &opts).unwrap();
-                assert!(r.evaluations <= 3_700);
+                // Four or five levels (the pilot's thresholds decide): at most pilot
+                // 500 + 4·450 and final run 1000 + 4·900.
+                assert!(r.evaluations <= 6_900, "{} evaluations", r.evaluations);
                 ps.push(r.probability);
                 covs.push(r.cov.unwrap());
             }
