@@ -243,3 +243,170 @@ fn mutants_of_the_shipped_files_never_panic_and_refusals_name_the_line() {
     // What the study refuses, the reader refused first, with its line.
     assert_eq!(tally.study_refused, 0, "{tally:?}");
 }
+
+/// Mutants per shipped punch file.
+const PUNCH_MUTANTS: usize = 300;
+
+/// Numbers as a punch writes them, extreme ones included.
+const PUNCH_NUMBERS: &[&str] = &[
+    "0.0",
+    "1.0D+308",
+    "-1.0D+308",
+    "1.0D-308",
+    "9.9+307",
+    "1.0E+16",
+    "-6.2925+7",
+    "1.5-3",
+    ".5+2",
+    "1.0D",
+    "NaN",
+    "0",
+    "99999999",
+    "100000000",
+    "-3",
+];
+
+/// Card names a hostile punch may carry instead of the one written.
+const CARDS: &[&str] = &["DMIG", "DMIG*", "GRID", "*", "+", "ENDDATA", "DMIGX", ""];
+
+/// A mutant of a punch file: a number, a card name or a field changed, or a line removed,
+/// duplicated or swapped, or the text cut short.
+fn mutate_punch(text: &str, rng: &mut Rng) -> String {
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    let data: Vec<usize> = (0..lines.len())
+        .filter(|&i| !lines[i].starts_with('$'))
+        .collect();
+    let k = data[rng.below(data.len())];
+    let mut v: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    match rng.below(7) {
+        0 | 1 => {
+            // A number of a data line replaced (a value, a grid or a component).
+            let line = v[k].clone();
+            let runs = digit_runs(&line);
+            if let Some(&(s, e)) = runs.get(rng.below(runs.len().max(1))) {
+                let (s, e) = widen_number(&line, s, e);
+                let n = rng.pick(PUNCH_NUMBERS);
+                v[k] = format!("{}{n}{}", &line[..s], &line[e..]);
+            }
+        }
+        2 => {
+            // The card name (columns 1-8) replaced.
+            let line = v[k].clone();
+            let cut = line.len().min(8);
+            v[k] = format!("{:<8}{}", rng.pick(CARDS), &line[cut..]);
+        }
+        3 => {
+            // A field shifted by inserting or removing a character.
+            let line = v[k].clone();
+            let at = rng.below(line.trim_end().len().max(1));
+            v[k] = if rng.below(2) == 0 {
+                format!("{} {}", &line[..at], &line[at..])
+            } else if at < line.len() && line.is_char_boundary(at + 1) {
+                format!("{}{}", &line[..at], &line[at + 1..])
+            } else {
+                line
+            };
+        }
+        4 => {
+            v.remove(k);
+        }
+        5 => {
+            let other = data[rng.below(data.len())];
+            if rng.below(2) == 0 {
+                let dup = v[k].clone();
+                v.insert(other, dup);
+            } else {
+                v.swap(k, other);
+            }
+        }
+        _ => {
+            let mut cut = rng.below(text.len());
+            while !text.is_char_boundary(cut) {
+                cut -= 1;
+            }
+            return text[..cut].to_string();
+        }
+    }
+    v.concat()
+}
+
+/// The whole number around the digits `s..e`: sign, exponent and its sign.
+fn widen_number(line: &str, mut s: usize, mut e: usize) -> (usize, usize) {
+    let b = line.as_bytes();
+    if s > 0 && (b[s - 1] == b'-' || b[s - 1] == b'+' || b[s - 1] == b'.') {
+        s -= 1;
+    }
+    if e < b.len() && (b[e] == b'D' || b[e] == b'E') {
+        e += 1;
+    }
+    if e < b.len() && (b[e] == b'+' || b[e] == b'-') {
+        e += 1;
+        while e < b.len() && b[e].is_ascii_digit() {
+            e += 1;
+        }
+    }
+    (s, e)
+}
+
+#[test]
+fn mutants_of_the_shipped_punch_files_never_panic_and_refusals_name_the_line() {
+    let t0 = std::time::Instant::now();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies");
+    let cases = [
+        ("paper_table1_stiffness.pch", "paper_table2_dmig.toml"),
+        ("three_track_flap_panel.pch", "three_track_flap.toml"),
+        ("slat_two_track_panel.pch", "slat_two_track.toml"),
+    ];
+    let tmp = tempfile::tempdir().unwrap();
+    let mut rng = Rng(20_261_225);
+    let (mut refused, mut accepted) = (0usize, 0usize);
+    for (pch, toml) in cases {
+        let text = std::fs::read_to_string(dir.join(pch)).unwrap();
+        let assembly = tmp.path().join(toml);
+        std::fs::copy(dir.join(toml), &assembly).unwrap();
+        for k in 0..PUNCH_MUTANTS {
+            let mutant = mutate_punch(&text, &mut rng);
+            std::fs::write(tmp.path().join(pch), &mutant).unwrap();
+            let what = format!("{pch} mutant {k}");
+            let read = catch_unwind(AssertUnwindSafe(|| flapstack::input::load(&assembly)));
+            match read {
+                Err(_) => panic!("{what}: the reader panicked on\n{mutant}"),
+                Ok(Err(e)) => {
+                    refused += 1;
+                    assert!(
+                        e.location.line > 0,
+                        "{what}: refusal without a line: {e}\n{mutant}"
+                    );
+                }
+                Ok(Ok(f)) => {
+                    accepted += 1;
+                    // What is accepted is a usable panel: every figure finite.
+                    let m = f.mechanism.as_ref().expect("a mechanism");
+                    let s = &m.spec().stiffness;
+                    assert!(
+                        s.reduced().iter().all(|x| x.is_finite()),
+                        "{what}: a non-finite condensed matrix\n{mutant}"
+                    );
+                    let d = s.diagnostics();
+                    assert!(
+                        [
+                            d.max_abs_entry_n_per_m,
+                            d.min_eigenvalue_n_per_m,
+                            d.max_eigenvalue_n_per_m,
+                            d.kuu_condition,
+                            d.sww_max_n_per_m,
+                        ]
+                        .iter()
+                        .all(|x| x.is_finite()),
+                        "{what}: {d:?}\n{mutant}"
+                    );
+                }
+            }
+        }
+    }
+    eprintln!(
+        "punch mutants: {refused} refused, {accepted} accepted in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(refused > 0 && accepted > 0);
+}

@@ -26,6 +26,7 @@ use std::collections::HashMap;
 use std::ops::Range;
 
 use super::error::{InputError, Source};
+use crate::mechanism::stiffness::{MAX_DOFS_WHY, MAX_MATRIX_DOFS};
 
 /// A DMIG matrix read from a file: labels, dense values as written, and where each came from.
 #[derive(Debug, Clone)]
@@ -675,6 +676,18 @@ pub fn read_matrix(src: &Source, name: &str, field: &str) -> Result<DmigMatrix, 
     let index: HashMap<(u32, u8), usize> = dofs.iter().enumerate().map(|(i, d)| (*d, i)).collect();
     let label = |d: (u32, u8)| format!("{}:{}", d.0, d.1);
     let n = dofs.len();
+    if n > MAX_MATRIX_DOFS {
+        return Err(src
+            .error(
+                &header.span,
+                field,
+                format!(
+                    "DMIG `{title}` has {n} DOFs; at most {MAX_MATRIX_DOFS} are read: \
+                     {MAX_DOFS_WHY}"
+                ),
+            )
+            .into());
+    }
     let mut values = vec![vec![0.0; n]; n];
     let mut spans = vec![vec![header.span.clone(); n]; n];
     for (c, d) in dofs.iter().enumerate() {

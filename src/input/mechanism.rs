@@ -5,7 +5,7 @@ use std::path::Path;
 use super::error::{InputError, InputWarning, Severity, Source};
 use super::quantity::{per_roller, quantity};
 use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
-use crate::mechanism::stiffness::{Layout, StiffnessError};
+use crate::mechanism::stiffness::{Layout, MAX_DOFS_WHY, MAX_MATRIX_DOFS, StiffnessError};
 use crate::mechanism::sweep::SweepSettings;
 use crate::mechanism::{
     ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerRoller, SampleInputs,
@@ -66,6 +66,17 @@ fn read_csv(
             // header: corner cell, then DOF names
             for (name, sp) in cells.into_iter().skip(1) {
                 names.push((name, sp));
+            }
+            if names.len() > MAX_MATRIX_DOFS {
+                return Err(csv.error(
+                    &(line_start..line_start + trimmed.len()),
+                    "mechanism.stiffness.csv",
+                    format!(
+                        "the header names {} DOFs; at most {MAX_MATRIX_DOFS} are read: \
+                         {MAX_DOFS_WHY}",
+                        names.len()
+                    ),
+                ));
             }
             continue;
         }
@@ -288,6 +299,39 @@ fn role_list(
     Ok(out)
 }
 
+/// The rounding of a number as written, in its own unit: half a unit of its last digit after
+/// the decimal point (`62925.2` 0.05, `6.292520000D+04` 5e-6, `-1.5-3` 5e-5). A number
+/// written without a decimal point (`200000`, `2e5`) is taken as exact, as is text that is not
+/// a number (an entry not given in the file is an exact zero).
+pub(crate) fn written_rounding(text: &str) -> f64 {
+    let t: String = text
+        .trim()
+        .chars()
+        .filter(|c| *c != '_')
+        .collect::<String>()
+        .to_ascii_uppercase();
+    let t = t.trim_start_matches(['+', '-']);
+    let Some(dot) = t.find('.') else {
+        return 0.0;
+    };
+    let after = &t[dot + 1..];
+    let decimals = after.chars().take_while(|c| c.is_ascii_digit()).count();
+    let rest = &after[decimals..];
+    if !t[..dot].chars().all(|c| c.is_ascii_digit()) {
+        return 0.0;
+    }
+    let exp_text = rest.trim_start_matches(['E', 'D']);
+    let exponent: i32 = if rest.is_empty() {
+        0
+    } else {
+        match exp_text.parse() {
+            Ok(e) => e,
+            Err(_) => return 0.0,
+        }
+    };
+    0.5 * 10f64.powi(exponent - decimals as i32)
+}
+
 /// Read and validate the panel stiffness with its DOF roles.
 fn stiffness(
     src: &Source,
@@ -425,11 +469,45 @@ fn stiffness(
             format!("entry ({}, {}): {msg}", fm.names[fr].0, fm.names[fc].0),
         )
     };
-    let (stiff, warns) = PanelStiffness::new(k, names, layout).map_err(|e| match &e {
-        StiffnessError::NotFinite { row, col } => entry_err(*row, *col, e.to_string()),
-        StiffnessError::NotSymmetric { row, col, .. } => entry_err(*row, *col, e.to_string()),
-        _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
-    })?;
+    // Each entry's rounding as written (half a unit of its last digit), N/m.
+    let rounding = DMatrix::from_fn(nd, nd, |r, c| {
+        let sp = &fm.at.spans[order[r]][order[c]];
+        let text = fm.at.src.text.get(sp.clone()).unwrap_or("");
+        written_rounding(text) * factor.abs()
+    });
+    // A DOF's own diagonal entry, or where it would be: for a DMIG file the column card of the
+    // DOF or, for a column not in the file, the matrix header; for a CSV its row.
+    let dof_err = |i: usize, msg: String| {
+        let fi = order[i];
+        let sp = &fm.at.spans[fi][fi];
+        let text = fm.at.src.text.get(sp.clone()).unwrap_or("").trim();
+        let place = if text.eq_ignore_ascii_case("DMIG") || text.eq_ignore_ascii_case("DMIG*") {
+            format!(
+                "; the file has no column card for {} (this is the matrix header)",
+                fm.names[fi].0
+            )
+        } else if !text.is_empty() && text.bytes().all(|b| b.is_ascii_digit()) {
+            format!(
+                "; the file gives no diagonal entry for {} (this is its column card)",
+                fm.names[fi].0
+            )
+        } else {
+            String::new()
+        };
+        fm.at
+            .src
+            .error(sp, "mechanism.stiffness", format!("{msg}{place}"))
+    };
+    let (stiff, warns) =
+        PanelStiffness::with_rounding(k, names, layout, Some(&rounding)).map_err(|e| match &e {
+            StiffnessError::NotFinite { row, col }
+            | StiffnessError::NotSymmetric { row, col, .. }
+            | StiffnessError::Implausible { row, col, .. } => entry_err(*row, *col, e.to_string()),
+            StiffnessError::NoStiffness { dof, .. } | StiffnessError::BadDiagonal { dof, .. } => {
+                dof_err(*dof, e.to_string())
+            }
+            _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
+        })?;
     for w in warns {
         let severity = if w.rounding {
             Severity::Note
