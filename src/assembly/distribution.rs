@@ -58,14 +58,23 @@ pub struct Dist {
     normal_scale: f64,
 }
 
+/// The sigma levels a tolerance may give: a truncated normal draws by rejection, at most
+/// 1 / (2 Phi(0.5) - 1) = 2.6 normal variates per value on average at the lower end, and the
+/// spread `half_width / sigma_level` stays a fair fraction of the zone at the upper.
+pub const SIGMA_LEVEL_RANGE: std::ops::RangeInclusive<f64> = 0.5..=10.0;
+
 /// Why distribution parameters are invalid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DistError {
     /// Negative or non-finite half-width.
     #[error("tolerance must be a finite value >= 0, got {0}")]
     BadHalfWidth(f64),
-    /// Sigma level not positive.
-    #[error("sigma_level must be > 0 (3 means the tolerance is +/-3 sigma), got {0}")]
+    /// Sigma level outside [`SIGMA_LEVEL_RANGE`].
+    #[error(
+        "sigma_level must be from 0.5 to 10 (3 means the tolerance is +/-3 sigma; a zone of \
+         +/-0.5 sigma already holds only 38 % of the parts, one of +/-10 sigma a spread of a \
+         tenth of it), got {0}"
+    )]
     BadSigmaLevel(f64),
     /// Non-finite mean shift.
     #[error("mean_shift must be finite, got {0}")]
@@ -83,7 +92,7 @@ impl Dist {
         if !(half_width >= 0.0 && half_width.is_finite()) {
             return Err(DistError::BadHalfWidth(half_width));
         }
-        if !(sigma_level > 0.0 && sigma_level.is_finite()) {
+        if !SIGMA_LEVEL_RANGE.contains(&sigma_level) {
             return Err(DistError::BadSigmaLevel(sigma_level));
         }
         if !mean_shift.is_finite() {
@@ -351,6 +360,18 @@ mod tests {
     fn bad_parameters_are_rejected() {
         assert!(Dist::new(Shape::Normal, -1.0, 3.0, 0.0).is_err());
         assert!(Dist::new(Shape::Normal, 1.0, 0.0, 0.0).is_err());
+        // The sigma level's range, both ends included, and the tiny and huge levels beyond it
+        // (a truncated normal at 1e-300 sigma would reject without end).
+        for bad in [1e-300, 0.49, 10.01, 1e300, f64::NAN, f64::INFINITY] {
+            for shape in [Shape::Normal, Shape::TruncatedNormal] {
+                assert!(matches!(
+                    Dist::new(shape, 1.0, bad, 0.0),
+                    Err(DistError::BadSigmaLevel(_))
+                ));
+            }
+        }
+        assert!(Dist::new(Shape::TruncatedNormal, 1.0, 0.5, 0.0).is_ok());
+        assert!(Dist::new(Shape::Normal, 1.0, 10.0, 0.0).is_ok());
         assert!(Dist::new(Shape::Normal, f64::NAN, 3.0, 0.0).is_err());
         assert!(
             Shape::parse("gaussian")

@@ -152,7 +152,13 @@ fn dist_of(
     };
     Dist::new(shape, half, level, shift).map_err(|e| {
         let sp = sigma.as_ref().map(|s| s.span()).unwrap_or(span.clone());
-        src.error(&sp, field, e.to_string())
+        let field = match (&e, sigma) {
+            (crate::assembly::distribution::DistError::BadSigmaLevel(_), Some(_)) => {
+                format!("{field}.sigma_level")
+            }
+            _ => field.to_string(),
+        };
+        src.error(&sp, &field, e.to_string())
     })
 }
 

@@ -230,7 +230,7 @@ pub(crate) struct RawTolerance {
     /// Distribution of the deviation within the zone (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    /// How many sigmas the half zone is for a normal or truncated normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Mean shift of the deviation (length; default 0).
@@ -318,7 +318,7 @@ pub(crate) struct RawVariation {
     /// Distribution within +/- value (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half-width is for a normal (default 3).
+    /// How many sigmas the half-width is for a normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Mean shift, in the dimension of `value` (default 0).
@@ -459,7 +459,7 @@ pub(crate) struct RawContributor {
     /// Distribution within the tolerance zone (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    /// How many sigmas the half zone is for a normal or truncated normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Sign in the chain: +1 (adds to the result, default) or -1 (subtracts).

@@ -11,7 +11,7 @@ use crate::assembly::distribution::{Dist, Shape};
 use crate::assembly::model::{
     Effect, Input, Measure, MeasureKind, StackSource, StackTerm, Variation,
 };
-use crate::units::{Dim, parse_quantity, unit_factor};
+use crate::units::{Dim, MAX_LENGTH_M, MAX_SI, parse_quantity, unit_factor};
 
 /// Where the chains add their sources and results.
 pub(super) struct Sinks<'a> {
@@ -49,6 +49,22 @@ fn value(
     };
     if !x.is_finite() {
         return Err(src.error(&v.span(), field, "not a finite number"));
+    }
+    // The bounds `parse_quantity` holds a quantity with its unit to, for a plain number too.
+    let (max, what) = if dim == Dim::LENGTH {
+        (MAX_LENGTH_M, "10 km")
+    } else {
+        (MAX_SI, "1e15 in SI units")
+    };
+    if x.abs() > max {
+        return Err(src.error(
+            &v.span(),
+            field,
+            format!(
+                "{} {unit} is out of range: a quantity's magnitude is at most {what}",
+                x / f
+            ),
+        ));
     }
     Ok(x)
 }
@@ -320,7 +336,11 @@ fn contributor(
             .as_ref()
             .map(|s| s.span())
             .unwrap_or(span.clone());
-        src.error(&sp, cf, e.to_string())
+        let field = match &c.sigma_level {
+            Some(_) => format!("{cf}.sigma_level"),
+            None => cf.to_string(),
+        };
+        src.error(&sp, &field, e.to_string())
     })?;
     let full = format!("{stack}.{cname}");
     if sinks.variations.iter().any(|v| v.name() == full) {
