@@ -116,9 +116,54 @@ impl TradeObserver for Progress {
 /// A validated trade of the arguments, with its file, samples and seed.
 pub(crate) struct Setup<'a> {
     pub(crate) file: &'a flapstack::input::AssemblyFile,
+    /// The no-tooling variant, when the trade varies tooling.
+    pub(crate) other: Option<&'a flapstack::input::AssemblyFile>,
     pub(crate) trade: &'a Trade<'a>,
     pub(crate) samples: u64,
     pub(crate) seed: u64,
+}
+
+/// The fingerprint a trade's partials carry: [`AssemblyFile::study_fingerprint`] of the file,
+/// followed by ` tooling=` and the no-tooling variant's when the trade reads it.
+///
+/// [`AssemblyFile::study_fingerprint`]: flapstack::input::AssemblyFile::study_fingerprint
+fn trade_fingerprint(
+    file: &flapstack::input::AssemblyFile,
+    other: Option<&flapstack::input::AssemblyFile>,
+) -> String {
+    match other {
+        Some(o) => format!(
+            "{} tooling={}",
+            file.study_fingerprint(),
+            o.study_fingerprint()
+        ),
+        None => file.study_fingerprint(),
+    }
+}
+
+/// Why a trade partial labelled `theirs` was not computed from the files of `s`, naming the
+/// file that differs; `None` when it was.
+fn trade_fingerprint_difference(s: &Setup, theirs: &str) -> Option<String> {
+    let (with, without) = match theirs.split_once(" tooling=") {
+        Some((a, b)) => (a, Some(b)),
+        None => (theirs, None),
+    };
+    if let Some(why) = s.file.fingerprint_difference(with) {
+        return Some(format!("{}: {why}", s.file.name));
+    }
+    match (s.other, without) {
+        (Some(o), Some(b)) => o
+            .fingerprint_difference(b)
+            .map(|why| format!("the no-tooling variant {}: {why}", o.name)),
+        (Some(o), None) => Some(format!(
+            "it was computed without the no-tooling variant {}, which this trade reads",
+            o.name
+        )),
+        (None, Some(_)) => {
+            Some("it was computed with a no-tooling variant, which this trade does not read".into())
+        }
+        (None, None) => None,
+    }
 }
 
 /// Load and validate the trade of `a` and call `f` with it.
@@ -170,9 +215,12 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
         }),
         None => None,
     };
+    // The trade's fingerprint covers every file it reads: the file and the files it reads,
+    // and the no-tooling variant's when tooling is varied.
+    let fingerprint = trade_fingerprint(&file, other.as_ref());
     let with = Variant {
         name: &file.name,
-        fingerprint: &file.fingerprint,
+        fingerprint: &fingerprint,
         assembly: asm,
         coupling,
     };
@@ -191,6 +239,7 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
     let trade = Trade::new(with, without, &specs)?.with_rare(rare);
     f(Setup {
         file: &file,
+        other: other.as_ref(),
         trade: &trade,
         samples,
         seed,
@@ -244,10 +293,19 @@ fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
     for p in &a.merge {
         let text =
             std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-        parts.push(
-            serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a flapstack trade partial", p.display()))?,
-        );
+        let part: TradePartial = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a flapstack trade partial", p.display()))?;
+        if part.assembly == s.file.name
+            && let Some(why) = trade_fingerprint_difference(&s, &part.file_fingerprint)
+        {
+            return Err(anyhow!(
+                "merging the trade of {}: {} was computed from other input files: {why}; rerun \
+                 that task on the files as they stand",
+                a.file.display(),
+                p.display()
+            ));
+        }
+        parts.push(part);
     }
     let confidence = s.trade_confidence();
     let mut result = s.trade.merge_tasks(&parts, confidence).map_err(|e| {

@@ -294,6 +294,7 @@ fn stiffness(
     raw: &RawMechanism,
     base_dir: &Path,
     warnings: &mut Vec<InputWarning>,
+    reads: &mut Vec<super::ReadFile>,
 ) -> Result<PanelStiffness, InputError> {
     let rs = raw.stiffness.get_ref();
     let sspan = raw.stiffness.span();
@@ -320,6 +321,12 @@ fn stiffness(
         (_, Some(dmig)) => read_dmig_source(src, rs, dmig, base_dir, factor)?,
         (None, None) => read_inline(src, rs, &sspan, factor)?,
     };
+    if let Some(named) = rs.csv.as_ref().or(rs.dmig.as_ref()) {
+        reads.push(super::ReadFile {
+            name: named.get_ref().clone(),
+            fingerprint: super::fnv1a(&fm.at.src.text),
+        });
+    }
     // Names unique.
     for (i, (n, sp)) in fm.names.iter().enumerate() {
         if let Some(j) = fm.names[..i].iter().position(|(m, _)| m == n) {
@@ -511,9 +518,10 @@ pub(crate) fn mechanism(
     raw: &toml::Spanned<RawMechanism>,
     base_dir: &Path,
     warnings: &mut Vec<InputWarning>,
+    reads: &mut Vec<super::ReadFile>,
 ) -> Result<Mechanism, InputError> {
     let m = raw.get_ref();
-    let stiffness = stiffness(src, m, base_dir, warnings)?;
+    let stiffness = stiffness(src, m, base_dir, warnings, reads)?;
     let opt = |v: &Option<super::raw::SValue>,
                field: &str,
                dim: Dim,

@@ -24,6 +24,7 @@ pub use schema::schema;
 
 use crate::mechanism::Mechanism;
 use crate::mechanism::sweep::SweepSettings;
+use crate::units::Dim;
 
 /// A loaded, validated assembly file.
 #[derive(Debug, Clone)]
@@ -45,12 +46,77 @@ pub struct AssemblyFile {
     /// The file's no-tooling variant (`[study] without_tooling`, resolved against the file's
     /// folder), for `flapstack trade --vary tooling=on,off`; not read here.
     pub without_tooling: Option<std::path::PathBuf>,
+    /// The other files the study reads (the panel stiffness CSV or DMIG punch), in the order
+    /// read, each with the fingerprint of its text.
+    pub read_files: Vec<ReadFile>,
     /// Messages about accepted inputs: warnings (to act on) and notes (facts), in file order
     /// of the checks that made them.
     pub warnings: Vec<InputWarning>,
 }
 
+/// A file an assembly file makes the study read, with its fingerprint.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadFile {
+    /// The path as the assembly file writes it (relative to its folder).
+    pub name: String,
+    /// FNV-1a 64 of the file's text, hex.
+    pub fingerprint: String,
+}
+
 impl AssemblyFile {
+    /// The fingerprint of everything the study reads: the file text's, followed by
+    /// ` read=FINGERPRINT` for each file of [`AssemblyFile::read_files`] in order. Shards and
+    /// trade partials carry it, so a merge refuses those computed with another panel file.
+    pub fn study_fingerprint(&self) -> String {
+        let mut s = self.fingerprint.clone();
+        for r in &self.read_files {
+            s.push_str(" read=");
+            s.push_str(&r.fingerprint);
+        }
+        s
+    }
+
+    /// Why a partial labelled `theirs` (a [`AssemblyFile::study_fingerprint`]) was not
+    /// computed from this file and the files it reads, naming the file that differs; `None`
+    /// when it was.
+    pub fn fingerprint_difference(&self, theirs: &str) -> Option<String> {
+        if theirs == self.study_fingerprint() {
+            return None;
+        }
+        let mut parts = theirs.split(" read=");
+        let text = parts.next().unwrap_or_default();
+        if text != self.fingerprint {
+            return Some(format!(
+                "the assembly file differs (fingerprint {text:?}, this file's is {:?})",
+                self.fingerprint
+            ));
+        }
+        let reads: Vec<&str> = parts.collect();
+        for (i, r) in self.read_files.iter().enumerate() {
+            match reads.get(i) {
+                Some(f) if *f == r.fingerprint => {}
+                Some(f) => {
+                    return Some(format!(
+                        "the file it reads, `{}`, differs (fingerprint {f:?}, the file as it \
+                         stands has {:?})",
+                        r.name, r.fingerprint
+                    ));
+                }
+                None => {
+                    return Some(format!(
+                        "it was computed without reading `{}`, which this file reads",
+                        r.name
+                    ));
+                }
+            }
+        }
+        Some(format!(
+            "it was computed reading {} other files, this file reads {}",
+            reads.len(),
+            self.read_files.len()
+        ))
+    }
+
     /// The messages that ask for action (severity warning), in order.
     pub fn warnings_to_act_on(&self) -> impl Iterator<Item = &InputWarning> {
         self.warnings.iter().filter(|w| !w.is_note())
@@ -148,6 +214,7 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
     })?;
     let base_dir = path.parent().unwrap_or(Path::new("."));
     let mut warnings = Vec::new();
+    let mut read_files = Vec::new();
     let header = raw.assembly.get_ref();
     let name = header.name.get_ref().clone();
     if name.is_empty()
@@ -167,7 +234,7 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
     let asm = assembly::assembly(src, &raw, &mut warnings)?;
     let (mech, sweep) = match &raw.mechanism {
         Some(m) => {
-            let mech = mechanism::mechanism(src, m, base_dir, &mut warnings)?;
+            let mech = mechanism::mechanism(src, m, base_dir, &mut warnings, &mut read_files)?;
             let sweep = mechanism::sweep(src, raw.sweep.as_ref(), &mech)?;
             (Some(mech), Some(sweep))
         }
@@ -226,8 +293,63 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
         assembly: asm,
         mechanism: mech,
         sweep,
+        read_files,
         warnings,
     })
+}
+
+/// The dimension of a measure's report unit (`1` or empty: a pure number), `None` when it is
+/// none of the coupling's.
+fn measure_dim(unit: &str) -> Option<Dim> {
+    if unit.is_empty() || unit == "1" {
+        return Some(Dim::NONE);
+    }
+    [Dim::LENGTH, Dim::ANGLE, Dim::FORCE, Dim::STIFFNESS]
+        .into_iter()
+        .find(|d| crate::units::unit_factor(unit, *d).is_ok())
+}
+
+/// Refuses a `[mechanism.inputs]` measure of another dimension than its input takes.
+fn check_measure_dim(
+    src: &Source,
+    name: &toml::Spanned<String>,
+    field: &str,
+    unit: &str,
+    need: Dim,
+) -> Result<(), InputError> {
+    if measure_dim(unit) == Some(need) {
+        return Ok(());
+    }
+    let (what, example) = if need == Dim::ANGLE {
+        (
+            "an angle measure",
+            "a misalignment in deg, rad, mrad or arcmin",
+        )
+    } else if need == Dim::LENGTH {
+        (
+            "a length measure",
+            "an offset or clearance in mm, um, m or in",
+        )
+    } else {
+        (
+            "a pure-number measure",
+            "a scalar variation with unit = \"1\" and nominal = 1.0, the factor on the panel \
+             stiffness",
+        )
+    };
+    let found = if unit.is_empty() || unit == "1" {
+        "a pure number".to_string()
+    } else {
+        format!("in {unit}")
+    };
+    Err(src.error(
+        &name.span(),
+        field,
+        format!(
+            "measure `{}` is {found}; `{field}` needs {what} ({example})",
+            name.get_ref()
+        ),
+    ))
 }
 
 fn coupling(
@@ -256,7 +378,7 @@ fn coupling(
     let rollers = mech.rollers();
     let four = |v: &Option<raw::SNames>,
                 field: &str,
-                unit: &str|
+                dim: Dim|
      -> Result<Vec<Option<usize>>, InputError> {
         let mut out = vec![None; rollers];
         if let Some(list) = v {
@@ -273,32 +395,15 @@ fn coupling(
             }
             for (i, n) in list.get_ref().iter().enumerate() {
                 let k = find(n, field)?;
-                let mu = &asm.measures[k].unit;
-                let ok = match unit {
-                    "angle" => {
-                        ["deg", "rad", "mrad", "urad", "arcmin", "arcsec"].contains(&mu.as_str())
-                    }
-                    _ => !["deg", "rad", "mrad", "urad", "arcmin", "arcsec", "1"]
-                        .contains(&mu.as_str()),
-                };
-                if !ok {
-                    return Err(src.error(
-                        &n.span(),
-                        field,
-                        format!(
-                            "measure `{}` is in {mu}; this input needs {unit}",
-                            n.get_ref()
-                        ),
-                    ));
-                }
+                check_measure_dim(src, n, field, &asm.measures[k].unit, dim)?;
                 out[i] = Some(k);
             }
         }
         Ok(out)
     };
     let (mut offset, mut clearance) = (
-        four(&r.offset, "mechanism.inputs.offset", "length")?,
-        four(&r.clearance, "mechanism.inputs.clearance", "length")?,
+        four(&r.offset, "mechanism.inputs.offset", Dim::LENGTH)?,
+        four(&r.clearance, "mechanism.inputs.clearance", Dim::LENGTH)?,
     );
     let mut fit = vec![None; rollers];
     if let Some(list) = &r.fit {
@@ -343,14 +448,19 @@ fn coupling(
         }
     }
     let map = crate::study::CouplingMap {
-        misalign: four(&r.misalign, "mechanism.inputs.misalign", "angle")?,
+        misalign: four(&r.misalign, "mechanism.inputs.misalign", Dim::ANGLE)?,
         offset,
         clearance,
         fit,
         stiffness_scale: r
             .stiffness_scale
             .as_ref()
-            .map(|n| find(n, "mechanism.inputs.stiffness_scale"))
+            .map(|n| {
+                let field = "mechanism.inputs.stiffness_scale";
+                let k = find(n, field)?;
+                check_measure_dim(src, n, field, &asm.measures[k].unit, Dim::NONE)?;
+                Ok(k)
+            })
             .transpose()?,
         flight: None,
     };
@@ -372,9 +482,13 @@ fn coupling(
         (None, None) => None,
         (Some(n), roller) => {
             let k = find(n, "mechanism.inputs.flight_misalign")?;
-            if !["deg", "rad", "mrad"].contains(&asm.measures[k].unit.as_str()) {
-                return Err(src.error(&n.span(), "mechanism.inputs.flight_misalign", "the in-flight misalignment must be an angle measure (a scalar variation with unit = \"deg\")"));
-            }
+            check_measure_dim(
+                src,
+                n,
+                "mechanism.inputs.flight_misalign",
+                &asm.measures[k].unit,
+                Dim::ANGLE,
+            )?;
             let roller = match roller {
                 Some(v) if (1..=rollers as i64).contains(v.get_ref()) => {
                     (*v.get_ref() - 1) as usize
