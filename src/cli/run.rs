@@ -63,6 +63,10 @@ pub(crate) struct RunArgs {
         value_parser = tolerance_scale_arg
     )]
     pub(crate) tolerance_scale: f64,
+    /// Print no progress: neither the bar on a terminal nor, when stderr is not a terminal
+    /// (a log file, a Slurm task), the plain progress line every 10 s.
+    #[arg(long)]
+    pub(crate) quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -120,20 +124,96 @@ pub(crate) fn parse_shard(s: &str) -> Result<Shard, String> {
     })
 }
 
-struct Progress(Option<indicatif::ProgressBar>);
+/// A run's progress on stderr: a bar on a terminal, plain lines elsewhere (a log file, where
+/// a Slurm task writes), none with `--quiet`.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: Option<Lines>,
+}
+
+/// Plain progress lines, one per `every` at most: elapsed time, samples done, rate.
+struct Lines {
+    start: Instant,
+    every: std::time::Duration,
+    /// Elapsed time of the next line.
+    next: std::sync::Mutex<std::time::Duration>,
+}
 
 impl Observer for Progress {
     fn progress(&self, done: u64, total: u64) {
-        if let Some(pb) = &self.0 {
+        if let Some(pb) = &self.bar {
             pb.set_length(total);
             pb.set_position(done);
+        }
+        if let Some(l) = &self.lines {
+            let elapsed = l.start.elapsed();
+            let mut next = l.next.lock().unwrap_or_else(|e| e.into_inner());
+            if elapsed < *next || done == 0 {
+                return;
+            }
+            *next = elapsed + l.every;
+            eprintln!("{}", progress_line(elapsed.as_secs_f64(), done, total));
         }
     }
 }
 
-fn progress(samples: u64) -> Progress {
-    if samples < 200_000 || !std::io::stderr().is_terminal() {
-        return Progress(None);
+/// One plain progress line.
+fn progress_line(elapsed_s: f64, done: u64, total: u64) -> String {
+    let rate = if elapsed_s > 0.0 {
+        done as f64 / elapsed_s
+    } else {
+        0.0
+    };
+    let left = if rate > 0.0 {
+        format!(
+            ", about {:.0} s left",
+            total.saturating_sub(done) as f64 / rate
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "progress: {elapsed_s:.1} s elapsed, {done} of {total} samples ({:.1} %), {rate:.0} \
+         samples/s{left}",
+        100.0 * done as f64 / total.max(1) as f64
+    )
+}
+
+/// Seconds between two plain progress lines: 10, or `FLAPSTACK_PROGRESS_EVERY_S` (a number of
+/// seconds >= 0, for tests and for logs that want more or fewer lines).
+fn progress_every() -> std::time::Duration {
+    std::env::var("FLAPSTACK_PROGRESS_EVERY_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(std::time::Duration::from_secs(10), |s| {
+            std::time::Duration::from_secs_f64(s.min(1e9))
+        })
+}
+
+fn progress(samples: u64, quiet: bool) -> Progress {
+    if quiet {
+        return Progress {
+            bar: None,
+            lines: None,
+        };
+    }
+    if !std::io::stderr().is_terminal() {
+        let every = progress_every();
+        return Progress {
+            bar: None,
+            lines: Some(Lines {
+                start: Instant::now(),
+                every,
+                next: std::sync::Mutex::new(every),
+            }),
+        };
+    }
+    if samples < 200_000 {
+        return Progress {
+            bar: None,
+            lines: None,
+        };
     }
     let pb = indicatif::ProgressBar::new(samples);
     pb.set_style(
@@ -142,7 +222,10 @@ fn progress(samples: u64) -> Progress {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    Progress(Some(pb))
+    Progress {
+        bar: Some(pb),
+        lines: None,
+    }
 }
 
 pub(crate) fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
@@ -242,7 +325,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let (threads, pool) = super::thread_pool(a.threads)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
-    let obs = progress(samples);
+    let obs = progress(samples, a.quiet);
     let width = study.outputs().len();
     let mut csv = match &a.samples_out {
         Some(p) => {
@@ -292,7 +375,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         study.run(samples, seed, shard, sink, &obs)
     })?;
     let elapsed = t0.elapsed().as_secs_f64();
-    if let Some(pb) = &obs.0 {
+    if let Some(pb) = &obs.bar {
         pb.finish_and_clear();
     }
     if let (Some(p), Some(w)) = (&a.samples_out, csv) {
@@ -309,7 +392,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let mut files = Vec::new();
     if let Some(sh) = shard {
         let path = dir.join(partial_name(sh.index + 1, sh.count));
-        let partial = partial.with_source(&partial_source(&file.fingerprint, k));
+        let partial = partial.with_source(&partial_source(&file.study_fingerprint(), k));
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));
@@ -509,13 +592,11 @@ fn check_source_of(
         ));
     }
     let (fingerprint, k) = parse_partial_source(part.source());
-    if fingerprint != file.fingerprint {
+    if let Some(why) = file.fingerprint_difference(fingerprint) {
         return Err(anyhow!(
-            "{name} was computed from another version of the input (file fingerprint {:?}, {} \
-             has {:?}); rerun that shard on this file",
-            fingerprint,
+            "{name} was computed from another version of the input of {}: {why}; rerun that \
+             shard on the files as they stand",
             path.display(),
-            file.fingerprint
         ));
     }
     if k.is_none() {
