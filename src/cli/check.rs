@@ -50,6 +50,14 @@ fn trial(file: &flapstack::input::AssemblyFile) -> Result<()> {
 
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
     let file = super::load_quiet(&a.file)?;
+    if file.assembly.is_none() && file.mechanism.is_none() {
+        return Err(anyhow::anyhow!(
+            "{}: the file reads, but there is nothing to run: it has no measures for `run` \
+             (add [[measure]] with its [[part]] and [[move]] sections, or [[variation]] and \
+             [[stack]]) and no [mechanism] for `solve` and `sweep`",
+            a.file.display()
+        ));
+    }
     for w in file.warnings_to_act_on() {
         eprintln!("warning: {w}");
     }

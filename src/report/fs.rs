@@ -148,6 +148,32 @@ pub fn commit_set(
     set: &[(&str, &[u8])],
     on_wait: &dyn Fn(&Path),
 ) -> std::io::Result<()> {
+    commit_set_with(dir, set, on_wait, &fault_point)
+}
+
+/// A staging folder that is removed when dropped armed: whatever error leaves
+/// [`commit_set_with`] early (a full disk, a failed link or exchange), it takes its staging
+/// folder with it, so a failed run frees the space it took.
+struct Staging {
+    path: PathBuf,
+    armed: bool,
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if self.armed {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+/// [`commit_set`] with the fault hook `fault`, called at each commit point.
+fn commit_set_with(
+    dir: &Path,
+    set: &[(&str, &[u8])],
+    on_wait: &dyn Fn(&Path),
+    fault: &dyn Fn(u32) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     let dir = resolve(dir);
     let (parent, name) = parent_and_name(&dir)?;
     std::fs::create_dir_all(&parent)?;
@@ -180,27 +206,32 @@ pub fn commit_set(
             .unwrap_or(0)
     ));
     std::fs::create_dir(&staging)?;
+    let mut guard = Staging {
+        path: staging.clone(),
+        armed: true,
+    };
     let exists = dir.is_dir();
     if exists {
         link_tree(&dir, &staging, set)?;
     }
-    fault_point(1);
+    fault(1)?;
     for (i, (n, bytes)) in set.iter().enumerate() {
         let p = staging.join(n);
         let mut f = std::fs::File::create(&p)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        fault_point(2 + i as u32);
+        fault(2 + i as u32)?;
     }
     sync_dir(&staging);
     if exists {
         exchange(&staging, &dir)?;
-        fault_point(2 + set.len() as u32);
-        // `staging` now holds the earlier folder.
+        // `staging` now holds the earlier folder: the guard removes it on any error below.
+        fault(2 + set.len() as u32)?;
         std::fs::remove_dir_all(&staging)?;
     } else {
         std::fs::rename(&staging, &dir)?;
     }
+    guard.armed = false;
     sync_dir(&parent);
     drop(lock);
     Ok(())
@@ -213,10 +244,28 @@ pub fn fault_points(files: usize) -> u32 {
 
 /// Aborts the process at commit point `n` when `FLAPSTACK_FAULT_POINT` is `n`: the fault tests'
 /// stand-in for a `kill -9` between two writes (no destructor runs, nothing is cleaned up).
-fn fault_point(n: u32) {
-    if std::env::var("FLAPSTACK_FAULT_POINT").is_ok_and(|v| v.trim() == n.to_string()) {
+/// With `FLAPSTACK_FAULT_POINT=full:n` the commit fails there instead with the error of a full
+/// disk, as a write would (the fault tests' stand-in for one).
+fn fault_point(n: u32) -> std::io::Result<()> {
+    let Ok(v) = std::env::var("FLAPSTACK_FAULT_POINT") else {
+        return Ok(());
+    };
+    let v = v.trim();
+    if v == n.to_string() {
         std::process::abort();
     }
+    if v.strip_prefix("full:") == Some(n.to_string().as_str()) {
+        return Err(disk_full());
+    }
+    Ok(())
+}
+
+/// The error a write to a full disk gives (ENOSPC).
+fn disk_full() -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::StorageFull,
+        "No space left on device (os error 28)",
+    )
 }
 
 /// Removes, under the folder's lock, the staging folders of killed writers beside `dir` and the
@@ -471,6 +520,41 @@ mod tests {
         assert_eq!(names(root.path()), [".r.lock", "r"]);
         // The live process's temporary stays beside, but is not carried into the set.
         assert_eq!(names(&dir), ["a"]);
+    }
+
+    #[test]
+    fn a_failed_commit_removes_its_staging_folder_at_every_point() {
+        // A new folder and an existing one (with a file kept from the earlier set), failing at
+        // each commit point in turn: the folder beside holds only the lock (and the folder as
+        // it was), never a staging folder.
+        let set: &[(&str, &[u8])] = &[("a", b"new"), ("b", b"new")];
+        for existing in [false, true] {
+            // The last point comes after the exchange, which only an existing folder has.
+            let last = fault_points(set.len()) - u32::from(!existing);
+            for k in 1..=last {
+                let root = tempfile::tempdir().unwrap();
+                let dir = root.path().join("r");
+                if existing {
+                    commit_set(&dir, &[("a", b"old"), ("keep", b"k")], &|_| {}).unwrap();
+                }
+                let fail = |n: u32| if n == k { Err(disk_full()) } else { Ok(()) };
+                let err = commit_set_with(&dir, set, &|_| {}, &fail).unwrap_err();
+                assert_eq!(err.kind(), std::io::ErrorKind::StorageFull);
+                let beside = names(root.path());
+                assert!(
+                    beside.iter().all(|n| !n.contains(".new-")),
+                    "point {k}, existing {existing}: {beside:?}"
+                );
+                if existing {
+                    // Failing before the exchange keeps the earlier set, after it the new one.
+                    let a = std::fs::read(dir.join("a")).unwrap();
+                    assert_eq!(a, if k == last { &b"new"[..] } else { &b"old"[..] });
+                    assert_eq!(std::fs::read(dir.join("keep")).unwrap(), b"k");
+                } else {
+                    assert!(!dir.exists(), "point {k}: {:?}", names(&dir));
+                }
+            }
+        }
     }
 
     #[test]
