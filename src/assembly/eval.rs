@@ -213,10 +213,11 @@ impl Assembly {
             if let Step::Release { variation, replay } = step {
                 self.twist_frames(s, *variation, &d.release_members[k], true);
                 for &j in replay {
-                    self.place(s, &self.steps[j])?;
+                    self.place(s, &self.steps[j])
+                        .map_err(|e| self.step_error(j, e))?;
                 }
             } else {
-                self.place(s, step)?;
+                self.place(s, step).map_err(|e| self.step_error(k, e))?;
             }
         }
         for &(i, cols) in &d.measured {
@@ -345,6 +346,27 @@ impl Assembly {
         };
         let c = datums[2].map(datum);
         Ok(drf_l(&datum(a), &datum(b), c.as_ref(), true, None)?.lane(0))
+    }
+
+    /// `e` of step `k` (0-based), with the step named: `step 3 (locate flap): ...` (built only
+    /// when a sample fails).
+    #[cold]
+    fn step_error(&self, k: usize, e: EvalError) -> EvalError {
+        EvalError(format!("step {} ({}): {}", k + 1, self.step_name(k), e.0))
+    }
+
+    /// What step `k` (0-based) does, in a few words: `locate flap`, `drill wing.hole1`.
+    pub fn step_name(&self, k: usize) -> String {
+        let part = |p: &usize| self.parts[*p].name.as_str();
+        match &self.steps[k] {
+            Step::Fixed { part: p } => format!("fix {}", part(p)),
+            Step::Locate { part: p, .. } => format!("locate {}", part(p)),
+            Step::BestFit { part: p, .. } => format!("best-fit {}", part(p)),
+            Step::Drill { feature, .. } => format!("pass {}", self.features[*feature].name),
+            Step::Release { variation, .. } => {
+                format!("release {}", self.variations[*variation].name())
+            }
+        }
     }
 
     /// Runs one placing step (fixed, locate, best fit, drill) on the working memory.

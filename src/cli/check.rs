@@ -18,9 +18,11 @@ const TRIAL_SAMPLES: u64 = 1024;
 
 /// Runs the study on a few samples, as `run` would: what `run` refuses while sampling or
 /// summarizing, `check` refuses too.
-fn trial(file: &flapstack::input::AssemblyFile) -> Result<()> {
+fn trial(
+    file: &flapstack::input::AssemblyFile,
+) -> Result<Option<flapstack::study::result::StudyResult>> {
     let Some(asm) = &file.assembly else {
-        return Ok(());
+        return Ok(None);
     };
     let study = super::run::study_of(file)?;
     let n = asm.study.samples.min(TRIAL_SAMPLES);
@@ -38,14 +40,13 @@ fn trial(file: &flapstack::input::AssemblyFile) -> Result<()> {
         date: String::new(),
         peak_rss_bytes: None,
     };
-    flapstack::study::run::finish(
+    Ok(Some(flapstack::study::run::finish(
         &study,
         &partial,
         asm.study.confidence,
         super::run::provenance(file),
         timing,
-    )?;
-    Ok(())
+    )?))
 }
 
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
@@ -61,12 +62,23 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
     for w in file.warnings_to_act_on() {
         eprintln!("warning: {w}");
     }
-    trial(&file).map_err(|e| {
+    let tried = trial(&file).map_err(|e| {
         e.context(format!(
             "{}: the file reads, but its study fails on a trial of {TRIAL_SAMPLES} samples",
             a.file.display()
         ))
     })?;
+    // Samples the trial could not use (most often geometry that cannot be assembled): what
+    // `run` would leave out of its figures.
+    if let Some(r) = &tried {
+        for l in flapstack::report::summary::left_out_lines(r) {
+            eprintln!(
+                "warning: {}: trial of {} samples: {l}",
+                a.file.display(),
+                r.samples
+            );
+        }
+    }
     let mut out = String::new();
     outln!(out, "{}: valid ({})", file.name, file.description);
     if let Some(asm) = &file.assembly {

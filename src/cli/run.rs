@@ -797,6 +797,9 @@ fn verdict(out: &mut String, r: &StudyResult) {
             "  worst capability  no measure with specification limits"
         ),
     }
+    for l in flapstack::report::summary::left_out_lines(r) {
+        outln!(out, "  left out          {l}");
+    }
     if let Some(p) = r
         .pretension
         .iter()

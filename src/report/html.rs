@@ -139,6 +139,8 @@ struct Header {
     warnings: Vec<String>,
     /// Input notes (facts about the input), collapsed.
     notes: Vec<String>,
+    /// Samples left out of some outputs' statistics, and why.
+    left_out: Vec<String>,
 }
 
 /// Section 2.
@@ -512,6 +514,7 @@ fn header(r: &StudyResult) -> Header {
             .filter(|w| w.is_note())
             .map(|w| w.to_string())
             .collect(),
+        left_out: super::summary::left_out_lines(r),
     }
 }
 
@@ -2490,6 +2493,7 @@ mod tests {
             pretension: vec![],
             mechanism: None,
             rare_event: None,
+            left_out: None,
             timing: crate::study::result::Timing {
                 elapsed_s: f64::INFINITY,
                 samples_per_s: f64::NAN,

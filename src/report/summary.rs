@@ -76,6 +76,64 @@ pub fn render_measures_csv(r: &StudyResult) -> Vec<u8> {
     super::csv::into_bytes(w)
 }
 
+/// The samples left out of some outputs' statistics, and why, in words: one line per group of
+/// outputs with the same count, then the reason; empty when no sample is left out. The
+/// terminal and report.html both show these lines.
+pub fn left_out_lines(r: &StudyResult) -> Vec<String> {
+    let Some(lo) = &r.left_out else {
+        return Vec::new();
+    };
+    let mut lines = Vec::new();
+    let mut groups: Vec<(u64, u64, Vec<&str>)> = Vec::new();
+    for o in &lo.outputs {
+        match groups.iter_mut().find(|g| g.0 == o.n && g.1 == o.left_out) {
+            Some(g) => g.2.push(&o.name),
+            None => groups.push((o.n, o.left_out, vec![&o.name])),
+        }
+    }
+    for (n, left, names) in groups {
+        let which = if names.len() > 4 {
+            format!(
+                "{} outputs ({}, ... {})",
+                names.len(),
+                names[..3].join(", "),
+                names[names.len() - 1]
+            )
+        } else {
+            names.join(", ")
+        };
+        lines.push(format!(
+            "{left} of {} samples have no finite value of {which}: its statistics and \
+             capability figures are computed on n = {n} samples",
+            r.samples
+        ));
+    }
+    let why = if lo.probe_unassembled == 0 {
+        format!(
+            "why: each of the run's first {} samples assembles; the samples left out have an \
+             output that is not finite (e.g. no force solution)",
+            lo.probe_samples
+        )
+    } else {
+        let mut reasons: Vec<String> = lo
+            .reasons
+            .iter()
+            .map(|(m, c)| format!("{m} ({c})"))
+            .collect();
+        if lo.other_reasons > 0 {
+            reasons.push(format!("other reasons ({})", lo.other_reasons));
+        }
+        format!(
+            "why: {} of the run's first {} samples cannot be assembled: {}",
+            lo.probe_unassembled,
+            lo.probe_samples,
+            reasons.join("; ")
+        )
+    };
+    lines.push(why);
+    lines
+}
+
 #[cfg(test)]
 mod tests {
     use super::num;

@@ -194,6 +194,35 @@ impl<'a> StudyModel<'a> {
     }
 }
 
+impl StudyModel<'_> {
+    /// The samples of one chunk of `rows` rows that cannot be assembled, each with its error
+    /// (which step failed, and why): the chunk drawn exactly as
+    /// [`SampleModel::sample_rows`](crate::montecarlo::SampleModel::sample_rows) draws it
+    /// from `rng`, so these are the run's own samples. Calls `fail(row, error)` in row order.
+    pub fn assembly_failures(
+        &self,
+        rng: &mut rand::rngs::ChaCha8Rng,
+        scratch: &mut Scratch,
+        rows: usize,
+        fail: &mut dyn FnMut(usize, crate::assembly::EvalError),
+    ) {
+        let mut meas = vec![0.0; self.assembly.measures.len()];
+        let mut lanes = LaneRng::from_rng(rng);
+        for first in (0..rows).step_by(LANES) {
+            self.assembly.draw4(&mut lanes, scratch);
+            if self.assembly.evaluate4(scratch).is_ok() {
+                continue;
+            }
+            for lane in 0..LANES.min(rows - first) {
+                scratch.restore_lane(lane);
+                if let Err(e) = self.assembly.evaluate(scratch, &mut meas) {
+                    fail(first + lane, e);
+                }
+            }
+        }
+    }
+}
+
 impl crate::montecarlo::SampleModel for StudyModel<'_> {
     type Scratch = Scratch;
 

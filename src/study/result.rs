@@ -235,8 +235,42 @@ pub struct StudyResult {
     pub mechanism: Option<MechanismResult>,
     /// A rare-event estimate (jam or a measure beyond a limit), when asked for.
     pub rare_event: Option<crate::study::rare::RareEvent>,
+    /// The samples some output has no finite value for, left out of its statistics, and why;
+    /// `None` when every output has every sample.
+    #[serde(default)]
+    pub left_out: Option<LeftOut>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
+}
+
+/// Samples left out of some statistics: how many, for which outputs, and why.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LeftOut {
+    /// The outputs (measures, then the coupled outputs) with samples left out: each with the
+    /// samples its statistics and capability figures were computed on and those left out.
+    pub outputs: Vec<LeftOutOutput>,
+    /// Samples of the run's first batch examined for the reason (every one of them, drawn as
+    /// the run drew them).
+    pub probe_samples: u64,
+    /// Of those, the samples that cannot be assembled.
+    pub probe_unassembled: u64,
+    /// Why they cannot be assembled: the step that failed and its error, with how many of the
+    /// probe's samples failed so, most frequent first (at most five; the rest in
+    /// `other_reasons`).
+    pub reasons: Vec<(String, u64)>,
+    /// Probe samples that failed for another reason than those listed.
+    pub other_reasons: u64,
+}
+
+/// One output's samples used and left out.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LeftOutOutput {
+    /// Output name.
+    pub name: String,
+    /// Samples with a finite value: what its statistics are computed on.
+    pub n: u64,
+    /// Samples without one, left out.
+    pub left_out: u64,
 }
 
 fn one() -> f64 {

@@ -4,8 +4,8 @@
 
 use super::contrib::{Linearise, Stacks, stacks, stacks_with};
 use super::result::{
-    Contributor, Envelope, ForceContributions, Histogram, MeasureResult, MechanismResult,
-    PretensionResult, RollerFit, StudyResult, Timing,
+    Contributor, Envelope, ForceContributions, Histogram, LeftOut, LeftOutOutput, MeasureResult,
+    MechanismResult, PretensionResult, RollerFit, StudyResult, Timing,
 };
 use super::{Coupling, StudyModel};
 use crate::assembly::Assembly;
@@ -559,8 +559,60 @@ pub fn finish(
         warnings: prov.warnings,
         measures,
         pretension,
+        left_out: left_out(study, partial, &summary),
         mechanism,
         rare_event: None,
         timing,
+    })
+}
+
+/// Samples of the run's first batch examined for why samples cannot be assembled.
+const PROBE_SAMPLES: usize = 4096;
+
+/// The outputs with samples left out and, when some are, why the run's first samples that
+/// cannot be assembled fail (each step's error, counted).
+fn left_out(study: &Study, partial: &Partial, summary: &RunSummary) -> Option<LeftOut> {
+    let outputs: Vec<LeftOutOutput> = summary
+        .outputs
+        .iter()
+        .filter(|o| o.capability.non_finite > 0)
+        .map(|o| LeftOutOutput {
+            name: o.name.clone(),
+            n: o.capability.n,
+            left_out: o.capability.non_finite,
+        })
+        .collect();
+    if outputs.is_empty() {
+        return None;
+    }
+    let model = study.model();
+    let probe =
+        PROBE_SAMPLES.min(usize::try_from(partial.settings().samples).unwrap_or(usize::MAX));
+    let mut rng = montecarlo::batch_rng(partial.settings().seed, 0);
+    let mut scratch = study.assembly.scratch();
+    let mut counts: Vec<(String, u64)> = Vec::new();
+    let mut failed = 0u64;
+    let mut first = 0;
+    while first < probe {
+        let rows = montecarlo::CHUNK.min(probe - first);
+        model.assembly_failures(&mut rng, &mut scratch, rows, &mut |_, e| {
+            failed += 1;
+            match counts.iter_mut().find(|(m, _)| *m == e.0) {
+                Some((_, c)) => *c += 1,
+                None => counts.push((e.0, 1)),
+            }
+        });
+        first += rows;
+    }
+    // Most frequent first; ties in order of first appearance (the sort is stable).
+    counts.sort_by_key(|c| std::cmp::Reverse(c.1));
+    let other = counts.iter().skip(5).map(|c| c.1).sum();
+    counts.truncate(5);
+    Some(LeftOut {
+        outputs,
+        probe_samples: probe as u64,
+        probe_unassembled: failed,
+        reasons: counts,
+        other_reasons: other,
     })
 }
