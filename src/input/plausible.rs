@@ -50,6 +50,9 @@ pub(crate) fn check(
              distance between two features with lsl/usl)",
         ));
     }
+    if let Some(a) = asm {
+        geometry(src, raw, a, warnings)?;
+    }
     let rm = raw.mechanism.as_ref().map(|m| m.get_ref());
     if let (Some(m), Some(rm)) = (mech, rm) {
         let c = m.spec().nominal.clearance_m;
@@ -147,6 +150,182 @@ pub(crate) fn check(
                 &p.span(),
                 "study.without_tooling",
                 "names this file itself: the no-tooling variant would be the same design",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The largest tilt a drawing's orientation zone gives a feature, deg: beyond it the value is
+/// most often a slip (a length typed as an angle, a missing `length`).
+pub(crate) const MAX_TILT_DEG: f64 = 10.0;
+/// The largest position or profile deviation a drawing holds a feature to, m.
+pub(crate) const MAX_DEVIATION_M: f64 = 0.1;
+/// The largest twist rate of a part, deg/m (a wing on its jacks twists by a tenth of it).
+pub(crate) const MAX_TWIST_DEG_PER_M: f64 = 10.0;
+/// The farthest a roller's centre may lie from its track's line (along the normal and across),
+/// in roller diameters: a roller runs in its track.
+pub(crate) const MAX_ROLLER_OFF_TRACK_DIAMETERS: f64 = 5.0;
+/// The smallest angle between a pretension's normal and its track's direction, deg: the fit
+/// is measured across the track, not along it.
+pub(crate) const MIN_NORMAL_TO_TRACK_DEG: f64 = 45.0;
+
+/// The span of part `name`'s section (the file's start when not found).
+fn part_span(raw: &RawFile, name: &str) -> std::ops::Range<usize> {
+    raw.part
+        .iter()
+        .flatten()
+        .find(|p| p.get_ref().name.get_ref() == name)
+        .map(|p| p.get_ref().name.span())
+        .unwrap_or(0..0)
+}
+
+/// Geometry no drawing would hold, warned about with the threshold used: an orientation
+/// tilt beyond [`MAX_TILT_DEG`], a position or profile deviation beyond [`MAX_DEVIATION_M`],
+/// a twist rate beyond [`MAX_TWIST_DEG_PER_M`], a roller far off its pretension's track or a
+/// pretension normal along the track; refused: a roller size tolerance that leaves no
+/// positive minimum diameter.
+fn geometry(
+    src: &Source,
+    raw: &RawFile,
+    a: &Assembly,
+    warnings: &mut Vec<InputWarning>,
+) -> Result<(), InputError> {
+    use crate::assembly::model::{Effect, MeasureKind, Variation};
+    let reach = |i: &crate::assembly::model::Input| {
+        let (lo, hi) = i.dist.worst_case();
+        lo.abs().max(hi.abs())
+    };
+    // One warning per tolerance (its inputs share a source name).
+    let mut warned: Vec<&str> = Vec::new();
+    for i in &a.inputs {
+        if warned.contains(&i.source.as_str()) {
+            continue;
+        }
+        let (feature, msg) = match i.effect {
+            Effect::Rotate { feature, .. } if reach(i).to_degrees() > MAX_TILT_DEG => (
+                feature,
+                format!(
+                    "`{}` tilts the feature by up to {:.4} deg, more than the {MAX_TILT_DEG} deg \
+                     an orientation zone plausibly allows: check the angle or the zone's length",
+                    i.source,
+                    reach(i).to_degrees()
+                ),
+            ),
+            Effect::Translate { feature, .. } | Effect::PositionBonus { feature, .. }
+                if reach(i) > MAX_DEVIATION_M =>
+            {
+                (
+                    feature,
+                    format!(
+                        "`{}` moves the feature by up to {:.1} mm, more than the {} mm a drawing \
+                         plausibly allows (a pin far off its datum plane, or a slip in a value)",
+                        i.source,
+                        reach(i) * 1e3,
+                        MAX_DEVIATION_M * 1e3
+                    ),
+                )
+            }
+            _ => continue,
+        };
+        let part = &a.parts[a.features[feature].part].name;
+        warned.push(&i.source);
+        warnings.push(src.warning(
+            &part_span(raw, part),
+            &format!("part `{part}`.tolerance"),
+            msg,
+        ));
+    }
+    for (vi, v) in a.variations.iter().enumerate() {
+        let Variation::Twist { name, nominal, .. } = v else {
+            continue;
+        };
+        let spread = a
+            .inputs
+            .iter()
+            .filter(|i| i.effect == Effect::Variation { variation: vi })
+            .map(|i| {
+                let (lo, hi) = i.dist.worst_case();
+                (lo - i.dist.mean()).abs().max((hi - i.dist.mean()).abs())
+            })
+            .fold(0.0, f64::max);
+        let rate = (nominal.abs() + spread).to_degrees();
+        if rate > MAX_TWIST_DEG_PER_M {
+            let span = raw
+                .variation
+                .iter()
+                .flatten()
+                .find(|r| r.get_ref().name.get_ref() == name)
+                .map(|r| r.span())
+                .unwrap_or(0..0);
+            warnings.push(src.warning(
+                &span,
+                &format!("variation `{name}`"),
+                format!(
+                    "the twist reaches {rate:.4} deg/m, more than the {MAX_TWIST_DEG_PER_M} \
+                     deg/m a part plausibly twists: check the unit (deg/m) and the value"
+                ),
+            ));
+        }
+    }
+    for (pi, p) in a.pretension.iter().enumerate() {
+        let span = raw
+            .pretension
+            .as_ref()
+            .and_then(|r| r.get(pi))
+            .map(|r| r.get_ref().name.span())
+            .unwrap_or(0..0);
+        let field = format!("pretension `{}`", p.name);
+        if p.roller_min_diameter.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(src.error(
+                &span,
+                &format!("{field}.roller"),
+                format!(
+                    "the roller's size tolerance leaves a minimum diameter of {:.4} mm: a \
+                     roller's diameter minus its lower size tolerance must be > 0",
+                    p.roller_min_diameter * 1e3
+                ),
+            ));
+        }
+        let MeasureKind::Interference {
+            roller,
+            track,
+            normal,
+        } = a.measures[p.interference_measure].kind
+        else {
+            continue;
+        };
+        let (r, t) = (&a.features[roller], &a.features[track]);
+        let along = t.frame.rot().column(0).into_owned();
+        let d = r.frame.trans() - t.frame.trans();
+        let off = (d - along * d.dot(&along)).norm();
+        let limit = MAX_ROLLER_OFF_TRACK_DIAMETERS * r.size;
+        if off > limit {
+            warnings.push(src.warning(
+                &span,
+                &format!("{field}.track"),
+                format!(
+                    "roller `{}` lies {:.1} mm off the line of track `{}`, more than \
+                     {MAX_ROLLER_OFF_TRACK_DIAMETERS} roller diameters ({:.1} mm): a roller \
+                     runs in its own track; check the pairing",
+                    r.name,
+                    off * 1e3,
+                    t.name,
+                    limit * 1e3
+                ),
+            ));
+        }
+        let angle = normal.dot(&along).abs().clamp(0.0, 1.0).acos().to_degrees();
+        if angle < MIN_NORMAL_TO_TRACK_DEG {
+            warnings.push(src.warning(
+                &span,
+                &format!("{field}.normal"),
+                format!(
+                    "the normal is {angle:.1} deg from the direction of track `{}`, less than \
+                     {MIN_NORMAL_TO_TRACK_DEG} deg: the fit is measured across the track (its \
+                     normal), not along it",
+                    t.name
+                ),
             ));
         }
     }
