@@ -395,3 +395,200 @@ fn progress_goes_to_a_log_as_plain_lines_and_quiet_turns_it_off() {
     assert_eq!(*done.last().unwrap(), 300000);
     assert!(!run(true).contains("progress: "));
 }
+
+/// The shipped flap (and the files it reads) copied to `dir` with `edit` applied to its text.
+fn flap_with(dir: &Path, edit: impl Fn(&str) -> String) -> PathBuf {
+    for f in ["fowler_flap_no_tooling.toml", PANEL_CSV] {
+        write(dir, f, &shipped(f));
+    }
+    let text = shipped("fowler_flap.toml");
+    let edited = edit(&text);
+    assert_ne!(edited, text);
+    write(dir, "fowler_flap.toml", &edited)
+}
+
+#[test]
+fn samples_that_cannot_be_assembled_are_counted_and_explained() {
+    let tmp = tempfile::tempdir().unwrap();
+    // One tool bush axis typed [100000, 0, 1]: the false flap cannot be located on some samples.
+    let p = flap_with(tmp.path(), |t| {
+        t.replacen(
+            "{ name = \"bush1_1\", kind = \"hole\", origin = \"-50, 200, 0 mm\", axis = [0, 0, 1]",
+            "{ name = \"bush1_1\", kind = \"hole\", origin = \"-50, 200, 0 mm\", axis = [100000, 0, 1]",
+            1,
+        )
+    });
+    let out = exec(&["check", s(&p)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning:") && err.contains("cannot be assembled"),
+        "{err}"
+    );
+    let dir = tmp.path().join("o");
+    let out = ok(&[
+        "run",
+        s(&p),
+        "--samples",
+        "8192",
+        "--out",
+        s(&dir),
+        "--quiet",
+    ]);
+    // The terminal's verdict says how many samples were used and why some were left out.
+    let verdict: Vec<&str> = out
+        .lines()
+        .skip_while(|l| *l != "verdict:")
+        .take_while(|l| !l.is_empty())
+        .collect();
+    assert!(verdict.len() > 1, "{out}");
+    let left: Vec<&&str> = verdict.iter().filter(|l| l.contains("left out")).collect();
+    assert!(
+        left.iter().any(|l| l.contains("computed on n = ")),
+        "{verdict:#?}"
+    );
+    assert!(
+        left.iter()
+            .any(|l| l.contains("cannot be assembled") && l.contains("step ")),
+        "{verdict:#?}"
+    );
+    // summary.json: for every output listed, n + left out is the run's samples, and n is the
+    // count the output's statistics hold.
+    let j = cli_common::json(&dir.join("fowler_flap/summary.json"));
+    let lo = &j["left_out"];
+    let outputs = lo["outputs"].as_array().unwrap();
+    assert!(!outputs.is_empty());
+    for o in outputs {
+        let (n, l) = (o["n"].as_u64().unwrap(), o["left_out"].as_u64().unwrap());
+        assert_eq!(n + l, 8192, "{o}");
+        assert!(l > 0);
+        if let Some(m) = j["measures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == o["name"])
+        {
+            assert_eq!(m["mc"]["capability"]["n"].as_u64(), Some(n), "{o}");
+        }
+    }
+    // The probe examined the run's first samples: its failures are at most those left out,
+    // and every failure is among the reasons given.
+    let (probe, failed) = (
+        lo["probe_samples"].as_u64().unwrap(),
+        lo["probe_unassembled"].as_u64().unwrap(),
+    );
+    assert_eq!(probe, 4096);
+    assert!(failed > 0 && failed <= outputs[0]["left_out"].as_u64().unwrap());
+    let listed: u64 = lo["reasons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r[1].as_u64().unwrap())
+        .sum::<u64>()
+        + lo["other_reasons"].as_u64().unwrap();
+    assert_eq!(listed, failed);
+    let html = std::fs::read_to_string(dir.join("fowler_flap/report.html")).unwrap();
+    assert!(html.contains("Samples left out") && html.contains("cannot be assembled"));
+    // The shipped file leaves nothing out and says nothing about it.
+    let clean = tmp.path().join("c");
+    let out = ok(&[
+        "run",
+        "assemblies/gap_stack.toml",
+        "--samples",
+        "5000",
+        "--out",
+        s(&clean),
+    ]);
+    assert!(!out.contains("left out"), "{out}");
+    assert!(cli_common::json(&clean.join("gap_stack/summary.json"))["left_out"].is_null());
+}
+
+/// The warnings `check` prints for `p`.
+fn check_warnings(p: &Path) -> String {
+    let out = exec(&["check", s(p)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn implausible_geometry_is_warned_about_with_its_threshold() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The shipped flap raises none of these warnings.
+    let base = flap_with(tmp.path(), |t| t.replacen("# ", "#  ", 1));
+    let clean = check_warnings(&base);
+    for w in [
+        "deg an orientation",
+        "a drawing plausibly",
+        "deg/m a part",
+        "off the line",
+        "from the direction",
+    ] {
+        assert!(!clean.contains(w), "{clean}");
+    }
+    let cases: [(&str, &str, &str, &str); 5] = [
+        // An orientation tilt of 1e6 deg.
+        (
+            "{ feature = \"sup1_face\", kind = \"orientation\", value = \"0.3 mm\", length = \"100 mm\"",
+            "{ feature = \"sup1_face\", kind = \"orientation\", angle = \"1e6 deg\"",
+            ".tolerance",
+            "more than the 10 deg an orientation zone",
+        ),
+        // A twist rate of 1e6 deg/m.
+        (
+            "value = \"0.02 deg/m\"",
+            "value = \"1e6 deg/m\"",
+            "variation `jack_twist`",
+            "more than the 10 deg/m",
+        ),
+        // A roller position tolerance of 0.5 m.
+        (
+            "{ feature = \"roller1\", kind = \"position\", value = \"0.5 mm\"",
+            "{ feature = \"roller1\", kind = \"position\", value = \"500 mm\"",
+            "part `panel`.tolerance",
+            "more than the 100 mm",
+        ),
+        // A pretension measured along its track.
+        (
+            "roller = \"panel.roller1\"\ntrack = \"track1.path\"\nnormal = [0, 0, 1]",
+            "roller = \"panel.roller1\"\ntrack = \"track1.path\"\nnormal = [1, 0, 0.01]",
+            "pretension `roller1`.normal",
+            "less than 45 deg",
+        ),
+        // A pretension paired with a track 1.6 m away.
+        (
+            "roller = \"panel.roller1\"\ntrack = \"track1.path\"",
+            "roller = \"panel.roller1\"\ntrack = \"track2.path\"",
+            "pretension `roller1`.track",
+            "more than 5 roller diameters",
+        ),
+    ];
+    for (from, to, field, threshold) in cases {
+        let p = flap_with(tmp.path(), |t| t.replacen(from, to, 1));
+        let err = check_warnings(&p);
+        let line = err
+            .lines()
+            .find(|l| l.contains(field) && l.contains(threshold))
+            .unwrap_or_else(|| panic!("{to}: {err}"));
+        assert!(
+            line.starts_with("warning: ") && line.contains(&format!("{}:", s(&p))),
+            "{line}"
+        );
+    }
+    // A roller size tolerance below its diameter leaves no roller: refused.
+    let p = flap_with(tmp.path(), |t| {
+        t.replacen(
+            "{ feature = \"roller1\", kind = \"size\", plus = \"0 mm\", minus = \"0.02 mm\" }",
+            "{ feature = \"roller1\", kind = \"size\", plus = \"0 mm\", minus = \"31 mm\" }",
+            1,
+        )
+    });
+    let err = fails(&["check", s(&p)]);
+    assert!(
+        err.contains("pretension `roller1`.roller")
+            && err.contains("minimum diameter of -1.0000 mm"),
+        "{err}"
+    );
+}

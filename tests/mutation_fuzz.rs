@@ -243,3 +243,181 @@ fn mutants_of_the_shipped_files_never_panic_and_refusals_name_the_line() {
     // What the study refuses, the reader refused first, with its line.
     assert_eq!(tally.study_refused, 0, "{tally:?}");
 }
+
+/// Mutants per `[[stack]]` file.
+const STACK_MUTANTS: usize = 300;
+
+/// Keys a `[[stack]]` contributor may be given, with hostile values.
+const STACK_KEYS: &[&str] = &[
+    "sigma_level = 1e-300",
+    "sigma_level = 1e300",
+    "sigma_level = 0.001",
+    "sigma_level = 0.5",
+    "dist = \"truncated_normal\"",
+    "dist = \"truncated_normal\", sigma_level = 1e-9",
+    "tol = 1e300",
+    "tol = 1e15",
+    "tol = -1",
+    "plus = 1e300, minus = 0",
+    "sigma = 1e300",
+    "nominal = 1e300",
+    "nominal = -1e300",
+    "sign = 0",
+    "measure = \"gap\"",
+];
+
+/// The `[[stack]]` files of the corpus: the gap stack, and the four-block stack with a chain
+/// that reads one of its 3-D measures.
+fn stack_files() -> Vec<(PathBuf, String)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies");
+    let gap = dir.join("gap_stack.toml");
+    let linear = dir.join("linear_stack.toml");
+    let chain = "\n[[stack]]\nname = \"shim_gap\"\nlsl = 0.1\nusl = 0.3\ncontributors = [\n  \
+                 { measure = \"lid_gap\" },\n  { name = \"shim\", nominal = 0.30, plus = 0.02, \
+                 minus = 0.04, dist = \"triangular\", sign = -1 },\n]\n";
+    vec![
+        (gap.clone(), std::fs::read_to_string(&gap).unwrap()),
+        (
+            linear.clone(),
+            std::fs::read_to_string(&linear).unwrap() + chain,
+        ),
+    ]
+}
+
+/// A `[[stack]]` mutant: a contributor given a hostile key (or a number of the chain replaced
+/// by an extreme one), or one of the general mutations.
+fn mutate_stack(text: &str, rng: &mut Rng) -> String {
+    let opens: Vec<usize> = text
+        .match_indices("{ ")
+        .map(|(i, _)| i + 2)
+        .filter(|&i| text[..i].contains("[[stack]]"))
+        .collect();
+    match rng.below(4) {
+        0 | 1 if !opens.is_empty() => {
+            let at = opens[rng.below(opens.len())];
+            format!("{}{}, {}", &text[..at], rng.pick(STACK_KEYS), &text[at..])
+        }
+        2 => {
+            let start = text.find("[[stack]]").unwrap_or(0);
+            let runs: Vec<(usize, usize)> = digit_runs(text)
+                .into_iter()
+                .filter(|r| r.0 > start)
+                .collect();
+            if runs.is_empty() {
+                return mutate(text, rng);
+            }
+            let (s, e) = runs[rng.below(runs.len())];
+            format!("{}{}{}", &text[..s], rng.pick(NUMBERS), &text[e..])
+        }
+        _ => mutate(text, rng),
+    }
+}
+
+/// Checks that every number of a study's result is finite or says why not: an output with
+/// samples left out is listed in `left_out`, and an output's mean and sigma are finite
+/// whenever it has finite samples. Returns what is wrong, if anything.
+fn unsaid_non_finite(r: &flapstack::study::result::StudyResult) -> Option<String> {
+    let listed = |name: &str| {
+        r.left_out
+            .as_ref()
+            .is_some_and(|l| l.outputs.iter().any(|o| o.name == name))
+    };
+    for m in &r.measures {
+        let c = &m.mc.capability;
+        if c.non_finite > 0 && !listed(&m.name) {
+            return Some(format!(
+                "{}: {} samples left out without a word",
+                m.name, c.non_finite
+            ));
+        }
+        if c.n > 0 && !(c.mean.is_finite() && c.sigma_overall.is_finite()) {
+            return Some(format!(
+                "{}: mean {} sigma {} on {} finite samples",
+                m.name, c.mean, c.sigma_overall, c.n
+            ));
+        }
+        if !(m.worst_case_half.is_finite() || m.worst_case_half.is_nan() && c.non_finite > 0) {
+            return Some(format!("{}: worst case {}", m.name, m.worst_case_half));
+        }
+    }
+    None
+}
+
+#[test]
+fn mutants_of_the_stack_files_never_panic_and_no_output_is_silently_non_finite() {
+    let t0 = std::time::Instant::now();
+    let mut rng = Rng(20_261_225);
+    let mut tally = Tally::default();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for (path, text) in stack_files() {
+        for k in 0..STACK_MUTANTS {
+            let mutant = mutate_stack(&text, &mut rng);
+            let what = format!("{} stack mutant {k}", path.display());
+            let read = catch_unwind(AssertUnwindSafe(|| {
+                flapstack::input::parse(&path, mutant.clone())
+            }));
+            let file = match read {
+                Err(_) => panic!("{what}: the reader panicked on\n{mutant}"),
+                Ok(Err(e)) => {
+                    tally.refused += 1;
+                    assert!(
+                        e.location.line > 0,
+                        "{what}: refusal without a line: {e}\n{mutant}"
+                    );
+                    continue;
+                }
+                Ok(Ok(f)) => f,
+            };
+            tally.accepted += 1;
+            let Some(asm) = &file.assembly else { continue };
+            let t = std::time::Instant::now();
+            let studied = catch_unwind(AssertUnwindSafe(|| {
+                pool.install(|| -> Result<_, flapstack::study::run::StudyError> {
+                    let study = Study::new(asm, file.coupling.as_ref())?;
+                    let p = study.run(SAMPLES, asm.study.seed, None, None, &NoObserver)?;
+                    let timing = flapstack::study::result::Timing {
+                        elapsed_s: 0.0,
+                        samples_per_s: 0.0,
+                        threads: 1,
+                        date: String::new(),
+                        peak_rss_bytes: None,
+                    };
+                    let prov = flapstack::study::run::Provenance {
+                        name: &file.name,
+                        description: &file.description,
+                        fingerprint: &file.fingerprint,
+                        warnings: vec![],
+                        assumptions: vec![],
+                        tolerance_scale: 1.0,
+                    };
+                    flapstack::study::run::finish(&study, &p, asm.study.confidence, prov, timing)
+                })
+            }));
+            // A sampler that rejects has a bounded cost: no mutant's small study is slow.
+            assert!(
+                t.elapsed().as_secs_f64() < 5.0,
+                "{what}: the study took {:?}\n{mutant}",
+                t.elapsed()
+            );
+            match studied {
+                Err(_) => panic!("{what}: the study panicked on\n{mutant}"),
+                Ok(Ok(r)) => {
+                    tally.study_ok += 1;
+                    if let Some(why) = unsaid_non_finite(&r) {
+                        panic!("{what}: {why}\n{mutant}");
+                    }
+                }
+                Ok(Err(e)) => {
+                    tally.study_refused += 1;
+                    eprintln!("{what}: read, but the study refuses it: {e}");
+                }
+            }
+        }
+    }
+    eprintln!("{tally:?} in {:.1} s", t0.elapsed().as_secs_f64());
+    assert!(tally.refused > 0 && tally.study_ok > 0, "{tally:?}");
+    assert_eq!(tally.study_refused, 0, "{tally:?}");
+}
