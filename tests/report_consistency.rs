@@ -116,7 +116,7 @@ fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
     assert!(share > 0.99, "{share}");
     assert!(
         text.contains(&format!(
-            "  force driven by   {top} ({:.1} % of the max actuator force's HLM variance)",
+            "driven by {top} ({:.1} % of its HLM variance)",
             share * 100.0
         )),
         "{text}"
@@ -125,4 +125,226 @@ fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
         ..html.find("<section id=\"study\">").unwrap()];
     assert!(verdict.contains("What drives the actuator force"));
     assert!(verdict.contains(&format!("<td class=\"name\">{top}</td>")));
+}
+
+mod cli_common;
+
+/// `s` escaped as the report's template escapes text.
+fn escaped(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&#39;")
+}
+
+/// Every shipped assembly that runs a study: the `.toml` and `.json` files of `assemblies/`
+/// and its tutorial.
+fn shipped() -> Vec<String> {
+    let mut v = Vec::new();
+    for dir in ["assemblies", "assemblies/tutorial"] {
+        for e in std::fs::read_dir(root().join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if matches!(
+                p.extension().and_then(|x| x.to_str()),
+                Some("toml" | "json")
+            ) {
+                v.push(format!(
+                    "{dir}/{}",
+                    p.file_name().unwrap().to_str().unwrap()
+                ));
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// The status a verdict's words state, read from the words alone.
+fn stated(words: &str) -> &'static str {
+    if words.contains("NOT met") {
+        "not_met"
+    } else if words.contains("inconclusive") {
+        "inconclusive"
+    } else if words.contains(" met") {
+        "met"
+    } else {
+        "not_judged"
+    }
+}
+
+/// Runs `file` with `samples` and checks that the terminal, summary.json and report.html say
+/// the verdict in the same words, and that the words state the status summary.json records.
+/// Returns summary.json, or `None` for a file with a mechanism alone (no study to run).
+fn verdict_of(file: &str, samples: u64) -> Option<serde_json::Value> {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = cli_common::exec(&[
+        "run",
+        file,
+        "--samples",
+        &samples.to_string(),
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if err.contains("the file has no parts and measures to study") {
+        return None;
+    }
+    assert!(out.status.success(), "{file}: {err}");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    // The one report folder of the run.
+    let dir = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let summary = cli_common::json(&dir.join("summary.json"));
+    let v = &summary["verdict"];
+    // The terminal's verdict block: one line per part, in this order.
+    let block: Vec<&str> = text
+        .lines()
+        .skip_while(|l| *l != "verdict:")
+        .skip(1)
+        .take_while(|l| !l.is_empty())
+        .collect();
+    let mut want = Vec::new();
+    for (key, label) in [
+        ("jam", "jam probability"),
+        ("force", "actuator force"),
+        ("capability", "worst capability"),
+        ("pretension", "pretension"),
+    ] {
+        if v[key].is_null() {
+            continue;
+        }
+        let words = v[key]["words"].as_str().unwrap();
+        assert!(!words.is_empty(), "{file} {samples}: {key}");
+        want.push(format!("  {label:<17} {words}"));
+        // The report's verdict section carries the same words.
+        let section = &html[html.find("<section id=\"verdict\">").unwrap()..];
+        let section = &section[..section.find("</section>").unwrap()];
+        assert!(
+            section.contains(&escaped(words)),
+            "{file} {samples}: report lacks {key} verdict {words:?}"
+        );
+        if let Some(status) = v[key]["status"].as_str() {
+            assert_eq!(stated(words), status, "{file} {samples}: {words}");
+        }
+    }
+    assert_eq!(block, want, "{file} {samples}");
+    // The report's sentences count the actuators the file has.
+    if let Some(dofs) = summary["mechanism"]["actuator_dofs"].as_array() {
+        let two = html.contains("two actuators") || html.contains("both actuators");
+        assert_eq!(two, dofs.len() == 2, "{file}: {} actuators", dofs.len());
+    }
+    // The jam status follows from the recorded interval and target.
+    if let (Some(p), Some(t)) = (
+        v["jam"]["probability"].as_array(),
+        v["jam"]["target"].as_f64(),
+    ) {
+        let (lo, hi) = (p[1].as_f64().unwrap(), p[2].as_f64().unwrap());
+        let status = if hi <= t {
+            "met"
+        } else if lo > t {
+            "not_met"
+        } else {
+            "inconclusive"
+        };
+        assert_eq!(v["jam"]["status"], status, "{file} {samples}");
+    }
+    Some(summary)
+}
+
+/// [`verdict_of`] a file that runs a study.
+fn same_verdict_everywhere(file: &str, samples: u64) -> serde_json::Value {
+    verdict_of(file, samples).unwrap_or_else(|| panic!("{file} runs no study"))
+}
+
+#[test]
+fn every_shipped_assembly_gives_one_verdict_in_terminal_summary_and_report() {
+    let mut studies = 0;
+    for file in &shipped() {
+        for samples in [1500, 6000, 20000] {
+            studies += usize::from(verdict_of(file, samples).is_some());
+        }
+    }
+    // The shipped studies (all but the mechanism-only files), at three sample counts each.
+    assert!(studies >= 3 * 12, "{studies}");
+}
+
+#[test]
+fn the_flap_at_6000_samples_is_inconclusive_and_its_pretension_designed_in() {
+    let s = same_verdict_everywhere("assemblies/fowler_flap.toml", 6000);
+    let v = &s["verdict"];
+    // Clopper-Pearson 95 % of the recorded count, by the beta quantiles: it contains 1e-3.
+    let jam = &s["mechanism"]["jam"];
+    let (k, n) = (
+        jam["events"].as_u64().unwrap(),
+        jam["trials"].as_u64().unwrap(),
+    );
+    let (lo, hi) = flapstack::stats::clopper_pearson(k, n, 0.95);
+    assert!(lo < 1e-3 && 1e-3 < hi, "{k} of {n}");
+    assert_eq!(v["jam"]["status"], "inconclusive");
+    // Every roller's interference is built in (systematic > 0): not a failing capability.
+    for (i, p) in s["pretension"].as_array().unwrap().iter().enumerate() {
+        assert!(p["systematic_m"].as_f64().unwrap() > 0.0, "roller {i}");
+        let k = p["interference_measure"].as_u64().unwrap() as usize;
+        assert_eq!(v["capability"]["measures"][k], "designed_in");
+    }
+    let worst = v["capability"]["worst"].as_u64().unwrap() as usize;
+    let name = s["measures"][worst]["name"].as_str().unwrap();
+    assert!(!name.ends_with(".interference"), "{name}");
+    // The designed-in pretension is judged by its clearance band: its clearance's Cpk.
+    let p = &v["pretension"];
+    assert_eq!(p["designed_in"], true);
+    let roller = &s["pretension"][p["roller"].as_u64().unwrap() as usize];
+    let clearance = format!("{}.clearance", roller["name"].as_str().unwrap());
+    let m = s["measures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == clearance.as_str())
+        .unwrap();
+    let cpk = m["mc"]["capability"]["cpk"]["value"].as_f64().unwrap();
+    assert_eq!(p["status"], if cpk >= 1.33 { "met" } else { "not_met" });
+    assert!(
+        p["words"]
+            .as_str()
+            .unwrap()
+            .contains(&format!("Cpk {cpk:.2}"))
+    );
+    // The force margin is the limit minus the 99.865 % quantile.
+    let f = &v["force"];
+    let q = s["mechanism"]["max_force"]["capability"]["q99865"]
+        .as_f64()
+        .unwrap();
+    let limit = s["mechanism"]["actuator_limit_n"].as_f64().unwrap();
+    assert_eq!(f["margin_n"].as_f64().unwrap(), limit - q);
+}
+
+#[test]
+fn a_constant_measure_outside_its_limits_is_the_worst_capability_everywhere() {
+    // The distance between two planes of one part that no tolerance moves: 0 mm in every
+    // sample, outside [1, 2] mm.
+    let mut text = std::fs::read_to_string(root().join("assemblies/linear_stack.toml")).unwrap();
+    text.push_str(
+        "\n[[measure]]\nname = \"constant_gap\"\nkind = \"distance\"\nfrom = \"housing.floor\"\n\
+         to = \"housing.left\"\ndirection = [0, 0, 1]\nlsl = \"1 mm\"\nusl = \"2 mm\"\n",
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("constant.toml");
+    std::fs::write(&file, text).unwrap();
+    let s = same_verdict_everywhere(file.to_str().unwrap(), 2000);
+    let c = &s["verdict"]["capability"];
+    let worst = c["worst"].as_u64().unwrap() as usize;
+    assert_eq!(s["measures"][worst]["name"], "constant_gap");
+    assert_eq!(c["measures"][worst], "constant_outside");
+    assert_eq!(c["status"], "not_met");
+    assert!(
+        c["words"]
+            .as_str()
+            .unwrap()
+            .contains("2000 of 2000 samples outside its limits")
+    );
 }

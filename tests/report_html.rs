@@ -152,11 +152,11 @@ fn every_section_and_chart_is_present() {
         (p.value * 2e4).round(),
         r.mechanism.as_ref().unwrap().jam.events as f64
     );
+    // The jam verdict in the study's words (escaped as the template escapes text).
+    let words = &r.verdict.jam.as_ref().unwrap().words;
     assert!(
-        html.contains("PASS: upper bound")
-            || html.contains("inconclusive")
-            || html.contains("FAIL: lower bound"),
-        "jam target verdict missing"
+        html.contains(&words.replace('&', "&amp;").replace('\'', "&#39;")),
+        "jam target verdict missing: {words}"
     );
     assert!(html.contains("Clopper-Pearson"));
     // Each measure with limits has a capability row and a Pareto chart titled after it.

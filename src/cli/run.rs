@@ -357,7 +357,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         };
         let mut ev = estimate(&study, event, settings)?;
         monte_carlo_check(&result, &mut ev);
-        result.rare_event = Some(ev);
+        result.set_rare_event(ev);
     }
     result.timing.peak_rss_bytes = peak_rss_bytes();
     report(&file, &result, &dir, files)
@@ -646,97 +646,20 @@ fn prob(p: f64) -> String {
     }
 }
 
-/// The verdict lines: jam probability against its target, worst capability, worst pretension.
+/// The verdict lines: the study's verdict, each part in its words (those of the report and
+/// summary.json).
 fn verdict(out: &mut String, r: &StudyResult) {
-    let conf = fixed(r.confidence * 100.0, 0);
+    let v = &r.verdict;
     outln!(out, "\nverdict:");
-    if let Some(mech) = &r.mechanism {
-        let j = &mech.jam;
-        match &j.probability {
-            Some(p) => {
-                let target = match r.jam_target {
-                    None => "no target set ([study] jam_target)".to_string(),
-                    Some(t) if p.upper < t => {
-                        format!("target {t:e}: met, with its upper bound")
-                    }
-                    Some(t) if p.value < t => format!(
-                        "target {t:e}: met by the estimate, not by its upper bound (more samples or a rare-event method would tell)"
-                    ),
-                    Some(t) => format!("target {t:e}: NOT met"),
-                };
-                outln!(
-                    out,
-                    "  jam probability   {}, {conf} % interval [{}, {}] ({} of {} samples); {target}",
-                    prob(p.value),
-                    prob(p.lower),
-                    prob(p.upper),
-                    j.events,
-                    j.trials
-                );
-            }
-            None => outln!(
-                out,
-                "  jam probability   not available ({} samples)",
-                j.trials
-            ),
-        }
-        if let Some(c) = mech.force_contributions.contributors.first() {
-            outln!(
-                out,
-                "  force driven by   {} ({:.1} % of the max actuator force's HLM variance)",
-                c.source,
-                c.variance_share * 100.0
-            );
-        }
+    if let Some(j) = &v.jam {
+        outln!(out, "  jam probability   {}", j.words);
     }
-    let worst = r
-        .measures
-        .iter()
-        .filter_map(|m| {
-            m.mc.capability
-                .cpk
-                .as_ref()
-                .filter(|e| e.value.is_finite())
-                .map(|e| (m, e))
-        })
-        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
-    let target = flapstack::report::html::CPK_TARGET;
-    match worst {
-        Some((m, e)) => outln!(
-            out,
-            "  worst capability  {} Cpk {:.2}, {conf} % interval [{:.2}, {:.2}] (target {target:.2}: {})",
-            m.name,
-            e.value,
-            e.lower,
-            e.upper,
-            if e.value >= target { "met" } else { "NOT met" }
-        ),
-        None => outln!(
-            out,
-            "  worst capability  no measure with specification limits"
-        ),
+    if let Some(f) = &v.force {
+        outln!(out, "  actuator force    {}", f.words);
     }
-    if let Some(p) = r
-        .pretension
-        .iter()
-        .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
-    {
-        let (pi, lo, hi) = p.interference_probability;
-        outln!(
-            out,
-            "  pretension        {} {} mm ({}; systematic {} mm), P(interference) {}, {conf} % interval [{}, {}]",
-            p.name,
-            fixed(p.pretension_m * 1e3, 3),
-            if p.pretension_m > 0.0 {
-                "interference: the assembly preloads the panel"
-            } else {
-                "clearance: the smallest roller always fits"
-            },
-            fixed(p.systematic_m * 1e3, 3),
-            prob(pi),
-            prob(lo),
-            prob(hi)
-        );
+    outln!(out, "  worst capability  {}", v.capability.words);
+    if let Some(p) = &v.pretension {
+        outln!(out, "  pretension        {}", p.words);
     }
 }
 

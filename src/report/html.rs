@@ -28,6 +28,7 @@ use crate::plot::{
 };
 use crate::stats::{Capability, Estimate};
 use crate::study::result::{MeasureResult, MechanismResult, StudyResult};
+use crate::study::verdict::{Judgement, Status};
 
 /// The page template (placeholders `{{name}}`, raw `{{{name}}}`, sections `{{#list}}`,
 /// `{{?flag}}`, `{{^empty}}`; see `template`).
@@ -35,7 +36,7 @@ const TEMPLATE: &str = include_str!("templates/report.html");
 
 /// Capability target: rows with Cpk below it are marked failing (the usual 4-sigma
 /// requirement of automotive and aerospace quality plans, e.g. AIAG PPAP, AS9103).
-pub const CPK_TARGET: f64 = 1.33;
+pub use crate::study::verdict::CPK_TARGET;
 
 /// Contributors drawn per Pareto chart and listed per HLM table.
 const TOP_CONTRIBUTORS: usize = 10;
@@ -148,6 +149,10 @@ struct Verdict {
     jam_interval: String,
     jam_counts: String,
     jam_target: String,
+    /// The jam target is not met.
+    jam_fail: bool,
+    /// The max actuator force against its limit, in the verdict's words.
+    force_margin: String,
     rare: String,
     /// One line per design point and per failed cross-check of the rare-event estimate.
     rare_details: Vec<String>,
@@ -377,27 +382,6 @@ fn has_limits(m: &MeasureResult) -> bool {
     m.lsl.is_some() || m.usl.is_some()
 }
 
-/// Whether measure `i` is rated against a limit: its own LSL/USL, or, for a roller's
-/// interference measure, the one-sided limit 0 (a roller larger than its gap) that the study
-/// counts and the terminal's capability table rates.
-fn rated(r: &StudyResult, i: usize) -> bool {
-    has_limits(&r.measures[i]) || is_interference(r, i)
-}
-
-/// Whether a rated measure (see [`rated`]) fails the capability target: its Cpk is below it
-/// or, where Cpk cannot be computed (zero sigma), any sample is outside the limits. `None`
-/// when not rated or with neither a Cpk nor a sample to judge by.
-fn fails_target(m: &MeasureResult, rated: bool) -> Option<bool> {
-    if !rated {
-        return None;
-    }
-    match m.mc.capability.cpk.as_ref().filter(|e| e.value.is_finite()) {
-        Some(e) => Some(e.value < CPK_TARGET),
-        None if m.mc.capability.n > 0 => Some(m.mc.below_lsl + m.mc.above_usl > 0),
-        None => None,
-    }
-}
-
 /// Value of an optional estimate (NaN when absent).
 fn est(e: &Option<Estimate>) -> f64 {
     e.as_ref().map_or(f64::NAN, |e| e.value)
@@ -422,7 +406,16 @@ fn page(r: &StudyResult, sweep: Option<(&SweepResult, &str)>) -> Page {
             .measures
             .iter()
             .enumerate()
-            .map(|(i, m)| cap_row(m, is_interference(r, i)))
+            .map(|(i, m)| {
+                let j = r
+                    .verdict
+                    .capability
+                    .measures
+                    .get(i)
+                    .copied()
+                    .unwrap_or(Judgement::NoLimits);
+                cap_row(m, is_interference(r, i), j)
+            })
             .collect(),
         distributions: distributions(r),
         top_n: TOP_CONTRIBUTORS.to_string(),
@@ -614,109 +607,56 @@ fn verdict(r: &StudyResult) -> Verdict {
             )
         })
         .unwrap_or_default();
-    // Lowest Cpk among rated measures (as the terminal's verdict).
-    let rated_cpk: Vec<(&MeasureResult, &Estimate)> = r
-        .measures
-        .iter()
-        .enumerate()
-        .filter(|&(i, _)| rated(r, i))
-        .filter_map(|(_, m)| {
-            m.mc.capability
-                .cpk
-                .as_ref()
-                .filter(|e| e.value.is_finite())
-                .map(|e| (m, e))
-        })
-        .collect();
-    let worst = rated_cpk
-        .iter()
-        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
-    // Every measure judged: by its Cpk, or without one (zero sigma) by its samples.
-    let judged: Vec<(&MeasureResult, bool)> = r
-        .measures
-        .iter()
-        .enumerate()
-        .filter_map(|(i, m)| fails_target(m, rated(r, i)).map(|f| (m, f)))
-        .collect();
-    let failing: Vec<&str> = judged
-        .iter()
-        .filter(|(_, f)| *f)
-        .map(|(m, _)| m.name.as_str())
-        .collect();
-    // A measure out of its limits in every sample without a Cpk (zero sigma) is the worst.
-    let out_without_cpk = judged
-        .iter()
-        .find(|(m, f)| *f && !rated_cpk.iter().any(|(x, _)| std::ptr::eq(*x, *m)))
-        .map(|(m, _)| *m);
+    // The study's verdict, in its words.
+    let v = &r.verdict;
+    let c = &v.capability;
     let target = fmt::fixed(CPK_TARGET, 2);
-    let (worst_cpk, worst_interval, worst_measure, worst_status, worst_fail) = match worst {
-        _ if out_without_cpk.is_some() => {
-            let m = out_without_cpk.unwrap_or(&r.measures[0]);
-            (
-                fmt::NA.to_string(),
-                format!(
+    let worst = c.worst.map(|i| &r.measures[i]);
+    let (worst_cpk, worst_interval) = match c.worst_cpk {
+        Some((x, lo, hi)) => (
+            fmt::index(x),
+            format!("{conf} interval {}", fmt::interval(lo, hi, fmt::index)),
+        ),
+        None => (
+            fmt::NA.to_string(),
+            match worst {
+                Some(m) => format!(
                     "zero sigma, {} of {} samples outside the limits",
                     fmt::count(m.mc.below_lsl + m.mc.above_usl),
                     fmt::count(m.mc.capability.n)
                 ),
-                m.name.clone(),
-                format!("✗ out of its limits (no Cpk: zero sigma), below {target}"),
-                true,
-            )
-        }
-        Some((m, e)) => {
-            let fail = e.value < CPK_TARGET;
-            (
-                fmt::index(e.value),
-                format!(
-                    "{conf} interval {}",
-                    fmt::interval(e.lower, e.upper, fmt::index)
-                ),
-                m.name.clone(),
-                if fail {
-                    format!("✗ below {target}")
-                } else {
-                    format!("✓ at or above {target}")
-                },
-                fail,
-            )
-        }
+                None => "no measure has specification limits and a finite Cpk".to_string(),
+            },
+        ),
+    };
+    let worst_fail = c.status == Status::NotMet;
+    let worst_measure = worst.map(|m| m.name.clone()).unwrap_or_default();
+    let worst_status = c.words.clone();
+    let failing = &c.failing;
+    let judged = c.judged;
+    let pretension = v
+        .pretension
+        .as_ref()
+        .map_or_else(|| fmt::NA.to_string(), |p| p.words.clone());
+    let (jam_target, jam_fail) = match &v.jam {
+        Some(j) => (j.words.clone(), j.status == Status::NotMet),
         None => (
-            fmt::NA.to_string(),
-            "no measure has specification limits and a finite Cpk".to_string(),
-            String::new(),
-            "not judged".to_string(),
+            "n/a: no mechanism is coupled to the study".to_string(),
             false,
         ),
     };
-    let pretension = r
-        .pretension
-        .iter()
-        .filter(|p| p.pretension_m.is_finite())
-        .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
-        .map_or_else(
-            || fmt::NA.to_string(),
-            |p| {
-                if p.pretension_m > 0.0 {
-                    format!(
-                        "▲ {} mm interference ({})",
-                        fmt::signed(p.pretension_m * 1e3, 4),
-                        p.name
-                    )
-                } else {
-                    format!(
-                        "none: every roller assembles with clearance (closest {}: {} mm)",
-                        p.name,
-                        fmt::signed(p.pretension_m * 1e3, 4)
-                    )
-                }
-            },
-        );
+    let force_margin = v
+        .force
+        .as_ref()
+        .map(|f| f.words.clone())
+        .unwrap_or_default();
     Verdict {
         jam,
         jam_interval,
         jam_counts,
-        jam_target: jam_verdict(r),
+        jam_target,
+        jam_fail,
+        force_margin,
         rare,
         rare_details,
         worst_cpk,
@@ -725,7 +665,7 @@ fn verdict(r: &StudyResult) -> Verdict {
         worst_status,
         worst_fail,
         cpk_target: target,
-        failing: format!("{} of {}", failing.len(), judged.len()),
+        failing: format!("{} of {}", failing.len(), judged),
         failing_names: if failing.is_empty() {
             "none".to_string()
         } else {
@@ -777,6 +717,26 @@ fn force_drivers(m: &MechanismResult) -> ContribBlock {
     }
 }
 
+/// Every actuator of the mechanism, in words: `one actuator`, `both actuators`, `all 3
+/// actuators`.
+fn every_actuator(m: &MechanismResult) -> String {
+    match m.actuator_dofs.len() {
+        1 => "one actuator".to_string(),
+        2 => "both actuators".to_string(),
+        n => format!("all {n} actuators"),
+    }
+}
+
+/// The mechanism's actuators as a noun phrase: `the actuator`, `the two actuators`, `the 3
+/// actuators`.
+fn the_actuators(m: &MechanismResult) -> String {
+    match m.actuator_dofs.len() {
+        1 => "the actuator".to_string(),
+        2 => "the two actuators".to_string(),
+        n => format!("the {n} actuators"),
+    }
+}
+
 /// The jam driver with the largest |correlation|, in words (empty without one).
 fn strongest_driver(r: &StudyResult) -> String {
     let Some(m) = &r.mechanism else {
@@ -799,8 +759,9 @@ fn strongest_driver(r: &StudyResult) -> String {
 }
 
 /// One capability row; `interference`: the measure is a roller's interference, rated
-/// one-sided against 0 (USL 0, no Cp or Pp) as the study counts it.
-fn cap_row(m: &MeasureResult, interference: bool) -> CapRow {
+/// one-sided against 0 (USL 0, no Cp or Pp) as the study counts it; `j`: the verdict's
+/// judgement of the measure.
+fn cap_row(m: &MeasureResult, interference: bool, j: Judgement) -> CapRow {
     let d = Disp::of(m);
     let c = &m.mc.capability;
     let one_sided_zero = interference && !has_limits(m);
@@ -814,21 +775,19 @@ fn cap_row(m: &MeasureResult, interference: bool) -> CapRow {
             fmt::DASH.to_string()
         }
     };
-    let cpk = est(&c.cpk);
-    let (status, class) = if !limits {
-        ("no limits".to_string(), "")
-    } else if !cpk.is_finite() {
-        match fails_target(m, limits) {
-            Some(true) => ("✗ out of limits, zero sigma".to_string(), "fail"),
-            Some(false) => ("✓ zero sigma, within limits".to_string(), ""),
-            None => (fmt::NA.to_string(), ""),
-        }
-    } else if cpk < CPK_TARGET {
-        (format!("✗ Cpk < {}", fmt::fixed(CPK_TARGET, 2)), "fail")
-    } else if one_sided_zero {
-        ("✓ capable (interference ≤ 0)".to_string(), "")
-    } else {
-        ("✓ capable".to_string(), "")
+    let target = fmt::fixed(CPK_TARGET, 2);
+    let (status, class) = match j {
+        Judgement::NoLimits => ("no limits".to_string(), ""),
+        Judgement::DesignedIn => (
+            "designed-in pretension: judged by its clearance band (section 6)".to_string(),
+            "",
+        ),
+        Judgement::ConstantOutside => ("✗ out of limits, zero sigma".to_string(), "fail"),
+        Judgement::ConstantWithin => ("✓ zero sigma, within limits".to_string(), ""),
+        Judgement::NoSamples => (fmt::NA.to_string(), ""),
+        Judgement::BelowTarget => (format!("✗ Cpk < {target}"), "fail"),
+        Judgement::Capable if one_sided_zero => ("✓ capable (interference ≤ 0)".to_string(), ""),
+        Judgement::Capable => ("✓ capable".to_string(), ""),
     };
     let ci = |e: &Option<Estimate>, f: fn(f64) -> String| match e {
         Some(e) if limits => fmt::interval(e.lower, e.upper, f),
@@ -1186,6 +1145,8 @@ fn pretension(r: &StudyResult) -> PretensionView {
                 },
                 fit: if !p.pretension_m.is_finite() {
                     fmt::NA.to_string()
+                } else if crate::study::verdict::designed_in(p) {
+                    "▲ interference (preload), designed in".to_string()
                 } else if interference {
                     "▲ interference (preload)".to_string()
                 } else {
@@ -1311,7 +1272,7 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     };
     let kn_disp = Disp::new("kN", 1e-3, c.sigma_overall, c.mean);
     let mut outputs = vec![output_row(
-        "max actuator force (both actuators)",
+        &format!("max actuator force ({})", every_actuator(m)),
         &m.max_force,
         &kn_disp,
     )];
@@ -1376,9 +1337,10 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
         summary,
         envelope: chart_or_note(envelope_chart(m)),
         envelope_caption: format!(
-            "Largest |force| of the two actuators at each stroke step over the first {} \
+            "Largest |force| of {} at each stroke step over the first {} \
              samples of the run: median, 5-95 % band and largest value; the dash-dot line is \
              the actuator limit.",
+            the_actuators(m),
             fmt::count(m.envelope.samples as u64)
         ),
         distribution: chart_or_note(distribution_chart(m, &pts)),
@@ -1458,7 +1420,8 @@ fn envelope_chart(m: &MechanismResult) -> Result<String, PlotError> {
     let top = nice_ceiling(1.1 * highest);
     let mut ch = Chart::new("Actuator force along the stroke", WIDE_W, 420.0)?
         .subtitle(format!(
-            "max |force| of the two actuators · {} samples · {} stroke steps",
+            "max |force| of {} · {} samples · {} stroke steps",
+            the_actuators(m),
             fmt::count(e.samples as u64),
             n
         ))
@@ -1730,39 +1693,6 @@ fn design(r: &StudyResult, s: &SweepResult, name: &str) -> DesignView {
                      misalignment with the quantiles of the study's angles above."
                 .to_string(),
         },
-    }
-}
-
-/// Pass/fail of the jam probability against the study's target: pass when the interval's
-/// upper bound is at or below it, fail when its lower bound is above it, else inconclusive.
-fn jam_verdict(r: &StudyResult) -> String {
-    let Some(target) = r.jam_target else {
-        return "no target set: pass/fail not judged".to_string();
-    };
-    let Some(p) = r
-        .mechanism
-        .as_ref()
-        .and_then(|m| m.jam.probability.as_ref())
-    else {
-        return format!("target {}: no jam estimate", fmt::sig(target, 3));
-    };
-    if p.upper <= target {
-        format!(
-            "✓ PASS: upper bound {} <= target {}",
-            fmt::sig(p.upper, 3),
-            fmt::sig(target, 3)
-        )
-    } else if p.lower > target {
-        format!(
-            "✗ FAIL: lower bound {} > target {}",
-            fmt::sig(p.lower, 3),
-            fmt::sig(target, 3)
-        )
-    } else {
-        format!(
-            "? inconclusive: interval contains the target {}; run more samples or --method is",
-            fmt::sig(target, 3)
-        )
     }
 }
 
@@ -2490,6 +2420,7 @@ mod tests {
             pretension: vec![],
             mechanism: None,
             rare_event: None,
+            verdict: Default::default(),
             timing: crate::study::result::Timing {
                 elapsed_s: f64::INFINITY,
                 samples_per_s: f64::NAN,

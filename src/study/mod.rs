@@ -10,6 +10,7 @@ pub mod rare;
 pub mod result;
 pub mod run;
 pub mod trade;
+pub mod verdict;
 
 use crate::assembly::lanerng::LANES;
 use crate::assembly::{Assembly, LaneRng, Scratch};

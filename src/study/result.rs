@@ -223,6 +223,10 @@ pub struct StudyResult {
     /// Factor on every tolerance spread (`run --tolerance-scale`; 1: the file's tolerances).
     #[serde(default = "one")]
     pub tolerance_scale: f64,
+    /// The verdict: jam against its target, worst capability, pretension, force margin, each
+    /// with its words (what the terminal and the report print).
+    #[serde(default)]
+    pub verdict: crate::study::verdict::Verdict,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// Input warnings (to act on) and notes (facts about the input), each with its severity.
@@ -237,6 +241,15 @@ pub struct StudyResult {
     pub rare_event: Option<crate::study::rare::RareEvent>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
+}
+
+impl StudyResult {
+    /// Adds a rare-event estimate and judges the verdict again (a converged estimate of the
+    /// jam is what the jam verdict is judged on).
+    pub fn set_rare_event(&mut self, ev: crate::study::rare::RareEvent) {
+        self.rare_event = Some(ev);
+        self.verdict = crate::study::verdict::Verdict::of(self);
+    }
 }
 
 fn one() -> f64 {

@@ -538,7 +538,7 @@ pub fn finish(
         }
         _ => None,
     };
-    Ok(StudyResult {
+    let mut result = StudyResult {
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         assembly: prov.name.to_string(),
         description: prov.description.to_string(),
@@ -561,6 +561,9 @@ pub fn finish(
         pretension,
         mechanism,
         rare_event: None,
+        verdict: Default::default(),
         timing,
-    })
+    };
+    result.verdict = crate::study::verdict::Verdict::of(&result);
+    Ok(result)
 }
