@@ -4,6 +4,7 @@
 //! See `ARCHITECTURE.md` for the data flow and the map of modules.
 
 pub mod assembly;
+mod choices;
 pub mod fe;
 pub mod geometry;
 pub mod input;

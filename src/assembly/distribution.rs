@@ -13,33 +13,30 @@ use super::lanerng::{LANES, LaneRng};
 use rand_distr::{Distribution as _, StandardNormal};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-/// The shape of a distribution.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Shape {
-    /// Normal, half-width = `sigma_level` sigmas.
-    Normal,
-    /// Uniform on [-h, h].
-    Uniform,
-    /// Symmetric triangular on [-h, h].
-    Triangular,
-    /// Normal with sigma = h / sigma_level, truncated to [-h, h].
-    TruncatedNormal,
+crate::choices::choices! {
+    /// The shape of a distribution (`dist` in a file).
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum Shape {
+        /// Normal, half-width = `sigma_level` sigmas.
+        Normal = "normal",
+        /// Uniform on [-h, h].
+        Uniform = "uniform",
+        /// Symmetric triangular on [-h, h].
+        Triangular = "triangular",
+        /// Normal with sigma = h / sigma_level, truncated to [-h, h].
+        TruncatedNormal = "truncated_normal",
+    }
 }
 
 impl Shape {
     /// Parse a file spelling, listing the valid ones on failure.
     pub fn parse(s: &str) -> Result<Shape, String> {
-        Ok(match s {
-            "normal" => Shape::Normal,
-            "uniform" => Shape::Uniform,
-            "triangular" => Shape::Triangular,
-            "truncated_normal" => Shape::TruncatedNormal,
-            other => {
-                return Err(format!(
-                    "unknown distribution `{other}`; valid: normal, uniform, triangular, truncated_normal"
-                ));
-            }
+        Shape::from_name(s).ok_or_else(|| {
+            format!(
+                "unknown distribution `{s}`; valid: {}",
+                Shape::NAMES.join(", ")
+            )
         })
     }
 }

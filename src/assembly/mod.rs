@@ -12,5 +12,5 @@ mod scale;
 
 pub use distribution::{Dist, Shape};
 pub use lanerng::LaneRng;
-pub use model::{Assembly, EvalError, Scratch};
+pub use model::{Assembly, EvalError, Scratch, SourceKind, ToleranceKind};
 pub use scale::ScaleError;

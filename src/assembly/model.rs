@@ -138,6 +138,38 @@ pub enum Effect {
     },
 }
 
+crate::choices::choices! {
+    /// The kind of a `[[part.tolerance]]` (its `kind` in a file).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum ToleranceKind {
+        /// Size +/- (holes, pins, slots, tracks, rollers).
+        Size = "size",
+        /// Position zone (diametral), with an optional material condition.
+        Position = "position",
+        /// Profile zone along the feature normal.
+        Profile = "profile",
+        /// Orientation: the tilt a zone over a length (or an angle) allows.
+        Orientation = "orientation",
+        /// Flatness: the plane seats anywhere in its zone.
+        Flatness = "flatness",
+    }
+}
+
+/// What kind of source an input belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SourceKind {
+    /// A tolerance of a feature.
+    Tolerance(ToleranceKind),
+    /// The position tolerance of a drilling step.
+    Drill,
+    /// A variation source (`[[variation]]` or a chain contributor's).
+    Variation,
+    /// A mating float's drive (not a tolerance).
+    Float,
+}
+
 /// A scalar random input of the model.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Input {
@@ -145,6 +177,8 @@ pub struct Input {
     pub name: String,
     /// The tolerance or variation this input belongs to (for contributions), by name.
     pub source: String,
+    /// The kind of that source.
+    pub kind: SourceKind,
     /// Its distribution (floats: uniform on [0, 1) is encoded as uniform half-width 0.5, shift 0.5).
     pub dist: Dist,
     /// What it changes.

@@ -45,7 +45,7 @@ pub(crate) struct RunArgs {
     pub(crate) out: Option<PathBuf>,
     /// Also estimate a rare event: `is` (FORM + importance sampling) or `subset` (subset
     /// simulation). The event is the jam, or `--event`.
-    #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(RareMethod::cli_choices()), default_value = "mc")]
     pub(crate) method: String,
     /// The event for `--method`: a measure name (outside its limits, both sides when it has
     /// two; `NAME:above` or `NAME:below` for one side) or `max_actuator_force` (above the
@@ -343,12 +343,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         provenance_scaled(&file, k),
         timing,
     )?;
-    if a.method != "mc" {
-        let method = if a.method == "is" {
-            RareMethod::ImportanceSampling
-        } else {
-            RareMethod::SubsetSimulation
-        };
+    if let Some(method) = RareMethod::from_name(&a.method) {
         let event = rare_event_of(&study, a.event.as_deref())?;
         let settings = RareSettings {
             method,
@@ -904,10 +899,7 @@ fn rare_terminal(out: &mut String, r: &StudyResult, ev: &RareEvent) {
         (Some(l), None) => format!("{} < {}", ev.output, q(l)),
         (None, None) => ev.output.clone(),
     };
-    let method = match ev.method {
-        RareMethod::ImportanceSampling => "FORM + importance sampling",
-        RareMethod::SubsetSimulation => "subset simulation",
-    };
+    let method = ev.method.label();
     outln!(
         out,
         "\nrare event {event}, by {method}: P = {}, CoV {}, {} % interval [{}, {}], {} model evaluations, status {}",

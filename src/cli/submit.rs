@@ -341,7 +341,7 @@ fn plan(a: &SubmitArgs) -> Result<Plan> {
                     "submit: --samples-out writes every sample from one process; run it without submit"
                 ));
             }
-            if r.method != "mc" {
+            if r.method != flapstack::study::rare::MONTE_CARLO_ONLY {
                 return Err(anyhow!(
                     "submit: --method {} runs in one process; run it without submit",
                     r.method

@@ -80,7 +80,7 @@ pub(crate) struct TradeArgs {
     pub(crate) merge: Vec<PathBuf>,
     /// Also estimate P(jam) at every grid point with a rare-event method: `is` (FORM +
     /// importance sampling) or `subset` (subset simulation); the target crossings then use it.
-    #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(RareMethod::cli_choices()), default_value = "mc")]
     pub(crate) method: String,
 }
 
@@ -176,11 +176,7 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
         assembly: asm,
         coupling,
     };
-    let rare = match a.method.as_str() {
-        "is" => Some(RareMethod::ImportanceSampling),
-        "subset" => Some(RareMethod::SubsetSimulation),
-        _ => None,
-    };
+    let rare = RareMethod::from_name(&a.method);
     if rare.is_some() && (a.shard.is_some() || !a.merge.is_empty()) {
         return Err(anyhow!(
             "--method {} runs a rare-event estimate per grid point in one process; it cannot \

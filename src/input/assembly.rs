@@ -24,7 +24,7 @@ use super::raw::{
 use crate::assembly::distribution::{Dist, Shape};
 use crate::assembly::model::{
     Assembly, Effect, Feature, FeatureKind, FloatKind, FloatSlot, Input, Measure, MeasureKind,
-    Part, Pretension, Step, Study, TrackReference, Variation,
+    Part, Pretension, SourceKind, Step, Study, ToleranceKind, TrackReference, Variation,
 };
 use crate::geometry::Pose;
 use crate::units::{Dim, parse_quantity};
@@ -452,10 +452,17 @@ impl<'a> Ctx<'a> {
         .map_err(|e| self.src.error(span, field, e.to_string()))
     }
 
-    fn push_input(&mut self, name: String, source: String, dist: Dist, effect: Effect) -> usize {
+    fn push_input(
+        &mut self,
+        name: String,
+        (source, kind): (String, SourceKind),
+        dist: Dist,
+        effect: Effect,
+    ) -> usize {
         self.inputs.push(Input {
             name,
             source,
+            kind,
             dist,
             effect,
         });
@@ -471,8 +478,21 @@ impl<'a> Ctx<'a> {
         field: &str,
     ) -> Result<(), InputError> {
         let kind = tr.kind.get_ref().as_str();
+        let Some(tk) = ToleranceKind::from_name(kind) else {
+            let hint = nearest(kind, TOLERANCE_KINDS.iter().copied())
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(self.src.error(
+                &tr.kind.span(),
+                &format!("{field}.kind"),
+                format!(
+                    "unknown tolerance kind `{kind}`{hint}; valid: {}",
+                    TOLERANCE_KINDS.join(", ")
+                ),
+            ));
+        };
         let fname = self.features[fi].name.clone();
-        let source = format!("{fname} {kind}");
+        let source = (format!("{fname} {kind}"), SourceKind::Tolerance(tk));
         let bad_kind = |what: &str| {
             self.src.error(
                 &tr.kind.span(),
@@ -484,7 +504,7 @@ impl<'a> Ctx<'a> {
                 .to_lowercase(),
             )
         };
-        if !matches!(kind, "size" | "profile")
+        if !matches!(tk, ToleranceKind::Size | ToleranceKind::Profile)
             && let Some(p) = tr.plus.as_ref().or(tr.minus.as_ref())
         {
             return Err(self.src.error(
@@ -493,7 +513,7 @@ impl<'a> Ctx<'a> {
                 format!("`plus` and `minus` give the limits of a size or profile tolerance, not of a {kind} (give `value`)"),
             ));
         }
-        if kind != "orientation"
+        if tk != ToleranceKind::Orientation
             && let Some(a) = &tr.angle
         {
             return Err(self.src.error(
@@ -514,8 +534,8 @@ impl<'a> Ctx<'a> {
                 &span,
             )
         };
-        match kind {
-            "size" => {
+        match tk {
+            ToleranceKind::Size => {
                 if self.features[fi].size == 0.0 {
                     return Err(bad_kind(
                         "size applies to holes, pins, slots, tracks and rollers",
@@ -529,7 +549,7 @@ impl<'a> Ctx<'a> {
                     Effect::Size { feature: fi },
                 );
             }
-            "position" => {
+            ToleranceKind::Position => {
                 let zone = self.tol_value(tr, &span, field)?;
                 let d = dist(self, 0.5 * zone)?;
                 let modifier = tr
@@ -598,7 +618,7 @@ impl<'a> Ctx<'a> {
                     );
                 }
             }
-            "profile" => {
+            ToleranceKind::Profile => {
                 if !matches!(
                     fk,
                     FeatureKind::Plane | FeatureKind::Track | FeatureKind::Point
@@ -616,7 +636,7 @@ impl<'a> Ctx<'a> {
                     },
                 );
             }
-            "orientation" => {
+            ToleranceKind::Orientation => {
                 if fk == FeatureKind::Point {
                     return Err(bad_kind("a point has no orientation"));
                 }
@@ -676,7 +696,7 @@ impl<'a> Ctx<'a> {
                     );
                 }
             }
-            "flatness" => {
+            ToleranceKind::Flatness => {
                 if fk != FeatureKind::Plane {
                     return Err(bad_kind("flatness applies to planes"));
                 }
@@ -693,19 +713,6 @@ impl<'a> Ctx<'a> {
                         axis: 2,
                     },
                 );
-            }
-            other => {
-                let hint = nearest(other, TOLERANCE_KINDS.iter().copied())
-                    .map(|s| format!(" (did you mean `{s}`?)"))
-                    .unwrap_or_default();
-                return Err(self.src.error(
-                    &tr.kind.span(),
-                    &format!("{field}.kind"),
-                    format!(
-                        "unknown tolerance kind `{other}`{hint}; valid: {}",
-                        TOLERANCE_KINDS.join(", ")
-                    ),
-                ));
             }
         }
         Ok(())
@@ -909,7 +916,7 @@ impl<'a> Ctx<'a> {
         if half > 0.0 || d.mean_shift() != 0.0 {
             self.push_input(
                 name.clone(),
-                format!("variation {name}"),
+                (format!("variation {name}"), SourceKind::Variation),
                 d,
                 Effect::Variation { variation: vi },
             );
@@ -921,7 +928,7 @@ impl<'a> Ctx<'a> {
         let slot = self.float_slots;
         self.float_slots += 1;
         let d = Dist::new(Shape::Uniform, 0.5, 3.0, 0.5).expect("valid constant distribution");
-        self.push_input(name, source, d, Effect::Float { slot });
+        self.push_input(name, (source, SourceKind::Float), d, Effect::Float { slot });
         slot
     }
 }
@@ -1295,8 +1302,18 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                         ctx.features[feature].name, ctx.features[through].name
                     );
                     // Process inputs are read by index; they have no Effect of their own.
-                    let a = ctx.push_input(format!("{name} x"), name.clone(), dd, Effect::Process);
-                    let b = ctx.push_input(format!("{name} y"), name, dd, Effect::Process);
+                    let a = ctx.push_input(
+                        format!("{name} x"),
+                        (name.clone(), SourceKind::Drill),
+                        dd,
+                        Effect::Process,
+                    );
+                    let b = ctx.push_input(
+                        format!("{name} y"),
+                        (name, SourceKind::Drill),
+                        dd,
+                        Effect::Process,
+                    );
                     Some([a, b])
                 }
                 None => None,

@@ -25,12 +25,11 @@ pub(crate) type SRows = Spanned<Vec<Spanned<Vec<Spanned<f64>>>>>;
 pub(crate) const FEATURE_KINDS: &[&str] =
     &["plane", "hole", "pin", "slot", "track", "roller", "point"];
 /// Valid `kind` of a `[[part.tolerance]]`.
-pub(crate) const TOLERANCE_KINDS: &[&str] =
-    &["size", "position", "profile", "orientation", "flatness"];
+pub(crate) const TOLERANCE_KINDS: &[&str] = crate::assembly::ToleranceKind::NAMES;
 /// Valid material condition `modifier` of a position tolerance.
 pub(crate) const MATERIAL_CONDITIONS: &[&str] = &["rfs", "mmc", "lmc"];
 /// Valid `dist` of a tolerance or variation source (parsed by `Shape::parse`).
-pub(crate) const DISTRIBUTIONS: &[&str] = &["normal", "uniform", "triangular", "truncated_normal"];
+pub(crate) const DISTRIBUTIONS: &[&str] = crate::assembly::distribution::Shape::NAMES;
 /// Valid `kind` of a `[[variation]]`.
 pub(crate) const VARIATION_KINDS: &[&str] = &["twist", "scalar"];
 /// Valid `kind` of a `[[move]]`.

@@ -341,6 +341,7 @@ fn contributor(
         sinks.inputs.push(Input {
             name: full.clone(),
             source: full,
+            kind: crate::assembly::SourceKind::Variation,
             dist,
             effect: Effect::Variation { variation: vi },
         });

@@ -15,16 +15,38 @@ use crate::rare::{
 };
 use serde::{Deserialize, Serialize};
 
-/// A rare-event method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RareMethod {
-    /// A pilot subset simulation, FORM design points from its failing samples, then
-    /// importance sampling around them.
-    ImportanceSampling,
-    /// Subset simulation (Au & Beck), with FORM and importance sampling as its cross-check.
-    SubsetSimulation,
+crate::choices::choices! {
+    /// A rare-event method, named as `--method` spells it.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum RareMethod {
+        /// A pilot subset simulation, FORM design points from its failing samples, then
+        /// importance sampling around them.
+        ImportanceSampling = "is",
+        /// Subset simulation (Au & Beck), with FORM and importance sampling as its cross-check.
+        SubsetSimulation = "subset",
+    }
 }
+
+impl RareMethod {
+    /// The method in words.
+    pub fn label(self) -> &'static str {
+        match self {
+            RareMethod::ImportanceSampling => "FORM + importance sampling",
+            RareMethod::SubsetSimulation => "subset simulation",
+        }
+    }
+
+    /// The `--method` choices: `mc` (the Monte Carlo alone), then every rare-event method.
+    pub fn cli_choices() -> Vec<&'static str> {
+        std::iter::once(MONTE_CARLO_ONLY)
+            .chain(RareMethod::NAMES.iter().copied())
+            .collect()
+    }
+}
+
+/// The `--method` spelling of the Monte Carlo alone (no rare-event estimate).
+pub const MONTE_CARLO_ONLY: &str = "mc";
 
 /// Which side(s) of the specification the event is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

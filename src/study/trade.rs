@@ -23,7 +23,7 @@ use super::Coupling;
 use super::rare::{self, EventSpec, RareMethod, RareSettings};
 use super::result::Timing;
 use super::run::{Study, StudyError};
-use crate::assembly::model::{Effect, Variation};
+use crate::assembly::model::{Effect, SourceKind, ToleranceKind, Variation};
 use crate::assembly::{Assembly, Dist};
 use crate::montecarlo::{self, EventSummary, NoObserver, Partial, Shard};
 use crate::rare::EstimateStatus;
@@ -237,18 +237,20 @@ pub enum TolKind {
 }
 
 impl TolKind {
-    fn of_source(source: &str) -> Option<TolKind> {
-        if source.starts_with("variation ") {
-            return Some(TolKind::Variation);
-        }
-        if source.starts_with("drill ") {
-            return Some(TolKind::Zone);
-        }
-        match source.rsplit(' ').next()? {
-            "size" => Some(TolKind::Size),
-            "position" | "profile" | "flatness" => Some(TolKind::Zone),
-            "orientation" => Some(TolKind::Tilt),
-            _ => None,
+    /// How a trade varies an input of this kind of source; `None` for what is not a tolerance
+    /// (a mating float). Every tolerance kind has its entry here.
+    fn of_source(kind: SourceKind) -> Option<TolKind> {
+        match kind {
+            SourceKind::Tolerance(k) => Some(match k {
+                ToleranceKind::Size => TolKind::Size,
+                ToleranceKind::Position | ToleranceKind::Profile | ToleranceKind::Flatness => {
+                    TolKind::Zone
+                }
+                ToleranceKind::Orientation => TolKind::Tilt,
+            }),
+            SourceKind::Drill => Some(TolKind::Zone),
+            SourceKind::Variation => Some(TolKind::Variation),
+            SourceKind::Float => None,
         }
     }
 
@@ -298,30 +300,28 @@ pub fn tolerance_sources(asm: &Assembly) -> Vec<TolSource> {
         {
             continue;
         }
-        let Some(kind) = TolKind::of_source(&input.source) else {
+        let Some(kind) = TolKind::of_source(input.kind) else {
             continue;
         };
         let (key, dim, unit) = match kind {
-            TolKind::Variation => {
-                let name = input.source["variation ".len()..].to_string();
-                let (dim, unit) = match input.effect {
-                    Effect::Variation { variation } => match asm.variations.get(variation) {
-                        Some(Variation::Scalar { dim, unit, .. }) => (*dim, unit.clone()),
-                        Some(Variation::Twist { .. }) => {
-                            (Dim::ANGLE_PER_LENGTH, "deg/m".to_string())
-                        }
-                        None => continue,
-                    },
-                    _ => continue,
-                };
-                (name, dim, unit)
-            }
+            TolKind::Variation => match input.effect {
+                Effect::Variation { variation } => match asm.variations.get(variation) {
+                    Some(Variation::Scalar {
+                        name, dim, unit, ..
+                    }) => (name.clone(), *dim, unit.clone()),
+                    Some(Variation::Twist { name, .. }) => {
+                        (name.clone(), Dim::ANGLE_PER_LENGTH, "deg/m".to_string())
+                    }
+                    None => continue,
+                },
+                _ => continue,
+            },
             TolKind::Tilt => (
                 input.source.replace(' ', "."),
                 Dim::ANGLE,
                 "deg".to_string(),
             ),
-            _ if input.source.starts_with("drill ") => {
+            _ if input.kind == SourceKind::Drill => {
                 let feature = input.source["drill ".len()..]
                     .split(" through ")
                     .next()
