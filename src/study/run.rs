@@ -541,7 +541,7 @@ pub fn finish(
         }
         _ => None,
     };
-    Ok(StudyResult {
+    let mut result = StudyResult {
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         assembly: prov.name.to_string(),
         description: prov.description.to_string(),
@@ -565,8 +565,11 @@ pub fn finish(
         left_out: left_out(study, partial, &summary),
         mechanism,
         rare_event: None,
+        verdict: Default::default(),
         timing,
-    })
+    };
+    result.verdict = crate::study::verdict::Verdict::of(&result);
+    Ok(result)
 }
 
 /// Samples of the run's first batch examined for why samples cannot be assembled.
