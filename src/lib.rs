@@ -3,6 +3,7 @@
 //!
 //! See `ARCHITECTURE.md` for the data flow and the map of modules.
 
+pub mod allocate;
 pub mod assembly;
 pub mod fe;
 pub mod geometry;

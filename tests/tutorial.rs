@@ -160,3 +160,47 @@ fn step4_mechanism_reports_a_jam_probability() {
     assert!(lo < v && v < hi);
     assert_eq!(v, events as f64 / trials as f64);
 }
+
+#[test]
+fn step5_allocation_gives_the_closed_form_tolerances() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_flapstack"))
+        .current_dir(root())
+        .arg("allocate")
+        .arg(tutorial("05_allocate"))
+        .arg("--out")
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dir = tmp.path().join("tutorial_05_allocate");
+    let a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("allocation.json")).unwrap())
+            .unwrap();
+    // The comment's closed form: t_i = (0.3 / 1.33) b_i^(1/3) / sqrt(sum b_j^(2/3)).
+    let b = [1.0f64, 0.8, 0.3, 0.5];
+    let s = b.iter().map(|b| b.powf(2.0 / 3.0)).sum::<f64>().sqrt();
+    for (k, b) in b.iter().enumerate() {
+        let want = 0.3 / 1.33 * b.cbrt() / s * 1e-3;
+        close(
+            a["tolerances"][k]["to_si"].as_f64().unwrap(),
+            want,
+            0.02,
+            "allocated tolerance",
+        );
+    }
+    close(
+        a["total_cost_to"].as_f64().unwrap(),
+        22.347,
+        0.02,
+        "allocated cost",
+    );
+    // The written file runs as it stands and meets Cpk 1.33.
+    let s = run(
+        &dir.join("tutorial_05_allocate.allocated.toml"),
+        tmp.path(),
+        "tutorial_05_allocate",
+    );
+    let cpk = capability(&s, "gap")["cpk"]["value"].as_f64().unwrap();
+    assert!(cpk >= 1.33, "Cpk {cpk}");
+}

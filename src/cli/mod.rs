@@ -11,6 +11,7 @@ macro_rules! outln {
     }};
 }
 
+mod allocate;
 mod args;
 mod check;
 mod run;
@@ -61,6 +62,10 @@ enum Command {
     /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
     /// trade.json and trade.svg.
     Trade(trade::TradeArgs),
+    /// Tolerance allocation: the least-cost values within each `allocate` range that meet
+    /// every Cpk target and the jam target, verified by a study; writes allocation.json,
+    /// allocation.csv, allocation.svg, allocation.html and the allocated assembly file.
+    Allocate(allocate::AllocateArgs),
     /// Submit a run or a trade to Slurm: an array job of N tasks (shards) and a merge job after
     /// them; writes the job scripts into the report folder, prints the job ids; `--wait` waits
     /// and fails when a task failed.
@@ -79,6 +84,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Schema(a) => schema::schema(a),
         Command::Convert(a) => schema::convert(a),
         Command::Trade(a) => trade::run(a),
+        Command::Allocate(a) => allocate::run(a),
         Command::Submit(a) => submit::run(a),
     }
 }

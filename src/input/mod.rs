@@ -6,6 +6,7 @@
 //! equivalent TOML text and maps positions back, so it is read and checked by the same code.
 //! `schema` derives the JSON Schema of the format from the raw structs.
 
+mod allocate;
 mod assembly;
 pub mod dmig;
 pub mod error;
@@ -48,6 +49,9 @@ pub struct AssemblyFile {
     /// Messages about accepted inputs: warnings (to act on) and notes (facts), in file order
     /// of the checks that made them.
     pub warnings: Vec<InputWarning>,
+    /// What `flapstack allocate` reads: the values with `allocate` and the Cpk targets (with
+    /// a tolerance model).
+    pub allocation: Option<crate::allocate::Spec>,
 }
 
 impl AssemblyFile {
@@ -217,7 +221,12 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
         },
         &mut warnings,
     )?;
+    let allocation = asm
+        .as_ref()
+        .map(|a| allocate::spec(src, &raw, a, toml_text))
+        .transpose()?;
     Ok(AssemblyFile {
+        allocation,
         coupling,
         without_tooling,
         name,

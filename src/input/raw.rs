@@ -51,6 +51,9 @@ pub(crate) const MEASURE_KINDS: &[&str] = &[
 ];
 /// Valid `output` of a `track_misalignment` measure.
 pub(crate) const MISALIGNMENT_OUTPUTS: &[&str] = &["angle", "offset"];
+/// Valid `model` of an `allocate.cost`.
+pub(crate) const COST_MODELS: &[&str] =
+    &["reciprocal", "reciprocal_square", "exponential", "table"];
 /// Valid `model` of `[mechanism.contact]`.
 pub(crate) const CONTACT_MODELS: &[&str] = &["rigid", "linear", "hertz"];
 
@@ -125,6 +128,10 @@ pub(crate) struct RawStudy {
     /// Target jam probability for the verdict, in (0, 1), e.g. 1e-5 (default: none).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub jam_target: Option<Spanned<f64>>,
+    /// Smallest acceptable Cpk of every measure and stack with limits, for `flapstack
+    /// allocate`, > 0 (default 1.33; a measure's or stack's own `cpk_target` overrides it).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
     /// The same assembly without tooling (path relative to this file), for
     /// `flapstack trade --vary tooling=on,off`.
     #[schemars(with = "Option<String>")]
@@ -236,6 +243,10 @@ pub(crate) struct RawTolerance {
     /// Mean shift of the deviation (length; default 0).
     #[schemars(with = "Option<s::Length>")]
     pub mean_shift: Option<SValue>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
 }
 
 /// `[[move]]`.
@@ -337,6 +348,10 @@ pub(crate) struct RawVariation {
     /// where they sit, and the release moves them off their drawn positions).
     #[schemars(with = "Option<s::TwistFeatures>")]
     pub features: Option<Spanned<String>>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
 }
 
 /// `[[measure]]`.
@@ -404,6 +419,9 @@ pub(crate) struct RawMeasure {
     /// Display unit of the measure in reports, of its dimension (default mm, deg or deg/m).
     #[schemars(with = "Option<String>")]
     pub unit: Option<Spanned<String>>,
+    /// Smallest acceptable Cpk for `flapstack allocate`, > 0 (default: `[study] cpk_target`).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
 }
 
 /// `[[stack]]`: a dimension chain, result = sum of sign x contributor.
@@ -426,6 +444,9 @@ pub(crate) struct RawStack {
     /// The contributors, in chain order (at least one).
     #[schemars(with = "Vec<RawContributor>", length(min = 1))]
     pub contributors: Spanned<Vec<Spanned<RawContributor>>>,
+    /// Smallest acceptable Cpk for `flapstack allocate`, > 0 (default: `[study] cpk_target`).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
 }
 
 /// One contributor of a `[[stack]]`: a dimension (`nominal` with `tol`, `plus`/`minus` or
@@ -465,6 +486,54 @@ pub(crate) struct RawContributor {
     /// Sign in the chain: +1 (adds to the result, default) or -1 (subtracts).
     #[schemars(with = "Option<i64>")]
     pub sign: Option<Spanned<i64>>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
+}
+
+/// `allocate = { min, max, cost }` of a tolerance, variation or stack contributor: the range
+/// `flapstack allocate` may choose its value from and what the value costs. The value is the
+/// tolerance as written: the +/- of a size (its half zone when given as `plus`/`minus`), the
+/// zone width of a position, profile or flatness, the tilt angle of an orientation, a
+/// variation's half-width, a contributor's `tol` (its half zone with `plus`/`minus`) or `sigma`.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAllocate {
+    /// Smallest value allowed (a quantity of the tolerance's dimension, e.g. "0.02 mm"; a
+    /// plain number is in the tolerance's report unit: mm, deg, the variation's or the stack's
+    /// unit); > 0.
+    #[schemars(with = "s::AnyQuantity")]
+    pub min: SValue,
+    /// Largest value allowed (as `min`); >= min.
+    #[schemars(with = "s::AnyQuantity")]
+    pub max: SValue,
+    /// The cost model of the value t, with t in the tolerance's report unit (mm, deg, the
+    /// variation's or the stack's unit).
+    #[schemars(with = "RawCost")]
+    pub cost: Spanned<RawCost>,
+}
+
+/// `cost = { model = ..., ... }`: the cost of a tolerance value t (in its report unit).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCost {
+    /// `reciprocal` (a + b / t), `reciprocal_square` (a + b / t^2), `exponential`
+    /// (a + b exp(-c t)) or `table` (piecewise linear through `points`).
+    #[schemars(with = "s::CostModel")]
+    pub model: Spanned<String>,
+    /// Fixed cost a (default 0).
+    #[schemars(with = "Option<f64>")]
+    pub a: Option<Spanned<f64>>,
+    /// Coefficient b, >= 0 (required but for `table`).
+    #[schemars(with = "Option<f64>", range(min = 0.0))]
+    pub b: Option<Spanned<f64>>,
+    /// Exponential: the rate c per unit of t, > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub c: Option<Spanned<f64>>,
+    /// Table: [t, cost] pairs with t increasing, covering `min`..`max` (at least two).
+    #[schemars(with = "Option<Vec<Vec<f64>>>")]
+    pub points: Option<SRows>,
 }
 
 /// `[[pretension]]`: the paper's roller pretension of one roller in its track.

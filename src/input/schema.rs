@@ -190,6 +190,11 @@ choice!(
 );
 choice!(MoveKind, raw::MOVE_KINDS, "Assembly move kind.");
 choice!(
+    CostModel,
+    raw::COST_MODELS,
+    "Cost model of an allocated tolerance value."
+);
+choice!(
     VariationState,
     raw::VARIATION_STATES,
     "The state a twist acts in: service (stays) or assembly (taken away by a release move)."

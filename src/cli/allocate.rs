@@ -1,0 +1,226 @@
+//! `flapstack allocate`: the least-cost tolerance values within their `allocate` ranges that
+//! meet every Cpk target and the jam target; prints the before/after table and writes
+//! allocation.json, allocation.csv, allocation.svg, allocation.html and the allocated file.
+
+use std::path::{Component, Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Result, anyhow};
+use clap::Args;
+
+use flapstack::allocate::{Allocation, Settings, allocate};
+use flapstack::study::rare::RareMethod;
+
+#[derive(Debug, Args)]
+#[command(
+    after_long_help = "Example: the gap stack of the tutorial, allocated against Cpk 1.33:\n  \
+flapstack allocate assemblies/tutorial/05_allocate.toml"
+)]
+pub(crate) struct AllocateArgs {
+    /// Assembly file with `allocate = { min, max, cost }` on the tolerances that may change.
+    pub(crate) file: PathBuf,
+    /// Monte Carlo samples of every verification study (default: the file's [study] samples).
+    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
+    samples: Option<u64>,
+    /// Random seed of every study (default: the file's).
+    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
+    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
+    threads: Option<usize>,
+    /// Rare-event method for a jam probability far below 10 / samples: `is` (FORM +
+    /// importance sampling) or `subset` (subset simulation).
+    #[arg(long, value_parser = ["is", "subset"], default_value = "is")]
+    method: String,
+    /// Verification studies after the first allocation at most, each correcting the targets
+    /// a study finds missed (default 6).
+    #[arg(long, default_value_t = 6)]
+    corrections: usize,
+    /// Report folder root (default `flapstack-out`); files go to `<out>/<assembly name>/`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// `to` relative to the folder `from` (both absolute).
+fn relative(from: &Path, to: &Path) -> PathBuf {
+    let f: Vec<Component> = from.components().collect();
+    let t: Vec<Component> = to.components().collect();
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut p = PathBuf::new();
+    for _ in common..f.len() {
+        p.push("..");
+    }
+    for c in &t[common..] {
+        p.push(c);
+    }
+    p
+}
+
+pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
+    let file = super::load(&a.file)?;
+    let asm = file.assembly.as_ref().ok_or_else(|| {
+        anyhow!(
+            "{}: the file has no parts or stacks, so nothing to allocate",
+            a.file.display()
+        )
+    })?;
+    let spec = file
+        .allocation
+        .as_ref()
+        .ok_or_else(|| anyhow!("{}: nothing to allocate", a.file.display()))?;
+    let settings = Settings {
+        samples: a.samples.unwrap_or(asm.study.samples),
+        seed: a.seed.unwrap_or(asm.study.seed),
+        confidence: asm.study.confidence,
+        jam_target: asm.study.jam_target,
+        rare: if a.method == "subset" {
+            RareMethod::SubsetSimulation
+        } else {
+            RareMethod::ImportanceSampling
+        },
+        max_corrections: a.corrections,
+    };
+    let dir = super::report_dir(&a.out, &file.name);
+    super::check_out(&dir)?;
+    let (_, pool) = super::thread_pool(a.threads)?;
+    let t0 = Instant::now();
+    let result = pool
+        .install(|| allocate(&file.name, asm, file.coupling.as_ref(), spec, &settings))
+        .map_err(|e| anyhow!("{}: {e}", a.file.display()))?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    // The allocated file: relative file names re-pointed from the report folder.
+    let base = std::path::absolute(a.file.parent().unwrap_or(Path::new(".")))?;
+    let out_abs = std::path::absolute(&dir)?;
+    let repoint = |name: &str| -> String {
+        let p = Path::new(name);
+        if p.is_absolute() {
+            return name.to_string();
+        }
+        relative(&out_abs, &base.join(p))
+            .to_string_lossy()
+            .into_owned()
+    };
+    let allocated = flapstack::report::allocate::allocated_file(spec, &result, &repoint);
+    let allocated_name = format!("{}.allocated.toml", file.name);
+    let files = vec![
+        (
+            dir.join("allocation.json"),
+            flapstack::report::allocate::json(&result),
+        ),
+        (
+            dir.join("allocation.csv"),
+            flapstack::report::allocate::csv(&result),
+        ),
+        (
+            dir.join("allocation.svg"),
+            flapstack::report::allocate::svg(&result).into_bytes(),
+        ),
+        (
+            dir.join("allocation.html"),
+            flapstack::report::allocate::html(&result).into_bytes(),
+        ),
+        (dir.join(&allocated_name), allocated.into_bytes()),
+    ];
+    super::emit(&terminal(&result, elapsed, &allocated_name))?;
+    super::write_files(&files)?;
+    Ok(if result.infeasible || !result.all_met {
+        ExitCode::from(2)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The terminal summary.
+fn terminal(r: &Allocation, elapsed: f64, allocated: &str) -> String {
+    let mut out = String::new();
+    outln!(
+        out,
+        "{}: allocation of {} values, {} samples per study, seed {} ({} correction{}, {:.1} s)",
+        r.assembly,
+        r.tolerances.len(),
+        r.samples,
+        r.seed,
+        r.corrections,
+        if r.corrections == 1 { "" } else { "s" },
+        elapsed
+    );
+    outln!(
+        out,
+        "  {:<40} {:>6} {:>12} {:>12} {:>10} {:>10}",
+        "value",
+        "unit",
+        "file",
+        "allocated",
+        "cost",
+        "->"
+    );
+    for t in &r.tolerances {
+        let f = t.unit_factor;
+        outln!(
+            out,
+            "  {:<40} {:>6} {:>12.5} {:>12.5} {:>10.4} {:>10.4}{}",
+            t.name,
+            t.unit,
+            t.from_si * f,
+            t.to_si * f,
+            t.cost_from,
+            t.cost_to,
+            t.at_bound
+                .as_ref()
+                .map(|b| format!("  (at {b})"))
+                .unwrap_or_default()
+        );
+    }
+    outln!(
+        out,
+        "  total cost {:.4} -> {:.4}",
+        r.total_cost_from,
+        r.total_cost_to
+    );
+    outln!(out, "targets:");
+    for t in &r.targets {
+        let jam = t.kind == "jam_probability";
+        let v = |x: Option<f64>| match x {
+            Some(x) if jam => format!("{x:.3e}"),
+            Some(x) => format!("{x:.4}"),
+            None => "n/a".into(),
+        };
+        let verdict = if !t.feasible {
+            "INFEASIBLE"
+        } else if t.met {
+            "met"
+        } else {
+            "NOT MET"
+        };
+        outln!(
+            out,
+            "  {:<40} {} {}: before {}, after {} [{} .. {}] ({}){}  {verdict}",
+            t.name,
+            if jam { "<=" } else { ">=" },
+            if jam {
+                format!("{:.3e}", t.target)
+            } else {
+                format!("{:.3}", t.target)
+            },
+            v(t.before),
+            v(t.achieved),
+            v(t.ci_low),
+            v(t.ci_high),
+            t.estimator,
+            if t.binding {
+                format!(", binding: {:.4} {}", t.price, t.price_unit)
+            } else {
+                String::new()
+            }
+        );
+        if let Some(reason) = &t.reason {
+            outln!(out, "    cannot be met by tolerances: {reason}");
+        }
+    }
+    outln!(
+        out,
+        "allocated file: {allocated} (run it with `flapstack run`)"
+    );
+    out
+}
