@@ -3,6 +3,7 @@
 //!
 //! See `ARCHITECTURE.md` for the data flow and the map of modules.
 
+pub mod allocate;
 pub mod assembly;
 mod choices;
 pub mod fe;
