@@ -366,11 +366,12 @@ fn each_bad_matrix_has_its_own_error_at_the_entry() {
             "-297.6, 297.6, -297.6, 297.6, 0.8",
             "297.6, -297.6, 297.6, -297.6, 0.8",
         );
+    // The error names the row of the first DOF whose diagonal is negative (w1).
     expect_error(
         &t,
-        line_of(&t, "[mechanism.stiffness]"),
+        line_of(&t, "[0.7, 0.2, 0.5, 0.3, -297.6"),
         "mechanism.stiffness",
-        "not positive semi-definite",
+        "not positive semi-definite at DOF w1",
     );
     // Not square.
     let t = g.replacen(

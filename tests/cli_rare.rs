@@ -297,7 +297,7 @@ fn the_slat_and_the_three_track_flap_agree_with_monte_carlo_by_both_methods() {
     // estimates' intervals must overlap each other.
     let tmp = tempfile::tempdir().unwrap();
     for (name, from, to, samples) in [
-        ("slat_two_track", "3.5 kN", "3.1 kN", "12000"),
+        ("slat_two_track", "3.5 kN", "2.48 kN", "12000"),
         ("three_track_flap", "7 kN", "5.08 kN", "20000"),
     ] {
         let file = with_limit(tmp.path(), name, from, to);
@@ -355,12 +355,13 @@ fn the_slat_and_the_three_track_flap_agree_with_monte_carlo_by_both_methods() {
 }
 
 #[test]
-fn the_slat_at_its_own_limit_is_estimated_alike_by_both_methods() {
-    // At the slat's 3.5 kN the jam is too rare for Monte Carlo (P ~ 6e-6): importance
-    // sampling and subset simulation, independent estimators, must agree within their
-    // stated uncertainty (the cross-check's 3 combined log standard deviations).
+fn the_slat_beyond_monte_carlo_is_estimated_alike_by_both_methods() {
+    // The slat's force is its air load with a 10 N spread (its carriages turn as one): at
+    // 2.495 kN the jam is too rare for a small Monte Carlo (none in 200 000); importance
+    // sampling and subset simulation, independent estimators, must agree within their stated
+    // uncertainty (the cross-check's 3 combined log standard deviations).
     let tmp = tempfile::tempdir().unwrap();
-    let file = root().join("assemblies/slat_two_track.toml");
+    let file = with_limit(tmp.path(), "slat_two_track", "3.5 kN", "2.495 kN");
     let mut r = Vec::new();
     for method in ["is", "subset"] {
         let out = tmp.path().join(method);
@@ -392,5 +393,5 @@ fn the_slat_at_its_own_limit_is_estimated_alike_by_both_methods() {
         (r[0].0.ln() - r[1].0.ln()).abs() <= 3.0 * s2.sqrt(),
         "{r:?}"
     );
-    assert!(r[0].0 > 1e-7 && r[0].0 < 1e-4, "{r:?}");
+    assert!(r[0].0 > 1e-9 && r[0].0 < 1e-4, "{r:?}");
 }

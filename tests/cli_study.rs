@@ -172,7 +172,8 @@ fn run_reports_capability_pretension_and_jam_probability() {
     let v = summary(tmp.path(), "fowler_flap");
     let jam = &v["mechanism"]["jam"];
     let p = jam["probability"]["value"].as_f64().unwrap();
-    assert!(p > 0.0 && p < 0.01, "jam probability {p}");
+    // 2.5e-2 at 200 000 samples: the in-flight torsion under the air load against 5 kN.
+    assert!(p > 0.01 && p < 0.05, "jam probability {p}");
     assert!(jam["probability"]["lower"].as_f64().unwrap() < p);
     assert_eq!(v["samples"], 40000);
 }

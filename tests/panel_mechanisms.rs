@@ -82,29 +82,32 @@ fn three_collinear_rollers_are_refused_as_a_mechanism_naming_their_along_track_d
 
 #[test]
 fn an_actuator_left_out_of_actuators_is_refused_naming_it() {
-    // The paper's panel with only v7 (7:1) held: v8 (8:1) is then a free extra DOF, and the
-    // panel yaws about v7's side, sliding the right-hand rollers and 8:1 along the tracks.
+    // The shipped three-track flap's panel with only actuator 201 held: 202:1 is then a free
+    // extra DOF, and the panel yaws about the vertical through (x 0.55 m, y 0.9 m), where
+    // actuator 201's line meets the spanwise hold's, sliding the rollers and 202:1 along x.
     let dir = tempfile::tempdir().unwrap();
     let pch =
-        std::fs::read_to_string(root().join("assemblies/paper_table1_stiffness.pch")).unwrap();
+        std::fs::read_to_string(root().join("assemblies/three_track_flap_panel.pch")).unwrap();
     let toml = assembly(
-        "t1.pch",
-        &["1:1", "2:1", "3:1", "4:1"],
-        &["1:3", "2:3", "3:3", "4:3"],
-        &["7:1"],
-    )
-    .replace("unit = \"N/m\"", "unit = \"kN/m\"");
-    let p = write(dir.path(), "t1.pch", &pch, &toml);
+        "t3.pch",
+        &["101:1", "102:1", "103:1"],
+        &["101:3", "102:3", "103:3"],
+        &["201:1"],
+    );
+    let p = write(dir.path(), "t3.pch", &pch, &toml);
     let e = load(&p).map(|_| ()).expect_err("a mechanism").to_string();
     assert!(e.contains("the panel is a mechanism"), "{e}");
-    assert!(e.contains("8:1"), "{e}");
+    assert!(e.contains("202:1"), "{e}");
     assert!(e.contains("name it in `actuators`"), "{e}");
-    // Both actuators named: the paper's panel, accepted and not statically determinate.
-    let toml = toml.replace("actuators = [\"7:1\"]", "actuators = [\"7:1\", \"8:1\"]");
-    let p = write(dir.path(), "t1.pch", &pch, &toml);
+    // Both actuators named: the shipped panel, accepted (and statically determinate).
+    let toml = toml.replace(
+        "actuators = [\"201:1\"]",
+        "actuators = [\"201:1\", \"202:1\"]",
+    );
+    let p = write(dir.path(), "t3.pch", &pch, &toml);
     let a = load(&p).unwrap_or_else(|e| panic!("{e}"));
     let m = a.mechanism.as_ref().expect("a mechanism");
-    assert!(!m.spec().stiffness.is_statically_determinate());
+    assert!(m.spec().stiffness.is_statically_determinate());
 }
 
 /// The roller-normal block of the stiffness condensed to the roller normals and the actuators

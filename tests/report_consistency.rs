@@ -274,18 +274,19 @@ fn every_shipped_assembly_gives_one_verdict_in_terminal_summary_and_report() {
 }
 
 #[test]
-fn the_flap_at_6000_samples_is_inconclusive_and_its_pretension_designed_in() {
+fn the_flap_at_6000_samples_is_not_met_and_its_pretension_designed_in() {
     let s = same_verdict_everywhere("assemblies/fowler_flap.toml", 6000);
     let v = &s["verdict"];
-    // Clopper-Pearson 95 % of the recorded count, by the beta quantiles: it contains 1e-3.
+    // Clopper-Pearson 95 % of the recorded count, by the beta quantiles: all of it above 1e-3
+    // (the flap's 2.5e-2).
     let jam = &s["mechanism"]["jam"];
     let (k, n) = (
         jam["events"].as_u64().unwrap(),
         jam["trials"].as_u64().unwrap(),
     );
     let (lo, hi) = flapstack::stats::clopper_pearson(k, n, 0.95);
-    assert!(lo < 1e-3 && 1e-3 < hi, "{k} of {n}");
-    assert_eq!(v["jam"]["status"], "inconclusive");
+    assert!(1e-3 < lo && lo < hi, "{k} of {n}");
+    assert_eq!(v["jam"]["status"], "not_met");
     // Every roller's interference is built in (systematic > 0): not a failing capability.
     for (i, p) in s["pretension"].as_array().unwrap().iter().enumerate() {
         assert!(p["systematic_m"].as_f64().unwrap() > 0.0, "roller {i}");

@@ -254,6 +254,8 @@ fn failing_capability_is_marked_without_colour() {
             .as_mut()
             .expect("a measure with limits has a Cpk");
     (cpk.value, cpk.lower, cpk.upper) = (1.1, 1.05, 1.15);
+    // The verdict is judged from the figures, so judge it again.
+    low.verdict = flapstack::study::verdict::Verdict::of(&low);
     let html = String::from_utf8(flapstack::report::html::render(&low, None)).unwrap();
     std::fs::write(artifacts().join("report_failing_row.html"), &html).expect("artifact");
     // One more bold row (the shipped flap's interference rows are bold already: every roller

@@ -345,8 +345,10 @@ fn mechanism_cause(layout: &Layout, mode: &DVector<f64>, names: &[String]) -> St
     let along: Vec<f64> = (0..layout.rollers).map(|i| mode[layout.along(i)]).collect();
     let first = along[0];
     if along.iter().all(|a| (a - first).abs() <= 0.1 * first.abs()) {
-        return "it is a translation of the rollers along their tracks that the actuators do \
-                not hold: check that the actuator DOFs are along the deployment direction"
+        return "it moves the rollers along their tracks together, which the actuators do not \
+                hold: rollers on one line let the panel turn about that line as its axles slide \
+                (place a roller, or a second roller of a track, off the line, or a third track), \
+                or the actuator DOFs are not along the deployment direction"
             .to_string();
     }
     "the rollers slide along their tracks by different amounts with the actuators held: rollers \

@@ -614,7 +614,7 @@ fn verdict(r: &StudyResult) -> Verdict {
     let v = &r.verdict;
     let c = &v.capability;
     let target = fmt::fixed(CPK_TARGET, 2);
-    let worst = c.worst.map(|i| &r.measures[i]);
+    let worst = c.worst.and_then(|i| r.measures.get(i));
     let (worst_cpk, worst_interval) = match c.worst_cpk {
         Some((x, lo, hi)) => (
             fmt::index(x),
