@@ -17,12 +17,13 @@
 
 use nalgebra::Vector3;
 use rand::rngs::ChaCha8Rng;
+use rand_distr::{Distribution as _, StandardNormal};
 
 use super::distribution::{Dist, Shape};
 use super::eval::Work;
-use super::lanerng::LaneRng;
 #[cfg(target_arch = "x86_64")]
 use super::lanerng::avx2::{Lanes, finish_normal};
+use super::lanerng::{LANES, LaneRng};
 use super::lanes::{Cols, L, Pose64};
 use crate::geometry::Pose;
 
@@ -502,6 +503,8 @@ pub struct Assembly {
     pub pretension: Vec<Pretension>,
     /// Study settings.
     pub study: Study,
+    /// Groups of correlated inputs (a Gaussian copula each), disjoint.
+    pub correlations: Vec<super::copula::Correlation>,
     /// Derived look-ups for the evaluation (see [`Assembly::prepare`]).
     #[serde(skip)]
     pub derived: Derived,
@@ -656,6 +659,11 @@ impl Scratch {
         for (v, l) in self.values.iter_mut().zip(&self.four.values) {
             *v = l.0[lane];
         }
+    }
+
+    /// Input `k` of the four lanes of the last four-sample draw.
+    pub fn lane_input(&self, k: usize) -> [f64; 4] {
+        self.four.values[k].0
     }
 
     /// Measure `k` of lane `lane` of the last four-sample pass.
@@ -870,7 +878,9 @@ impl Assembly {
                 .iter()
                 .map(|f| Pose64::from_pose(&f.frame))
                 .collect(),
-            drawn: (0..self.inputs.len()).filter(|&k| live[k]).collect(),
+            drawn: (0..self.inputs.len())
+                .filter(|&k| live[k] && !self.correlations.iter().any(|c| c.inputs.contains(&k)))
+                .collect(),
             fixed: (0..self.inputs.len()).filter(|&k| !live[k]).collect(),
             live,
         };
@@ -1037,6 +1047,22 @@ impl Assembly {
         for &k in &self.derived.drawn {
             v[k] = self.inputs[k].dist.sample(rng);
         }
+        // Correlated inputs after the independent ones: z standard normal, y = L z, each
+        // through its own inverse CDF (rows from the last up, so each reads unchanged z).
+        for c in &self.correlations {
+            for &k in &c.inputs {
+                v[k] = StandardNormal.sample(rng);
+            }
+            let m = c.inputs.len();
+            for i in (0..m).rev() {
+                let mut y = 0.0;
+                for j in 0..=i {
+                    y += c.chol[i * m + j] * v[c.inputs[j]];
+                }
+                let k = c.inputs[i];
+                v[k] = self.inputs[k].dist.from_standard_normal(y);
+            }
+        }
         // Superseded inputs (tolerances of drilled features) change no result: not drawn.
         for &k in &self.derived.fixed {
             v[k] = self.inputs[k].dist.mean();
@@ -1048,6 +1074,29 @@ impl Assembly {
     /// inputs are not written (no step reads them; [`Assembly::scratch`] sets them to their
     /// mean).
     pub fn draw4(&self, rng: &mut LaneRng, scratch: &mut Scratch) {
+        self.draw4_independent(rng, scratch);
+        // Correlated inputs after the independent ones, as [`Assembly::draw`] does, per lane.
+        let v = &mut scratch.four.values;
+        for c in &self.correlations {
+            for &k in &c.inputs {
+                v[k] = L(rng.normal4());
+            }
+            let m = c.inputs.len();
+            for i in (0..m).rev() {
+                let k = c.inputs[i];
+                for lane in 0..LANES {
+                    let mut y = 0.0;
+                    for j in 0..=i {
+                        y += c.chol[i * m + j] * v[c.inputs[j]].0[lane];
+                    }
+                    v[k].0[lane] = self.inputs[k].dist.from_standard_normal(y);
+                }
+            }
+        }
+    }
+
+    /// The independent inputs of [`Assembly::draw4`].
+    fn draw4_independent(&self, rng: &mut LaneRng, scratch: &mut Scratch) {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
@@ -1072,7 +1121,7 @@ impl Assembly {
         let scaled = |d: &Dist, z| {
             _mm256_add_pd(
                 _mm256_mul_pd(z, _mm256_set1_pd(d.normal_scale())),
-                _mm256_set1_pd(d.mean_shift()),
+                _mm256_set1_pd(d.loc()),
             )
         };
         let store = |out: &mut [f64; 4], v| {
@@ -1104,7 +1153,7 @@ impl Assembly {
                             _mm256_set1_pd(d.mean_shift()),
                         )
                     }
-                    Shape::Triangular | Shape::TruncatedNormal => {
+                    _ => {
                         stop = Some((n, None));
                         break;
                     }
@@ -1134,6 +1183,13 @@ impl Assembly {
     pub fn set_from_standard_normal(&self, u: &[f64], scratch: &mut Scratch) {
         for ((v, input), u) in scratch.values.iter_mut().zip(&self.inputs).zip(u) {
             *v = input.dist.from_standard_normal(*u);
+        }
+        // The Gaussian copula is a linear map on u: y = L u over each group.
+        for c in &self.correlations {
+            c.apply(u, |i, y| {
+                let k = c.inputs[i];
+                scratch.values[k] = self.inputs[k].dist.from_standard_normal(y);
+            });
         }
     }
 
@@ -1248,7 +1304,7 @@ mod tests {
             Shape::Normal,
         ];
         for (i, input) in asm.inputs.iter_mut().enumerate() {
-            let d = input.dist;
+            let d = &input.dist;
             let level = if shapes[i % 5] == Shape::TruncatedNormal {
                 1.5
             } else {

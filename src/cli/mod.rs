@@ -12,6 +12,7 @@ macro_rules! outln {
 }
 
 mod args;
+mod capability;
 mod check;
 mod run;
 mod schema;
@@ -61,6 +62,10 @@ enum Command {
     /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
     /// trade.json and trade.svg.
     Trade(trade::TradeArgs),
+    /// Capability of measured values alone (a CSV column of individual values): Cp, Cpk, Pp,
+    /// Ppk with intervals, PPM, an Anderson-Darling normality test and the percentile indices
+    /// of the best-fitting distribution.
+    Capability(capability::CapabilityArgs),
     /// Submit a run or a trade to Slurm: an array job of N tasks (shards) and a merge job after
     /// them; writes the job scripts into the report folder, prints the job ids; `--wait` waits
     /// and fails when a task failed.
@@ -80,6 +85,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Convert(a) => schema::convert(a),
         Command::Trade(a) => trade::run(a),
         Command::Submit(a) => submit::run(a),
+        Command::Capability(a) => capability::run(a),
     }
 }
 

@@ -129,31 +129,55 @@ fn frame(origin: Vector3<f64>, z: Vector3<f64>, x_hint: Option<Vector3<f64>>) ->
     Pose::try_from_matrix(Matrix3::from_columns(&[x, y, z]), origin).ok()
 }
 
+/// The distribution keys of a tolerance.
+fn tol_law(tr: &RawTolerance) -> super::data::Law<'_> {
+    super::data::Law {
+        dist: &tr.dist,
+        sigma_level: tr.sigma_level.as_ref().map(|s| s.span()),
+        mean_shift: tr.mean_shift.as_ref().map(|s| s.span()),
+        shape: &tr.shape,
+        alpha: &tr.alpha,
+        beta: &tr.beta,
+        data: &tr.data,
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn dist_of(
     src: &Source,
-    dist: &Option<Spanned<String>>,
+    law: &super::data::Law,
     sigma: &Option<Spanned<f64>>,
     shift: &Option<SValue>,
     half: f64,
+    centre: Option<f64>,
     field: &str,
     dim: Dim,
     span: &Span,
+    unit: Option<String>,
+    radial: bool,
 ) -> Result<Dist, InputError> {
-    let shape = match dist {
+    let shape = match law.dist {
         Some(d) => Shape::parse(d.get_ref())
             .map_err(|m| src.error(&d.span(), &format!("{field}.dist"), m))?,
         None => Shape::Normal,
     };
     let level = sigma.as_ref().map(|s| *s.get_ref()).unwrap_or(3.0);
     let shift = match shift {
-        Some(v) => quantity(src, v, &format!("{field}.mean_shift"), dim)?,
-        None => 0.0,
+        Some(v) if law.data.is_none() => quantity(src, v, &format!("{field}.mean_shift"), dim)?,
+        _ => 0.0,
     };
-    Dist::new(shape, half, level, shift).map_err(|e| {
-        let sp = sigma.as_ref().map(|s| s.span()).unwrap_or(span.clone());
-        src.error(&sp, field, e.to_string())
-    })
+    let shift = match centre {
+        Some(c) => shift + c,
+        None => shift,
+    };
+    let at = super::data::Place {
+        field,
+        dim,
+        unit,
+        radial,
+        span,
+    };
+    super::data::law(src, law, shape, half, level, shift, &at)
 }
 
 impl<'a> Ctx<'a> {
@@ -433,23 +457,24 @@ impl<'a> Ctx<'a> {
             }
         };
         let half = 0.5 * (plus + minus);
-        let d = dist_of(
+        let unit = tr
+            .value
+            .as_ref()
+            .or(tr.plus.as_ref())
+            .and_then(super::data::unit_of);
+        dist_of(
             self.src,
-            &tr.dist,
+            &tol_law(tr),
             &tr.sigma_level,
             &tr.mean_shift,
             half,
+            Some(0.5 * (plus - minus)),
             field,
             Dim::LENGTH,
             span,
-        )?;
-        Dist::new(
-            d.shape(),
-            half,
-            tr.sigma_level.as_ref().map(|s| *s.get_ref()).unwrap_or(3.0),
-            d.mean_shift() + 0.5 * (plus - minus),
+            unit,
+            false,
         )
-        .map_err(|e| self.src.error(span, field, e.to_string()))
     }
 
     fn push_input(&mut self, name: String, source: String, dist: Dist, effect: Effect) -> usize {
@@ -502,16 +527,34 @@ impl<'a> Ctx<'a> {
                 format!("`angle` is the tilt of an orientation tolerance, not of a {kind}"),
             ));
         }
+        if let Some(d) = &tr.data
+            && matches!(kind, "position" | "orientation")
+        {
+            return Err(self.src.error(
+                &d.span(),
+                &format!("{field}.data"),
+                format!(
+                    "measured data gives one value per part: it applies to a size, profile or \
+                     flatness tolerance, a variation or a stack contributor, not to a {kind} \
+                     tolerance (two or three inputs per feature)"
+                ),
+            ));
+        }
+        let unit = tr.value.as_ref().and_then(super::data::unit_of);
+        let radial = kind == "position" && fk != FeatureKind::Point;
         let dist = |me: &Self, half: f64| {
             dist_of(
                 me.src,
-                &tr.dist,
+                &tol_law(tr),
                 &tr.sigma_level,
                 &tr.mean_shift,
                 half,
+                None,
                 field,
                 Dim::LENGTH,
                 &span,
+                unit.clone(),
+                radial,
             )
         };
         match kind {
@@ -593,7 +636,7 @@ impl<'a> Ctx<'a> {
                     self.push_input(
                         format!("{fname} position {}", ["x", "y", "z"][ax]),
                         source.clone(),
-                        d,
+                        d.clone(),
                         effect,
                     );
                 }
@@ -656,19 +699,22 @@ impl<'a> Ctx<'a> {
                 };
                 let d = dist_of(
                     self.src,
-                    &tr.dist,
+                    &tol_law(tr),
                     &tr.sigma_level,
                     &None,
                     half,
+                    None,
                     field,
                     Dim::ANGLE,
                     &span,
+                    None,
+                    false,
                 )?;
                 for ax in [0, 1] {
                     self.push_input(
                         format!("{fname} orientation r{}", ["x", "y"][ax]),
                         source.clone(),
-                        d,
+                        d.clone(),
                         Effect::Rotate {
                             feature: fi,
                             axis: ax,
@@ -895,18 +941,35 @@ impl<'a> Ctx<'a> {
                 "the variation half-width must be >= 0",
             ));
         }
+        let law = super::data::Law {
+            dist: &v.dist,
+            sigma_level: v.sigma_level.as_ref().map(|s| s.span()),
+            mean_shift: v.mean_shift.as_ref().map(|s| s.span()),
+            shape: &v.shape,
+            alpha: &v.alpha,
+            beta: &v.beta,
+            data: &v.data,
+        };
+        let unit = v
+            .unit
+            .as_ref()
+            .map(|u| u.get_ref().clone())
+            .or_else(|| super::data::unit_of(&v.value));
         let d = dist_of(
             self.src,
-            &v.dist,
+            &law,
             &v.sigma_level,
             &v.mean_shift,
             half,
+            None,
             &field,
             dim,
             &raw.span(),
+            unit,
+            false,
         )?;
         self.variations.push(var);
-        if half > 0.0 || d.mean_shift() != 0.0 {
+        if half > 0.0 || d.mean_shift() != 0.0 || d.is_measured() {
             self.push_input(
                 name.clone(),
                 format!("variation {name}"),
@@ -1295,7 +1358,12 @@ fn build_move(ctx: &mut Ctx, raw: &Spanned<RawMove>) -> Result<StepInfo, InputEr
                         ctx.features[feature].name, ctx.features[through].name
                     );
                     // Process inputs are read by index; they have no Effect of their own.
-                    let a = ctx.push_input(format!("{name} x"), name.clone(), dd, Effect::Process);
+                    let a = ctx.push_input(
+                        format!("{name} x"),
+                        name.clone(),
+                        dd.clone(),
+                        Effect::Process,
+                    );
                     let b = ctx.push_input(format!("{name} y"), name, dd, Effect::Process);
                     Some([a, b])
                 }
@@ -2228,6 +2296,7 @@ pub(crate) fn assembly(
     }
     ctx.warnings.append(warnings);
     let study = study(src, raw.study.as_ref())?;
+    let correlations = super::correlation::correlations(src, raw, &ctx.inputs)?;
     let mut asm = Assembly {
         parts: ctx.parts,
         features: ctx.features,
@@ -2238,6 +2307,7 @@ pub(crate) fn assembly(
         measures,
         pretension,
         study,
+        correlations,
         derived: Default::default(),
     };
     asm.prepare();

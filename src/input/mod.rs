@@ -7,11 +7,14 @@
 //! `schema` derives the JSON Schema of the format from the raw structs.
 
 mod assembly;
+mod correlation;
+mod data;
 pub mod dmig;
 pub mod error;
 mod json;
 mod mechanism;
 mod plausible;
+mod qif;
 mod quantity;
 mod raw;
 mod schema;
@@ -105,6 +108,44 @@ fn read(path: &Path) -> Result<String, InputError> {
 /// Read and validate an assembly file (JSON when its name ends in `.json`, TOML otherwise).
 pub fn load(path: &Path) -> Result<AssemblyFile, InputError> {
     parse(path, read(path)?)
+}
+
+/// The measured values of a CSV file with a header row: column `column`, or the only column
+/// when the file has one; blank cells are no measurement. Returns the column's name and its
+/// values (plain numbers as the file writes them).
+pub fn read_measured_csv(
+    path: &Path,
+    column: Option<&str>,
+) -> Result<(String, Vec<f64>), InputError> {
+    let text = read(path)?;
+    let src = Source::new(path, text);
+    let header: Vec<String> = src
+        .text
+        .lines()
+        .find(|l| !l.trim().is_empty())
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.trim().trim_matches('"').to_string())
+                .collect()
+        })
+        .unwrap_or_default();
+    let name = match column {
+        Some(c) => c.to_string(),
+        None if header.len() == 1 => header[0].clone(),
+        None => {
+            return Err(src.error(
+                &(0..0),
+                "header",
+                format!(
+                    "the file has {} columns: name one with --column ({})",
+                    header.len(),
+                    header.join(", ")
+                ),
+            ));
+        }
+    };
+    let values = data::read_csv_column(&src, &(0..0), "data", path, &name)?;
+    Ok((name, values))
 }
 
 /// Whether `path` names a JSON assembly file (it ends in `.json`, any case).

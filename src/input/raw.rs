@@ -30,7 +30,18 @@ pub(crate) const TOLERANCE_KINDS: &[&str] =
 /// Valid material condition `modifier` of a position tolerance.
 pub(crate) const MATERIAL_CONDITIONS: &[&str] = &["rfs", "mmc", "lmc"];
 /// Valid `dist` of a tolerance or variation source (parsed by `Shape::parse`).
-pub(crate) const DISTRIBUTIONS: &[&str] = &["normal", "uniform", "triangular", "truncated_normal"];
+pub(crate) const DISTRIBUTIONS: &[&str] = &[
+    "normal",
+    "uniform",
+    "triangular",
+    "truncated_normal",
+    "lognormal",
+    "weibull",
+    "rayleigh",
+    "beta",
+];
+/// Valid `fit` of measured `data`.
+pub(crate) const FITS: &[&str] = &["empirical", "normal", "lognormal", "weibull", "best"];
 /// Valid `kind` of a `[[variation]]`.
 pub(crate) const VARIATION_KINDS: &[&str] = &["twist", "scalar"];
 /// Valid `kind` of a `[[move]]`.
@@ -92,6 +103,10 @@ pub(crate) struct RawFile {
     /// each a dimension with its tolerance or a measure of the 3-D assembly.
     #[schemars(with = "Option<Vec<RawStack>>")]
     pub stack: Option<Vec<Spanned<RawStack>>>,
+    /// `[[correlation]]`: inputs that vary together, a pair with `rho` or a group with
+    /// `matrix` (Gaussian copula).
+    #[schemars(with = "Option<Vec<RawCorrelation>>")]
+    pub correlation: Option<Vec<Spanned<RawCorrelation>>>,
     /// `[[pretension]]`: roller pretension (paper section 4) of a roller in its track.
     #[schemars(with = "Option<Vec<RawPretension>>")]
     pub pretension: Option<Vec<Spanned<RawPretension>>>,
@@ -236,6 +251,21 @@ pub(crate) struct RawTolerance {
     /// Mean shift of the deviation (length; default 0).
     #[schemars(with = "Option<s::Length>")]
     pub mean_shift: Option<SValue>,
+    /// Lognormal: the standard deviation of the log (default 0.5); Weibull: the shape k
+    /// (default 2). Dimensionless, > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub shape: Option<Spanned<f64>>,
+    /// Beta: the first shape parameter alpha over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub alpha: Option<Spanned<f64>>,
+    /// Beta: the second shape parameter beta over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub beta: Option<Spanned<f64>>,
+    /// Measured data instead of an assumed distribution: a CSV column or a QIF results file of
+    /// deviations from nominal, or the SPC summary (mean, sigma, n); the zone stays the
+    /// drawing's, for worst case and limits.
+    #[schemars(with = "Option<RawData>")]
+    pub data: Option<Spanned<RawData>>,
 }
 
 /// `[[move]]`.
@@ -324,6 +354,21 @@ pub(crate) struct RawVariation {
     /// Mean shift, in the dimension of `value` (default 0).
     #[schemars(with = "Option<s::AnyQuantity>")]
     pub mean_shift: Option<SValue>,
+    /// Lognormal: the standard deviation of the log (default 0.5); Weibull: the shape k
+    /// (default 2). Dimensionless, > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub shape: Option<Spanned<f64>>,
+    /// Beta: the first shape parameter alpha over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub alpha: Option<Spanned<f64>>,
+    /// Beta: the second shape parameter beta over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub beta: Option<Spanned<f64>>,
+    /// Measured data instead of an assumed distribution: a CSV column or a QIF results file of
+    /// deviations from nominal, or the SPC summary (mean, sigma, n); the zone stays the
+    /// drawing's, for worst case and limits.
+    #[schemars(with = "Option<RawData>")]
+    pub data: Option<Spanned<RawData>>,
     /// Twist: `service` (default: the part stays deformed, e.g. a load case) or `assembly`
     /// (the part is deformed only while it is assembled, e.g. a wing twisted by its jacks,
     /// and a `release` move takes the deformation away; its `nominal` is then a systematic
@@ -465,6 +510,82 @@ pub(crate) struct RawContributor {
     /// Sign in the chain: +1 (adds to the result, default) or -1 (subtracts).
     #[schemars(with = "Option<i64>")]
     pub sign: Option<Spanned<i64>>,
+    /// Lognormal: the standard deviation of the log (default 0.5); Weibull: the shape k
+    /// (default 2). Dimensionless, > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub shape: Option<Spanned<f64>>,
+    /// Beta: the first shape parameter alpha over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub alpha: Option<Spanned<f64>>,
+    /// Beta: the second shape parameter beta over the zone (default 2), > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub beta: Option<Spanned<f64>>,
+    /// Measured data instead of an assumed distribution: a CSV column or a QIF results file of
+    /// deviations from nominal, or the SPC summary (mean, sigma, n); the zone stays the
+    /// drawing's, for worst case and limits.
+    #[schemars(with = "Option<RawData>")]
+    pub data: Option<Spanned<RawData>>,
+}
+
+/// `data`: measured values of a tolerance, variation or contributor, as deviations from
+/// nominal: `csv` with `column`, `qif` with `characteristic`, or the SPC summary `mean`,
+/// `sigma` and `n`.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawData {
+    /// CSV file of measured values (relative to this file), a header row of column names.
+    #[schemars(with = "Option<String>")]
+    pub csv: Option<Spanned<String>>,
+    /// The CSV column of this input's values (blank cells are no measurement).
+    #[schemars(with = "Option<String>")]
+    pub column: Option<Spanned<String>>,
+    /// QIF 3.0 file (relative to this file): the characteristic actuals of its
+    /// `MeasurementResults`, one value per measured part.
+    #[schemars(with = "Option<String>")]
+    pub qif: Option<Spanned<String>>,
+    /// The QIF characteristic whose actual deviations are read, by its item or definition
+    /// `Name`.
+    #[schemars(with = "Option<String>")]
+    pub characteristic: Option<Spanned<String>>,
+    /// Unit of the values, of the input's dimension (default: the unit the tolerance value,
+    /// variation value or stack is written in).
+    #[schemars(with = "Option<String>")]
+    pub unit: Option<Spanned<String>>,
+    /// How the values are used (default empirical: resampled); normal, lognormal, weibull:
+    /// that family fitted; best: the family with the smallest Anderson-Darling statistic.
+    #[schemars(with = "Option<s::Fit>")]
+    pub fit: Option<Spanned<String>>,
+    /// Lognormal and Weibull fits: the lower bound the family starts at (in `unit`; default
+    /// the zone's lower limit).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub threshold: Option<SValue>,
+    /// SPC summary: the process mean deviation (in `unit`, or a quantity with a unit).
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub mean: Option<SValue>,
+    /// SPC summary: the process standard deviation (as `mean`), > 0.
+    #[schemars(with = "Option<s::AnyQuantity>")]
+    pub sigma: Option<SValue>,
+    /// SPC summary: the sample size the mean and sigma come from, at least 2.
+    #[schemars(with = "Option<i64>", range(min = 2))]
+    pub n: Option<Spanned<i64>>,
+}
+
+/// `[[correlation]]`: inputs that vary together (a Gaussian copula: each keeps its own
+/// distribution).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCorrelation {
+    /// The inputs by name: a variation's name, `STACK.CONTRIBUTOR` for a stack contributor,
+    /// `part.feature size` (`profile`, `flatness seat`, `position x`, ...) for a tolerance.
+    #[schemars(with = "Vec<String>", length(min = 2))]
+    pub inputs: SNames,
+    /// The correlation of a pair (two inputs), in (-1, 1).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = -1.0, "exclusiveMaximum" = 1.0))]
+    pub rho: Option<Spanned<f64>>,
+    /// The correlation matrix of the group, one row per input: symmetric, unit diagonal,
+    /// positive definite.
+    #[schemars(with = "Option<Vec<Vec<f64>>>")]
+    pub matrix: Option<SRows>,
 }
 
 /// `[[pretension]]`: the paper's roller pretension of one roller in its track.

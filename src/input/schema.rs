@@ -181,7 +181,15 @@ choice!(
     Distribution,
     raw::DISTRIBUTIONS,
     "Distribution within the zone: normal at `sigma_level` sigmas per half zone, uniform, \
-     triangular, or normal truncated at the zone."
+     triangular, normal truncated at the zone; lognormal or Weibull with the normal's mean and \
+     sigma and the skew of `shape`; rayleigh (the radius of a position deviation: each axis \
+     normal, the same fraction outside the zone as the normal outside +/- half zone); beta \
+     over the zone with `alpha` and `beta`."
+);
+choice!(
+    Fit,
+    raw::FITS,
+    "Use of measured data: empirical (resampled), a family fitted, or the best fit."
 );
 choice!(
     VariationKind,
@@ -535,7 +543,7 @@ mod tests {
         for d in raw::DISTRIBUTIONS {
             assert!(Shape::parse(d).is_ok(), "{d}");
         }
-        let msg = Shape::parse("lognormal").unwrap_err();
+        let msg = Shape::parse("gamma").unwrap_err();
         assert!(
             msg.ends_with(&format!("valid: {}", raw::DISTRIBUTIONS.join(", "))),
             "{msg}"

@@ -7,7 +7,7 @@ use toml::Spanned;
 
 use super::error::{InputError, Source};
 use super::raw::{DISTRIBUTIONS, RawContributor, RawStack, SValue};
-use crate::assembly::distribution::{Dist, Shape};
+use crate::assembly::distribution::Shape;
 use crate::assembly::model::{
     Effect, Input, Measure, MeasureKind, StackSource, StackTerm, Variation,
 };
@@ -190,6 +190,10 @@ fn contributor(
             ("sigma", c.sigma.is_some()),
             ("dist", c.dist.is_some()),
             ("sigma_level", c.sigma_level.is_some()),
+            ("shape", c.shape.is_some()),
+            ("alpha", c.alpha.is_some()),
+            ("beta", c.beta.is_some()),
+            ("data", c.data.is_some()),
         ];
         if let Some((what, _)) = given.iter().find(|g| g.1) {
             return Err(src.error(
@@ -314,14 +318,33 @@ fn contributor(
             ));
         }
     };
-    let dist = Dist::new(shape, half, level, shift).map_err(|e| {
-        let sp = c
-            .sigma_level
-            .as_ref()
-            .map(|s| s.span())
-            .unwrap_or(span.clone());
-        src.error(&sp, cf, e.to_string())
-    })?;
+    if let Some(d) = &c.data
+        && (half == 0.0 || c.sigma.is_some())
+    {
+        return Err(src.error(
+            &d.span(),
+            &format!("{cf}.data"),
+            "measured data needs the drawing's tolerance beside it (`tol`, or `plus` with \
+             `minus`): the zone stays the limits for worst case",
+        ));
+    }
+    let law = super::data::Law {
+        dist: &c.dist,
+        sigma_level: c.sigma_level.as_ref().map(|s| s.span()),
+        mean_shift: None,
+        shape: &c.shape,
+        alpha: &c.alpha,
+        beta: &c.beta,
+        data: &c.data,
+    };
+    let at = super::data::Place {
+        field: cf,
+        dim,
+        unit: Some(unit.to_string()),
+        radial: false,
+        span: &span,
+    };
+    let dist = super::data::law(src, &law, shape, half, level, shift, &at)?;
     let full = format!("{stack}.{cname}");
     if sinks.variations.iter().any(|v| v.name() == full) {
         return Err(src.error(
@@ -337,7 +360,7 @@ fn contributor(
         unit: unit.to_string(),
         dim,
     });
-    if half > 0.0 || shift != 0.0 {
+    if half > 0.0 || shift != 0.0 || dist.is_measured() {
         sinks.inputs.push(Input {
             name: full.clone(),
             source: full,

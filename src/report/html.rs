@@ -2497,6 +2497,8 @@ mod tests {
                 date: String::new(),
                 peak_rss_bytes: None,
             },
+            measured_inputs: vec![],
+            correlations: vec![],
         };
         let html = fill(&page(&r, None)).expect("the shipped template fits the model");
         assert!(html.contains("<h1>empty &lt;x&gt;: tolerance and jam-risk study</h1>"));

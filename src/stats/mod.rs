@@ -19,6 +19,7 @@
 mod binomial;
 mod capability;
 mod exact;
+pub mod fit;
 mod moments;
 mod sketch;
 

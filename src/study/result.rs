@@ -237,6 +237,81 @@ pub struct StudyResult {
     pub rare_event: Option<crate::study::rare::RareEvent>,
     /// Timing (differs between runs; everything else is reproducible bit for bit).
     pub timing: Timing,
+    /// Inputs drawn from measured data: the data, its fit and the drawing's zone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub measured_inputs: Vec<MeasuredInput>,
+    /// Correlated pairs (Gaussian copula): the correlation given, the rank correlation it
+    /// implies and the rank correlation of the drawn values.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlations: Vec<crate::assembly::copula::AchievedPair>,
+}
+
+/// An input drawn from measured data.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MeasuredInput {
+    /// The input's name.
+    pub input: String,
+    /// The drawing's zone [low, high] as deviations, in the data's unit (worst case and
+    /// limits keep it).
+    pub zone: [f64; 2],
+    /// The data and how it is drawn.
+    pub data: crate::assembly::distribution::Measured,
+}
+
+impl MeasuredInput {
+    /// Every input of the assembly drawn from measured data.
+    pub fn of(asm: &crate::assembly::Assembly) -> Vec<MeasuredInput> {
+        asm.inputs
+            .iter()
+            .filter_map(|i| {
+                let m = i.dist.report()?;
+                let f = m.unit_si;
+                let (lo, hi) = i.dist.worst_case();
+                Some(MeasuredInput {
+                    input: i.name.clone(),
+                    zone: [lo / f, hi / f],
+                    data: m.clone(),
+                })
+            })
+            .collect()
+    }
+
+    /// The input in words, for the report's assumptions.
+    pub fn sentence(&self) -> String {
+        let m = &self.data;
+        let u = &m.unit;
+        let how = if m.model == "empirical" {
+            format!(
+                "resampled as measured (empirical; the mean is known to +/- {:.3} {u} at 95 %)",
+                0.5 * (m.mean_interval[1] - m.mean_interval[0])
+            )
+        } else {
+            let p: Vec<String> = m
+                .params
+                .iter()
+                .map(|(k, v)| format!("{k} {v:.4}"))
+                .collect();
+            let ad = m
+                .anderson_darling
+                .map(|a| format!(", Anderson-Darling A^2 {a:.3}"))
+                .unwrap_or_default();
+            format!("drawn from a fitted {} ({}{ad})", m.model, p.join(", "))
+        };
+        format!(
+            "Input `{}` comes from measured data ({}): n = {}, mean {:.4} {u}, sigma {:.4} {u} \
+             (95 % interval {:.4} .. {:.4} {u}), {how}; its drawn zone {:.4} .. {:.4} {u} stays \
+             the worst case and limits.",
+            self.input,
+            m.origin,
+            m.n,
+            m.mean,
+            m.sigma,
+            m.sigma_interval[0],
+            m.sigma_interval[1],
+            self.zone[0],
+            self.zone[1]
+        )
+    }
 }
 
 fn one() -> f64 {

@@ -538,6 +538,8 @@ pub fn finish(
         }
         _ => None,
     };
+    let measured_inputs = super::result::MeasuredInput::of(asm);
+    let correlations = asm.achieved_rank_correlations(partial.settings().seed, 1 << 16);
     Ok(StudyResult {
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         assembly: prov.name.to_string(),
@@ -554,6 +556,15 @@ pub fn finish(
             if prov.tolerance_scale != 1.0 {
                 v.push(tolerance_scale_assumption(prov.tolerance_scale));
             }
+            v.extend(measured_inputs.iter().map(|m| m.sentence()));
+            v.extend(correlations.iter().map(|c| {
+                format!(
+                    "Inputs `{}` and `{}` are correlated through a Gaussian copula (each keeps \
+                     its own distribution): rho {:.3} of their normal scores, rank correlation \
+                     {:.3} implied for continuous marginals, {:.3} achieved over {} draws.",
+                    c.a, c.b, c.rho, c.rank_target, c.rank_achieved, c.draws
+                )
+            }));
             v
         },
         warnings: prov.warnings,
@@ -562,5 +573,7 @@ pub fn finish(
         mechanism,
         rare_event: None,
         timing,
+        measured_inputs,
+        correlations,
     })
 }
