@@ -234,7 +234,10 @@ fn a_qif_results_file_feeds_a_study() {
 
 fn refused(files: &[(&str, &str)]) -> String {
     let (_d, r) = read(files);
-    r.err().expect("refused")
+    match r {
+        Ok(_) => panic!("the file should be refused"),
+        Err(e) => e,
+    }
 }
 
 #[test]

@@ -64,7 +64,7 @@ impl Correlation {
                 if a != b {
                     return Err(CorrelationError::NotSymmetric(j, i));
                 }
-                if !(a.abs() < 1.0) {
+                if a.is_nan() || a.abs() >= 1.0 {
                     return Err(CorrelationError::OutOfRange(j, i));
                 }
             }
@@ -110,7 +110,7 @@ pub fn cholesky(a: &[f64], m: usize) -> Result<Vec<f64>, usize> {
                 s -= l[i * m + k] * l[j * m + k];
             }
             if i == j {
-                if !(s > 1e-12) {
+                if s.is_nan() || s <= 1e-12 {
                     return Err(i);
                 }
                 l[i * m + i] = s.sqrt();

@@ -524,7 +524,7 @@ impl Dist {
                 return self.lognormal_at(z);
             }
             Shape::Weibull | Shape::Beta | Shape::Empirical => {
-                return self.from_unit(unit(rng));
+                return self.at_unit(unit(rng));
             }
         };
         v + self.mean_shift
@@ -561,7 +561,7 @@ impl Dist {
 
     /// A draw of the shapes drawn from one uniform `u` in [0, 1).
     #[inline]
-    fn from_unit(&self, u: f64) -> f64 {
+    fn at_unit(&self, u: f64) -> f64 {
         self.quantile(u, 1.0 - u)
     }
 
@@ -606,7 +606,7 @@ impl Dist {
             }
             Shape::Lognormal => return rng.normal4().map(|z| self.lognormal_at(z)),
             Shape::Weibull | Shape::Beta | Shape::Empirical => {
-                return rng.unit4().map(|u| self.from_unit(u));
+                return rng.unit4().map(|u| self.at_unit(u));
             }
             Shape::Uniform => rng.unit4().map(|u| h * (2.0 * u - 1.0)),
             Shape::Triangular => {

@@ -156,7 +156,7 @@ pub(crate) fn correlations(
         }
     }
     for (n, e) in entries.iter().enumerate() {
-        if !(e.rho.abs() < 1.0) {
+        if e.rho.is_nan() || e.rho.abs() >= 1.0 {
             return Err(src.error(
                 &e.span,
                 &e.field,

@@ -274,7 +274,7 @@ fn measured(
         }
         let mean = number(m, "mean")?;
         let sigma = number(s, "sigma")?;
-        if !(sigma > 0.0) {
+        if sigma.is_nan() || sigma <= 0.0 {
             return Err(src.error(&s.span(), &format!("{field}.sigma"), "sigma must be > 0"));
         }
         let count = *n.get_ref();

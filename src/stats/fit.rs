@@ -205,7 +205,7 @@ pub fn fit_weibull(x: &[f64], t: f64) -> Result<Fit, FitError> {
     for _ in 0..100 {
         let (val, der) = g(k);
         let mut next = k - val / der;
-        if !(next > 0.0) || !next.is_finite() {
+        if next.is_nan() || next <= 0.0 || !next.is_finite() {
             next = 0.5 * k;
         }
         if (next - k).abs() <= 1e-12 * k {
