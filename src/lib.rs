@@ -3,7 +3,9 @@
 //!
 //! See `ARCHITECTURE.md` for the data flow and the map of modules.
 
+pub mod allocate;
 pub mod assembly;
+mod choices;
 pub mod fe;
 pub mod geometry;
 pub mod input;

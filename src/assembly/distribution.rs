@@ -22,65 +22,52 @@ use super::lanerng::{LANES, LaneRng};
 use rand_distr::{Distribution as _, StandardNormal};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-/// The shape of a distribution.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Shape {
-    /// Normal, half-width = `sigma_level` sigmas.
-    Normal,
-    /// Uniform on [-h, h].
-    Uniform,
-    /// Symmetric triangular on [-h, h].
-    Triangular,
-    /// Normal with sigma = h / sigma_level, truncated to [-h, h].
-    TruncatedNormal,
-    /// `loc + scale exp(s z)`, z standard normal (s = `shape`, the sigma of the log).
-    Lognormal,
-    /// `loc + lambda (-ln(1 - U))^(1/k)`, U uniform (k = `shape`).
-    Weibull,
-    /// One axis of a position deviation whose radius is Rayleigh: normal per axis.
-    Rayleigh,
-    /// Beta(alpha, beta) stretched over the zone.
-    Beta,
-    /// Measured values resampled with equal weights.
-    Empirical,
+crate::choices::choices! {
+    /// The shape of a distribution (`dist` in a file; [`Shape::Empirical`], last, is measured
+    /// data's and is not written as a `dist`).
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum Shape {
+        /// Normal, half-width = `sigma_level` sigmas.
+        Normal = "normal",
+        /// Uniform on [-h, h].
+        Uniform = "uniform",
+        /// Symmetric triangular on [-h, h].
+        Triangular = "triangular",
+        /// Normal with sigma = h / sigma_level, truncated to [-h, h].
+        TruncatedNormal = "truncated_normal",
+        /// `loc + scale exp(s z)`, z standard normal (s = `shape`, the sigma of the log).
+        Lognormal = "lognormal",
+        /// `loc + lambda (-ln(1 - U))^(1/k)`, U uniform (k = `shape`).
+        Weibull = "weibull",
+        /// One axis of a position deviation whose radius is Rayleigh: normal per axis.
+        Rayleigh = "rayleigh",
+        /// Beta(alpha, beta) stretched over the zone.
+        Beta = "beta",
+        /// Measured values resampled with equal weights.
+        Empirical = "empirical",
+    }
 }
 
 impl Shape {
     /// Parse a file spelling, listing the valid ones on failure.
     pub fn parse(s: &str) -> Result<Shape, String> {
-        Ok(match s {
-            "normal" => Shape::Normal,
-            "uniform" => Shape::Uniform,
-            "triangular" => Shape::Triangular,
-            "truncated_normal" => Shape::TruncatedNormal,
-            "lognormal" => Shape::Lognormal,
-            "weibull" => Shape::Weibull,
-            "rayleigh" => Shape::Rayleigh,
-            "beta" => Shape::Beta,
-            other => {
-                return Err(format!(
-                    "unknown distribution `{other}`; valid: normal, uniform, triangular, \
-                     truncated_normal, lognormal, weibull, rayleigh, beta"
-                ));
-            }
-        })
+        Shape::from_name(s)
+            .filter(|shape| *shape != Shape::Empirical)
+            .ok_or_else(|| {
+                format!(
+                    "unknown distribution `{s}`; valid: {}",
+                    Shape::FILE_NAMES.join(", ")
+                )
+            })
     }
 
-    /// The file spelling.
-    pub fn name(self) -> &'static str {
-        match self {
-            Shape::Normal => "normal",
-            Shape::Uniform => "uniform",
-            Shape::Triangular => "triangular",
-            Shape::TruncatedNormal => "truncated_normal",
-            Shape::Lognormal => "lognormal",
-            Shape::Weibull => "weibull",
-            Shape::Rayleigh => "rayleigh",
-            Shape::Beta => "beta",
-            Shape::Empirical => "empirical",
-        }
-    }
+    /// The spellings a file may give as `dist`: every shape but [`Shape::Empirical`], which
+    /// comes from measured `data`.
+    pub const FILE_NAMES: &'static [&'static str] = match Shape::NAMES.split_last() {
+        Some((_, file)) => file,
+        None => &[],
+    };
 }
 
 /// Default `shape` of a lognormal in a zone (sigma of the log).
@@ -197,14 +184,23 @@ impl Measured {
     }
 }
 
+/// The sigma levels a tolerance may give: a truncated normal draws by rejection, at most
+/// 1 / (2 Phi(0.5) - 1) = 2.6 normal variates per value on average at the lower end, and the
+/// spread `half_width / sigma_level` stays a fair fraction of the zone at the upper.
+pub const SIGMA_LEVEL_RANGE: std::ops::RangeInclusive<f64> = 0.5..=10.0;
+
 /// Why distribution parameters are invalid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DistError {
     /// Negative or non-finite half-width.
     #[error("tolerance must be a finite value >= 0, got {0}")]
     BadHalfWidth(f64),
-    /// Sigma level not positive.
-    #[error("sigma_level must be > 0 (3 means the tolerance is +/-3 sigma), got {0}")]
+    /// Sigma level outside [`SIGMA_LEVEL_RANGE`].
+    #[error(
+        "sigma_level must be from 0.5 to 10 (3 means the tolerance is +/-3 sigma; a zone of \
+         +/-0.5 sigma already holds only 38 % of the parts, one of +/-10 sigma a spread of a \
+         tenth of it), got {0}"
+    )]
     BadSigmaLevel(f64),
     /// Non-finite mean shift.
     #[error("mean_shift must be finite, got {0}")]
@@ -250,7 +246,7 @@ impl Dist {
         if !(half_width >= 0.0 && half_width.is_finite()) {
             return Err(DistError::BadHalfWidth(half_width));
         }
-        if !(sigma_level > 0.0 && sigma_level.is_finite()) {
+        if !SIGMA_LEVEL_RANGE.contains(&sigma_level) {
             return Err(DistError::BadSigmaLevel(sigma_level));
         }
         if !mean_shift.is_finite() {
@@ -852,6 +848,18 @@ mod tests {
     fn bad_parameters_are_rejected() {
         assert!(Dist::new(Shape::Normal, -1.0, 3.0, 0.0).is_err());
         assert!(Dist::new(Shape::Normal, 1.0, 0.0, 0.0).is_err());
+        // The sigma level's range, both ends included, and the tiny and huge levels beyond it
+        // (a truncated normal at 1e-300 sigma would reject without end).
+        for bad in [1e-300, 0.49, 10.01, 1e300, f64::NAN, f64::INFINITY] {
+            for shape in [Shape::Normal, Shape::TruncatedNormal] {
+                assert!(matches!(
+                    Dist::new(shape, 1.0, bad, 0.0),
+                    Err(DistError::BadSigmaLevel(_))
+                ));
+            }
+        }
+        assert!(Dist::new(Shape::TruncatedNormal, 1.0, 0.5, 0.0).is_ok());
+        assert!(Dist::new(Shape::Normal, 1.0, 10.0, 0.0).is_ok());
         assert!(Dist::new(Shape::Normal, f64::NAN, 3.0, 0.0).is_err());
         assert!(
             Shape::parse("gaussian")

@@ -11,6 +11,7 @@ macro_rules! outln {
     }};
 }
 
+mod allocate;
 mod args;
 mod capability;
 mod check;
@@ -66,6 +67,10 @@ enum Command {
     /// Ppk with intervals, PPM, an Anderson-Darling normality test and the percentile indices
     /// of the best-fitting distribution.
     Capability(capability::CapabilityArgs),
+    /// Tolerance allocation: the least-cost values within each `allocate` range that meet
+    /// every Cpk target and the jam target, verified by a study; writes allocation.json,
+    /// allocation.csv, allocation.svg, allocation.html and the allocated assembly file.
+    Allocate(allocate::AllocateArgs),
     /// Submit a run or a trade to Slurm: an array job of N tasks (shards) and a merge job after
     /// them; writes the job scripts into the report folder, prints the job ids; `--wait` waits
     /// and fails when a task failed.
@@ -84,6 +89,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Schema(a) => schema::schema(a),
         Command::Convert(a) => schema::convert(a),
         Command::Trade(a) => trade::run(a),
+        Command::Allocate(a) => allocate::run(a),
         Command::Submit(a) => submit::run(a),
         Command::Capability(a) => capability::run(a),
     }

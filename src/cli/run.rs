@@ -45,7 +45,7 @@ pub(crate) struct RunArgs {
     pub(crate) out: Option<PathBuf>,
     /// Also estimate a rare event: `is` (FORM + importance sampling) or `subset` (subset
     /// simulation). The event is the jam, or `--event`.
-    #[arg(long, value_parser = ["mc", "is", "subset"], default_value = "mc")]
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(RareMethod::cli_choices()), default_value = "mc")]
     pub(crate) method: String,
     /// The event for `--method`: a measure name (outside its limits, both sides when it has
     /// two; `NAME:above` or `NAME:below` for one side) or `max_actuator_force` (above the
@@ -63,6 +63,10 @@ pub(crate) struct RunArgs {
         value_parser = tolerance_scale_arg
     )]
     pub(crate) tolerance_scale: f64,
+    /// Print no progress: neither the bar on a terminal nor, when stderr is not a terminal
+    /// (a log file, a Slurm task), the plain progress line every 10 s.
+    #[arg(long)]
+    pub(crate) quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -120,20 +124,96 @@ pub(crate) fn parse_shard(s: &str) -> Result<Shard, String> {
     })
 }
 
-struct Progress(Option<indicatif::ProgressBar>);
+/// A run's progress on stderr: a bar on a terminal, plain lines elsewhere (a log file, where
+/// a Slurm task writes), none with `--quiet`.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: Option<Lines>,
+}
+
+/// Plain progress lines, one per `every` at most: elapsed time, samples done, rate.
+struct Lines {
+    start: Instant,
+    every: std::time::Duration,
+    /// Elapsed time of the next line.
+    next: std::sync::Mutex<std::time::Duration>,
+}
 
 impl Observer for Progress {
     fn progress(&self, done: u64, total: u64) {
-        if let Some(pb) = &self.0 {
+        if let Some(pb) = &self.bar {
             pb.set_length(total);
             pb.set_position(done);
+        }
+        if let Some(l) = &self.lines {
+            let elapsed = l.start.elapsed();
+            let mut next = l.next.lock().unwrap_or_else(|e| e.into_inner());
+            if elapsed < *next || done == 0 {
+                return;
+            }
+            *next = elapsed + l.every;
+            eprintln!("{}", progress_line(elapsed.as_secs_f64(), done, total));
         }
     }
 }
 
-fn progress(samples: u64) -> Progress {
-    if samples < 200_000 || !std::io::stderr().is_terminal() {
-        return Progress(None);
+/// One plain progress line.
+fn progress_line(elapsed_s: f64, done: u64, total: u64) -> String {
+    let rate = if elapsed_s > 0.0 {
+        done as f64 / elapsed_s
+    } else {
+        0.0
+    };
+    let left = if rate > 0.0 {
+        format!(
+            ", about {:.0} s left",
+            total.saturating_sub(done) as f64 / rate
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "progress: {elapsed_s:.1} s elapsed, {done} of {total} samples ({:.1} %), {rate:.0} \
+         samples/s{left}",
+        100.0 * done as f64 / total.max(1) as f64
+    )
+}
+
+/// Seconds between two plain progress lines: 10, or `FLAPSTACK_PROGRESS_EVERY_S` (a number of
+/// seconds >= 0, for tests and for logs that want more or fewer lines).
+fn progress_every() -> std::time::Duration {
+    std::env::var("FLAPSTACK_PROGRESS_EVERY_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(std::time::Duration::from_secs(10), |s| {
+            std::time::Duration::from_secs_f64(s.min(1e9))
+        })
+}
+
+fn progress(samples: u64, quiet: bool) -> Progress {
+    if quiet {
+        return Progress {
+            bar: None,
+            lines: None,
+        };
+    }
+    if !std::io::stderr().is_terminal() {
+        let every = progress_every();
+        return Progress {
+            bar: None,
+            lines: Some(Lines {
+                start: Instant::now(),
+                every,
+                next: std::sync::Mutex::new(every),
+            }),
+        };
+    }
+    if samples < 200_000 {
+        return Progress {
+            bar: None,
+            lines: None,
+        };
     }
     let pb = indicatif::ProgressBar::new(samples);
     pb.set_style(
@@ -142,7 +222,10 @@ fn progress(samples: u64) -> Progress {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    Progress(Some(pb))
+    Progress {
+        bar: Some(pb),
+        lines: None,
+    }
 }
 
 pub(crate) fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
@@ -242,7 +325,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let (threads, pool) = super::thread_pool(a.threads)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
-    let obs = progress(samples);
+    let obs = progress(samples, a.quiet);
     let width = study.outputs().len();
     let mut csv = match &a.samples_out {
         Some(p) => {
@@ -292,7 +375,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         study.run(samples, seed, shard, sink, &obs)
     })?;
     let elapsed = t0.elapsed().as_secs_f64();
-    if let Some(pb) = &obs.0 {
+    if let Some(pb) = &obs.bar {
         pb.finish_and_clear();
     }
     if let (Some(p), Some(w)) = (&a.samples_out, csv) {
@@ -309,7 +392,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let mut files = Vec::new();
     if let Some(sh) = shard {
         let path = dir.join(partial_name(sh.index + 1, sh.count));
-        let partial = partial.with_source(&partial_source(&file.fingerprint, k));
+        let partial = partial.with_source(&partial_source(&file.study_fingerprint(), k));
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));
@@ -343,12 +426,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         provenance_scaled(&file, k),
         timing,
     )?;
-    if a.method != "mc" {
-        let method = if a.method == "is" {
-            RareMethod::ImportanceSampling
-        } else {
-            RareMethod::SubsetSimulation
-        };
+    if let Some(method) = RareMethod::from_name(&a.method) {
         let event = rare_event_of(&study, a.event.as_deref())?;
         let settings = RareSettings {
             method,
@@ -357,7 +435,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         };
         let mut ev = estimate(&study, event, settings)?;
         monte_carlo_check(&result, &mut ev);
-        result.rare_event = Some(ev);
+        result.set_rare_event(ev);
     }
     result.timing.peak_rss_bytes = peak_rss_bytes();
     report(&file, &result, &dir, files)
@@ -509,13 +587,11 @@ fn check_source_of(
         ));
     }
     let (fingerprint, k) = parse_partial_source(part.source());
-    if fingerprint != file.fingerprint {
+    if let Some(why) = file.fingerprint_difference(fingerprint) {
         return Err(anyhow!(
-            "{name} was computed from another version of the input (file fingerprint {:?}, {} \
-             has {:?}); rerun that shard on this file",
-            fingerprint,
+            "{name} was computed from another version of the input of {}: {why}; rerun that \
+             shard on the files as they stand",
             path.display(),
-            file.fingerprint
         ));
     }
     if k.is_none() {
@@ -646,97 +722,23 @@ fn prob(p: f64) -> String {
     }
 }
 
-/// The verdict lines: jam probability against its target, worst capability, worst pretension.
+/// The verdict lines: the study's verdict, each part in its words (those of the report and
+/// summary.json).
 fn verdict(out: &mut String, r: &StudyResult) {
-    let conf = fixed(r.confidence * 100.0, 0);
+    let v = &r.verdict;
     outln!(out, "\nverdict:");
-    if let Some(mech) = &r.mechanism {
-        let j = &mech.jam;
-        match &j.probability {
-            Some(p) => {
-                let target = match r.jam_target {
-                    None => "no target set ([study] jam_target)".to_string(),
-                    Some(t) if p.upper < t => {
-                        format!("target {t:e}: met, with its upper bound")
-                    }
-                    Some(t) if p.value < t => format!(
-                        "target {t:e}: met by the estimate, not by its upper bound (more samples or a rare-event method would tell)"
-                    ),
-                    Some(t) => format!("target {t:e}: NOT met"),
-                };
-                outln!(
-                    out,
-                    "  jam probability   {}, {conf} % interval [{}, {}] ({} of {} samples); {target}",
-                    prob(p.value),
-                    prob(p.lower),
-                    prob(p.upper),
-                    j.events,
-                    j.trials
-                );
-            }
-            None => outln!(
-                out,
-                "  jam probability   not available ({} samples)",
-                j.trials
-            ),
-        }
-        if let Some(c) = mech.force_contributions.contributors.first() {
-            outln!(
-                out,
-                "  force driven by   {} ({:.1} % of the max actuator force's HLM variance)",
-                c.source,
-                c.variance_share * 100.0
-            );
-        }
+    if let Some(j) = &v.jam {
+        outln!(out, "  jam probability   {}", j.words);
     }
-    let worst = r
-        .measures
-        .iter()
-        .filter_map(|m| {
-            m.mc.capability
-                .cpk
-                .as_ref()
-                .filter(|e| e.value.is_finite())
-                .map(|e| (m, e))
-        })
-        .min_by(|a, b| a.1.value.total_cmp(&b.1.value));
-    let target = flapstack::report::html::CPK_TARGET;
-    match worst {
-        Some((m, e)) => outln!(
-            out,
-            "  worst capability  {} Cpk {:.2}, {conf} % interval [{:.2}, {:.2}] (target {target:.2}: {})",
-            m.name,
-            e.value,
-            e.lower,
-            e.upper,
-            if e.value >= target { "met" } else { "NOT met" }
-        ),
-        None => outln!(
-            out,
-            "  worst capability  no measure with specification limits"
-        ),
+    if let Some(f) = &v.force {
+        outln!(out, "  actuator force    {}", f.words);
     }
-    if let Some(p) = r
-        .pretension
-        .iter()
-        .max_by(|a, b| a.pretension_m.total_cmp(&b.pretension_m))
-    {
-        let (pi, lo, hi) = p.interference_probability;
-        outln!(
-            out,
-            "  pretension        {} {} mm ({}; systematic {} mm), P(interference) {}, {conf} % interval [{}, {}]",
-            p.name,
-            fixed(p.pretension_m * 1e3, 3),
-            if p.pretension_m > 0.0 {
-                "interference: the assembly preloads the panel"
-            } else {
-                "clearance: the smallest roller always fits"
-            },
-            fixed(p.systematic_m * 1e3, 3),
-            prob(pi),
-            prob(lo),
-            prob(hi)
-        );
+    outln!(out, "  worst capability  {}", v.capability.words);
+    for l in flapstack::report::summary::left_out_lines(r) {
+        outln!(out, "  left out          {l}");
+    }
+    if let Some(p) = &v.pretension {
+        outln!(out, "  pretension        {}", p.words);
     }
 }
 
@@ -981,10 +983,7 @@ fn rare_terminal(out: &mut String, r: &StudyResult, ev: &RareEvent) {
         (Some(l), None) => format!("{} < {}", ev.output, q(l)),
         (None, None) => ev.output.clone(),
     };
-    let method = match ev.method {
-        RareMethod::ImportanceSampling => "FORM + importance sampling",
-        RareMethod::SubsetSimulation => "subset simulation",
-    };
+    let method = ev.method.label();
     outln!(
         out,
         "\nrare event {event}, by {method}: P = {}, CoV {}, {} % interval [{}, {}], {} model evaluations, status {}",

@@ -10,7 +10,7 @@ use toml::Spanned;
 use super::error::{InputError, Source};
 use super::raw::{FITS, RawData, SValue};
 use crate::assembly::distribution::{
-    BETA_SHAPE, Dist, LOGNORMAL_SHAPE, Measured, Shape, WEIBULL_SHAPE,
+    BETA_SHAPE, Dist, DistError, LOGNORMAL_SHAPE, Measured, Shape, WEIBULL_SHAPE,
 };
 use crate::stats::fit::{self, Fit};
 use crate::units::{Dim, parse_quantity, split_number, unit_factor};
@@ -143,7 +143,11 @@ pub(crate) fn law(
     };
     Dist::with_args(shape, half, level, shift, args).map_err(|e| {
         let sp = keys.sigma_level.clone().unwrap_or(at.span.clone());
-        src.error(&sp, field, e.to_string())
+        let field = match (&e, &keys.sigma_level) {
+            (DistError::BadSigmaLevel(_), Some(_)) => format!("{field}.sigma_level"),
+            _ => field.to_string(),
+        };
+        src.error(&sp, &field, e.to_string())
     })
 }
 

@@ -3,12 +3,12 @@
 use std::path::Path;
 
 use super::error::{InputError, InputWarning, Severity, Source};
-use super::quantity::{per_roller, quantity};
+use super::quantity::{per_actuator, per_roller, quantity};
 use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
-use crate::mechanism::stiffness::{Layout, StiffnessError};
+use crate::mechanism::stiffness::{Layout, MAX_DOFS_WHY, MAX_MATRIX_DOFS, StiffnessError};
 use crate::mechanism::sweep::SweepSettings;
 use crate::mechanism::{
-    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerRoller, SampleInputs,
+    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerActuator, PerRoller, SampleInputs,
 };
 use crate::mechanism::{MAX_ACTUATORS, MAX_ROLLERS, TrackShape};
 use crate::units::{Dim, unit_factor};
@@ -66,6 +66,17 @@ fn read_csv(
             // header: corner cell, then DOF names
             for (name, sp) in cells.into_iter().skip(1) {
                 names.push((name, sp));
+            }
+            if names.len() > MAX_MATRIX_DOFS {
+                return Err(csv.error(
+                    &(line_start..line_start + trimmed.len()),
+                    "mechanism.stiffness.csv",
+                    format!(
+                        "the header names {} DOFs; at most {MAX_MATRIX_DOFS} are read: \
+                         {MAX_DOFS_WHY}",
+                        names.len()
+                    ),
+                ));
             }
             continue;
         }
@@ -288,12 +299,46 @@ fn role_list(
     Ok(out)
 }
 
+/// The rounding of a number as written, in its own unit: half a unit of its last digit after
+/// the decimal point (`62925.2` 0.05, `6.292520000D+04` 5e-6, `-1.5-3` 5e-5). A number
+/// written without a decimal point (`200000`, `2e5`) is taken as exact, as is text that is not
+/// a number (an entry not given in the file is an exact zero).
+pub(crate) fn written_rounding(text: &str) -> f64 {
+    let t: String = text
+        .trim()
+        .chars()
+        .filter(|c| *c != '_')
+        .collect::<String>()
+        .to_ascii_uppercase();
+    let t = t.trim_start_matches(['+', '-']);
+    let Some(dot) = t.find('.') else {
+        return 0.0;
+    };
+    let after = &t[dot + 1..];
+    let decimals = after.chars().take_while(|c| c.is_ascii_digit()).count();
+    let rest = &after[decimals..];
+    if !t[..dot].chars().all(|c| c.is_ascii_digit()) {
+        return 0.0;
+    }
+    let exp_text = rest.trim_start_matches(['E', 'D']);
+    let exponent: i32 = if rest.is_empty() {
+        0
+    } else {
+        match exp_text.parse() {
+            Ok(e) => e,
+            Err(_) => return 0.0,
+        }
+    };
+    0.5 * 10f64.powi(exponent - decimals as i32)
+}
+
 /// Read and validate the panel stiffness with its DOF roles.
 fn stiffness(
     src: &Source,
     raw: &RawMechanism,
     base_dir: &Path,
     warnings: &mut Vec<InputWarning>,
+    reads: &mut Vec<super::ReadFile>,
 ) -> Result<PanelStiffness, InputError> {
     let rs = raw.stiffness.get_ref();
     let sspan = raw.stiffness.span();
@@ -320,6 +365,12 @@ fn stiffness(
         (_, Some(dmig)) => read_dmig_source(src, rs, dmig, base_dir, factor)?,
         (None, None) => read_inline(src, rs, &sspan, factor)?,
     };
+    if let Some(named) = rs.csv.as_ref().or(rs.dmig.as_ref()) {
+        reads.push(super::ReadFile {
+            name: named.get_ref().clone(),
+            fingerprint: super::fnv1a(&fm.at.src.text),
+        });
+    }
     // Names unique.
     for (i, (n, sp)) in fm.names.iter().enumerate() {
         if let Some(j) = fm.names[..i].iter().position(|(m, _)| m == n) {
@@ -425,11 +476,45 @@ fn stiffness(
             format!("entry ({}, {}): {msg}", fm.names[fr].0, fm.names[fc].0),
         )
     };
-    let (stiff, warns) = PanelStiffness::new(k, names, layout).map_err(|e| match &e {
-        StiffnessError::NotFinite { row, col } => entry_err(*row, *col, e.to_string()),
-        StiffnessError::NotSymmetric { row, col, .. } => entry_err(*row, *col, e.to_string()),
-        _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
-    })?;
+    // Each entry's rounding as written (half a unit of its last digit), N/m.
+    let rounding = DMatrix::from_fn(nd, nd, |r, c| {
+        let sp = &fm.at.spans[order[r]][order[c]];
+        let text = fm.at.src.text.get(sp.clone()).unwrap_or("");
+        written_rounding(text) * factor.abs()
+    });
+    // A DOF's own diagonal entry, or where it would be: for a DMIG file the column card of the
+    // DOF or, for a column not in the file, the matrix header; for a CSV its row.
+    let dof_err = |i: usize, msg: String| {
+        let fi = order[i];
+        let sp = &fm.at.spans[fi][fi];
+        let text = fm.at.src.text.get(sp.clone()).unwrap_or("").trim();
+        let place = if text.eq_ignore_ascii_case("DMIG") || text.eq_ignore_ascii_case("DMIG*") {
+            format!(
+                "; the file has no column card for {} (this is the matrix header)",
+                fm.names[fi].0
+            )
+        } else if !text.is_empty() && text.bytes().all(|b| b.is_ascii_digit()) {
+            format!(
+                "; the file gives no diagonal entry for {} (this is its column card)",
+                fm.names[fi].0
+            )
+        } else {
+            String::new()
+        };
+        fm.at
+            .src
+            .error(sp, "mechanism.stiffness", format!("{msg}{place}"))
+    };
+    let (stiff, warns) =
+        PanelStiffness::with_rounding(k, names, layout, Some(&rounding)).map_err(|e| match &e {
+            StiffnessError::NotFinite { row, col }
+            | StiffnessError::NotSymmetric { row, col, .. }
+            | StiffnessError::Implausible { row, col, .. } => entry_err(*row, *col, e.to_string()),
+            StiffnessError::NoStiffness { dof, .. } | StiffnessError::BadDiagonal { dof, .. } => {
+                dof_err(*dof, e.to_string())
+            }
+            _ => src.error(&sspan, "mechanism.stiffness", e.to_string()),
+        })?;
     for w in warns {
         let severity = if w.rounding {
             Severity::Note
@@ -511,9 +596,10 @@ pub(crate) fn mechanism(
     raw: &toml::Spanned<RawMechanism>,
     base_dir: &Path,
     warnings: &mut Vec<InputWarning>,
+    reads: &mut Vec<super::ReadFile>,
 ) -> Result<Mechanism, InputError> {
     let m = raw.get_ref();
-    let stiffness = stiffness(src, m, base_dir, warnings)?;
+    let stiffness = stiffness(src, m, base_dir, warnings, reads)?;
     let opt = |v: &Option<super::raw::SValue>,
                field: &str,
                dim: Dim,
@@ -525,11 +611,47 @@ pub(crate) fn mechanism(
         }
     };
     let n = stiffness.layout().rollers;
+    let tracks = match &m.tracks {
+        None => None,
+        Some(t) => {
+            let mut out = Vec::with_capacity(t.get_ref().len());
+            for (i, v) in t.get_ref().iter().enumerate() {
+                let k = *v.get_ref();
+                if !(1..=n as i64).contains(&k) {
+                    return Err(src.error(
+                        &v.span(),
+                        &format!("mechanism.tracks[{i}]"),
+                        format!(
+                            "a track number is 1..{n} (the panel has {n} rollers, so at most \
+                             {n} tracks), got {k}"
+                        ),
+                    ));
+                }
+                out.push((k - 1) as usize);
+            }
+            Some(out)
+        }
+    };
+    let track_count = tracks
+        .as_ref()
+        .and_then(|t| t.iter().max().map(|m| m + 1))
+        .unwrap_or(n);
+    // One value for all, one per roller, or (when the tracks hold several rollers) one per
+    // track, given to every roller in it.
     let opt4 =
         |v: &Option<super::raw::SValue>, field: &str, dim: Dim| -> Result<PerRoller, InputError> {
-            match v {
-                Some(v) => Ok(PerRoller::from_slice(&per_roller(src, v, field, dim, n)?)),
-                None => Ok(PerRoller::zeros(n)),
+            match (v, &tracks) {
+                (Some(v), Some(t))
+                    if track_count != n
+                        && matches!(v.get_ref(), toml::Value::Array(a) if a.len() == track_count) =>
+                {
+                    let per_track = per_roller(src, v, field, dim, track_count)?;
+                    Ok(PerRoller::from_slice(
+                        &t.iter().map(|&k| per_track[k]).collect::<Vec<f64>>(),
+                    ))
+                }
+                (Some(v), _) => Ok(PerRoller::from_slice(&per_roller(src, v, field, dim, n)?)),
+                (None, _) => Ok(PerRoller::zeros(n)),
             }
         };
     let aero_weights = m.aero_weights.as_ref().map(|w| {
@@ -580,6 +702,7 @@ pub(crate) fn mechanism(
         }
     };
     let steps = *m.steps.get_ref();
+    let actuators = stiffness.layout().actuators;
     let spec = MechanismSpec {
         stiffness,
         stroke_m: quantity(src, &m.stroke, "mechanism.stroke", Dim::LENGTH)?,
@@ -593,6 +716,7 @@ pub(crate) fn mechanism(
         aero_load_n: opt(&m.aero_load, "mechanism.aero_load", Dim::FORCE, 0.0)?,
         aero_weights,
         track,
+        tracks: tracks.clone(),
         contact: contact(src, &m.contact)?,
         friction: opt(&m.friction, "mechanism.friction", Dim::NONE, 0.0)?,
         actuator_limit_n: quantity(
@@ -611,6 +735,17 @@ pub(crate) fn mechanism(
                 Dim::NONE,
                 1.0,
             )?,
+            actuator_offset_m: match &m.actuator_offset {
+                Some(v) => PerActuator::from_slice(&per_actuator(
+                    src,
+                    v,
+                    "mechanism.actuator_offset",
+                    Dim::LENGTH,
+                    actuators,
+                )?),
+                None => PerActuator::zeros(0),
+            },
+            ..SampleInputs::aligned(n)
         },
     };
     Mechanism::new(spec).map_err(|e| {
@@ -633,6 +768,12 @@ pub(crate) fn mechanism(
             "misalign" => m.misalign.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "offset" => m.offset.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
             "clearance" => m.clearance.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "tracks" => m.tracks.as_ref().map(|v| v.span()).unwrap_or(raw.span()),
+            "actuator_offset" => m
+                .actuator_offset
+                .as_ref()
+                .map(|v| v.span())
+                .unwrap_or(raw.span()),
             "aero_weights" => match (&m.aero_weights, e.index) {
                 (Some(w), Some(i)) => w.get_ref()[i].span(),
                 (Some(w), None) => w.span(),

@@ -6,6 +6,7 @@
 //! equivalent TOML text and maps positions back, so it is read and checked by the same code.
 //! `schema` derives the JSON Schema of the format from the raw structs.
 
+mod allocate;
 mod assembly;
 mod correlation;
 mod data;
@@ -27,6 +28,7 @@ pub use schema::schema;
 
 use crate::mechanism::Mechanism;
 use crate::mechanism::sweep::SweepSettings;
+use crate::units::Dim;
 
 /// A loaded, validated assembly file.
 #[derive(Debug, Clone)]
@@ -48,12 +50,80 @@ pub struct AssemblyFile {
     /// The file's no-tooling variant (`[study] without_tooling`, resolved against the file's
     /// folder), for `flapstack trade --vary tooling=on,off`; not read here.
     pub without_tooling: Option<std::path::PathBuf>,
+    /// The other files the study reads (the panel stiffness CSV or DMIG punch), in the order
+    /// read, each with the fingerprint of its text.
+    pub read_files: Vec<ReadFile>,
     /// Messages about accepted inputs: warnings (to act on) and notes (facts), in file order
     /// of the checks that made them.
     pub warnings: Vec<InputWarning>,
+    /// What `flapstack allocate` reads: the values with `allocate` and the Cpk targets (with
+    /// a tolerance model).
+    pub allocation: Option<crate::allocate::Spec>,
+}
+
+/// A file an assembly file makes the study read, with its fingerprint.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadFile {
+    /// The path as the assembly file writes it (relative to its folder).
+    pub name: String,
+    /// FNV-1a 64 of the file's text, hex.
+    pub fingerprint: String,
 }
 
 impl AssemblyFile {
+    /// The fingerprint of everything the study reads: the file text's, followed by
+    /// ` read=FINGERPRINT` for each file of [`AssemblyFile::read_files`] in order. Shards and
+    /// trade partials carry it, so a merge refuses those computed with another panel file.
+    pub fn study_fingerprint(&self) -> String {
+        let mut s = self.fingerprint.clone();
+        for r in &self.read_files {
+            s.push_str(" read=");
+            s.push_str(&r.fingerprint);
+        }
+        s
+    }
+
+    /// Why a partial labelled `theirs` (a [`AssemblyFile::study_fingerprint`]) was not
+    /// computed from this file and the files it reads, naming the file that differs; `None`
+    /// when it was.
+    pub fn fingerprint_difference(&self, theirs: &str) -> Option<String> {
+        if theirs == self.study_fingerprint() {
+            return None;
+        }
+        let mut parts = theirs.split(" read=");
+        let text = parts.next().unwrap_or_default();
+        if text != self.fingerprint {
+            return Some(format!(
+                "the assembly file differs (fingerprint {text:?}, this file's is {:?})",
+                self.fingerprint
+            ));
+        }
+        let reads: Vec<&str> = parts.collect();
+        for (i, r) in self.read_files.iter().enumerate() {
+            match reads.get(i) {
+                Some(f) if *f == r.fingerprint => {}
+                Some(f) => {
+                    return Some(format!(
+                        "the file it reads, `{}`, differs (fingerprint {f:?}, the file as it \
+                         stands has {:?})",
+                        r.name, r.fingerprint
+                    ));
+                }
+                None => {
+                    return Some(format!(
+                        "it was computed without reading `{}`, which this file reads",
+                        r.name
+                    ));
+                }
+            }
+        }
+        Some(format!(
+            "it was computed reading {} other files, this file reads {}",
+            reads.len(),
+            self.read_files.len()
+        ))
+    }
+
     /// The messages that ask for action (severity warning), in order.
     pub fn warnings_to_act_on(&self) -> impl Iterator<Item = &InputWarning> {
         self.warnings.iter().filter(|w| !w.is_note())
@@ -189,6 +259,7 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
     })?;
     let base_dir = path.parent().unwrap_or(Path::new("."));
     let mut warnings = Vec::new();
+    let mut read_files = Vec::new();
     let header = raw.assembly.get_ref();
     let name = header.name.get_ref().clone();
     if name.is_empty()
@@ -208,7 +279,7 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
     let asm = assembly::assembly(src, &raw, &mut warnings)?;
     let (mech, sweep) = match &raw.mechanism {
         Some(m) => {
-            let mech = mechanism::mechanism(src, m, base_dir, &mut warnings)?;
+            let mech = mechanism::mechanism(src, m, base_dir, &mut warnings, &mut read_files)?;
             let sweep = mechanism::sweep(src, raw.sweep.as_ref(), &mech)?;
             (Some(mech), Some(sweep))
         }
@@ -258,7 +329,12 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
         },
         &mut warnings,
     )?;
+    let allocation = asm
+        .as_ref()
+        .map(|a| allocate::spec(src, &raw, a, toml_text))
+        .transpose()?;
     Ok(AssemblyFile {
+        allocation,
         coupling,
         without_tooling,
         name,
@@ -267,8 +343,63 @@ fn parse_source(path: &Path, src: &Source, toml_text: &str) -> Result<AssemblyFi
         assembly: asm,
         mechanism: mech,
         sweep,
+        read_files,
         warnings,
     })
+}
+
+/// The dimension of a measure's report unit (`1` or empty: a pure number), `None` when it is
+/// none of the coupling's.
+fn measure_dim(unit: &str) -> Option<Dim> {
+    if unit.is_empty() || unit == "1" {
+        return Some(Dim::NONE);
+    }
+    [Dim::LENGTH, Dim::ANGLE, Dim::FORCE, Dim::STIFFNESS]
+        .into_iter()
+        .find(|d| crate::units::unit_factor(unit, *d).is_ok())
+}
+
+/// Refuses a `[mechanism.inputs]` measure of another dimension than its input takes.
+fn check_measure_dim(
+    src: &Source,
+    name: &toml::Spanned<String>,
+    field: &str,
+    unit: &str,
+    need: Dim,
+) -> Result<(), InputError> {
+    if measure_dim(unit) == Some(need) {
+        return Ok(());
+    }
+    let (what, example) = if need == Dim::ANGLE {
+        (
+            "an angle measure",
+            "a misalignment in deg, rad, mrad or arcmin",
+        )
+    } else if need == Dim::LENGTH {
+        (
+            "a length measure",
+            "an offset or clearance in mm, um, m or in",
+        )
+    } else {
+        (
+            "a pure-number measure",
+            "a scalar variation with unit = \"1\" and nominal = 1.0, the factor on the panel \
+             stiffness",
+        )
+    };
+    let found = if unit.is_empty() || unit == "1" {
+        "a pure number".to_string()
+    } else {
+        format!("in {unit}")
+    };
+    Err(src.error(
+        &name.span(),
+        field,
+        format!(
+            "measure `{}` is {found}; `{field}` needs {what} ({example})",
+            name.get_ref()
+        ),
+    ))
 }
 
 fn coupling(
@@ -295,51 +426,55 @@ fn coupling(
             })
     };
     let rollers = mech.rollers();
-    let four = |v: &Option<raw::SNames>,
-                field: &str,
-                unit: &str|
-     -> Result<Vec<Option<usize>>, InputError> {
-        let mut out = vec![None; rollers];
-        if let Some(list) = v {
-            if list.get_ref().len() != rollers {
-                return Err(src.error(
+    let track_of = mech.track_of();
+    let tracks = mech.track_count();
+    // A list of one entry per roller, or (where tracks hold several rollers) one per track: the
+    // roller each entry is given to, per entry.
+    let per_roller_or_track =
+        |list: &toml::Spanned<Vec<toml::Spanned<String>>>, field: &str, what: &str| {
+            let len = list.get_ref().len();
+            if len == rollers {
+                Ok((0..rollers).map(|i| vec![i]).collect::<Vec<Vec<usize>>>())
+            } else if len == tracks {
+                Ok((0..tracks)
+                    .map(|t| (0..rollers).filter(|&i| track_of[i] == t).collect())
+                    .collect())
+            } else {
+                let per_track = if tracks == rollers {
+                    String::new()
+                } else {
+                    format!(" or one per track ({tracks}, the `tracks` list)")
+                };
+                Err(src.error(
                     &list.span(),
                     field,
                     format!(
-                        "`{field}` names {} measures; the panel has {rollers} rollers (the \
-                         `roller_normal` list): name one measure per roller, in that order",
-                        list.get_ref().len()
+                        "`{field}` names {len} {what}; the panel has {rollers} rollers (the \
+                         `roller_normal` list): name one per roller, in that order{per_track}"
                     ),
-                ));
+                ))
             }
-            for (i, n) in list.get_ref().iter().enumerate() {
+        };
+    let four = |v: &Option<raw::SNames>,
+                field: &str,
+                dim: Dim|
+     -> Result<Vec<Option<usize>>, InputError> {
+        let mut out = vec![None; rollers];
+        if let Some(list) = v {
+            let targets = per_roller_or_track(list, field, "measures")?;
+            for (e, n) in list.get_ref().iter().enumerate() {
                 let k = find(n, field)?;
-                let mu = &asm.measures[k].unit;
-                let ok = match unit {
-                    "angle" => {
-                        ["deg", "rad", "mrad", "urad", "arcmin", "arcsec"].contains(&mu.as_str())
-                    }
-                    _ => !["deg", "rad", "mrad", "urad", "arcmin", "arcsec", "1"]
-                        .contains(&mu.as_str()),
-                };
-                if !ok {
-                    return Err(src.error(
-                        &n.span(),
-                        field,
-                        format!(
-                            "measure `{}` is in {mu}; this input needs {unit}",
-                            n.get_ref()
-                        ),
-                    ));
+                check_measure_dim(src, n, field, &asm.measures[k].unit, dim)?;
+                for &i in &targets[e] {
+                    out[i] = Some(k);
                 }
-                out[i] = Some(k);
             }
         }
         Ok(out)
     };
     let (mut offset, mut clearance) = (
-        four(&r.offset, "mechanism.inputs.offset", "length")?,
-        four(&r.clearance, "mechanism.inputs.clearance", "length")?,
+        four(&r.offset, "mechanism.inputs.offset", Dim::LENGTH)?,
+        four(&r.clearance, "mechanism.inputs.clearance", Dim::LENGTH)?,
     );
     let mut fit = vec![None; rollers];
     if let Some(list) = &r.fit {
@@ -347,18 +482,8 @@ fn coupling(
         if let Some(other) = r.offset.as_ref().or(r.clearance.as_ref()) {
             return Err(src.error(&other.span(), field, "`fit` gives each roller's offset and clearance from its [[pretension]]: give `fit`, or `offset` and `clearance`, not both"));
         }
-        if list.get_ref().len() != rollers {
-            return Err(src.error(
-                &list.span(),
-                field,
-                format!(
-                    "`fit` names {} pretensions; the panel has {rollers} rollers (the \
-                     `roller_normal` list): name one [[pretension]] per roller, in that order",
-                    list.get_ref().len()
-                ),
-            ));
-        }
-        for (i, n) in list.get_ref().iter().enumerate() {
+        let targets = per_roller_or_track(list, field, "pretensions")?;
+        for (e, n) in list.get_ref().iter().enumerate() {
             let Some(k) = asm.pretension.iter().position(|p| &p.name == n.get_ref()) else {
                 let hint =
                     error::nearest(n.get_ref(), asm.pretension.iter().map(|p| p.name.as_str()))
@@ -370,30 +495,45 @@ fn coupling(
                     format!("unknown [[pretension]] `{}`{hint}", n.get_ref()),
                 ));
             };
-            if let Some(j) = fit.iter().position(|f| *f == Some(k)) {
+            let i = targets[e][0];
+            if let Some(j) = fit
+                .iter()
+                .position(|f| *f == Some(k))
+                .filter(|&j| track_of[j] != track_of[i])
+            {
                 return Err(src.error(
                     &n.span(),
                     field,
-                    format!("pretension `{}` is named for rollers {} and {}: each roller runs in its own track", n.get_ref(), j + 1, i + 1),
+                    format!("pretension `{}` is named for rollers {} and {}, which run in different tracks: a pretension is the fit of one track's rollers (rollers of one track may share it, see `tracks`)", n.get_ref(), j + 1, i + 1),
                 ));
             }
             let p = &asm.pretension[k];
-            fit[i] = Some(k);
-            offset[i] = Some(p.misfit_measure);
-            clearance[i] = Some(p.clearance_measure);
+            for &i in &targets[e] {
+                fit[i] = Some(k);
+                offset[i] = Some(p.misfit_measure);
+                clearance[i] = Some(p.clearance_measure);
+            }
         }
     }
     let map = crate::study::CouplingMap {
-        misalign: four(&r.misalign, "mechanism.inputs.misalign", "angle")?,
+        misalign: four(&r.misalign, "mechanism.inputs.misalign", Dim::ANGLE)?,
         offset,
         clearance,
         fit,
         stiffness_scale: r
             .stiffness_scale
             .as_ref()
-            .map(|n| find(n, "mechanism.inputs.stiffness_scale"))
+            .map(|n| {
+                let field = "mechanism.inputs.stiffness_scale";
+                let k = find(n, field)?;
+                check_measure_dim(src, n, field, &asm.measures[k].unit, Dim::NONE)?;
+                Ok(k)
+            })
             .transpose()?,
         flight: None,
+        actuator_offset: Vec::new(),
+        aero_load: None,
+        friction: None,
     };
     if let Some(k) = map.stiffness_scale
         && asm.measures[k].nominal.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
@@ -413,9 +553,13 @@ fn coupling(
         (None, None) => None,
         (Some(n), roller) => {
             let k = find(n, "mechanism.inputs.flight_misalign")?;
-            if !["deg", "rad", "mrad"].contains(&asm.measures[k].unit.as_str()) {
-                return Err(src.error(&n.span(), "mechanism.inputs.flight_misalign", "the in-flight misalignment must be an angle measure (a scalar variation with unit = \"deg\")"));
-            }
+            check_measure_dim(
+                src,
+                n,
+                "mechanism.inputs.flight_misalign",
+                &asm.measures[k].unit,
+                Dim::ANGLE,
+            )?;
             let roller = match roller {
                 Some(v) if (1..=rollers as i64).contains(v.get_ref()) => {
                     (*v.get_ref() - 1) as usize
@@ -429,7 +573,8 @@ fn coupling(
                 }
                 None => 0,
             };
-            Some((roller, k))
+            // The in-flight misalignment turns the roller's whole track.
+            Some((mech.track_rollers(roller), k))
         }
         (None, Some(v)) => {
             return Err(src.error(
@@ -439,7 +584,102 @@ fn coupling(
             ));
         }
     };
-    let map = crate::study::CouplingMap { flight, ..map };
+    // A measure of the dimension `dim`, named in `field`.
+    let of_dim = |n: &toml::Spanned<String>,
+                  field: &str,
+                  dim: crate::units::Dim,
+                  what: &str|
+     -> Result<usize, InputError> {
+        let k = find(n, field)?;
+        let unit = &asm.measures[k].unit;
+        let fits = if unit == "1" {
+            dim == crate::units::Dim::NONE
+        } else {
+            crate::units::unit_factor(unit, dim).is_ok()
+        };
+        if !fits {
+            return Err(src.error(
+                &n.span(),
+                field,
+                format!(
+                    "measure `{}` is in {unit}; this input needs {what} ({})",
+                    n.get_ref(),
+                    dim.describe()
+                ),
+            ));
+        }
+        Ok(k)
+    };
+    let actuators = mech.actuators();
+    let mut actuator_offset = Vec::new();
+    if let Some(list) = &r.actuator_offset {
+        let field = "mechanism.inputs.actuator_offset";
+        if list.get_ref().len() != actuators {
+            return Err(src.error(
+                &list.span(),
+                field,
+                format!(
+                    "`actuator_offset` names {} measures; the panel has {actuators} actuators \
+                     (the `actuators` list): name one length measure per actuator, in that order",
+                    list.get_ref().len()
+                ),
+            ));
+        }
+        for n in list.get_ref() {
+            actuator_offset.push(Some(of_dim(
+                n,
+                field,
+                crate::units::Dim::LENGTH,
+                "a length measure",
+            )?));
+        }
+    }
+    let aero_load = match &r.aero_load {
+        None => None,
+        Some(n) => {
+            let field = "mechanism.inputs.aero_load";
+            if mech.spec().aero_load_n <= 0.0 {
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    "a sampled aerodynamic load scales the mechanism's `aero_load`, which is 0 \
+                     here: give [mechanism] aero_load the nominal load",
+                ));
+            }
+            Some(of_dim(
+                n,
+                field,
+                crate::units::Dim::FORCE,
+                "a force measure",
+            )?)
+        }
+    };
+    let friction = match &r.friction {
+        None => None,
+        Some(n) => {
+            let field = "mechanism.inputs.friction";
+            let k = of_dim(n, field, crate::units::Dim::NONE, "a dimensionless measure")?;
+            let nominal = asm.measures[k].nominal;
+            if !(0.0..1.0).contains(&nominal) {
+                return Err(src.error(
+                    &n.span(),
+                    field,
+                    format!(
+                        "the friction measure is {nominal} at nominal; a rolling friction \
+                         coefficient is in [0, 1)"
+                    ),
+                ));
+            }
+            Some(k)
+        }
+    };
+    let map = crate::study::CouplingMap {
+        flight,
+        actuator_offset,
+        aero_load,
+        friction,
+        ..map
+    };
     let names = mech.spec().stiffness.names();
     Ok(crate::study::Coupling {
         map,
@@ -450,5 +690,6 @@ fn coupling(
         roller_dofs: names[rollers..2 * rollers].to_vec(),
         actuator_dofs: names[2 * rollers..2 * rollers + mech.actuators()].to_vec(),
         stiffness_factor: 1.0,
+        aero_load_n: mech.spec().aero_load_n,
     })
 }

@@ -25,21 +25,11 @@ pub(crate) type SRows = Spanned<Vec<Spanned<Vec<Spanned<f64>>>>>;
 pub(crate) const FEATURE_KINDS: &[&str] =
     &["plane", "hole", "pin", "slot", "track", "roller", "point"];
 /// Valid `kind` of a `[[part.tolerance]]`.
-pub(crate) const TOLERANCE_KINDS: &[&str] =
-    &["size", "position", "profile", "orientation", "flatness"];
+pub(crate) const TOLERANCE_KINDS: &[&str] = crate::assembly::ToleranceKind::NAMES;
 /// Valid material condition `modifier` of a position tolerance.
 pub(crate) const MATERIAL_CONDITIONS: &[&str] = &["rfs", "mmc", "lmc"];
 /// Valid `dist` of a tolerance or variation source (parsed by `Shape::parse`).
-pub(crate) const DISTRIBUTIONS: &[&str] = &[
-    "normal",
-    "uniform",
-    "triangular",
-    "truncated_normal",
-    "lognormal",
-    "weibull",
-    "rayleigh",
-    "beta",
-];
+pub(crate) const DISTRIBUTIONS: &[&str] = crate::assembly::distribution::Shape::FILE_NAMES;
 /// Valid `fit` of measured `data`.
 pub(crate) const FITS: &[&str] = &["empirical", "normal", "lognormal", "weibull", "best"];
 /// Valid `kind` of a `[[variation]]`.
@@ -62,6 +52,9 @@ pub(crate) const MEASURE_KINDS: &[&str] = &[
 ];
 /// Valid `output` of a `track_misalignment` measure.
 pub(crate) const MISALIGNMENT_OUTPUTS: &[&str] = &["angle", "offset"];
+/// Valid `model` of an `allocate.cost`.
+pub(crate) const COST_MODELS: &[&str] =
+    &["reciprocal", "reciprocal_square", "exponential", "table"];
 /// Valid `model` of `[mechanism.contact]`.
 pub(crate) const CONTACT_MODELS: &[&str] = &["rigid", "linear", "hertz"];
 
@@ -140,6 +133,10 @@ pub(crate) struct RawStudy {
     /// Target jam probability for the verdict, in (0, 1), e.g. 1e-5 (default: none).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub jam_target: Option<Spanned<f64>>,
+    /// Smallest acceptable Cpk of every measure and stack with limits, for `flapstack
+    /// allocate`, > 0 (default 1.33; a measure's or stack's own `cpk_target` overrides it).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
     /// The same assembly without tooling (path relative to this file), for
     /// `flapstack trade --vary tooling=on,off`.
     #[schemars(with = "Option<String>")]
@@ -245,7 +242,7 @@ pub(crate) struct RawTolerance {
     /// Distribution of the deviation within the zone (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    /// How many sigmas the half zone is for a normal or truncated normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Mean shift of the deviation (length; default 0).
@@ -266,6 +263,10 @@ pub(crate) struct RawTolerance {
     /// drawing's, for worst case and limits.
     #[schemars(with = "Option<RawData>")]
     pub data: Option<Spanned<RawData>>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
 }
 
 /// `[[move]]`.
@@ -348,7 +349,7 @@ pub(crate) struct RawVariation {
     /// Distribution within +/- value (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half-width is for a normal (default 3).
+    /// How many sigmas the half-width is for a normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Mean shift, in the dimension of `value` (default 0).
@@ -382,6 +383,10 @@ pub(crate) struct RawVariation {
     /// where they sit, and the release moves them off their drawn positions).
     #[schemars(with = "Option<s::TwistFeatures>")]
     pub features: Option<Spanned<String>>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
 }
 
 /// `[[measure]]`.
@@ -449,6 +454,9 @@ pub(crate) struct RawMeasure {
     /// Display unit of the measure in reports, of its dimension (default mm, deg or deg/m).
     #[schemars(with = "Option<String>")]
     pub unit: Option<Spanned<String>>,
+    /// Smallest acceptable Cpk for `flapstack allocate`, > 0 (default: `[study] cpk_target`).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
 }
 
 /// `[[stack]]`: a dimension chain, result = sum of sign x contributor.
@@ -471,6 +479,9 @@ pub(crate) struct RawStack {
     /// The contributors, in chain order (at least one).
     #[schemars(with = "Vec<RawContributor>", length(min = 1))]
     pub contributors: Spanned<Vec<Spanned<RawContributor>>>,
+    /// Smallest acceptable Cpk for `flapstack allocate`, > 0 (default: `[study] cpk_target`).
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub cpk_target: Option<Spanned<f64>>,
 }
 
 /// One contributor of a `[[stack]]`: a dimension (`nominal` with `tol`, `plus`/`minus` or
@@ -504,7 +515,7 @@ pub(crate) struct RawContributor {
     /// Distribution within the tolerance zone (default normal).
     #[schemars(with = "Option<s::Distribution>")]
     pub dist: Option<Spanned<String>>,
-    /// How many sigmas the half zone is for a normal or truncated normal (default 3).
+    /// How many sigmas the half zone is for a normal or truncated normal (0.5 to 10, default 3).
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub sigma_level: Option<Spanned<f64>>,
     /// Sign in the chain: +1 (adds to the result, default) or -1 (subtracts).
@@ -525,6 +536,10 @@ pub(crate) struct RawContributor {
     /// drawing's, for worst case and limits.
     #[schemars(with = "Option<RawData>")]
     pub data: Option<Spanned<RawData>>,
+    /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
+    /// stays as written).
+    #[schemars(with = "Option<RawAllocate>")]
+    pub allocate: Option<Spanned<RawAllocate>>,
 }
 
 /// `data`: measured values of a tolerance, variation or contributor, as deviations from
@@ -588,6 +603,50 @@ pub(crate) struct RawCorrelation {
     pub matrix: Option<SRows>,
 }
 
+/// `allocate = { min, max, cost }` of a tolerance, variation or stack contributor: the range
+/// `flapstack allocate` may choose its value from and what the value costs. The value is the
+/// tolerance as written: the +/- of a size (its half zone when given as `plus`/`minus`), the
+/// zone width of a position, profile or flatness, the tilt angle of an orientation, a
+/// variation's half-width, a contributor's `tol` (its half zone with `plus`/`minus`) or `sigma`.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAllocate {
+    /// Smallest value allowed (a quantity of the tolerance's dimension, e.g. "0.02 mm"; a
+    /// plain number is in the tolerance's report unit: mm, deg, the variation's or the stack's
+    /// unit); > 0.
+    #[schemars(with = "s::AnyQuantity")]
+    pub min: SValue,
+    /// Largest value allowed (as `min`); >= min.
+    #[schemars(with = "s::AnyQuantity")]
+    pub max: SValue,
+    /// The cost model of the value t, with t in the tolerance's report unit (mm, deg, the
+    /// variation's or the stack's unit).
+    #[schemars(with = "RawCost")]
+    pub cost: Spanned<RawCost>,
+}
+
+/// `cost = { model = ..., ... }`: the cost of a tolerance value t (in its report unit).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCost {
+    /// `reciprocal` (a + b / t), `reciprocal_square` (a + b / t^2), `exponential`
+    /// (a + b exp(-c t)) or `table` (piecewise linear through `points`).
+    #[schemars(with = "s::CostModel")]
+    pub model: Spanned<String>,
+    /// Fixed cost a (default 0).
+    #[schemars(with = "Option<f64>")]
+    pub a: Option<Spanned<f64>>,
+    /// Coefficient b, >= 0 (required but for `table`).
+    #[schemars(with = "Option<f64>", range(min = 0.0))]
+    pub b: Option<Spanned<f64>>,
+    /// Exponential: the rate c per unit of t, > 0.
+    #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
+    pub c: Option<Spanned<f64>>,
+    /// Table: [t, cost] pairs with t increasing, covering `min`..`max` (at least two).
+    #[schemars(with = "Option<Vec<Vec<f64>>>")]
+    pub points: Option<SRows>,
+}
+
 /// `[[pretension]]`: the paper's roller pretension of one roller in its track.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -641,6 +700,13 @@ pub(crate) struct RawMechanism {
     /// The roller normal DOF names, in the same roller order (default w1..w4).
     #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 8))]
     pub roller_normal: Option<Spanned<Vec<Spanned<String>>>>,
+    /// The track each roller runs in, one entry per roller in roller order, tracks numbered
+    /// 1, 2, ... (default: every roller in a track of its own). A track is the unit of the
+    /// track inputs: its misalignment (in `misalign`, `[mechanism.inputs]`, the in-flight
+    /// load case and the sweep) turns every roller in it and its offset moves them all, e.g.
+    /// `[1, 1, 2, 2]` for two carriages of two rollers each.
+    #[schemars(with = "Option<Vec<i64>>", length(min = 1, max = 8))]
+    pub tracks: Option<Spanned<Vec<Spanned<i64>>>>,
     /// The actuator DOF names, 1 to 4 actuators (default v7, v8). Matrix DOFs named in none
     /// of the three lists are free (hinge fittings, extra attachment points) and condensed out.
     #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 4))]
@@ -682,10 +748,17 @@ pub(crate) struct RawMechanism {
     /// Actuator force limit: above it the flap jams (force, positive).
     #[schemars(with = "s::Force")]
     pub actuator_limit: SValue,
-    /// Nominal track misalignment (angle): one for all rollers or one per roller (default 0).
+    /// Each actuator's rigging offset (length): its position at retracted against the common
+    /// stroke, one for all actuators or one per actuator in the order of `actuators`
+    /// (default 0). Redundant actuators rigged apart fight each other through the panel.
+    #[schemars(with = "Option<s::PerActuatorLength>")]
+    pub actuator_offset: Option<SValue>,
+    /// Nominal track misalignment (angle): one for all rollers, one per roller or one per
+    /// track (default 0).
     #[schemars(with = "Option<s::PerRollerAngle>")]
     pub misalign: Option<SValue>,
-    /// Nominal track normal offset (length): one for all rollers or one per roller (default 0).
+    /// Nominal track normal offset (length): one for all rollers, one per roller or one per
+    /// track (default 0).
     #[schemars(with = "Option<s::PerRollerLength>")]
     pub offset: Option<SValue>,
     /// `[mechanism.inputs]`: measures that feed the force solver per sample.
@@ -733,7 +806,21 @@ pub(crate) struct RawCoupling {
     /// An angle measure: the in-flight misalignment load case added to one track.
     #[schemars(with = "Option<String>")]
     pub flight_misalign: Option<Spanned<String>>,
-    /// The roller (1-based, in roller order) whose track takes `flight_misalign` (default 1).
+    /// Length measures giving each actuator's rigging offset (its position at retracted
+    /// against the common stroke; deviation from drawn), one per actuator, in the order of
+    /// `actuators`: actuators rigged apart fight each other through the panel.
+    #[schemars(with = "Option<Vec<String>>", length(min = 1, max = 4))]
+    pub actuator_offset: Option<SNames>,
+    /// A force measure giving the total aerodynamic load at full deployment of each sample
+    /// (absolute; it scales the mechanism's `aero_load`, which must then be positive).
+    #[schemars(with = "Option<String>")]
+    pub aero_load: Option<Spanned<String>>,
+    /// A dimensionless measure giving the rolling friction coefficient of each sample
+    /// (absolute, in [0, 1)).
+    #[schemars(with = "Option<String>")]
+    pub friction: Option<Spanned<String>>,
+    /// The roller (1-based, in roller order) whose track takes `flight_misalign` (default 1):
+    /// the in-flight misalignment turns that roller's whole track (every roller in it).
     #[schemars(with = "Option<i64>", range(min = 1, max = 8))]
     pub flight_roller: Option<Spanned<i64>>,
 }

@@ -142,8 +142,28 @@ fn per_roller(generator: &mut SchemaGenerator, one: Schema, what: &str) -> Schem
             { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ROLLERS }
         ],
         "description": format!("{what}: one value for all rollers, or an array with one value \
-                                per roller, in the order of `roller_normal`.")
+                                per roller, in the order of `roller_normal` (or, with `tracks`, \
+                                one per track).")
     })
+}
+
+/// A length per actuator.
+pub(crate) struct PerActuatorLength;
+impl JsonSchema for PerActuatorLength {
+    fn schema_name() -> Cow<'static, str> {
+        "PerActuatorLength".into()
+    }
+    fn json_schema(generator: &mut SchemaGenerator) -> Schema {
+        let one = generator.subschema_for::<Length>();
+        json_schema!({
+            "anyOf": [
+                one.clone(),
+                { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ACTUATORS }
+            ],
+            "description": "A length: one value for all actuators, or an array with one value \
+                            per actuator, in the order of `actuators`."
+        })
+    }
 }
 
 /// A length per roller.
@@ -197,6 +217,11 @@ choice!(
     "Variation source kind."
 );
 choice!(MoveKind, raw::MOVE_KINDS, "Assembly move kind.");
+choice!(
+    CostModel,
+    raw::COST_MODELS,
+    "Cost model of an allocated tolerance value."
+);
 choice!(
     VariationState,
     raw::VARIATION_STATES,
@@ -548,5 +573,9 @@ mod tests {
             msg.ends_with(&format!("valid: {}", raw::DISTRIBUTIONS.join(", "))),
             "{msg}"
         );
+        // `empirical` is measured data's shape, the last of the list, never a `dist`.
+        assert_eq!(Shape::ALL.last(), Some(&Shape::Empirical));
+        assert_eq!(raw::DISTRIBUTIONS, &Shape::NAMES[..Shape::NAMES.len() - 1]);
+        assert!(Shape::parse("empirical").is_err());
     }
 }

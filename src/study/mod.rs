@@ -10,6 +10,7 @@ pub mod rare;
 pub mod result;
 pub mod run;
 pub mod trade;
+pub mod verdict;
 
 use crate::assembly::lanerng::LANES;
 use crate::assembly::{Assembly, LaneRng, Scratch};
@@ -31,9 +32,16 @@ pub struct CouplingMap {
     pub fit: Vec<Option<usize>>,
     /// Measure index of the panel stiffness scale (absolute).
     pub stiffness_scale: Option<usize>,
-    /// In-flight load-case misalignment (wing torsion under flight loads) added to one roller's
-    /// track angle: (roller, measure index of an angle), absolute.
-    pub flight: Option<(usize, usize)>,
+    /// In-flight load-case misalignment (wing torsion under flight loads) added to one track's
+    /// angle: (the rollers that run in it, measure index of an angle), absolute.
+    pub flight: Option<(Vec<usize>, usize)>,
+    /// Measure index of each actuator's rigging offset (deviation from drawn, m); empty when
+    /// none is mapped.
+    pub actuator_offset: Vec<Option<usize>>,
+    /// Measure index of the total aerodynamic load at full deployment (absolute, N).
+    pub aero_load: Option<usize>,
+    /// Measure index of the rolling friction coefficient (absolute).
+    pub friction: Option<usize>,
 }
 
 impl CouplingMap {
@@ -46,6 +54,9 @@ impl CouplingMap {
             fit: vec![None; rollers],
             stiffness_scale: None,
             flight: None,
+            actuator_offset: Vec::new(),
+            aero_load: None,
+            friction: None,
         }
     }
 }
@@ -83,6 +94,9 @@ pub struct Coupling {
     pub roller_dofs: Vec<String>,
     /// Each actuator's DOF name as the file gives it.
     pub actuator_dofs: Vec<String>,
+    /// The mechanism's aerodynamic load at full deployment, N (a mapped aerodynamic load
+    /// measure scales the solver's load by its ratio to this).
+    pub aero_load_n: f64,
 }
 
 impl Coupling {
@@ -132,8 +146,26 @@ impl Coupling {
         if let Some(k) = m.stiffness_scale {
             x.stiffness_scale = measures[k] * self.stiffness_factor;
         }
-        if let Some((r, k)) = m.flight {
-            x.misalign_rad[r] += measures[k];
+        if let Some((rollers, k)) = &m.flight {
+            for &r in rollers {
+                x.misalign_rad[r] += measures[*k];
+            }
+        }
+        if !m.actuator_offset.is_empty() {
+            if x.actuator_offset_m.is_empty() {
+                x.actuator_offset_m = crate::mechanism::PerActuator::zeros(m.actuator_offset.len());
+            }
+            for (a, k) in m.actuator_offset.iter().enumerate() {
+                if let Some(k) = k {
+                    x.actuator_offset_m[a] += measures[*k] - drawn[*k];
+                }
+            }
+        }
+        if let Some(k) = m.aero_load {
+            x.aero_scale = measures[k] / self.aero_load_n;
+        }
+        if let Some(k) = m.friction {
+            x.friction = Some(measures[k]);
         }
         x
     }
@@ -146,7 +178,10 @@ impl Coupling {
                 .iter()
                 .chain(x.offset_m.iter())
                 .chain(x.clearance_m.iter())
+                .chain(x.actuator_offset_m.iter())
+                .chain([x.aero_scale, x.friction.unwrap_or(0.0)].iter())
                 .any(|v| !v.is_finite())
+            || !(0.0..1.0).contains(&x.friction.unwrap_or(0.0))
         {
             out.iter_mut().for_each(|o| *o = f64::NAN);
             return;
@@ -190,6 +225,35 @@ impl<'a> StudyModel<'a> {
         if let Some(c) = self.coupling {
             let x = c.inputs(meas, self.drawn);
             c.outputs(&x, coupled);
+        }
+    }
+}
+
+impl StudyModel<'_> {
+    /// The samples of one chunk of `rows` rows that cannot be assembled, each with its error
+    /// (which step failed, and why): the chunk drawn exactly as
+    /// [`SampleModel::sample_rows`](crate::montecarlo::SampleModel::sample_rows) draws it
+    /// from `rng`, so these are the run's own samples. Calls `fail(row, error)` in row order.
+    pub fn assembly_failures(
+        &self,
+        rng: &mut rand::rngs::ChaCha8Rng,
+        scratch: &mut Scratch,
+        rows: usize,
+        fail: &mut dyn FnMut(usize, crate::assembly::EvalError),
+    ) {
+        let mut meas = vec![0.0; self.assembly.measures.len()];
+        let mut lanes = LaneRng::from_rng(rng);
+        for first in (0..rows).step_by(LANES) {
+            self.assembly.draw4(&mut lanes, scratch);
+            if self.assembly.evaluate4(scratch).is_ok() {
+                continue;
+            }
+            for lane in 0..LANES.min(rows - first) {
+                scratch.restore_lane(lane);
+                if let Err(e) = self.assembly.evaluate(scratch, &mut meas) {
+                    fail(first + lane, e);
+                }
+            }
         }
     }
 }

@@ -4,8 +4,8 @@
 
 use super::contrib::{Linearise, Stacks, stacks, stacks_with};
 use super::result::{
-    Contributor, Envelope, ForceContributions, Histogram, MeasureResult, MechanismResult,
-    PretensionResult, RollerFit, StudyResult, Timing,
+    Contributor, Envelope, ForceContributions, Histogram, LeftOut, LeftOutOutput, MeasureResult,
+    MechanismResult, PretensionResult, RollerFit, StudyResult, Timing,
 };
 use super::{Coupling, StudyModel};
 use crate::assembly::Assembly;
@@ -458,8 +458,11 @@ pub fn finish(
             if let Some(k) = map.stiffness_scale {
                 driver_idx.push(k);
             }
-            if let Some((_, k)) = map.flight {
-                driver_idx.push(k);
+            driver_idx.extend(map.actuator_offset.iter().flatten());
+            driver_idx.extend(map.aero_load);
+            driver_idx.extend(map.friction);
+            if let Some((_, k)) = &map.flight {
+                driver_idx.push(*k);
             }
             let drivers = driver_idx
                 .iter()
@@ -540,7 +543,7 @@ pub fn finish(
     };
     let measured_inputs = super::result::MeasuredInput::of(asm);
     let correlations = asm.achieved_rank_correlations(partial.settings().seed, 1 << 16);
-    Ok(StudyResult {
+    let mut result = StudyResult {
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         assembly: prov.name.to_string(),
         description: prov.description.to_string(),
@@ -570,10 +573,65 @@ pub fn finish(
         warnings: prov.warnings,
         measures,
         pretension,
+        left_out: left_out(study, partial, &summary),
         mechanism,
         rare_event: None,
+        verdict: Default::default(),
         timing,
         measured_inputs,
         correlations,
+    };
+    result.verdict = crate::study::verdict::Verdict::of(&result);
+    Ok(result)
+}
+
+/// Samples of the run's first batch examined for why samples cannot be assembled.
+const PROBE_SAMPLES: usize = 4096;
+
+/// The outputs with samples left out and, when some are, why the run's first samples that
+/// cannot be assembled fail (each step's error, counted).
+fn left_out(study: &Study, partial: &Partial, summary: &RunSummary) -> Option<LeftOut> {
+    let outputs: Vec<LeftOutOutput> = summary
+        .outputs
+        .iter()
+        .filter(|o| o.capability.non_finite > 0)
+        .map(|o| LeftOutOutput {
+            name: o.name.clone(),
+            n: o.capability.n,
+            left_out: o.capability.non_finite,
+        })
+        .collect();
+    if outputs.is_empty() {
+        return None;
+    }
+    let model = study.model();
+    let probe =
+        PROBE_SAMPLES.min(usize::try_from(partial.settings().samples).unwrap_or(usize::MAX));
+    let mut rng = montecarlo::batch_rng(partial.settings().seed, 0);
+    let mut scratch = study.assembly.scratch();
+    let mut counts: Vec<(String, u64)> = Vec::new();
+    let mut failed = 0u64;
+    let mut first = 0;
+    while first < probe {
+        let rows = montecarlo::CHUNK.min(probe - first);
+        model.assembly_failures(&mut rng, &mut scratch, rows, &mut |_, e| {
+            failed += 1;
+            match counts.iter_mut().find(|(m, _)| *m == e.0) {
+                Some((_, c)) => *c += 1,
+                None => counts.push((e.0, 1)),
+            }
+        });
+        first += rows;
+    }
+    // Most frequent first; ties in order of first appearance (the sort is stable).
+    counts.sort_by_key(|c| std::cmp::Reverse(c.1));
+    let other = counts.iter().skip(5).map(|c| c.1).sum();
+    counts.truncate(5);
+    Some(LeftOut {
+        outputs,
+        probe_samples: probe as u64,
+        probe_unassembled: failed,
+        reasons: counts,
+        other_reasons: other,
     })
 }
