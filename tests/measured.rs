@@ -306,3 +306,26 @@ fn check_refuses_a_matrix_that_is_not_positive_definite_naming_the_pair() {
     )]);
     assert!(e.contains("unknown input `gap.z`"), "{e}");
 }
+
+#[test]
+fn a_measured_input_is_neither_allocated_nor_written_as_an_empirical_dist() {
+    let text = chain(
+        r#"{ name = "a", nominal = 10, tol = 0.2, data = { csv = "d.csv", column = "x" },
+  allocate = { min = 0.05, max = 0.3, cost = { model = "reciprocal", b = 1.0 } } },"#,
+        "",
+    );
+    let e = refused(&[("stack.toml", &text), ("d.csv", "x\n0.1\n0.05\n-0.02\n")]);
+    assert!(
+        e.contains("contributors[0].allocate") && e.contains("not allocated"),
+        "{e}"
+    );
+    let text = chain(
+        r#"{ name = "a", nominal = 10, tol = 0.2, dist = "empirical" },"#,
+        "",
+    );
+    let e = refused(&[("stack.toml", &text)]);
+    assert!(
+        e.contains("unknown distribution `empirical`") && !e.contains("beta, empirical"),
+        "{e}"
+    );
+}
