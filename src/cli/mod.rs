@@ -13,6 +13,7 @@ macro_rules! outln {
 
 mod allocate;
 mod args;
+mod capability;
 mod check;
 mod run;
 mod schema;
@@ -62,6 +63,10 @@ enum Command {
     /// numbers; prints P(jam) per point and where it meets the jam target; writes trade.csv,
     /// trade.json and trade.svg.
     Trade(trade::TradeArgs),
+    /// Capability of measured values alone (a CSV column of individual values): Cp, Cpk, Pp,
+    /// Ppk with intervals, PPM, an Anderson-Darling normality test and the percentile indices
+    /// of the best-fitting distribution.
+    Capability(capability::CapabilityArgs),
     /// Tolerance allocation: the least-cost values within each `allocate` range that meet
     /// every Cpk target and the jam target, verified by a study; writes allocation.json,
     /// allocation.csv, allocation.svg, allocation.html and the allocated assembly file.
@@ -86,6 +91,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Trade(a) => trade::run(a),
         Command::Allocate(a) => allocate::run(a),
         Command::Submit(a) => submit::run(a),
+        Command::Capability(a) => capability::run(a),
     }
 }
 

@@ -283,6 +283,25 @@ fn item(
     })
 }
 
+/// Refuses `allocate` beside measured `data`: the measured spread is the process's, not a
+/// value to choose.
+fn not_measured(
+    src: &Source,
+    al: &Spanned<RawAllocate>,
+    data: bool,
+    field: &str,
+) -> Result<(), InputError> {
+    if data {
+        return Err(src.error(
+            &al.span(),
+            &format!("{field}.allocate"),
+            "measured `data` gives this input's spread: a measured input is not allocated \
+             (leave out `allocate`, or `data` to allocate the drawn tolerance)",
+        ));
+    }
+    Ok(())
+}
+
 fn length_unit() -> Unit {
     Unit {
         dim: Dim::LENGTH,
@@ -307,6 +326,7 @@ pub(crate) fn spec(
             let kind = tr.kind.get_ref().as_str();
             let feature = format!("{pname}.{}", tr.feature.get_ref());
             let field = format!("part `{pname}`.tolerance on `{}`", tr.feature.get_ref());
+            not_measured(src, al, tr.data.is_some(), &field)?;
             let source = format!("{feature} {kind}");
             let name = format!("{feature}.{kind}");
             let len = length_unit();
@@ -360,6 +380,7 @@ pub(crate) fn spec(
         let Some(al) = &rv.allocate else { continue };
         let name = rv.name.get_ref().clone();
         let field = format!("variation `{name}`");
+        not_measured(src, al, rv.data.is_some(), &field)?;
         let unit = match asm.variations.iter().find(|x| x.name() == name) {
             Some(crate::assembly::model::Variation::Scalar { unit, dim, .. }) => {
                 let u = if unit.is_empty() {
@@ -409,6 +430,7 @@ pub(crate) fn spec(
             let cr = c.get_ref();
             let Some(al) = &cr.allocate else { continue };
             let field = format!("stack `{sname}`.contributors[{k}]");
+            not_measured(src, al, cr.data.is_some(), &field)?;
             if cr.measure.is_some() {
                 return Err(src.error(
                     &al.span(),
