@@ -273,11 +273,11 @@ fn failing_capability_is_marked_without_colour() {
     let row = &row[..row.find("</tr>").unwrap()];
     assert!(row.contains("roller1.clearance") && row.contains("✗ Cpk &lt; 1.33"));
     assert!(row.contains(">1.10<") && row.contains("[1.05, 1.15]"));
-    // The card shows the worst Cpk: the shipped flap's interference (its designed-in pretension).
-    assert!(!html.contains("<div class=\"big\">1.10</div>"));
-    // Of 9 rated characteristics (5 with limits, 4 interferences one-sided against 0), the 4
-    // interferences and the lowered clearance fail.
-    assert!(html.contains("<div class=\"big\">5 of 9</div>"));
+    // The card shows the worst Cpk: the lowered clearance (the interferences are the flap's
+    // designed-in pretension, judged by their clearance bands, not failing capabilities), and
+    // it is the one failing characteristic.
+    assert!(html.contains("<div class=\"big\">1.10</div>"));
+    assert!(html.contains("<div class=\"big\">1 of "));
     assert!(html.contains("✗ below 1.33"));
     assert!(html.contains("<div class=\"card fail\">"));
 }

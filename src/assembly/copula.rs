@@ -297,7 +297,7 @@ mod tests {
     #[test]
     fn spearman_of_a_gaussian_copula_matches_its_closed_form() {
         // Independent check of the rank-correlation code: bivariate normal pairs of rho = 0.6
-        // have Spearman (6/pi) asin(0.3) = 0.5824; the sampling error at n = 40000 is about
+        // have Spearman (6/pi) asin(0.3) = 0.5819; the sampling error at n = 40000 is about
         // (1 - rho_s^2) / sqrt(n) = 0.0033.
         use rand_distr::{Distribution, StandardNormal};
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -312,7 +312,7 @@ mod tests {
         }
         let s = spearman(&x, &y);
         assert!((s - spearman_of_gaussian(rho)).abs() < 0.015, "{s}");
-        assert!((spearman_of_gaussian(0.6) - 0.582_37).abs() < 1e-4);
+        assert!((spearman_of_gaussian(0.6) - 0.581_93).abs() < 1e-4);
         // Ties take their mean rank: [1, 2, 2, 3] against itself is 1.
         assert!((spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 2.0, 3.0]) - 1.0).abs() < 1e-15);
     }
