@@ -277,8 +277,12 @@ fn failing_capability_is_marked_without_colour() {
     // designed-in pretension, judged by their clearance bands, not failing capabilities), and
     // it is the one failing characteristic.
     assert!(html.contains("<div class=\"big\">1.10</div>"));
-    assert!(html.contains("<div class=\"big\">1 of "));
-    assert!(html.contains("✗ below 1.33"));
+    assert!(html.contains("<div class=\"big\">1 of 5</div>"));
+    assert!(
+        html.contains(
+            "roller1.clearance Cpk 1.10, 95 % interval [1.05, 1.15]; target 1.33 NOT met"
+        )
+    );
     assert!(html.contains("<div class=\"card fail\">"));
 }
 
