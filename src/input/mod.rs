@@ -380,11 +380,16 @@ fn check_measure_dim(
             "a length measure",
             "an offset or clearance in mm, um, m or in",
         )
+    } else if need == Dim::FORCE {
+        (
+            "a force measure",
+            "a scalar variation with unit = \"kN\" and a measure in kN, the aerodynamic load",
+        )
     } else {
         (
             "a pure-number measure",
-            "a scalar variation with unit = \"1\" and nominal = 1.0, the factor on the panel \
-             stiffness",
+            "a scalar variation with unit = \"1\": the factor on the panel stiffness (nominal \
+             1.0) or a friction coefficient",
         )
     };
     let found = if unit.is_empty() || unit == "1" {
@@ -585,29 +590,9 @@ fn coupling(
         }
     };
     // A measure of the dimension `dim`, named in `field`.
-    let of_dim = |n: &toml::Spanned<String>,
-                  field: &str,
-                  dim: crate::units::Dim,
-                  what: &str|
-     -> Result<usize, InputError> {
+    let of_dim = |n: &toml::Spanned<String>, field: &str, dim: Dim| -> Result<usize, InputError> {
         let k = find(n, field)?;
-        let unit = &asm.measures[k].unit;
-        let fits = if unit == "1" {
-            dim == crate::units::Dim::NONE
-        } else {
-            crate::units::unit_factor(unit, dim).is_ok()
-        };
-        if !fits {
-            return Err(src.error(
-                &n.span(),
-                field,
-                format!(
-                    "measure `{}` is in {unit}; this input needs {what} ({})",
-                    n.get_ref(),
-                    dim.describe()
-                ),
-            ));
-        }
+        check_measure_dim(src, n, field, &asm.measures[k].unit, dim)?;
         Ok(k)
     };
     let actuators = mech.actuators();
@@ -626,12 +611,7 @@ fn coupling(
             ));
         }
         for n in list.get_ref() {
-            actuator_offset.push(Some(of_dim(
-                n,
-                field,
-                crate::units::Dim::LENGTH,
-                "a length measure",
-            )?));
+            actuator_offset.push(Some(of_dim(n, field, Dim::LENGTH)?));
         }
     }
     let aero_load = match &r.aero_load {
@@ -646,19 +626,14 @@ fn coupling(
                      here: give [mechanism] aero_load the nominal load",
                 ));
             }
-            Some(of_dim(
-                n,
-                field,
-                crate::units::Dim::FORCE,
-                "a force measure",
-            )?)
+            Some(of_dim(n, field, Dim::FORCE)?)
         }
     };
     let friction = match &r.friction {
         None => None,
         Some(n) => {
             let field = "mechanism.inputs.friction";
-            let k = of_dim(n, field, crate::units::Dim::NONE, "a dimensionless measure")?;
+            let k = of_dim(n, field, Dim::NONE)?;
             let nominal = asm.measures[k].nominal;
             if !(0.0..1.0).contains(&nominal) {
                 return Err(src.error(
