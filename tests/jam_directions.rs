@@ -33,7 +33,7 @@ fn jam(t: String) -> (f64, f64, f64) {
         EventSpec {
             output: k,
             lower: None,
-            upper: Some(c.limit_n),
+            upper: Some(c.limit_n()),
         },
         RareSettings {
             method: RareMethod::ImportanceSampling,

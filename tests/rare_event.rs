@@ -142,7 +142,7 @@ fn jam_probability_by_importance_sampling_agrees_with_monte_carlo() {
         .iter()
         .position(|o| o.name == "max_actuator_force")
         .unwrap();
-    let limit = file.coupling.as_ref().unwrap().limit_n;
+    let limit = file.coupling.as_ref().unwrap().limit_n();
     let ev = estimate(
         &study,
         EventSpec {

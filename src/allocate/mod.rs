@@ -24,7 +24,7 @@ use crate::assembly::Assembly;
 use crate::montecarlo::{self, NoObserver, RunSummary};
 use crate::study::Coupling;
 use crate::study::contrib::stacks;
-use crate::study::rare::{self, EventSpec, RareMethod, RareSettings};
+use crate::study::rare::{self, RareMethod, RareSettings};
 use crate::study::run::{Study, StudyError, force_contributions};
 use cost::CostModel;
 use program::Limit;
@@ -131,6 +131,11 @@ pub enum AllocError {
     /// The rare-event estimate failed.
     #[error("rare-event estimate of P(jam): {0}")]
     Rare(String),
+    /// The jam target of a mechanism whose actuators have limits of their own.
+    #[error(
+        "[study] jam_target: the actuators have limits of their own ({0}); allocation bounds the largest actuator force against one common limit. Give `actuator_limit` one value to allocate against it, or allocate for the capability targets and judge the jam with `flapstack run`"
+    )]
+    OwnLimits(String),
     /// A rescaled distribution refused.
     #[error("`{0}`: {1}")]
     Dist(String, String),
@@ -308,7 +313,9 @@ pub fn allocate(
         .filter_map(|(m, c)| c.map(|target| Target::Cpk { measure: m, target }))
         .collect();
     if let (Some(c), Some(p)) = (coupling, s.jam_target) {
-        let _ = c;
+        if c.limits.differ() {
+            return Err(AllocError::OwnLimits(c.limits.words()));
+        }
         targets.push(Target::Jam { target: p });
     }
     if targets.is_empty() {
@@ -406,14 +413,15 @@ pub fn allocate(
                 Target::Jam { target } => {
                     let c = coupling.expect("a jam target has a coupling");
                     let nominal = lin_nominal_force(&a, c)?;
-                    let margin = c.limit_n - nominal;
+                    let margin = c.limit_n() - nominal;
                     if margin <= 0.0 {
                         infeasible[k] = Some(format!(
                             "the max actuator force with every input at its mean is {:.1} N, at \
                              or above the limit {:.1} N: it comes from systematic values (the \
                              nominals, a systematic deformation such as the jack twist) that no \
                              tolerance removes",
-                            nominal, c.limit_n
+                            nominal,
+                            c.limit_n()
                         ));
                         continue;
                     }
@@ -713,11 +721,7 @@ fn verify(
                 let trials = ev.map_or(0, |e| e.trials);
                 let far = *target < 10.0 / s.samples as f64 || events < 10;
                 if far {
-                    let event = EventSpec {
-                        output: m,
-                        lower: None,
-                        upper: Some(c.limit_n),
-                    };
+                    let event = c.jam_event(m);
                     let settings = RareSettings {
                         method: s.rare,
                         seed: s.seed,

@@ -195,13 +195,16 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
         let s = m.spec();
         outln!(
             out,
-            "mechanism: stroke {:.1} mm in {} steps, deflection {:.1} deg, aero load {:.2} kN, contact {}, actuator limit {:.2} kN",
+            "mechanism: stroke {:.1} mm in {} steps, deflection {:.1} deg, aero load {:.2} kN, contact {}, actuator limit {}",
             s.stroke_m * 1e3,
             s.steps,
             s.deflection_full_rad.to_degrees(),
             s.aero_load_n / 1e3,
             s.contact.name(),
-            s.actuator_limit_n / 1e3
+            match s.actuator_limits.common() {
+                Some(l) => format!("{:.2} kN", l / 1e3),
+                None => s.actuator_limits.words(),
+            }
         );
     }
     super::emit(&out)?;

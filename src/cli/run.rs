@@ -455,7 +455,10 @@ pub(crate) fn rare_event_of(study: &Study, name: Option<&str>) -> Result<EventSp
             }
             None => (n.to_string(), None),
         },
-        None if study.coupling.is_some() => ("max_actuator_force".to_string(), None),
+        None if let Some(c) = study.coupling => {
+            let ev = c.jam_event(study.assembly.measures.len());
+            (outs[ev.output].name.clone(), Some("above"))
+        }
         None => (
             outs.iter()
                 .find(|o| o.limits.usl().is_some() || o.limits.lsl().is_some())
@@ -879,13 +882,24 @@ fn terminal(r: &StudyResult) -> String {
         let c = &mech.max_force.capability;
         outln!(
             out,
-            "\nmax actuator force over the stroke: mean {:.3} kN, sigma {:.3} kN, 99.865 % {:.3} kN, max {:.3} kN; limit {:.3} kN",
+            "\nmax actuator force over the stroke: mean {:.3} kN, sigma {:.3} kN, 99.865 % {:.3} kN, max {:.3} kN; limit {}",
             c.mean / 1e3,
             c.sigma_overall / 1e3,
             c.q99865 / 1e3,
             c.max / 1e3,
-            mech.actuator_limit_n / 1e3
+            mech.limits_words()
         );
+        if let Some(u) = &mech.utilisation {
+            let c = &u.capability;
+            outln!(
+                out,
+                "actuator utilisation (largest force over its own limit): mean {:.4}, sigma {:.4}, 99.865 % {:.4}, max {:.4}; jammed above 1",
+                c.mean,
+                c.sigma_overall,
+                c.q99865,
+                c.max
+            );
+        }
         let j = &mech.jam;
         match &j.probability {
             Some(p) => outln!(

@@ -92,7 +92,8 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         })
         .chain((0..m).map(|k| (names[2 * n + k].clone(), last.stroke_m, last.actuator_n[k])))
         .collect();
-    let jam = sum.jams(limit);
+    let limits = *mech.actuator_limits();
+    let jam = limits.jams(&sum);
     if a.json {
         let forces: serde_json::Map<String, serde_json::Value> = prescribed
             .iter()
@@ -124,6 +125,7 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
             "actuators": names[2 * n..2 * n + m],
             "max_at_stroke_m": sum.max_stroke_m,
             "actuator_limit_N": limit,
+            "actuator_limits_N": limits.as_slice(),
             "jam": jam,
             "history": hist,
             "warnings": &file.warnings,
@@ -205,15 +207,35 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
         }
         outln!(out, "{row}");
     }
-    outln!(
-        out,
-        "\nmax |actuator force| {:.4} kN on {} at {:.1} mm; limit {:.3} kN per actuator: {}",
-        sum.max_actuator_force_n / 1e3,
-        names[2 * n + sum.max_actuator],
-        sum.max_stroke_m * 1e3,
-        limit / 1e3,
-        if jam { "JAMS" } else { "operates" }
-    );
+    if limits.differ() {
+        let each: Vec<String> = (0..m)
+            .map(|a| {
+                format!(
+                    "{} {:.4} of {:.3} kN",
+                    names[2 * n + a],
+                    sum.per_actuator_max_n[a] / 1e3,
+                    limits.as_slice()[a] / 1e3
+                )
+            })
+            .collect();
+        outln!(
+            out,
+            "\nmax |actuator force| against each actuator's own limit: {}; utilisation {:.4}: {}",
+            each.join(", "),
+            limits.utilisation(&sum),
+            if jam { "JAMS" } else { "operates" }
+        );
+    } else {
+        outln!(
+            out,
+            "\nmax |actuator force| {:.4} kN on {} at {:.1} mm; limit {:.3} kN per actuator: {}",
+            sum.max_actuator_force_n / 1e3,
+            names[2 * n + sum.max_actuator],
+            sum.max_stroke_m * 1e3,
+            limit / 1e3,
+            if jam { "JAMS" } else { "operates" }
+        );
+    }
     outln!(
         out,
         "  DOF: degree of freedom of the panel stiffness matrix, named as in the file (rollers' \

@@ -8,7 +8,8 @@ use super::raw::{RawContact, RawMechanism, RawStiffness, RawSweep};
 use crate::mechanism::stiffness::{Layout, MAX_DOFS_WHY, MAX_MATRIX_DOFS, StiffnessError};
 use crate::mechanism::sweep::SweepSettings;
 use crate::mechanism::{
-    ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerActuator, PerRoller, SampleInputs,
+    ActuatorLimits, ContactLaw, Mechanism, MechanismSpec, PanelStiffness, PerActuator, PerRoller,
+    SampleInputs,
 };
 use crate::mechanism::{MAX_ACTUATORS, MAX_ROLLERS, TrackShape};
 use crate::units::{Dim, unit_factor};
@@ -719,12 +720,24 @@ pub(crate) fn mechanism(
         tracks: tracks.clone(),
         contact: contact(src, &m.contact)?,
         friction: opt(&m.friction, "mechanism.friction", Dim::NONE, 0.0)?,
-        actuator_limit_n: quantity(
-            src,
-            &m.actuator_limit,
-            "mechanism.actuator_limit",
-            Dim::FORCE,
-        )?,
+        actuator_limits: match m.actuator_limit.get_ref() {
+            toml::Value::Array(_) => ActuatorLimits::per_actuator(&per_actuator(
+                src,
+                &m.actuator_limit,
+                "mechanism.actuator_limit",
+                Dim::FORCE,
+                actuators,
+            )?),
+            _ => ActuatorLimits::uniform(
+                actuators,
+                quantity(
+                    src,
+                    &m.actuator_limit,
+                    "mechanism.actuator_limit",
+                    Dim::FORCE,
+                )?,
+            ),
+        },
         nominal: SampleInputs {
             misalign_rad: opt4(&m.misalign, "mechanism.misalign", Dim::ANGLE)?,
             offset_m: opt4(&m.offset, "mechanism.offset", Dim::LENGTH)?,

@@ -660,7 +660,7 @@ fn coupling(
         map,
         solver: mech.solver(),
         base: mech.nominal(),
-        limit_n: mech.actuator_limit_n(),
+        limits: *mech.actuator_limits(),
         clearance_shift_m: crate::mechanism::PerRoller::zeros(rollers),
         roller_dofs: names[rollers..2 * rollers].to_vec(),
         actuator_dofs: names[2 * rollers..2 * rollers + mech.actuators()].to_vec(),

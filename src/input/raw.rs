@@ -745,8 +745,10 @@ pub(crate) struct RawMechanism {
     /// Scale factor on the stiffness matrix (dimensionless number, positive; default 1).
     #[schemars(with = "Option<s::Dimensionless>")]
     pub stiffness_scale: Option<SValue>,
-    /// Actuator force limit: above it the flap jams (force, positive).
-    #[schemars(with = "s::Force")]
+    /// Actuator force limit (force, positive): one for all actuators or one per actuator in
+    /// the order of `actuators`. An actuator whose force exceeds its own limit stalls, and the
+    /// flap jams.
+    #[schemars(with = "s::PerActuatorForce")]
     pub actuator_limit: SValue,
     /// Each actuator's rigging offset (length): its position at retracted against the common
     /// stroke, one for all actuators or one per actuator in the order of `actuators`

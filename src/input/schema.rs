@@ -166,6 +166,25 @@ impl JsonSchema for PerActuatorLength {
     }
 }
 
+/// A force per actuator.
+pub(crate) struct PerActuatorForce;
+impl JsonSchema for PerActuatorForce {
+    fn schema_name() -> Cow<'static, str> {
+        "PerActuatorForce".into()
+    }
+    fn json_schema(generator: &mut SchemaGenerator) -> Schema {
+        let one = generator.subschema_for::<Force>();
+        json_schema!({
+            "anyOf": [
+                one.clone(),
+                { "type": "array", "items": one, "minItems": 1, "maxItems": crate::mechanism::MAX_ACTUATORS }
+            ],
+            "description": "A force: one value for all actuators, or an array with one value \
+                            per actuator, in the order of `actuators`."
+        })
+    }
+}
+
 /// A length per roller.
 pub(crate) struct PerRollerLength;
 impl JsonSchema for PerRollerLength {

@@ -4,6 +4,7 @@
 mod condense;
 pub mod contact;
 pub mod dims;
+pub mod limits;
 pub mod model;
 pub mod solver;
 pub mod stiffness;
@@ -12,6 +13,7 @@ pub mod sweep;
 
 pub use contact::ContactLaw;
 pub use dims::{Fixed, MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};
+pub use limits::ActuatorLimits;
 pub use model::{FieldError, Mechanism, MechanismSpec};
 pub use solver::{
     PanelSolver, SampleInputs, SolveSummary, StepLoad, StepResult, TrackShape, stroke_steps,

@@ -5,6 +5,7 @@
 //! input layer can point at the file position.
 
 use super::contact::ContactLaw;
+use super::limits::ActuatorLimits;
 use super::solver::{PanelSolver, SampleInputs, TrackShape, stroke_steps};
 use super::stiffness::PanelStiffness;
 
@@ -34,8 +35,8 @@ pub struct MechanismSpec {
     pub contact: ContactLaw,
     /// Rolling friction coefficient (along-track resistance per unit normal load).
     pub friction: f64,
-    /// Actuator force limit per actuator, N.
-    pub actuator_limit_n: f64,
+    /// Force limit of each actuator, N (one common limit, or one per actuator).
+    pub actuator_limits: ActuatorLimits,
     /// Nominal track state, clearances and stiffness scale.
     pub nominal: SampleInputs,
 }
@@ -114,15 +115,14 @@ impl Mechanism {
                 ),
             ));
         }
-        if !(s.actuator_limit_n > 0.0 && s.actuator_limit_n.is_finite()) {
-            return Err(err(
-                "actuator_limit",
-                None,
-                format!(
-                    "actuator_limit must be a positive force, got {} N",
-                    s.actuator_limit_n
-                ),
-            ));
+        for (a, &l) in s.actuator_limits.as_slice().iter().enumerate() {
+            if !(l > 0.0 && l.is_finite()) {
+                return Err(err(
+                    "actuator_limit",
+                    Some(a),
+                    format!("actuator_limit must be a positive force, got {l} N"),
+                ));
+            }
         }
         if !(s.nominal.stiffness_scale > 0.0 && s.nominal.stiffness_scale.is_finite()) {
             return Err(err(
@@ -213,6 +213,17 @@ impl Mechanism {
             }
         }
         let m = s.stiffness.layout().actuators;
+        if s.actuator_limits.len() != m {
+            return Err(err(
+                "actuator_limit",
+                None,
+                format!(
+                    "`actuator_limit` has {} values; the panel has {m} actuators: give one \
+                     limit for all or one per actuator",
+                    s.actuator_limits.len()
+                ),
+            ));
+        }
         let rig = &s.nominal.actuator_offset_m;
         if !rig.is_empty() && rig.len() != m {
             return Err(err(
@@ -378,9 +389,14 @@ impl Mechanism {
         (0..t.len()).filter(|&i| t[i] == t[roller]).collect()
     }
 
-    /// Actuator force limit per actuator, N.
+    /// The largest actuator force limit, N (the common limit when all are equal).
     pub fn actuator_limit_n(&self) -> f64 {
-        self.spec.actuator_limit_n
+        self.spec.actuator_limits.largest()
+    }
+
+    /// Each actuator's force limit.
+    pub fn actuator_limits(&self) -> &ActuatorLimits {
+        &self.spec.actuator_limits
     }
 
     /// A copy with another full stroke (the deflection and aero load still reach their full

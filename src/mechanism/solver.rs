@@ -1668,7 +1668,7 @@ mod tests {
             spec.contact = law;
             let m = Mechanism::new(spec).expect("valid law");
             let (summary, history) =
-                assert_fast_equals_reference(&m.solver(), &x, m.spec().actuator_limit_n);
+                assert_fast_equals_reference(&m.solver(), &x, m.actuator_limit_n());
             assert!(summary, "{law:?}");
             assert!(
                 history || matches!(law, ContactLaw::PowerLaw { .. }),

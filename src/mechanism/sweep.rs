@@ -27,14 +27,21 @@ pub struct SweepSettings {
 }
 
 impl SweepSettings {
-    /// Defaults: roller 1, 0..6 deg, stiffness 0.25..2, 11 x 11, the mechanism's actuator limit.
+    /// Defaults: roller 1, 0..6 deg, stiffness 0.25..2, 11 x 11, the mechanism's actuator limits.
     pub fn defaults(mech: &Mechanism) -> SweepSettings {
         SweepSettings {
             roller: 0,
             misalign_max_rad: 6f64.to_radians(),
             stiffness_range: (0.25, 2.0),
             grid: 11,
-            limits_n: vec![mech.actuator_limit_n()],
+            limits_n: {
+                // One boundary per distinct actuator limit (the largest actuator force against
+                // each).
+                let mut l = mech.actuator_limits().as_slice().to_vec();
+                l.sort_by(f64::total_cmp);
+                l.dedup();
+                l
+            },
         }
     }
 

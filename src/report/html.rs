@@ -700,13 +700,20 @@ fn force_drivers(m: &MechanismResult) -> ContribBlock {
     };
     note.push_str(&format!(
         " Each source at its low end, median and high end, every other input at nominal, \
-         through the assembly and the force solver (force at nominal {} kN; limit {} kN); \
+         through the assembly and the force solver (force at nominal {} kN; limit {}); \
          linearised stacks: worst case ±{} kN, RSS σ {} kN; Monte Carlo σ {} kN. The jam is \
          the force above the limit, so these sources drive it; the correlations in section 7 \
          and a rare-event estimate's design points (--method is) name the inputs of the jammed \
          samples themselves.",
         d.v(f.nominal_n),
-        fmt::sig(m.actuator_limit_n / 1e3, 4),
+        if m.own_limits() {
+            format!(
+                "each actuator its own, largest {} kN",
+                fmt::sig(m.actuator_limit_n / 1e3, 4)
+            )
+        } else {
+            format!("{} kN", fmt::sig(m.actuator_limit_n / 1e3, 4))
+        },
         d.v(f.worst_case_half_n),
         d.v(f.rss_sigma_n),
         d.v(m.max_force.capability.sigma_overall),
@@ -1253,12 +1260,23 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     let c = &m.max_force.capability;
     let jam = &m.jam;
     let conf = fmt::percent(r.confidence);
+    let limit_text = if m.own_limits() {
+        format!(
+            "Each actuator has its own limit ({}), and an actuator above its own limit jams the \
+             flap",
+            (0..m.actuator_limits_n.len())
+                .map(|a| format!("actuator {} {} kN", a + 1, fmt::sig(m.limit_of(a) / 1e3, 4)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    } else {
+        format!("Actuator limit {} kN per actuator", fmt::sig(limit_kn, 4))
+    };
     let summary = format!(
         "Every sample's track angles, roller offsets and clearances and panel stiffness scale \
-         go through the force solver over {} stroke steps. Actuator limit {} kN per actuator; \
+         go through the force solver over {} stroke steps. {limit_text}; \
          max actuator force over the stroke: mean {} kN, 99.865 % quantile {} kN, largest {} kN.",
         m.stroke_steps,
-        fmt::sig(limit_kn, 4),
         fmt::sig(c.mean / 1e3, 4),
         fmt::sig(c.q99865 / 1e3, 4),
         fmt::sig(c.max / 1e3, 4)
@@ -1290,6 +1308,13 @@ fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
             &format!("actuator {}{dof} max force", i + 1),
             o,
             &d,
+        ));
+    }
+    if let Some(u) = &m.utilisation {
+        outputs.push(output_row(
+            "utilisation: largest force over its own limit (jammed above 1)",
+            u,
+            &Disp::new("", 1.0, u.capability.sigma_overall, u.capability.mean),
         ));
     }
     outputs.push(output_row(
@@ -1448,15 +1473,12 @@ fn envelope_chart(m: &MechanismResult) -> Result<String, PlotError> {
                 .style(LineStyle::Dashed)
                 .width(1.4),
         );
-    if m.actuator_limit_n.is_finite() {
+    for (limit, label) in limit_lines(m) {
         ch = ch.ref_line(
-            RefLine::horizontal(
-                m.actuator_limit_n / 1e3,
-                format!("limit {} kN", fmt::sig(m.actuator_limit_n / 1e3, 4)),
-            )
-            .colour(Colour::BLACK)
-            .style(LineStyle::DashDot)
-            .width(1.8),
+            RefLine::horizontal(limit, format!("{label} {} kN", fmt::sig(limit, 4)))
+                .colour(Colour::BLACK)
+                .style(LineStyle::DashDot)
+                .width(1.8),
         );
     }
     Ok(ch.render())
@@ -1472,15 +1494,41 @@ fn distribution_chart(m: &MechanismResult, pts: &[(f64, f64)]) -> Result<String,
         .y_axis(Axis::linear("Probability density", "1/kN"))
         .legend(LegendPosition::TopLeft)
         .histogram(Histogram::new("probability density", &edges, &heights)?.fill(Fill::grey(0.8)));
-    if m.actuator_limit_n.is_finite() {
+    for (limit, label) in limit_lines(m) {
         ch = ch.ref_line(
-            RefLine::vertical(m.actuator_limit_n / 1e3, "limit")
+            RefLine::vertical(limit, label)
                 .colour(Colour::BLACK)
                 .style(LineStyle::DashDot)
                 .width(1.8),
         );
     }
     Ok(ch.render())
+}
+
+/// The limit lines of the force charts, kN, with their labels: the common limit, or one line
+/// per distinct limit of actuators with limits of their own, naming the actuators.
+fn limit_lines(m: &MechanismResult) -> Vec<(f64, String)> {
+    if !m.own_limits() {
+        return if m.actuator_limit_n.is_finite() {
+            vec![(m.actuator_limit_n / 1e3, "limit".to_string())]
+        } else {
+            Vec::new()
+        };
+    }
+    let mut distinct: Vec<f64> = m.actuator_limits_n.clone();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup();
+    distinct
+        .into_iter()
+        .map(|l| {
+            let who: Vec<String> = (0..m.actuator_limits_n.len())
+                .filter(|&a| m.limit_of(a) == l)
+                .map(|a| (a + 1).to_string())
+                .collect();
+            let s = if who.len() == 1 { "" } else { "s" };
+            (l / 1e3, format!("limit of actuator{s} {}", who.join(", ")))
+        })
+        .collect()
 }
 
 /// Exceedance probability of the max actuator force on a log axis, with the jam estimate
@@ -1522,7 +1570,8 @@ fn exceedance_chart(
                 .width(1.4)
                 .marker(Marker::Circle),
         );
-    if let Some(p) = &m.jam.probability {
+    // With limits of their own, the jam is not the largest force above one value: no marker.
+    if let Some(p) = m.jam.probability.as_ref().filter(|_| !m.own_limits()) {
         let conf = fmt::percent(confidence);
         if p.value > 0.0 {
             ch = ch
@@ -1549,9 +1598,9 @@ fn exceedance_chart(
             );
         }
     }
-    if limit.is_finite() {
+    for (limit, label) in limit_lines(m) {
         ch = ch.ref_line(
-            RefLine::vertical(limit, "limit")
+            RefLine::vertical(limit, label)
                 .colour(Colour::BLACK)
                 .style(LineStyle::DashDot)
                 .width(1.8),

@@ -60,12 +60,21 @@ pub fn assumptions(file: &AssemblyFile) -> Vec<String> {
             s.aero_load_n / 1e3,
             s.deflection_full_rad.to_degrees()
         ));
-        v.push(format!(
-            "Jam: the largest |actuator force| over {} stroke steps to {:.0} mm exceeds the {:.2} kN limit per actuator; quasi-static, inertia neglected (paper section 3).",
-            s.steps,
-            s.stroke_m * 1e3,
-            s.actuator_limit_n / 1e3
-        ));
+        let l = &s.actuator_limits;
+        v.push(match l.common() {
+            Some(limit) => format!(
+                "Jam: the largest |actuator force| over {} stroke steps to {:.0} mm exceeds the {:.2} kN limit per actuator; quasi-static, inertia neglected (paper section 3).",
+                s.steps,
+                s.stroke_m * 1e3,
+                limit / 1e3
+            ),
+            None => format!(
+                "Jam: an actuator's largest |force| over {} stroke steps to {:.0} mm exceeds its own limit, {}; the utilisation is the largest force-to-limit ratio (above 1: jammed); quasi-static, inertia neglected (paper section 3).",
+                s.steps,
+                s.stroke_m * 1e3,
+                l.words()
+            ),
+        });
     }
     v
 }

@@ -63,15 +63,27 @@ impl CouplingMap {
 
 /// Names and units of the coupled outputs that follow the measures, for `rollers` rollers and
 /// `actuators` actuators: the largest actuator force, each actuator's largest force, the
-/// stroke of the peak, each roller's largest reaction, and the jam indicator (always last).
-pub fn coupled_outputs(rollers: usize, actuators: usize) -> Vec<(String, &'static str)> {
+/// stroke of the peak, each roller's largest reaction, the utilisation when the actuators
+/// have limits of their own (`own_limits`; the largest force-to-limit ratio, see
+/// [`ActuatorLimits`](crate::mechanism::ActuatorLimits)), and the jam indicator (always last).
+pub fn coupled_outputs(
+    rollers: usize,
+    actuators: usize,
+    own_limits: bool,
+) -> Vec<(String, &'static str)> {
     let mut v = vec![("max_actuator_force".to_string(), "N")];
     v.extend((1..=actuators).map(|a| (format!("actuator{a}_max_force"), "N")));
     v.push(("peak_stroke".to_string(), "m"));
     v.extend((1..=rollers).map(|r| (format!("roller{r}_max_reaction"), "N")));
+    if own_limits {
+        v.push((UTILISATION_OUTPUT.to_string(), "1"));
+    }
     v.push(("jam".to_string(), "1"));
     v
 }
+
+/// The name of the utilisation output (actuators with limits of their own).
+pub const UTILISATION_OUTPUT: &str = "max_actuator_utilisation";
 
 /// The coupled mechanism of a study.
 #[derive(Debug, Clone)]
@@ -82,8 +94,8 @@ pub struct Coupling {
     pub solver: PanelSolver,
     /// Nominal solver inputs from the file (clearances etc. where not mapped).
     pub base: SampleInputs,
-    /// Actuator force limit per actuator, N.
-    pub limit_n: f64,
+    /// Each actuator's force limit.
+    pub limits: crate::mechanism::ActuatorLimits,
     /// Shift added to each mapped roller clearance, m: 0 from the file; a trade study sets it
     /// to move the nominal clearance (as if the slots were machined wider).
     pub clearance_shift_m: PerRoller,
@@ -112,12 +124,48 @@ impl Coupling {
 
     /// Number of coupled outputs (see [`coupled_outputs`]).
     pub fn output_count(&self) -> usize {
-        self.rollers() + self.actuators() + 3
+        self.rollers() + self.actuators() + 3 + usize::from(self.limits.differ())
     }
 
     /// Names and units of the coupled outputs.
     pub fn output_names(&self) -> Vec<(String, &'static str)> {
-        coupled_outputs(self.rollers(), self.actuators())
+        coupled_outputs(self.rollers(), self.actuators(), self.limits.differ())
+    }
+
+    /// The largest actuator force limit, N (the common one when all are equal).
+    pub fn limit_n(&self) -> f64 {
+        self.limits.largest()
+    }
+
+    /// The specification limits of coupled output `k` (0-based among the coupled outputs):
+    /// with one common limit, the largest actuator force against it; with limits of their
+    /// own, each actuator's force against its limit and the utilisation against 1.
+    pub fn output_usl(&self, k: usize) -> Option<f64> {
+        let m = self.actuators();
+        match self.limits.common() {
+            Some(l) => (k == 0).then_some(l),
+            None if (1..=m).contains(&k) => Some(self.limits.as_slice()[k - 1]),
+            None if k == self.output_count() - 2 => Some(1.0),
+            None => None,
+        }
+    }
+
+    /// The jam as a rare event on the coupled output that crosses its limit where the flap
+    /// jams (`measures`: the number of measures before the coupled outputs): the largest
+    /// force above the common limit, or the utilisation above 1.
+    pub fn jam_event(&self, measures: usize) -> rare::EventSpec {
+        match self.limits.common() {
+            Some(l) => rare::EventSpec {
+                output: measures,
+                lower: None,
+                upper: Some(l),
+            },
+            None => rare::EventSpec {
+                output: measures + self.output_count() - 2,
+                lower: None,
+                upper: Some(1.0),
+            },
+        }
     }
 
     /// Solver inputs of one sample from its measure values and the measures' drawn values: a
@@ -192,7 +240,10 @@ impl Coupling {
         out[1..1 + m].copy_from_slice(&s.per_actuator_max_n);
         out[1 + m] = s.max_stroke_m;
         out[2 + m..2 + m + n].copy_from_slice(&s.per_roller_max_n);
-        out[2 + m + n] = if s.jams(self.limit_n) { 1.0 } else { 0.0 };
+        if self.limits.differ() {
+            out[2 + m + n] = self.limits.utilisation(&s);
+        }
+        out[self.output_count() - 1] = if self.limits.jams(&s) { 1.0 } else { 0.0 };
     }
 }
 

@@ -127,8 +127,16 @@ pub struct RollerFit {
 /// The coupled mechanism: max actuator force and jam probability.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MechanismResult {
-    /// Actuator force limit per actuator, N.
+    /// The largest actuator force limit, N: the common limit of every actuator unless
+    /// `actuator_limits_n` gives one each.
     pub actuator_limit_n: f64,
+    /// Each actuator's force limit, N, when they differ (empty: `actuator_limit_n` for all).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actuator_limits_n: Vec<f64>,
+    /// With limits of their own, the largest force-to-limit ratio over the actuators and the
+    /// stroke (jammed above 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub utilisation: Option<OutputSummary>,
     /// Stroke steps per sample.
     pub stroke_steps: usize,
     /// Each roller's normal DOF name as the file gives it, in roller order (the order of
@@ -158,6 +166,30 @@ pub struct MechanismResult {
     /// Force history envelope over a subset of samples: stroke (m), and per step the 5 %, 50 %
     /// and 95 % quantiles and the max of the max |actuator force|, N.
     pub envelope: Envelope,
+}
+
+impl MechanismResult {
+    /// Whether the actuators have limits of their own.
+    pub fn own_limits(&self) -> bool {
+        !self.actuator_limits_n.is_empty()
+    }
+
+    /// Actuator `a`'s force limit (0-based), N.
+    pub fn limit_of(&self, a: usize) -> f64 {
+        self.actuator_limits_n
+            .get(a)
+            .copied()
+            .unwrap_or(self.actuator_limit_n)
+    }
+
+    /// The limits in words, as [`ActuatorLimits::words`](crate::mechanism::ActuatorLimits::words).
+    pub fn limits_words(&self) -> String {
+        if self.own_limits() {
+            crate::mechanism::ActuatorLimits::per_actuator(&self.actuator_limits_n).words()
+        } else {
+            crate::mechanism::ActuatorLimits::uniform(1, self.actuator_limit_n).words()
+        }
+    }
 }
 
 /// The HLM stack of the max actuator force over the stroke: each source at its low end, its

@@ -84,11 +84,10 @@ impl<'a> Study<'a> {
             model.evaluate(&mut scratch, &mut out);
             let m = assembly.measures.len();
             for (k, (name, _)) in c.output_names().iter().enumerate() {
-                let limits = if k == 0 {
-                    SpecLimits::new(None, Some(c.limit_n))
-                        .map_err(|e| StudyError::Limits(name.to_string(), e.to_string()))?
-                } else {
-                    SpecLimits::none()
+                let limits = match c.output_usl(k) {
+                    Some(usl) => SpecLimits::new(None, Some(usl))
+                        .map_err(|e| StudyError::Limits(name.to_string(), e.to_string()))?,
+                    None => SpecLimits::none(),
                 };
                 let reference = if out[m + k].is_finite() {
                     out[m + k]
@@ -520,7 +519,16 @@ pub fn finish(
                 .collect();
             Some(MechanismResult {
                 roller_fit,
-                actuator_limit_n: c.limit_n,
+                actuator_limit_n: c.limit_n(),
+                actuator_limits_n: if c.limits.differ() {
+                    c.limits.as_slice().to_vec()
+                } else {
+                    Vec::new()
+                },
+                utilisation: c
+                    .limits
+                    .differ()
+                    .then(|| o[m + c.output_count() - 2].clone()),
                 stroke_steps: c.solver.steps().len(),
                 roller_dofs: c.roller_dofs.clone(),
                 actuator_dofs: c.actuator_dofs.clone(),

@@ -20,7 +20,7 @@
 use std::borrow::Cow;
 
 use super::Coupling;
-use super::rare::{self, EventSpec, RareMethod, RareSettings};
+use super::rare::{self, RareMethod, RareSettings};
 use super::result::Timing;
 use super::run::{Study, StudyError};
 use crate::assembly::model::{Effect, SourceKind, ToleranceKind, Variation};
@@ -685,7 +685,12 @@ impl<'a> Trade<'a> {
                 let mean = v.iter().sum::<f64>() / v.len() as f64;
                 (Param::Clearance, Dim::LENGTH, "mm".to_string(), Some(mean))
             }
-            "limit" => (Param::Limit, Dim::FORCE, "kN".to_string(), Some(c.limit_n)),
+            "limit" => (
+                Param::Limit,
+                Dim::FORCE,
+                "kN".to_string(),
+                Some(c.limit_n()),
+            ),
             "stiffness" => {
                 let nominal = match c.map.stiffness_scale {
                     Some(k) => asm.measures[k].nominal,
@@ -952,7 +957,7 @@ impl<'a> Trade<'a> {
                         }
                     }
                 }
-                Param::Limit => c.limit_n = v,
+                Param::Limit => c.limits = c.limits.scaled_to(v),
                 Param::Stiffness => match c.map.stiffness_scale {
                     Some(k) => c.stiffness_factor = v / asm.measures[k].nominal,
                     None => c.base.stiffness_scale = v,
@@ -1037,11 +1042,7 @@ impl<'a> Trade<'a> {
             Some(method) => {
                 let study = Study::new(&asm, Some(&c))?;
                 let seed = partial.settings.seed;
-                let event = EventSpec {
-                    output: m,
-                    lower: None,
-                    upper: Some(c.limit_n),
-                };
+                let event = c.jam_event(m);
                 let settings = RareSettings {
                     method,
                     seed,
@@ -1078,7 +1079,7 @@ impl<'a> Trade<'a> {
                 .map(|(a, &i)| a.labels[i].clone())
                 .collect(),
             index: idx,
-            limit_n: c.limit_n,
+            limit_n: c.limit_n(),
             jam,
             max_force: ForceStats {
                 mean_n: f.mean,
@@ -1491,7 +1492,7 @@ mod tests {
             );
         }
         assert!((x.stiffness_scale - 1.3).abs() < 1e-15);
-        assert_eq!(c.limit_n, 4500.0);
+        assert_eq!(c.limit_n(), 4500.0);
         // A sampled clearance keeps its deviation from nominal: 0.30 mm sampled -> 0.15 mm.
         let mut m = nominal.clone();
         let k = c.map.clearance[2].unwrap();

@@ -173,12 +173,13 @@ pub struct PretensionVerdict {
     pub words: String,
 }
 
-/// The max actuator force over the stroke against the actuator limit.
+/// The max actuator force over the stroke against the actuator limit (with limits of their
+/// own: the actuator with the smallest margin to its own limit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ForceVerdict {
-    /// Actuator limit, N.
+    /// Actuator limit, N (that actuator's own limit when they differ).
     pub limit_n: f64,
-    /// 99.865 % quantile of the max actuator force, N.
+    /// 99.865 % quantile of the max actuator force (of that actuator's), N.
     pub q99865_n: f64,
     /// Margin to the limit at that quantile (limit - quantile), N; negative beyond it.
     pub margin_n: f64,
@@ -249,10 +250,17 @@ fn percent(confidence: f64) -> String {
 fn jam(r: &StudyResult) -> Option<JamVerdict> {
     let m = r.mechanism.as_ref()?;
     let conf = percent(r.confidence);
+    // The rare-event estimate of the jam: the largest force above the common limit, or the
+    // utilisation above 1 when the actuators have limits of their own.
+    let (jam_output, jam_upper) = if m.own_limits() {
+        (crate::study::UTILISATION_OUTPUT, 1.0)
+    } else {
+        (JAM_OUTPUT, m.actuator_limit_n)
+    };
     let rare = r.rare_event.as_ref().filter(|e| {
-        e.output == JAM_OUTPUT
+        e.output == jam_output
             && e.lower.is_none()
-            && e.upper == Some(m.actuator_limit_n)
+            && e.upper == Some(jam_upper)
             && e.result.status == crate::rare::EstimateStatus::Converged
     });
     let (basis, probability, source) = match rare {
@@ -527,6 +535,9 @@ fn pretension(r: &StudyResult, cap: &CapabilityVerdict) -> Option<PretensionVerd
 
 fn force(r: &StudyResult) -> Option<ForceVerdict> {
     let m = r.mechanism.as_ref()?;
+    if m.own_limits() {
+        return Some(own_limits_force(m));
+    }
     let q = m.max_force.capability.q99865;
     let margin = m.actuator_limit_n - q;
     let driver = m
@@ -551,6 +562,44 @@ fn force(r: &StudyResult) -> Option<ForceVerdict> {
             m.actuator_limit_n / 1e3
         ),
     })
+}
+
+/// Actuators with limits of their own: the actuator with the smallest margin between its limit
+/// and the 99.865 % quantile of its own largest force.
+fn own_limits_force(m: &crate::study::result::MechanismResult) -> ForceVerdict {
+    let (a, q, margin) = m
+        .actuator_max
+        .iter()
+        .enumerate()
+        .map(|(a, o)| {
+            let q = o.capability.q99865;
+            (a, q, m.limit_of(a) - q)
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+        .unwrap_or((0, f64::NAN, f64::NAN));
+    let limit = m.limit_of(a);
+    let side = if margin >= 0.0 { "below" } else { "above" };
+    let name = m.actuator_dofs.get(a).map_or_else(
+        || format!("actuator {}", a + 1),
+        |d| format!("actuator {} ({d})", a + 1),
+    );
+    let utilisation = m
+        .utilisation
+        .as_ref()
+        .map(|u| format!("; utilisation at 99.865 % {:.3}", u.capability.q99865))
+        .unwrap_or_default();
+    ForceVerdict {
+        limit_n: limit,
+        q99865_n: q,
+        margin_n: margin,
+        driver: None,
+        words: format!(
+            "smallest margin on {name}: 99.865 % quantile {:.3} kN, {:.3} kN {side} its own limit {:.3} kN{utilisation}",
+            q / 1e3,
+            margin.abs() / 1e3,
+            limit / 1e3
+        ),
+    }
 }
 
 #[cfg(test)]
