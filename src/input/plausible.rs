@@ -170,6 +170,11 @@ pub(crate) const MAX_ROLLER_OFF_TRACK_DIAMETERS: f64 = 5.0;
 /// is measured across the track, not along it.
 pub(crate) const MIN_NORMAL_TO_TRACK_DEG: f64 = 45.0;
 
+/// The smallest angle between a locating axis (datum B or C: a hole, pin, slot) and the plane
+/// of datum A, deg: a pin nearly in its face's plane pierces it far away, and every tilt of it
+/// moves the part by the tilt over the sine of this angle squared.
+pub(crate) const MIN_AXIS_TO_PLANE_DEG: f64 = 30.0;
+
 /// The span of part `name`'s section (the file's start when not found).
 fn part_span(raw: &RawFile, name: &str) -> std::ops::Range<usize> {
     raw.part
@@ -235,6 +240,52 @@ fn geometry(
             &format!("part `{part}`.tolerance"),
             msg,
         ));
+    }
+    // Locating axes nearly in the plane of their datum A, on the part and on its targets.
+    for step in &a.steps {
+        let crate::assembly::model::Step::Locate {
+            part,
+            datums,
+            targets,
+            ..
+        } = step
+        else {
+            continue;
+        };
+        for (side, feats) in [("datum", datums), ("target", targets)] {
+            let Some(plane) = feats[0].filter(|&f| a.features[f].kind.is_plane()) else {
+                continue;
+            };
+            let n = a.features[plane].frame.rot().column(2).into_owned();
+            for (letter, axis) in [("B", feats[1]), ("C", feats[2])] {
+                let Some(axis) = axis.filter(|&f| a.features[f].kind.is_axis()) else {
+                    continue;
+                };
+                let z = a.features[axis].frame.rot().column(2).into_owned();
+                let sine = n.dot(&z).abs().min(1.0);
+                let angle = sine.asin().to_degrees();
+                if angle < MIN_AXIS_TO_PLANE_DEG {
+                    let name = &a.parts[*part].name;
+                    let amplification = if sine > 0.0 {
+                        format!("{:.3e}", 1.0 / sine)
+                    } else {
+                        "an unbounded factor".to_string()
+                    };
+                    warnings.push(src.warning(
+                        &part_span(raw, name),
+                        &format!("part `{name}`.datums"),
+                        format!(
+                            "{side} {letter} `{}` meets the plane of {side} A `{}` at {angle:.4} \
+                             deg, less than {MIN_AXIS_TO_PLANE_DEG} deg: its axis pierces the \
+                             plane far from the feature, and its deviations move the part by \
+                             {amplification} times their size; a locating pin or hole stands \
+                             across its face (check the axis direction)",
+                            a.features[axis].name, a.features[plane].name
+                        ),
+                    ));
+                }
+            }
+        }
     }
     for (vi, v) in a.variations.iter().enumerate() {
         let Variation::Twist { name, nominal, .. } = v else {
@@ -411,6 +462,42 @@ mod tests {
         let e = parse(&p, cut.to_string()).unwrap_err();
         assert!(e.message.contains("no [[measure]]"), "{e}");
         assert_eq!(e.location.line, line_of(&text, "[[part]]"));
+    }
+
+    #[test]
+    fn a_locating_pin_nearly_in_its_face_plane_is_warned_about() {
+        // The master tool pin turned to lie 0.0006 deg off the tool plane (atan 1e-5): its axis
+        // pierces the plane far away, and a 0.4 mm position zone becomes metres of spread.
+        let from =
+            "{ name = \"tool_pin1\", kind = \"pin\", origin = \"250, 0, 0 mm\", axis = [0, 0, 1]";
+        let to = "{ name = \"tool_pin1\", kind = \"pin\", origin = \"250, 0, 0 mm\", axis = [1, 0, 0.00001]";
+        let (_, text) = shipped("fowler_flap.toml");
+        let before = warnings(&parse(Path::new("assemblies/fowler_flap.toml"), text).unwrap());
+        let f = edited("fowler_flap.toml", from, to).unwrap();
+        let w: Vec<String> = warnings(&f)
+            .into_iter()
+            .filter(|w| !before.contains(w))
+            .collect();
+        let pin: Vec<&String> = w.iter().filter(|w| w.contains("tool_pin1")).collect();
+        assert!(!pin.is_empty(), "{w:?}");
+        assert!(
+            pin[0].contains("0.0006 deg, less than 30 deg") && pin[0].contains("1.000e5 times"),
+            "{}",
+            pin[0]
+        );
+        assert!(pin[0].contains(".datums"), "{}", pin[0]);
+        // At 45 deg the pin stands plausibly: no warning.
+        let f = edited(
+            "fowler_flap.toml",
+            from,
+            &to.replace("[1, 0, 0.00001]", "[1, 0, 1]"),
+        )
+        .unwrap();
+        assert!(
+            !warnings(&f).iter().any(|w| w.contains("meets the plane")),
+            "{:?}",
+            warnings(&f)
+        );
     }
 
     #[test]
