@@ -6,6 +6,7 @@
 pub mod allocate;
 pub mod assembly;
 mod choices;
+pub mod diagnostic;
 pub mod fe;
 pub mod geometry;
 pub mod input;

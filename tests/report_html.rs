@@ -50,7 +50,7 @@ fn fowler() -> &'static (StudyResult, SweepResult) {
             description: &file.description,
             fingerprint: &file.fingerprint,
             warnings: vec![],
-            assumptions: flapstack::study::assumptions::assumptions(&file),
+            assumptions: flapstack::study::assumptions::assumptions(file.mechanism.as_ref()),
             tolerance_scale: 1.0,
         };
         let timing = flapstack::study::result::Timing {

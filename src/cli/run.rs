@@ -259,7 +259,7 @@ fn provenance_scaled(file: &AssemblyFile, tolerance_scale: f64) -> Provenance<'_
         description: &file.description,
         fingerprint: &file.fingerprint,
         warnings: file.warnings.clone(),
-        assumptions: assumptions(file),
+        assumptions: assumptions(file.mechanism.as_ref()),
         tolerance_scale,
     }
 }

@@ -1,9 +1,9 @@
 //! The model assumptions of a study, in words, for the report header.
 
-use crate::input::AssemblyFile;
+use crate::mechanism::Mechanism;
 
-/// Sentences stating what the numbers assume.
-pub fn assumptions(file: &AssemblyFile) -> Vec<String> {
+/// Sentences stating what the numbers assume, for a study with the mechanism `mechanism`.
+pub fn assumptions(mechanism: Option<&Mechanism>) -> Vec<String> {
     let mut v = vec![
         "Units: SI internally (m, N, rad); lengths are reported in mm, angles in deg unless a measure says otherwise.".to_string(),
         "Feature coordinates are assembly coordinates at nominal; tolerances deviate each feature's frame exactly (rotation vectors through Rodrigues' formula), not by a linearised stack.".to_string(),
@@ -13,7 +13,7 @@ pub fn assumptions(file: &AssemblyFile) -> Vec<String> {
         "Cp/Cpk use the pooled within-batch sigma (batches of 4096 samples as subgroups), Pp/Ppk the overall sigma; Monte Carlo samples are independent, so the two agree within sampling error.".to_string(),
         "Pretension (paper section 4): the roller diameter that always assembles is the 0.135 % quantile of slot width - 2 |roller-to-track misfit| with the rigid panel best-fitted on its rollers; pretension = roller minimum diameter - that diameter.".to_string(),
     ];
-    if let Some(m) = &file.mechanism {
+    if let Some(m) = mechanism {
         let s = m.spec();
         let l = s.stiffness.layout();
         let extras = if l.extras > 0 {

@@ -10,55 +10,13 @@
 
 use super::run::Study;
 use crate::rare::{
-    CrossCheck, ImportanceOptions, LimitState, RareError, RareEventResult, SubsetOptions,
-    importance_sampling, subset_simulation_checked,
+    CrossCheck, ImportanceOptions, LimitState, RareError, SubsetOptions, importance_sampling,
+    subset_simulation_checked,
 };
-use serde::{Deserialize, Serialize};
 
-crate::choices::choices! {
-    /// A rare-event method, named as `--method` spells it.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-    #[serde(rename_all = "snake_case")]
-    pub enum RareMethod {
-        /// A pilot subset simulation, FORM design points from its failing samples, then
-        /// importance sampling around them.
-        ImportanceSampling = "is",
-        /// Subset simulation (Au & Beck), with FORM and importance sampling as its cross-check.
-        SubsetSimulation = "subset",
-    }
-}
-
-impl RareMethod {
-    /// The method in words.
-    pub fn label(self) -> &'static str {
-        match self {
-            RareMethod::ImportanceSampling => "FORM + importance sampling",
-            RareMethod::SubsetSimulation => "subset simulation",
-        }
-    }
-
-    /// The `--method` choices: `mc` (the Monte Carlo alone), then every rare-event method.
-    pub fn cli_choices() -> Vec<&'static str> {
-        std::iter::once(MONTE_CARLO_ONLY)
-            .chain(RareMethod::NAMES.iter().copied())
-            .collect()
-    }
-}
-
-/// The `--method` spelling of the Monte Carlo alone (no rare-event estimate).
-pub const MONTE_CARLO_ONLY: &str = "mc";
-
-/// Which side(s) of the specification the event is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EventSide {
-    /// Output above its upper limit.
-    Above,
-    /// Output below its lower limit.
-    Below,
-    /// Output outside [lower, upper]: both sides.
-    Outside,
-}
+pub use super::result::{
+    EventSide, InputDirection, MONTE_CARLO_ONLY, NamedDesignPoint, RareEvent, RareMethod,
+};
 
 /// The event to estimate: output `output` beyond `lower` / `upper` (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,50 +39,6 @@ impl EventSpec {
             (None, None) => None,
         }
     }
-}
-
-/// One input's part of a design point's direction.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct InputDirection {
-    /// Input name (a tolerance or variation source).
-    pub input: String,
-    /// Component of the unit direction α (towards failure); α² is the input's share of
-    /// the FORM variance at this design point.
-    pub alpha: f64,
-    /// Design-point coordinate in standard-normal units (sigmas of the input).
-    pub u: f64,
-}
-
-/// A design point in the named inputs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct NamedDesignPoint {
-    /// Reliability index |u*|.
-    pub beta: f64,
-    /// FORM probability Φ(-beta) of this failure mode alone.
-    pub form_probability: f64,
-    /// Share of the estimated probability carried by this mode (from the importance samples).
-    pub probability_share: Option<f64>,
-    /// The inputs with α² >= 1e-3, largest |α| first.
-    pub direction: Vec<InputDirection>,
-}
-
-/// A rare-event estimate of the study model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RareEvent {
-    /// Output name (a measure, or `max_actuator_force` for the jam).
-    pub output: String,
-    /// Which side(s) of the limits the event is.
-    pub side: EventSide,
-    /// Lower limit (SI) when the event includes output < lower.
-    pub lower: Option<f64>,
-    /// Upper limit (SI) when the event includes output > upper.
-    pub upper: Option<f64>,
-    /// Method.
-    pub method: RareMethod,
-    /// Design points found, most probable first, in the named inputs.
-    pub design_points: Vec<NamedDesignPoint>,
-    /// The estimate with its CoV, interval, cross-checks and raw design points.
-    pub result: RareEventResult,
 }
 
 struct EventLimitState<'s, 'a> {

@@ -3,6 +3,8 @@
 //! factor used to display it.
 
 use crate::montecarlo::{EventSummary, OutputSummary};
+use crate::rare::RareEventResult;
+use serde::{Deserialize, Serialize};
 
 /// Run timing (the only fields that differ between runs of the same file and seed).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -258,11 +260,11 @@ pub struct StudyResult {
     /// The verdict: jam against its target, worst capability, pretension, force margin, each
     /// with its words (what the terminal and the report print).
     #[serde(default)]
-    pub verdict: crate::study::verdict::Verdict,
+    pub verdict: Verdict,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// Input warnings (to act on) and notes (facts about the input), each with its severity.
-    pub warnings: Vec<crate::input::InputWarning>,
+    pub warnings: Vec<crate::diagnostic::InputWarning>,
     /// Measures.
     pub measures: Vec<MeasureResult>,
     /// Pretension per roller.
@@ -270,7 +272,7 @@ pub struct StudyResult {
     /// The coupled mechanism, if any.
     pub mechanism: Option<MechanismResult>,
     /// A rare-event estimate (jam or a measure beyond a limit), when asked for.
-    pub rare_event: Option<crate::study::rare::RareEvent>,
+    pub rare_event: Option<RareEvent>,
     /// The samples some output has no finite value for, left out of its statistics, and why;
     /// `None` when every output has every sample.
     #[serde(default)]
@@ -384,15 +386,259 @@ pub struct LeftOutOutput {
     pub left_out: u64,
 }
 
-impl StudyResult {
-    /// Adds a rare-event estimate and judges the verdict again (a converged estimate of the
-    /// jam is what the jam verdict is judged on).
-    pub fn set_rare_event(&mut self, ev: crate::study::rare::RareEvent) {
-        self.rare_event = Some(ev);
-        self.verdict = crate::study::verdict::Verdict::of(self);
+fn one() -> f64 {
+    1.0
+}
+
+// The verdict as a value (its rules are in `study::verdict`).
+
+/// Process capability target: a measure with Cpk below it fails.
+pub const CPK_TARGET: f64 = 1.33;
+
+/// Pass, fail, or neither.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// The criterion holds.
+    Met,
+    /// The criterion does not hold.
+    NotMet,
+    /// The interval contains the target: more samples (or a rare-event estimate) would tell.
+    Inconclusive,
+    /// Nothing to judge (no target, no limits, no estimate).
+    NotJudged,
+}
+
+/// What a study's outputs say, each part with its words.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// The jam probability against its target; absent without a coupled mechanism.
+    pub jam: Option<JamVerdict>,
+    /// The worst capability and every measure's judgement.
+    pub capability: CapabilityVerdict,
+    /// The roller with the largest pretension; absent without `[[pretension]]`.
+    pub pretension: Option<PretensionVerdict>,
+    /// The max actuator force against its limit; absent without a coupled mechanism.
+    pub force: Option<ForceVerdict>,
+}
+
+/// Where a jam interval comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JamBasis {
+    /// The Monte Carlo count with its Clopper-Pearson interval.
+    MonteCarlo,
+    /// A converged rare-event estimate of the jam with its interval.
+    RareEvent,
+}
+
+/// The jam probability against `[study] jam_target`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JamVerdict {
+    /// Met, not met, inconclusive, or not judged (no target or no estimate).
+    pub status: Status,
+    /// The estimate the status is judged on.
+    pub basis: JamBasis,
+    /// The probability and its interval (low, high) at the study's confidence; absent when no
+    /// sample solved.
+    pub probability: Option<(f64, f64, f64)>,
+    /// The target, if the study sets one.
+    pub target: Option<f64>,
+    /// The verdict in words.
+    pub words: String,
+}
+
+/// How one measure fares against its limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Judgement {
+    /// No specification limit: not judged.
+    NoLimits,
+    /// The interference measure of a designed-in pretension: judged by its clearance band.
+    DesignedIn,
+    /// Cpk at or above the target.
+    Capable,
+    /// Cpk below the target.
+    BelowTarget,
+    /// Zero sigma (no Cpk), every sample within the limits.
+    ConstantWithin,
+    /// Zero sigma (no Cpk), samples outside the limits.
+    ConstantOutside,
+    /// Limits but no finite sample.
+    NoSamples,
+}
+
+impl Judgement {
+    /// Whether the measure fails the capability target.
+    pub fn fails(self) -> bool {
+        matches!(self, Judgement::BelowTarget | Judgement::ConstantOutside)
+    }
+
+    /// Whether the measure is judged at all.
+    pub fn judged(self) -> bool {
+        !matches!(
+            self,
+            Judgement::NoLimits | Judgement::DesignedIn | Judgement::NoSamples
+        )
     }
 }
 
-fn one() -> f64 {
-    1.0
+/// The worst capability.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CapabilityVerdict {
+    /// Met (every judged measure capable), not met, or not judged (no measure judged).
+    pub status: Status,
+    /// The Cpk target.
+    pub target: f64,
+    /// The worst judged measure (index into `measures`).
+    pub worst: Option<usize>,
+    /// Its Cpk and interval (low, high), when it has one.
+    pub worst_cpk: Option<(f64, f64, f64)>,
+    /// Every measure's judgement, in measure order.
+    pub measures: Vec<Judgement>,
+    /// Names of the failing measures, in measure order.
+    pub failing: Vec<String>,
+    /// How many measures are judged.
+    pub judged: usize,
+    /// The verdict in words.
+    pub words: String,
+}
+
+impl Default for CapabilityVerdict {
+    fn default() -> Self {
+        CapabilityVerdict {
+            status: Status::NotJudged,
+            target: CPK_TARGET,
+            worst: None,
+            worst_cpk: None,
+            measures: Vec::new(),
+            failing: Vec::new(),
+            judged: 0,
+            words: String::new(),
+        }
+    }
+}
+
+/// The roller with the largest pretension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PretensionVerdict {
+    /// Index into `pretension`.
+    pub roller: usize,
+    /// Its pretension, m (> 0 an interference).
+    pub pretension_m: f64,
+    /// Its systematic part, m.
+    pub systematic_m: f64,
+    /// Whether the interference is designed in (systematic part > 0).
+    pub designed_in: bool,
+    /// Designed in: its clearance band's judgement; otherwise its interference's (against 0).
+    pub status: Status,
+    /// The verdict in words.
+    pub words: String,
+}
+
+/// The max actuator force over the stroke against the actuator limit (with limits of their
+/// own: the actuator with the smallest margin to its own limit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ForceVerdict {
+    /// Actuator limit, N (that actuator's own limit when they differ).
+    pub limit_n: f64,
+    /// 99.865 % quantile of the max actuator force (of that actuator's), N.
+    pub q99865_n: f64,
+    /// Margin to the limit at that quantile (limit - quantile), N; negative beyond it.
+    pub margin_n: f64,
+    /// The source with the largest share of the force's HLM variance, with that share.
+    pub driver: Option<(String, f64)>,
+    /// The verdict in words.
+    pub words: String,
+}
+
+// A rare-event estimate as a value (the estimation is in `study::rare`).
+
+crate::choices::choices! {
+    /// A rare-event method, named as `--method` spells it.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum RareMethod {
+        /// A pilot subset simulation, FORM design points from its failing samples, then
+        /// importance sampling around them.
+        ImportanceSampling = "is",
+        /// Subset simulation (Au & Beck), with FORM and importance sampling as its cross-check.
+        SubsetSimulation = "subset",
+    }
+}
+
+impl RareMethod {
+    /// The method in words.
+    pub fn label(self) -> &'static str {
+        match self {
+            RareMethod::ImportanceSampling => "FORM + importance sampling",
+            RareMethod::SubsetSimulation => "subset simulation",
+        }
+    }
+
+    /// The `--method` choices: `mc` (the Monte Carlo alone), then every rare-event method.
+    pub fn cli_choices() -> Vec<&'static str> {
+        std::iter::once(MONTE_CARLO_ONLY)
+            .chain(RareMethod::NAMES.iter().copied())
+            .collect()
+    }
+}
+
+/// The `--method` spelling of the Monte Carlo alone (no rare-event estimate).
+pub const MONTE_CARLO_ONLY: &str = "mc";
+
+/// Which side(s) of the specification the event is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventSide {
+    /// Output above its upper limit.
+    Above,
+    /// Output below its lower limit.
+    Below,
+    /// Output outside [lower, upper]: both sides.
+    Outside,
+}
+
+/// One input's part of a design point's direction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputDirection {
+    /// Input name (a tolerance or variation source).
+    pub input: String,
+    /// Component of the unit direction α (towards failure); α² is the input's share of
+    /// the FORM variance at this design point.
+    pub alpha: f64,
+    /// Design-point coordinate in standard-normal units (sigmas of the input).
+    pub u: f64,
+}
+
+/// A design point in the named inputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedDesignPoint {
+    /// Reliability index |u*|.
+    pub beta: f64,
+    /// FORM probability Φ(-beta) of this failure mode alone.
+    pub form_probability: f64,
+    /// Share of the estimated probability carried by this mode (from the importance samples).
+    pub probability_share: Option<f64>,
+    /// The inputs with α² >= 1e-3, largest |α| first.
+    pub direction: Vec<InputDirection>,
+}
+
+/// A rare-event estimate of the study model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RareEvent {
+    /// Output name (a measure, or `max_actuator_force` for the jam).
+    pub output: String,
+    /// Which side(s) of the limits the event is.
+    pub side: EventSide,
+    /// Lower limit (SI) when the event includes output < lower.
+    pub lower: Option<f64>,
+    /// Upper limit (SI) when the event includes output > upper.
+    pub upper: Option<f64>,
+    /// Method.
+    pub method: RareMethod,
+    /// Design points found, most probable first, in the named inputs.
+    pub design_points: Vec<NamedDesignPoint>,
+    /// The estimate with its CoV, interval, cross-checks and raw design points.
+    pub result: RareEventResult,
 }

@@ -314,7 +314,7 @@ pub struct Provenance<'a> {
     /// File fingerprint.
     pub fingerprint: &'a str,
     /// Input warnings and notes, each with its severity.
-    pub warnings: Vec<crate::input::InputWarning>,
+    pub warnings: Vec<crate::diagnostic::InputWarning>,
     /// Model assumptions in words.
     pub assumptions: Vec<String>,
     /// The factor every tolerance spread of the study's assembly was multiplied by

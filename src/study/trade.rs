@@ -748,7 +748,7 @@ impl<'a> Trade<'a> {
             "tolerance_scale" => (Param::ToleranceScale, Dim::NONE, String::new(), Some(1.0)),
             _ => {
                 let key = name.strip_prefix("tol:").ok_or_else(|| {
-                    let hint = crate::input::error::nearest(name, BUILT_IN)
+                    let hint = crate::diagnostic::nearest(name, BUILT_IN)
                         .map(|s| format!(" (did you mean `{s}`?)"))
                         .unwrap_or_default();
                     TradeError::UnknownParam {
@@ -765,7 +765,7 @@ impl<'a> Trade<'a> {
                     .find(|t| t.key == key || t.source == key)
                     .ok_or_else(|| {
                         let hint =
-                            crate::input::error::nearest(key, tols.iter().map(|t| t.key.as_str()))
+                            crate::diagnostic::nearest(key, tols.iter().map(|t| t.key.as_str()))
                                 .map(|s| format!(" (did you mean `tol:{s}`?)"))
                                 .unwrap_or_default();
                         TradeError::UnknownParam {

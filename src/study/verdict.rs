@@ -21,173 +21,15 @@
 //!   when it takes the roller's fit), not a characteristic outside a limit. It is judged by its
 //!   own clearance band (`clearance_lsl`/`clearance_usl`, the `NAME.clearance` measure).
 
-use serde::{Deserialize, Serialize};
-
 use crate::montecarlo::OutputSummary;
+pub use crate::study::result::{
+    CPK_TARGET, CapabilityVerdict, ForceVerdict, JamBasis, JamVerdict, Judgement,
+    PretensionVerdict, Status, Verdict,
+};
 use crate::study::result::{MeasureResult, PretensionResult, StudyResult};
-
-/// Process capability target: a measure with Cpk below it fails.
-pub const CPK_TARGET: f64 = 1.33;
 
 /// The rare-event output name of the jam (the max actuator force above its limit).
 const JAM_OUTPUT: &str = "max_actuator_force";
-
-/// Pass, fail, or neither.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Status {
-    /// The criterion holds.
-    Met,
-    /// The criterion does not hold.
-    NotMet,
-    /// The interval contains the target: more samples (or a rare-event estimate) would tell.
-    Inconclusive,
-    /// Nothing to judge (no target, no limits, no estimate).
-    NotJudged,
-}
-
-/// What a study's outputs say, each part with its words.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Verdict {
-    /// The jam probability against its target; absent without a coupled mechanism.
-    pub jam: Option<JamVerdict>,
-    /// The worst capability and every measure's judgement.
-    pub capability: CapabilityVerdict,
-    /// The roller with the largest pretension; absent without `[[pretension]]`.
-    pub pretension: Option<PretensionVerdict>,
-    /// The max actuator force against its limit; absent without a coupled mechanism.
-    pub force: Option<ForceVerdict>,
-}
-
-/// Where a jam interval comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JamBasis {
-    /// The Monte Carlo count with its Clopper-Pearson interval.
-    MonteCarlo,
-    /// A converged rare-event estimate of the jam with its interval.
-    RareEvent,
-}
-
-/// The jam probability against `[study] jam_target`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct JamVerdict {
-    /// Met, not met, inconclusive, or not judged (no target or no estimate).
-    pub status: Status,
-    /// The estimate the status is judged on.
-    pub basis: JamBasis,
-    /// The probability and its interval (low, high) at the study's confidence; absent when no
-    /// sample solved.
-    pub probability: Option<(f64, f64, f64)>,
-    /// The target, if the study sets one.
-    pub target: Option<f64>,
-    /// The verdict in words.
-    pub words: String,
-}
-
-/// How one measure fares against its limits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Judgement {
-    /// No specification limit: not judged.
-    NoLimits,
-    /// The interference measure of a designed-in pretension: judged by its clearance band.
-    DesignedIn,
-    /// Cpk at or above the target.
-    Capable,
-    /// Cpk below the target.
-    BelowTarget,
-    /// Zero sigma (no Cpk), every sample within the limits.
-    ConstantWithin,
-    /// Zero sigma (no Cpk), samples outside the limits.
-    ConstantOutside,
-    /// Limits but no finite sample.
-    NoSamples,
-}
-
-impl Judgement {
-    /// Whether the measure fails the capability target.
-    pub fn fails(self) -> bool {
-        matches!(self, Judgement::BelowTarget | Judgement::ConstantOutside)
-    }
-
-    /// Whether the measure is judged at all.
-    pub fn judged(self) -> bool {
-        !matches!(
-            self,
-            Judgement::NoLimits | Judgement::DesignedIn | Judgement::NoSamples
-        )
-    }
-}
-
-/// The worst capability.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CapabilityVerdict {
-    /// Met (every judged measure capable), not met, or not judged (no measure judged).
-    pub status: Status,
-    /// The Cpk target.
-    pub target: f64,
-    /// The worst judged measure (index into `measures`).
-    pub worst: Option<usize>,
-    /// Its Cpk and interval (low, high), when it has one.
-    pub worst_cpk: Option<(f64, f64, f64)>,
-    /// Every measure's judgement, in measure order.
-    pub measures: Vec<Judgement>,
-    /// Names of the failing measures, in measure order.
-    pub failing: Vec<String>,
-    /// How many measures are judged.
-    pub judged: usize,
-    /// The verdict in words.
-    pub words: String,
-}
-
-impl Default for CapabilityVerdict {
-    fn default() -> Self {
-        CapabilityVerdict {
-            status: Status::NotJudged,
-            target: CPK_TARGET,
-            worst: None,
-            worst_cpk: None,
-            measures: Vec::new(),
-            failing: Vec::new(),
-            judged: 0,
-            words: String::new(),
-        }
-    }
-}
-
-/// The roller with the largest pretension.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PretensionVerdict {
-    /// Index into `pretension`.
-    pub roller: usize,
-    /// Its pretension, m (> 0 an interference).
-    pub pretension_m: f64,
-    /// Its systematic part, m.
-    pub systematic_m: f64,
-    /// Whether the interference is designed in (systematic part > 0).
-    pub designed_in: bool,
-    /// Designed in: its clearance band's judgement; otherwise its interference's (against 0).
-    pub status: Status,
-    /// The verdict in words.
-    pub words: String,
-}
-
-/// The max actuator force over the stroke against the actuator limit (with limits of their
-/// own: the actuator with the smallest margin to its own limit).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ForceVerdict {
-    /// Actuator limit, N (that actuator's own limit when they differ).
-    pub limit_n: f64,
-    /// 99.865 % quantile of the max actuator force (of that actuator's), N.
-    pub q99865_n: f64,
-    /// Margin to the limit at that quantile (limit - quantile), N; negative beyond it.
-    pub margin_n: f64,
-    /// The source with the largest share of the force's HLM variance, with that share.
-    pub driver: Option<(String, f64)>,
-    /// The verdict in words.
-    pub words: String,
-}
 
 /// Status of a probability interval (low, high) against a target: met when the upper bound is
 /// at or below it, not met when the lower bound is above it, else inconclusive.
@@ -599,6 +441,15 @@ fn own_limits_force(m: &crate::study::result::MechanismResult) -> ForceVerdict {
             margin.abs() / 1e3,
             limit / 1e3
         ),
+    }
+}
+
+impl StudyResult {
+    /// Adds a rare-event estimate and judges the verdict again (a converged estimate of the
+    /// jam is what the jam verdict is judged on).
+    pub fn set_rare_event(&mut self, ev: crate::study::result::RareEvent) {
+        self.rare_event = Some(ev);
+        self.verdict = Verdict::of(self);
     }
 }
 
