@@ -89,6 +89,19 @@ rho = -0.3
         "{}",
         cap.mean
     );
+    // The RSS stack carries the pairs' covariance with the same value correlations: the
+    // closed form to rounding, and so the Monte Carlo sigma.
+    let rss = r.measures[0].rss_sigma;
+    assert!(
+        (rss / var.sqrt() - 1.0).abs() < 1e-6,
+        "{rss} vs {}",
+        var.sqrt()
+    );
+    assert!(
+        (cap.sigma_overall / rss - 1.0).abs() < 0.006,
+        "{} vs {rss}",
+        cap.sigma_overall
+    );
     // Achieved rank correlations against (6/pi) asin(rho/2).
     assert_eq!(r.correlations.len(), 2);
     for c in &r.correlations {
@@ -106,6 +119,7 @@ rho = -0.3
     let s = r.measures[0].mc.capability.sigma_overall;
     let indep = (0.1e-3f64.powi(2) + 0.2e-3f64.powi(2) + s_c * s_c).sqrt();
     assert!((s / indep - 1.0).abs() < 0.012, "{s} vs {indep}");
+    assert!((r.measures[0].rss_sigma / indep - 1.0).abs() < 1e-9);
 }
 
 #[test]

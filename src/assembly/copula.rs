@@ -11,6 +11,7 @@
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
+use super::distribution::{Dist, Shape};
 use super::lanerng::{LANES, LaneRng};
 use super::model::Assembly;
 
@@ -155,6 +156,56 @@ pub fn spearman_of_gaussian(rho: f64) -> f64 {
     6.0 / std::f64::consts::PI * (0.5 * rho).asin()
 }
 
+/// The correlation of the values (Pearson) a Gaussian copula of normal-score correlation
+/// `rho` gives between an input of distribution `a` and one of `b`: what a linear stack's
+/// variance adds for the pair, `2 rho_v (a_i s_i) (a_j s_j)`. For two normal marginals (a
+/// zone's or a fitted normal, and the Rayleigh's axis) the value is a linear map of the score
+/// and `rho_v = rho`; otherwise `rho_v = E[g_a(Z_a) g_b(Z_b)]` of the standardised values
+/// `g(z)` (the input's inverse CDF at `Phi(z)`) over the scores' bivariate normal, by the
+/// trapezoid rule on a grid of step 1/50 over +/-8 in each score, the grid's own means and
+/// variances standardising `g` (a uniform against a normal gives `rho sqrt(3 / pi)`, two
+/// uniforms `(6 / pi) asin(rho / 2)`). `|rho_v| <= |rho|`: a copula never adds correlation.
+pub fn value_correlation(a: &Dist, b: &Dist, rho: f64) -> f64 {
+    let linear = |d: &Dist| matches!(d.shape(), Shape::Normal | Shape::Rayleigh);
+    if rho == 0.0 || (linear(a) && linear(b)) {
+        return rho;
+    }
+    const N: usize = 801;
+    let z: Vec<f64> = (0..N)
+        .map(|k| -8.0 + 16.0 * k as f64 / (N - 1) as f64)
+        .collect();
+    let w: Vec<f64> = z.iter().map(|z| (-0.5 * z * z).exp()).collect();
+    let sw: f64 = w.iter().sum();
+    let standardised = |d: &Dist| -> Option<Vec<f64>> {
+        let g: Vec<f64> = z.iter().map(|&z| d.from_standard_normal(z)).collect();
+        let mean = g.iter().zip(&w).map(|(g, w)| g * w).sum::<f64>() / sw;
+        let var = g
+            .iter()
+            .zip(&w)
+            .map(|(g, w)| (g - mean) * (g - mean) * w)
+            .sum::<f64>()
+            / sw;
+        (var > 0.0 && var.is_finite()).then(|| {
+            let s = var.sqrt();
+            g.iter().map(|g| (g - mean) / s).collect()
+        })
+    };
+    // A constant input correlates with nothing.
+    let (Some(ga), Some(gb)) = (standardised(a), standardised(b)) else {
+        return 0.0;
+    };
+    let q = 2.0 * (1.0 - rho * rho);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (x, gx) in z.iter().zip(&ga) {
+        for (y, gy) in z.iter().zip(&gb) {
+            let e = (-(x * x - 2.0 * rho * x * y + y * y) / q).exp();
+            num += gx * gy * e;
+            den += e;
+        }
+    }
+    (num / den).clamp(-rho.abs(), rho.abs())
+}
+
 /// One correlated pair as drawn.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AchievedPair {
@@ -292,6 +343,25 @@ mod tests {
         assert_eq!(e, CorrelationError::OutOfRange(0, 1));
         let e = Correlation::new(vec![0, 1], vec![], vec![1.0, 0.2, 0.3, 1.0]).unwrap_err();
         assert_eq!(e, CorrelationError::NotSymmetric(0, 1));
+    }
+
+    #[test]
+    fn the_value_correlation_matches_its_closed_forms() {
+        // A normal and a uniform: rho sqrt(3 / pi) (E[Z Phi(Z)] = 1 / (2 sqrt(pi))); two
+        // uniforms: their Pearson is their Spearman, (6 / pi) asin(rho / 2); two normals: rho.
+        let n = Dist::new(Shape::Normal, 3e-4, 3.0, 1e-5).unwrap();
+        let u = Dist::new(Shape::Uniform, 2e-4, 3.0, 0.0).unwrap();
+        let v = Dist::new(Shape::Uniform, 5.0, 3.0, -1.0).unwrap();
+        for rho in [-0.9, -0.3, 0.5, 0.97] {
+            let want = rho * (3.0 / std::f64::consts::PI).sqrt();
+            let got = value_correlation(&n, &u, rho);
+            assert!((got - want).abs() < 1e-6, "{rho}: {got} vs {want}");
+            let got = value_correlation(&u, &v, rho);
+            let want = spearman_of_gaussian(rho);
+            assert!((got - want).abs() < 1e-5, "{rho}: {got} vs {want}");
+            assert_eq!(value_correlation(&n, &n, rho), rho);
+        }
+        assert_eq!(value_correlation(&u, &v, 0.0), 0.0);
     }
 
     #[test]

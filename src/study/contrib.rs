@@ -31,7 +31,9 @@ pub struct Stacks {
     pub sources: Vec<SourceEffect>,
     /// Worst-case half-width per measure: sum of half ranges (SI).
     pub worst_case: Vec<f64>,
-    /// RSS sigma per measure: root sum of squared sigma contributions (SI).
+    /// RSS sigma per measure: root sum of squared sigma contributions, with the covariance
+    /// of every correlated pair (`2 rho_v (a_i s_i) (a_j s_j)`, see
+    /// [`crate::assembly::copula::value_correlation`]) (SI).
     pub rss_sigma: Vec<f64>,
 }
 
@@ -127,6 +129,13 @@ pub fn stacks_with(
         .collect();
     let mut sources = Vec::with_capacity(names.len());
     let mut values = nominal_values.clone();
+    // The signed linearised contribution a_i s_i of each correlated input, per measure.
+    let correlated: Vec<usize> = asm
+        .correlations
+        .iter()
+        .flat_map(|c| c.inputs.iter().copied())
+        .collect();
+    let mut signed: Vec<Vec<f64>> = vec![Vec::new(); asm.inputs.len()];
     for name in names {
         let members: Vec<usize> = (0..asm.inputs.len())
             .filter(|&i| asm.inputs[i].source == name && !angle_drives.contains(&i))
@@ -167,6 +176,22 @@ pub fn stacks_with(
                 half_range[m] += h;
                 var[m] += (h * ratio) * (h * ratio);
             }
+            if correlated.contains(&i) {
+                signed[i] = (0..outputs)
+                    .map(|m| {
+                        let h = match rule {
+                            Linearise::SecantOrDeparture
+                                if (hi_out[m] - median[m]) * (lo_out[m] - median[m]) > 0.0 =>
+                            {
+                                // No slope at a turn: no covariance to carry.
+                                0.0
+                            }
+                            _ => 0.5 * (hi_out[m] - lo_out[m]),
+                        };
+                        h * ratio
+                    })
+                    .collect();
+            }
         }
         let sigma: Vec<f64> = var.iter().map(|v| v.sqrt()).collect();
         sources.push(SourceEffect {
@@ -187,14 +212,44 @@ pub fn stacks_with(
                 .sum()
         })
         .collect();
+    // Correlated pairs add their covariance: 2 rho_v (a_i s_i) (a_j s_j), rho_v the value
+    // correlation the Gaussian copula gives the pair (rho itself for normal marginals).
+    let mut cross = vec![0.0; outputs];
+    for c in &asm.correlations {
+        let k = c.inputs.len();
+        for i in 0..k {
+            for j in i + 1..k {
+                let (a, b) = (c.inputs[i], c.inputs[j]);
+                let rho = c.matrix[i * k + j];
+                if rho == 0.0 || signed[a].is_empty() || signed[b].is_empty() {
+                    continue;
+                }
+                let r = crate::assembly::copula::value_correlation(
+                    &asm.inputs[a].dist,
+                    &asm.inputs[b].dist,
+                    rho,
+                );
+                for (m, x) in cross.iter_mut().enumerate() {
+                    let t = 2.0 * r * signed[a][m] * signed[b][m];
+                    if t.is_finite() {
+                        *x += t;
+                    }
+                }
+            }
+        }
+    }
     let rss_sigma = (0..outputs)
         .map(|m| {
-            sources
+            let var = sources
                 .iter()
                 .map(|s| s.sigma[m] * s.sigma[m])
                 .filter(|v| v.is_finite())
-                .sum::<f64>()
-                .sqrt()
+                .sum::<f64>();
+            if asm.correlations.is_empty() {
+                var.sqrt()
+            } else {
+                (var + cross[m]).max(0.0).sqrt()
+            }
         })
         .collect();
     Stacks {
