@@ -343,3 +343,272 @@ fn a_measured_input_is_neither_allocated_nor_written_as_an_empirical_dist() {
         "{e}"
     );
 }
+
+/// A plate with a hole (position tolerance, 0.4 mm zone) and a top face (orientation, 0.2 mm
+/// over 100 mm), with measured `data` of each; measures along x, y and the diagonal.
+fn plate(position_data: &str, orientation_data: &str, extra: &str) -> String {
+    format!(
+        r#"[assembly]
+name = "plate"
+[study]
+samples = 1000
+[[part]]
+name = "plate"
+datums = ["bottom", "back", "left"]
+feature = [
+  {{ name = "bottom", kind = "plane", origin = "0, 0, 0 mm", normal = [0, 0, -1] }},
+  {{ name = "back", kind = "plane", origin = "0, 0, 0 mm", normal = [-1, 0, 0] }},
+  {{ name = "left", kind = "plane", origin = "0, 0, 0 mm", normal = [0, -1, 0] }},
+  {{ name = "top", kind = "plane", origin = "50, 50, 20 mm", normal = [0, 0, 1] }},
+  {{ name = "hole", kind = "hole", origin = "30, 40, 20 mm", axis = [0, 0, 1], diameter = "8 mm" }},
+]
+tolerance = [
+  {{ feature = "hole", kind = "position", value = "0.4 mm", datums = "A|B|C"{position_data} }},
+  {{ feature = "top", kind = "orientation", value = "0.2 mm", length = "100 mm", datums = "A"{orientation_data} }},
+]
+[[move]]
+kind = "fixed"
+part = "plate"
+[[measure]]
+name = "hole_x"
+kind = "distance"
+from = "plate.back"
+to = "plate.hole"
+direction = [1, 0, 0]
+unit = "mm"
+[[measure]]
+name = "hole_y"
+kind = "distance"
+from = "plate.left"
+to = "plate.hole"
+direction = [0, 1, 0]
+unit = "mm"
+[[measure]]
+name = "hole_diagonal"
+kind = "distance"
+from = "plate.bottom"
+to = "plate.hole"
+direction = [0.70710678118654752, 0.70710678118654752, 0]
+unit = "mm"
+{extra}"#
+    )
+}
+
+/// Measured hole positions (mm, deviations): x skewed, y correlated with x, 40 parts.
+fn positions_csv() -> (String, Vec<f64>, Vec<f64>) {
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    let mut s = String::from("part,hx,hy,tilt_x,tilt_y\n");
+    for i in 0..40 {
+        let a = (i as f64 * 0.618_033_988_75).fract();
+        let b = (i as f64 * 0.414_213_562_37).fract();
+        let (xi, yi) = (
+            0.01 + 0.12 * a * a - 0.04,
+            -0.02 + 0.6 * (0.12 * a * a) + 0.05 * b,
+        );
+        s.push_str(&format!("{},{xi},{yi},{},{}\n", i + 1, 0.3 * xi, -0.5 * yi));
+        x.push(xi);
+        y.push(yi);
+    }
+    (s, x, y)
+}
+
+/// Mean and population variance (what resampling with equal weights gives).
+fn moments(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (m, v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n)
+}
+
+#[test]
+fn an_empirical_position_tolerance_reproduces_its_datas_moments_per_axis_and_together() {
+    let (csv, x, y) = positions_csv();
+    let text = plate(
+        r#", data = { csv = "holes.csv", columns = ["hx", "hy"] }"#,
+        r#", data = { csv = "holes.csv", columns = ["tilt_x", "tilt_y"] }"#,
+        "",
+    );
+    let (_d, f) = read(&[("stack.toml", &text), ("holes.csv", &csv)]);
+    let f = f.unwrap();
+    let n = 200_000;
+    let r = study(&f, n);
+    let (mx, vx) = moments(&x);
+    let (my, vy) = moments(&y);
+    let cov = x
+        .iter()
+        .zip(&y)
+        .map(|(a, b)| (a - mx) * (b - my))
+        .sum::<f64>()
+        / x.len() as f64;
+    assert!(cov / (vx * vy).sqrt() > 0.5, "the data are correlated");
+    // Whole rows are resampled: the diagonal's variance carries the data's covariance,
+    // (var x + var y + 2 cov) / 2, which independent axes would not.
+    let c = std::f64::consts::FRAC_1_SQRT_2;
+    let diag = (
+        30.0 * c + 40.0 * c + c * (mx + my),
+        0.5 * (vx + vy + 2.0 * cov),
+    );
+    for (k, (nominal, mean, var)) in [
+        (30.0, mx, vx),
+        (40.0, my, vy),
+        (70.0 * c, diag.0 - 70.0 * c, diag.1),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let cap = &r.measures[k].mc.capability;
+        let sd = var.sqrt() * 1e-3;
+        let want = (nominal + mean) * 1e-3;
+        assert!(
+            (cap.mean - want).abs() < 5.0 * sd / (n as f64).sqrt(),
+            "{}: {} vs {want}",
+            r.measures[k].name,
+            cap.mean
+        );
+        assert!(
+            (cap.sigma_overall / sd - 1.0).abs() < 0.01,
+            "{}: {} vs {sd}",
+            r.measures[k].name,
+            cap.sigma_overall
+        );
+        // The RSS stack carries the rows' own correlation.
+        assert!(
+            (r.measures[k].rss_sigma / sd - 1.0).abs() < 1e-6,
+            "{}: RSS {} vs {sd}",
+            r.measures[k].name,
+            r.measures[k].rss_sigma
+        );
+    }
+    // The zone stays the drawing's for the worst case: +/- 0.2 mm on each axis.
+    assert!((r.measures[0].worst_case_half - 0.2e-3).abs() < 1e-12);
+    // Each input reports its own column; the tilts are the rise over 100 mm, in mm.
+    let names: Vec<&str> = r.measured_inputs.iter().map(|m| m.input.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "plate.hole position x",
+            "plate.hole position y",
+            "plate.top orientation rx",
+            "plate.top orientation ry"
+        ]
+    );
+    let m = &r.measured_inputs[1];
+    assert_eq!(m.data.n, 40);
+    assert!((m.data.mean - my).abs() < 1e-12 && m.data.unit == "mm");
+    assert_eq!(m.zone, [-0.2, 0.2]);
+    let t = &r.measured_inputs[3];
+    assert!((t.data.mean + 0.5 * my).abs() < 1e-12, "{t:?}");
+    assert!((t.zone[1] - 0.2).abs() < 1e-12, "{t:?}");
+    let asm = f.assembly.as_ref().unwrap();
+    let rx = asm
+        .inputs
+        .iter()
+        .find(|i| i.name == "plate.top orientation rx")
+        .unwrap();
+    // 0.3 x mm over 100 mm, in rad.
+    assert!((rx.dist.mean() - 0.3 * mx * 1e-3 / 0.1).abs() < 1e-15);
+    assert!((rx.dist.worst_case().1 - 0.2 / 100.0).abs() < 1e-15);
+}
+
+#[test]
+fn a_fitted_position_tolerance_draws_its_axes_independently() {
+    let (csv, x, y) = positions_csv();
+    let text = plate(
+        r#", data = { csv = "holes.csv", columns = ["hx", "hy"], fit = "normal" }"#,
+        "",
+        "",
+    );
+    let (_d, f) = read(&[("stack.toml", &text), ("holes.csv", &csv)]);
+    let r = study(&f.unwrap(), 100_000);
+    // Sample variances (n - 1) of the fitted normals, no covariance.
+    let k = x.len() as f64 / (x.len() as f64 - 1.0);
+    let want = (0.5 * (moments(&x).1 + moments(&y).1) * k).sqrt() * 1e-3;
+    let cap = &r.measures[2].mc.capability;
+    assert!(
+        (cap.sigma_overall / want - 1.0).abs() < 0.012,
+        "{} vs {want}",
+        cap.sigma_overall
+    );
+    assert_eq!(r.measured_inputs[0].data.model, "normal");
+}
+
+#[test]
+fn bad_position_data_is_refused_naming_file_line_and_field() {
+    let (csv, ..) = positions_csv();
+    let with = |data: &str, extra: &str, csv_text: &str| {
+        refused(&[
+            ("stack.toml", &plate(data, "", extra)),
+            ("holes.csv", csv_text),
+        ])
+    };
+    let e = with(
+        r#", data = { csv = "holes.csv", columns = ["hx"] }"#,
+        "",
+        &csv,
+    );
+    assert!(
+        e.contains(".data.columns")
+            && e.contains("1 column(s) for 2 inputs")
+            && e.contains("`plate.hole position x`, `plate.hole position y`"),
+        "{e}"
+    );
+    let e = with(r#", data = { csv = "holes.csv", column = "hx" }"#, "", &csv);
+    assert!(
+        e.contains("data.column") && e.contains("columns = [...]"),
+        "{e}"
+    );
+    let e = with(r#", data = { mean = 0.0, sigma = 0.01, n = 10 }"#, "", &csv);
+    assert!(
+        e.contains("data.mean") && e.contains("one column of deviations per input"),
+        "{e}"
+    );
+    let cols = r#", data = { csv = "holes.csv", columns = ["hx", "hy"] }"#;
+    let e = with(cols, "", "hx,hy\n0.01,0.02\n0.03,abc\n");
+    assert!(
+        e.contains("holes.csv:3:6") && e.contains("`abc` is not a number"),
+        "{e}"
+    );
+    let e = with(cols, "", "hx,hy\n0.01,0.02\nNaN,0.01\n");
+    assert!(
+        e.contains("holes.csv:3:1") && e.contains("not a finite number"),
+        "{e}"
+    );
+    let e = with(cols, "", "hx,hy\n0.01,0.02\n0.03,\n0.01,0.01\n");
+    assert!(
+        e.contains("holes.csv:3:1") && e.contains("gives `hx` but not `hy`"),
+        "{e}"
+    );
+    let e = with(cols, "", "hx,hy\n0.01,0.02\n,\n");
+    assert!(e.contains("have 1 complete row(s)"), "{e}");
+    let e = with(
+        r#", data = { csv = "holes.csv", columns = ["hx", "hx"] }"#,
+        "",
+        &csv,
+    );
+    assert!(e.contains("named twice"), "{e}");
+    let e = with(
+        r#", modifier = "mmc", data = { csv = "holes.csv", columns = ["hx", "hy"] }"#,
+        "",
+        &csv,
+    );
+    assert!(
+        e.contains(".modifier") && e.contains("actual locations"),
+        "{e}"
+    );
+    let e = with(
+        cols,
+        "[[correlation]]\ninputs = [\"plate.hole position y\", \"plate.top orientation rx\"]\nrho = 0.3\n",
+        &csv,
+    );
+    assert!(e.contains("resampled from measured rows"), "{e}");
+    // `columns` belongs to a tolerance of several inputs.
+    let text = chain(
+        r#"{ name = "a", nominal = 10, tol = 0.2, data = { csv = "d.csv", columns = ["x", "y"] } },"#,
+        "",
+    );
+    let e = refused(&[("stack.toml", &text), ("d.csv", "x,y\n1,2\n3,4\n")]);
+    assert!(
+        e.contains("data.columns") && e.contains("give `column`"),
+        "{e}"
+    );
+}

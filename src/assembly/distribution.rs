@@ -107,6 +107,10 @@ pub struct Dist {
     data: Option<Arc<[f64]>>,
     /// From measured data (resampled or fitted): its spread is the data's.
     measured: bool,
+    /// Resampled with the input before it, whole rows of one measured part: `data` is this
+    /// input's values in the order of that input's sorted values, drawn with its uniform.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    joint: bool,
     /// What the measured data was and how it is used, for the reports.
     #[serde(skip)]
     report: Option<Arc<Measured>>,
@@ -267,6 +271,7 @@ impl Dist {
             scale: 0.0,
             data: None,
             measured: false,
+            joint: false,
             report: None,
         };
         let target = half_width / sigma_level;
@@ -324,6 +329,37 @@ impl Dist {
         d.data = Some(sorted.into());
         d.measured = true;
         Ok(d)
+    }
+
+    /// Measured data resampled by rows with the values `lead` of the input before it (the
+    /// same parts, row by row): this input's `values` (SI, finite, as many as `lead`) ordered
+    /// as `lead` sorts (stably, as [`Dist::empirical`] sorts it), so the index that input's
+    /// uniform picks is the same row here. The marginal is the values' own, as resampled alone.
+    pub fn empirical_rows(
+        half_width: f64,
+        mean_shift: f64,
+        lead: &[f64],
+        values: &[f64],
+    ) -> Result<Dist, DistError> {
+        if lead.len() != values.len() {
+            return Err(DistError::BadShape(format!(
+                "rows resampled together need as many values: {} and {}",
+                lead.len(),
+                values.len()
+            )));
+        }
+        let mut d = Dist::empirical(half_width, mean_shift, values)?;
+        let mut rows: Vec<usize> = (0..lead.len()).collect();
+        rows.sort_by(|&a, &b| lead[a].total_cmp(&lead[b]));
+        d.data = Some(rows.iter().map(|&r| values[r]).collect());
+        d.joint = true;
+        Ok(d)
+    }
+
+    /// Whether the input is resampled by rows with the input before it (see
+    /// [`Dist::empirical_rows`]): drawn with that input's uniform, never on its own.
+    pub fn joint(&self) -> bool {
+        self.joint
     }
 
     /// A family fitted to measured data, in the zone `mean_shift +/- half_width` of the
@@ -526,6 +562,22 @@ impl Dist {
         v + self.mean_shift
     }
 
+    /// Draw one value as [`Dist::sample`] does, and carry the row of a resampled draw: an
+    /// empirical input leaves its uniform in `row`; a joint one ([`Dist::joint`]) draws nothing
+    /// and takes the value of `row`'s row.
+    #[inline]
+    pub(crate) fn sample_row<R: Rng + ?Sized>(&self, rng: &mut R, row: &mut f64) -> f64 {
+        if self.joint {
+            self.at_unit(*row)
+        } else if self.shape == Shape::Empirical {
+            let u = unit(rng);
+            *row = u;
+            self.at_unit(u)
+        } else {
+            self.sample(rng)
+        }
+    }
+
     /// `loc + scale exp(s z)`.
     #[inline]
     fn lognormal_at(&self, z: f64) -> f64 {
@@ -620,6 +672,21 @@ impl Dist {
             }
         };
         v.map(|x| x + self.mean_shift)
+    }
+}
+
+impl Dist {
+    /// [`Dist::sample4`] carrying the rows of resampled draws, as [`Dist::sample_row`].
+    #[inline(always)]
+    pub(crate) fn sample4_row(&self, rng: &mut LaneRng, row: &mut [f64; LANES]) -> [f64; LANES] {
+        if self.joint {
+            row.map(|u| self.at_unit(u))
+        } else if self.shape == Shape::Empirical {
+            *row = rng.unit4();
+            row.map(|u| self.at_unit(u))
+        } else {
+            self.sample4(rng)
+        }
     }
 }
 

@@ -1078,8 +1078,10 @@ impl Assembly {
     #[inline]
     pub fn draw(&self, rng: &mut ChaCha8Rng, scratch: &mut Scratch) {
         let v = &mut scratch.values;
+        // The row of the last resampled input, which the inputs resampled with it take.
+        let mut row = 0.0;
         for &k in &self.derived.drawn {
-            v[k] = self.inputs[k].dist.sample(rng);
+            v[k] = self.inputs[k].dist.sample_row(rng, &mut row);
         }
         // Correlated inputs after the independent ones: z standard normal, y = L z, each
         // through its own inverse CDF (rows from the last up, so each reads unchanged z).
@@ -1164,6 +1166,8 @@ impl Assembly {
         };
         let drawn = &self.derived.drawn;
         let mut next = 0;
+        // The rows of the last resampled input (the inner loop draws none).
+        let mut row = [0.0; 4];
         while next < drawn.len() {
             let mut g = Lanes::load(rng);
             let mut stop = None;
@@ -1200,7 +1204,7 @@ impl Assembly {
             let d = &self.inputs[k].dist;
             match rejected {
                 Some(r) => store(&mut values[k].0, scaled(d, finish_normal(rng, &r))),
-                None => values[k].0 = d.sample4(rng),
+                None => values[k].0 = d.sample4_row(rng, &mut row),
             }
             next = n + 1;
         }
@@ -1208,15 +1212,21 @@ impl Assembly {
 
     #[inline(always)]
     fn draw4_lanes(&self, rng: &mut LaneRng, v: &mut [L<4>]) {
+        let mut row = [0.0; LANES];
         for &k in &self.derived.drawn {
-            v[k] = L(self.inputs[k].dist.sample4(rng));
+            v[k] = L(self.inputs[k].dist.sample4_row(rng, &mut row));
         }
     }
 
     /// Set the input values from standard normal variates (rare-event estimators).
     pub fn set_from_standard_normal(&self, u: &[f64], scratch: &mut Scratch) {
-        for ((v, input), u) in scratch.values.iter_mut().zip(&self.inputs).zip(u) {
-            *v = input.dist.from_standard_normal(*u);
+        // An input resampled by rows with the one before it takes that one's variate.
+        let mut lead = 0.0;
+        for ((v, input), &u) in scratch.values.iter_mut().zip(&self.inputs).zip(u) {
+            if !input.dist.joint() {
+                lead = u;
+            }
+            *v = input.dist.from_standard_normal(lead);
         }
         // The Gaussian copula is a linear map on u: y = L u over each group.
         for c in &self.correlations {

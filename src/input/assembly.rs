@@ -156,6 +156,30 @@ fn dist_of(
     unit: Option<String>,
     radial: bool,
 ) -> Result<Dist, InputError> {
+    dists_of(
+        src, law, sigma, shift, half, centre, field, dim, span, unit, radial, None,
+    )
+    .map(|mut d| d.remove(0))
+}
+
+/// The inputs of one tolerance, as [`dist_of`]; `many` the tolerance kind and its inputs'
+/// names (measured data then gives one column per input, converted by `per`: see
+/// [`super::data::Place::per`]), `None` for a single input.
+#[allow(clippy::too_many_arguments)]
+fn dists_of(
+    src: &Source,
+    law: &super::data::Law,
+    sigma: &Option<Spanned<f64>>,
+    shift: &Option<SValue>,
+    half: f64,
+    centre: Option<f64>,
+    field: &str,
+    dim: Dim,
+    span: &Span,
+    unit: Option<String>,
+    radial: bool,
+    many: Option<(&str, &[String], f64)>,
+) -> Result<Vec<Dist>, InputError> {
     let shape = match law.dist {
         Some(d) => Shape::parse(d.get_ref())
             .map_err(|m| src.error(&d.span(), &format!("{field}.dist"), m))?,
@@ -170,14 +194,21 @@ fn dist_of(
         Some(c) => shift + c,
         None => shift,
     };
-    let at = super::data::Place {
+    let mut at = super::data::Place {
         field,
         dim,
         unit,
         radial,
         span,
+        per: 1.0,
     };
-    super::data::law(src, law, shape, half, level, shift, &at)
+    match many {
+        None => super::data::law(src, law, shape, half, level, shift, &at).map(|d| vec![d]),
+        Some((kind, inputs, per)) => {
+            at.per = per;
+            super::data::laws(src, law, shape, half, level, shift, &at, kind, inputs)
+        }
+    }
 }
 
 impl<'a> Ctx<'a> {
@@ -547,19 +578,6 @@ impl<'a> Ctx<'a> {
                 format!("`angle` is the tilt of an orientation tolerance, not of a {kind}"),
             ));
         }
-        if let Some(d) = &tr.data
-            && matches!(kind, "position" | "orientation")
-        {
-            return Err(self.src.error(
-                &d.span(),
-                &format!("{field}.data"),
-                format!(
-                    "measured data gives one value per part: it applies to a size, profile or \
-                     flatness tolerance, a variation or a stack contributor, not to a {kind} \
-                     tolerance (two or three inputs per feature)"
-                ),
-            ));
-        }
         let unit = tr.value.as_ref().and_then(super::data::unit_of);
         let radial = kind == "position" && fk != FeatureKind::Point;
         let dist = |me: &Self, half: f64| {
@@ -594,7 +612,6 @@ impl<'a> Ctx<'a> {
             }
             ToleranceKind::Position => {
                 let zone = self.tol_value(tr, &span, field)?;
-                let d = dist(self, 0.5 * zone)?;
                 let modifier = tr
                     .modifier
                     .as_ref()
@@ -605,7 +622,40 @@ impl<'a> Ctx<'a> {
                     FeatureKind::Plane => return Err(bad_kind("use profile for a plane")),
                     _ => &[0, 1],
                 };
-                for &ax in axes {
+                if let Some(m) = &tr.modifier
+                    && tr.data.is_some()
+                    && modifier != "rfs"
+                {
+                    return Err(self.src.error(
+                        &m.span(),
+                        &format!("{field}.modifier"),
+                        format!(
+                            "measured positions are the parts' actual locations: a {modifier} \
+                             bonus stretches an assumed deviation with the feature's size, not \
+                             a measured one; give the data to a position without `modifier` \
+                             (rfs), or leave out `data`"
+                        ),
+                    ));
+                }
+                let names: Vec<String> = axes
+                    .iter()
+                    .map(|&ax| format!("{fname} position {}", ["x", "y", "z"][ax]))
+                    .collect();
+                let dists = dists_of(
+                    self.src,
+                    &tol_law(tr),
+                    &tr.sigma_level,
+                    &tr.mean_shift,
+                    0.5 * zone,
+                    None,
+                    field,
+                    Dim::LENGTH,
+                    &span,
+                    unit.clone(),
+                    radial,
+                    Some((kind, &names, 1.0)),
+                )?;
+                for ((&ax, name), d) in axes.iter().zip(names).zip(dists) {
                     let effect = match modifier {
                         "rfs" => Effect::Translate {
                             feature: fi,
@@ -653,12 +703,7 @@ impl<'a> Ctx<'a> {
                             ));
                         }
                     };
-                    self.push_input(
-                        format!("{fname} position {}", ["x", "y", "z"][ax]),
-                        source.clone(),
-                        d.clone(),
-                        effect,
-                    );
+                    self.push_input(name, source.clone(), d, effect);
                 }
             }
             ToleranceKind::Profile => {
@@ -683,7 +728,9 @@ impl<'a> Ctx<'a> {
                 if fk == FeatureKind::Point {
                     return Err(bad_kind("a point has no orientation"));
                 }
-                let half = match (&tr.angle, &tr.value, &tr.length) {
+                // The tilt's half zone, and its data's unit and SI tilt per SI value: an
+                // angle's, or with `value` over `length` the rise over that length.
+                let (half, data_dim, data_unit, per) = match (&tr.angle, &tr.value, &tr.length) {
                     (Some(a), None, None) => {
                         let x = quantity(self.src, a, &format!("{field}.angle"), Dim::ANGLE)?;
                         if x <= 0.0 {
@@ -693,7 +740,7 @@ impl<'a> Ctx<'a> {
                                 "the angle (the tilt allowed, +/-) must be positive",
                             ));
                         }
-                        x
+                        (x, Dim::ANGLE, super::data::unit_of(a), 1.0)
                     }
                     (Some(a), ..) => {
                         return Err(self.src.error(
@@ -714,10 +761,14 @@ impl<'a> Ctx<'a> {
                             ));
                         }
                         // A zone of width t over length L allows a tilt of +/- t / L.
-                        v / len
+                        (v / len, Dim::LENGTH, unit.clone(), 1.0 / len)
                     }
                 };
-                let d = dist_of(
+                let names: Vec<String> = ["x", "y"]
+                    .iter()
+                    .map(|ax| format!("{fname} orientation r{ax}"))
+                    .collect();
+                let dists = dists_of(
                     self.src,
                     &tol_law(tr),
                     &tr.sigma_level,
@@ -725,16 +776,17 @@ impl<'a> Ctx<'a> {
                     half,
                     None,
                     field,
-                    Dim::ANGLE,
+                    data_dim,
                     &span,
-                    None,
+                    data_unit,
                     false,
+                    Some((kind, &names, per)),
                 )?;
-                for ax in [0, 1] {
+                for (ax, (name, d)) in names.into_iter().zip(dists).enumerate() {
                     self.push_input(
-                        format!("{fname} orientation r{}", ["x", "y"][ax]),
+                        name,
                         source.clone(),
-                        d.clone(),
+                        d,
                         Effect::Rotate {
                             feature: fi,
                             axis: ax,

@@ -57,6 +57,19 @@ pub(crate) fn correlations(
                     format!("`{name}` is the float of a mating, not a tolerance or variation"),
                 ));
             }
+            // Rows resampled together (the columns of one measured tolerance) already carry
+            // their measured dependence, and are drawn by one uniform, not through the copula.
+            if inputs[k].dist.joint() || inputs.get(k + 1).is_some_and(|i| i.dist.joint()) {
+                return Err(src.error(
+                    &n.span(),
+                    &format!("{field}.inputs"),
+                    format!(
+                        "`{name}` is resampled from measured rows with the other inputs of its \
+                         tolerance, which keeps their measured correlation: it takes no \
+                         `[[correlation]]` (give a `fit` to draw the columns independently)"
+                    ),
+                ));
+            }
             if idx.contains(&k) {
                 return Err(src.error(
                     &n.span(),

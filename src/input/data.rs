@@ -45,6 +45,9 @@ pub(crate) struct Place<'a> {
     pub radial: bool,
     /// The span of the whole table, for errors without a key of their own.
     pub span: &'a Range<usize>,
+    /// The input's SI value per SI value of its data: 1, or 1 / length for an orientation
+    /// written as a zone over a length (its data the rise over that length).
+    pub per: f64,
 }
 
 /// The unit a quantity string is written in (`"0.10 mm"` -> `mm`), if any.
@@ -70,6 +73,135 @@ pub(crate) fn law(
 ) -> Result<Dist, InputError> {
     let field = at.field;
     if let Some(d) = keys.data {
+        no_shape_keys(src, keys, field)?;
+        if let Some(c) = &d.get_ref().columns {
+            return Err(src.error(
+                &c.span(),
+                &format!("{field}.data.columns"),
+                "`columns` gives one CSV column per input of a position or orientation \
+                 tolerance; this input has one: give `column`",
+            ));
+        }
+        return measured(src, d, half, shift, at);
+    }
+    zone_law(src, keys, shape, half, level, shift, at)
+}
+
+/// The distributions of the inputs `inputs` of one tolerance (a position's x, y[, z], an
+/// orientation's rx, ry), each in the zone `shift +/- half` with the shape `shape`, or from
+/// measured data: one CSV column per input, in their order, row by row the same part.
+/// Resampled (the default), whole rows are drawn, which keeps the measured dependence between
+/// the columns ([`Dist::empirical_rows`]); a fitted family is fitted to each column alone.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn laws(
+    src: &Source,
+    keys: &Law,
+    shape: Shape,
+    half: f64,
+    level: f64,
+    shift: f64,
+    at: &Place,
+    kind: &str,
+    inputs: &[String],
+) -> Result<Vec<Dist>, InputError> {
+    let Some(d) = keys.data else {
+        let dist = zone_law(src, keys, shape, half, level, shift, at)?;
+        return Ok(vec![dist; inputs.len()]);
+    };
+    let field = format!("{}.data", at.field);
+    no_shape_keys(src, keys, at.field)?;
+    let raw = d.get_ref();
+    let span = d.span();
+    let names = inputs
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let wanted = format!(
+        "a {kind} tolerance has {} inputs ({names}): give `csv` with `columns = [...]`, one \
+         column of deviations per input in that order",
+        inputs.len()
+    );
+    if let Some(c) = &raw.column {
+        return Err(src.error(&c.span(), &format!("{field}.column"), wanted));
+    }
+    let other = [
+        ("qif", raw.qif.as_ref().map(|x| x.span())),
+        (
+            "characteristic",
+            raw.characteristic.as_ref().map(|x| x.span()),
+        ),
+        ("mean", raw.mean.as_ref().map(|x| x.span())),
+        ("sigma", raw.sigma.as_ref().map(|x| x.span())),
+        ("n", raw.n.as_ref().map(|x| x.span())),
+    ];
+    if let Some((key, Some(sp))) = other.iter().find(|o| o.1.is_some()) {
+        return Err(src.error(sp, &format!("{field}.{key}"), wanted));
+    }
+    let (Some(csv), Some(cols)) = (&raw.csv, &raw.columns) else {
+        return Err(src.error(&span, &field, wanted));
+    };
+    if cols.get_ref().len() != inputs.len() {
+        return Err(src.error(
+            &cols.span(),
+            &format!("{field}.columns"),
+            format!(
+                "{} column(s) for {} inputs: {wanted}",
+                cols.get_ref().len(),
+                inputs.len()
+            ),
+        ));
+    }
+    let (unit, f) = data_unit(src, raw, &span, &field, at, None)?;
+    let path = base_dir(src).join(csv.get_ref());
+    let columns: Vec<&str> = cols
+        .get_ref()
+        .iter()
+        .map(|c| c.get_ref().as_str())
+        .collect();
+    let values = read_csv_columns(src, &csv.span(), &field, &path, &columns)?;
+    let x: Vec<Vec<f64>> = values
+        .iter()
+        .map(|v| v.iter().map(|v| v * f).collect())
+        .collect();
+    let rows = raw
+        .fit
+        .as_ref()
+        .is_none_or(|ft| ft.get_ref() == "empirical");
+    let mut out = Vec::with_capacity(inputs.len());
+    for (i, col) in columns.iter().enumerate() {
+        let origin = format!("{} column {col}", csv.get_ref());
+        let dist = if rows && i > 0 {
+            let d = Dist::empirical_rows(half, shift, &x[0], &x[i])
+                .map_err(|e| src.error(&span, &field, e.to_string()))?;
+            let (mean, sd) = fit::mean_sd(&x[i]);
+            let mut report = Measured::summary(
+                format!("{origin}, rows drawn with {}", columns[0]),
+                &unit,
+                f,
+                x[i].len(),
+                mean,
+                sd,
+                "empirical",
+                Vec::new(),
+            );
+            report.normality_p = fit::fit_normal(&x[i])
+                .ok()
+                .map(|ft| fit::normal_p_value(ft.anderson_darling, x[i].len()));
+            d.with_report(report)
+        } else {
+            from_values(
+                src, raw, &span, &field, origin, &unit, f, &x[i], half, shift, at,
+            )?
+        };
+        out.push(dist);
+    }
+    Ok(out)
+}
+
+/// Refuses the assumed-shape keys beside measured `data`.
+fn no_shape_keys(src: &Source, keys: &Law, field: &str) -> Result<(), InputError> {
+    {
         let given = [
             ("dist", keys.dist.as_ref().map(|d| d.span())),
             ("sigma_level", keys.sigma_level.clone()),
@@ -86,8 +218,21 @@ pub(crate) fn law(
                  `mean_shift`, `shape`, `alpha` and `beta` (the zone stays the drawing's)",
             ));
         }
-        return measured(src, d, half, shift, at);
     }
+    Ok(())
+}
+
+/// The distribution of an input in its zone with an assumed shape (no `data`).
+fn zone_law(
+    src: &Source,
+    keys: &Law,
+    shape: Shape,
+    half: f64,
+    level: f64,
+    shift: f64,
+    at: &Place,
+) -> Result<Dist, InputError> {
+    let field = at.field;
     if shape == Shape::Rayleigh && !at.radial {
         let sp = keys
             .dist
@@ -162,7 +307,6 @@ fn measured(
     let field = format!("{}.data", at.field);
     let raw = d.get_ref();
     let span = d.span();
-    // The values' unit: `unit`, else the QIF file's own, else the input's.
     let qif_values = match (&raw.qif, &raw.characteristic) {
         (Some(q), Some(ch)) if raw.csv.is_none() => {
             let path = base_dir(src).join(q.get_ref());
@@ -176,75 +320,7 @@ fn measured(
         }
         _ => None,
     };
-    let file_unit = qif_values.as_ref().and_then(|q| {
-        let f = if at.dim == Dim::LENGTH {
-            q.linear
-        } else if at.dim == Dim::ANGLE {
-            q.angular
-        } else {
-            None
-        }?;
-        let known = [
-            ("m", 1.0),
-            ("mm", 1e-3),
-            ("in", 0.0254),
-            ("um", 1e-6),
-            ("deg", std::f64::consts::PI / 180.0),
-            ("rad", 1.0),
-        ];
-        let name = known
-            .iter()
-            .find(|(n, k)| (k - f).abs() <= 1e-9 * k && unit_factor(n, at.dim).is_ok())
-            .map(|(n, _)| n.to_string())
-            .unwrap_or_else(|| format!("the QIF file's unit ({f} {})", at.dim.si_unit()));
-        Some((name, f))
-    });
-    let (unit, f) = match (&raw.unit, file_unit, &at.unit) {
-        (Some(u), _, _) => {
-            let f = unit_factor(u.get_ref(), at.dim)
-                .map_err(|e| src.error(&u.span(), &format!("{field}.unit"), e.to_string()))?;
-            (u.get_ref().clone(), f)
-        }
-        (None, Some(uf), _) => uf,
-        (None, None, Some(u)) => match unit_factor(u, at.dim) {
-            Ok(f) => (u.clone(), f),
-            Err(_) => {
-                return Err(src.error(
-                    &span,
-                    &format!("{field}.unit"),
-                    format!("give the data's `unit`, of {}", at.dim.describe()),
-                ));
-            }
-        },
-        (None, None, None) => {
-            if at.dim == Dim::NONE {
-                (String::new(), 1.0)
-            } else {
-                return Err(src.error(
-                    &span,
-                    &format!("{field}.unit"),
-                    format!("give the data's `unit`, of {}", at.dim.describe()),
-                ));
-            }
-        }
-    };
-    let number = |v: &SValue, key: &str| -> Result<f64, InputError> {
-        match v.get_ref() {
-            toml::Value::Float(x) => Ok(*x * f),
-            toml::Value::Integer(i) => Ok(*i as f64 * f),
-            toml::Value::String(s) => parse_quantity(s, at.dim)
-                .map_err(|e| src.error(&v.span(), &format!("{field}.{key}"), e.to_string())),
-            other => Err(src.error(
-                &v.span(),
-                &format!("{field}.{key}"),
-                format!(
-                    "expected a number in {unit} or a quantity with a unit, found a {}",
-                    other.type_str()
-                ),
-            )),
-        }
-    };
-    let fit_name = raw.fit.as_ref().map(|x| x.get_ref().as_str());
+    let (unit, f) = data_unit(src, raw, &span, &field, at, qif_values.as_ref())?;
     let bad = |e: crate::assembly::distribution::DistError| src.error(&span, &field, e.to_string());
     // The SPC summary form: a normal of that mean and sigma.
     if raw.mean.is_some() || raw.sigma.is_some() || raw.n.is_some() {
@@ -276,8 +352,8 @@ fn measured(
                 "an SPC summary (mean, sigma, n) is a normal: leave out `fit` or give normal",
             ));
         }
-        let mean = number(m, "mean")?;
-        let sigma = number(s, "sigma")?;
+        let mean = number(src, m, &field, "mean", &unit, f, at)?;
+        let sigma = number(src, s, &field, "sigma", &unit, f, at)?;
         if sigma.is_nan() || sigma <= 0.0 {
             return Err(src.error(&s.span(), &format!("{field}.sigma"), "sigma must be > 0"));
         }
@@ -346,12 +422,128 @@ fn measured(
         }
     };
     let x: Vec<f64> = values.iter().map(|v| v * f).collect();
+    from_values(
+        src, raw, &span, &field, origin, &unit, f, &x, half, shift, at,
+    )
+}
+
+/// The data's unit and the input's SI value of one of it: `unit`, else the QIF file's own,
+/// else the unit the input is written in (times [`Place::per`]).
+fn data_unit(
+    src: &Source,
+    raw: &RawData,
+    span: &Range<usize>,
+    field: &str,
+    at: &Place,
+    qif: Option<&super::qif::QifValues>,
+) -> Result<(String, f64), InputError> {
+    let file_unit = qif.and_then(|q| {
+        let f = if at.dim == Dim::LENGTH {
+            q.linear
+        } else if at.dim == Dim::ANGLE {
+            q.angular
+        } else {
+            None
+        }?;
+        let known = [
+            ("m", 1.0),
+            ("mm", 1e-3),
+            ("in", 0.0254),
+            ("um", 1e-6),
+            ("deg", std::f64::consts::PI / 180.0),
+            ("rad", 1.0),
+        ];
+        let name = known
+            .iter()
+            .find(|(n, k)| (k - f).abs() <= 1e-9 * k && unit_factor(n, at.dim).is_ok())
+            .map(|(n, _)| n.to_string())
+            .unwrap_or_else(|| format!("the QIF file's unit ({f} {})", at.dim.si_unit()));
+        Some((name, f))
+    });
+    let (unit, f) = match (&raw.unit, file_unit, &at.unit) {
+        (Some(u), _, _) => {
+            let f = unit_factor(u.get_ref(), at.dim)
+                .map_err(|e| src.error(&u.span(), &format!("{field}.unit"), e.to_string()))?;
+            (u.get_ref().clone(), f)
+        }
+        (None, Some(uf), _) => uf,
+        (None, None, Some(u)) => match unit_factor(u, at.dim) {
+            Ok(f) => (u.clone(), f),
+            Err(_) => {
+                return Err(src.error(
+                    span,
+                    &format!("{field}.unit"),
+                    format!("give the data's `unit`, of {}", at.dim.describe()),
+                ));
+            }
+        },
+        (None, None, None) => {
+            if at.dim == Dim::NONE {
+                (String::new(), 1.0)
+            } else {
+                return Err(src.error(
+                    span,
+                    &format!("{field}.unit"),
+                    format!("give the data's `unit`, of {}", at.dim.describe()),
+                ));
+            }
+        }
+    };
+    Ok((unit, f * at.per))
+}
+
+/// A number of the data (`key`): in its unit (`f` the input's SI value of one), or a quantity
+/// with a unit of the data's dimension.
+fn number(
+    src: &Source,
+    v: &SValue,
+    field: &str,
+    key: &str,
+    unit: &str,
+    f: f64,
+    at: &Place,
+) -> Result<f64, InputError> {
+    match v.get_ref() {
+        toml::Value::Float(x) => Ok(*x * f),
+        toml::Value::Integer(i) => Ok(*i as f64 * f),
+        toml::Value::String(s) => parse_quantity(s, at.dim)
+            .map(|q| q * at.per)
+            .map_err(|e| src.error(&v.span(), &format!("{field}.{key}"), e.to_string())),
+        other => Err(src.error(
+            &v.span(),
+            &format!("{field}.{key}"),
+            format!(
+                "expected a number in {unit} or a quantity with a unit, found a {}",
+                other.type_str()
+            ),
+        )),
+    }
+}
+
+/// The distribution of the measured values `x` (the input's SI values): resampled or the
+/// fitted family (`fit`), with its report.
+#[allow(clippy::too_many_arguments)]
+fn from_values(
+    src: &Source,
+    raw: &RawData,
+    span: &Range<usize>,
+    field: &str,
+    origin: String,
+    unit: &str,
+    f: f64,
+    x: &[f64],
+    half: f64,
+    shift: f64,
+    at: &Place,
+) -> Result<Dist, InputError> {
+    let bad = |e: crate::assembly::distribution::DistError| src.error(span, field, e.to_string());
+    let fit_name = raw.fit.as_ref().map(|x| x.get_ref().as_str());
     let threshold = match &raw.threshold {
-        Some(t) => number(t, "threshold")?,
+        Some(t) => number(src, t, field, "threshold", unit, f, at)?,
         None => shift - half,
     };
-    let (mean, sd) = fit::mean_sd(&x);
-    let normality = fit::fit_normal(&x).ok().map(|ft| ft.anderson_darling);
+    let (mean, sd) = fit::mean_sd(x);
+    let normality = fit::fit_normal(x).ok().map(|ft| ft.anderson_darling);
     let param_list = |ft: &Fit| -> Vec<(String, f64)> {
         match ft.family {
             fit::Family::Normal => vec![
@@ -376,15 +568,15 @@ fn measured(
     };
     let (dist, model, params, ad, candidates) = match fit_name.unwrap_or("empirical") {
         "empirical" => {
-            let d = Dist::empirical(half, shift, &x).map_err(bad)?;
+            let d = Dist::empirical(half, shift, x).map_err(bad)?;
             (d, "empirical", Vec::new(), None, Vec::new())
         }
         name @ ("normal" | "lognormal" | "weibull" | "best") => {
             let fits = match name {
-                "normal" => vec![fit::fit_normal(&x).map_err(fit_err)?],
-                "lognormal" => vec![fit::fit_lognormal(&x, threshold).map_err(fit_err)?],
-                "weibull" => vec![fit::fit_weibull(&x, threshold).map_err(fit_err)?],
-                _ => fit::fit_best(&x, threshold).map_err(fit_err)?,
+                "normal" => vec![fit::fit_normal(x).map_err(fit_err)?],
+                "lognormal" => vec![fit::fit_lognormal(x, threshold).map_err(fit_err)?],
+                "weibull" => vec![fit::fit_weibull(x, threshold).map_err(fit_err)?],
+                _ => fit::fit_best(x, threshold).map_err(fit_err)?,
             };
             let best = fits[0];
             let shape = match best.family {
@@ -417,7 +609,7 @@ fn measured(
             ));
         }
     };
-    let mut report = Measured::summary(origin, &unit, f, x.len(), mean, sd, model, params);
+    let mut report = Measured::summary(origin, unit, f, x.len(), mean, sd, model, params);
     report.anderson_darling = ad;
     report.normality_p = normality.map(|a| fit::normal_p_value(a, x.len()));
     report.candidates = candidates;
@@ -438,6 +630,20 @@ pub(crate) fn read_csv_column(
     path: &Path,
     column: &str,
 ) -> Result<Vec<f64>, InputError> {
+    Ok(read_csv_columns(src, at, field, path, &[column])?.remove(0))
+}
+
+/// The values of the columns `columns` of a CSV file with a header row, one vector per column,
+/// row by row: every non-blank cell a finite number, a row with every column or none (a blank
+/// row, or blank cells only, is no measurement); at least two rows. Errors name the CSV file,
+/// line and column.
+pub(crate) fn read_csv_columns(
+    src: &Source,
+    at: &Range<usize>,
+    field: &str,
+    path: &Path,
+    columns: &[&str],
+) -> Result<Vec<Vec<f64>>, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         src.error(
             at,
@@ -467,60 +673,108 @@ pub(crate) fn read_csv_column(
         .split(',')
         .map(|c| c.trim().trim_matches('"'))
         .collect();
-    let Some(k) = names.iter().position(|n| *n == column) else {
-        let hint = super::error::nearest(column, names.iter().copied())
-            .map(|s| format!(" (did you mean `{s}`?)"))
-            .unwrap_or_default();
-        return Err(csv.error(
-            &(header.0..header.0),
-            "header",
-            format!("no column `{column}`{hint}; columns: {}", names.join(", ")),
-        ));
-    };
-    let mut values = Vec::new();
+    let mut ks = Vec::with_capacity(columns.len());
+    for column in columns {
+        let Some(k) = names.iter().position(|n| n == column) else {
+            let hint = super::error::nearest(column, names.iter().copied())
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(csv.error(
+                &(header.0..header.0),
+                "header",
+                format!("no column `{column}`{hint}; columns: {}", names.join(", ")),
+            ));
+        };
+        if let Some(j) = ks.iter().position(|&j| j == k) {
+            return Err(csv.error(
+                &(header.0..header.0),
+                "header",
+                format!(
+                    "column `{column}` is named twice for inputs {} and {}: each input reads \
+                     its own column",
+                    j + 1,
+                    ks.len() + 1
+                ),
+            ));
+        }
+        ks.push(k);
+    }
+    let mut values = vec![Vec::new(); columns.len()];
+    let mut row: Vec<Option<f64>> = vec![None; columns.len()];
     for (start, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
+        row.iter_mut().for_each(|r| *r = None);
         let mut off = 0;
-        let cell = line.split(',').enumerate().find_map(|(i, c)| {
+        let mut first = None;
+        for (i, cell) in line.split(',').enumerate() {
             let here = off;
-            off += c.len() + 1;
-            (i == k).then_some((here, c))
-        });
-        let Some((o, cell)) = cell else { continue };
-        let t = cell.trim().trim_matches('"');
-        if t.is_empty() {
-            continue;
+            off += cell.len() + 1;
+            let Some(c) = ks.iter().position(|&k| k == i) else {
+                continue;
+            };
+            let t = cell.trim().trim_matches('"');
+            if t.is_empty() {
+                continue;
+            }
+            let sp = start + here..start + here + cell.len();
+            first.get_or_insert((c, sp.clone()));
+            let column = columns[c];
+            match t.parse::<f64>() {
+                Ok(v) if v.is_finite() => row[c] = Some(v),
+                Ok(v) => {
+                    return Err(csv.error(
+                        &sp,
+                        column,
+                        format!("`{t}` ({v}) is not a finite number: a measured value is finite"),
+                    ));
+                }
+                Err(_) => {
+                    return Err(csv.error(
+                        &sp,
+                        column,
+                        format!(
+                            "`{t}` is not a number: give the deviation from nominal as a plain \
+                             number"
+                        ),
+                    ));
+                }
+            }
         }
-        let sp = start + o..start + o + cell.len();
-        match t.parse::<f64>() {
-            Ok(v) if v.is_finite() => values.push(v),
-            Ok(v) => {
-                return Err(csv.error(
-                    &sp,
-                    column,
-                    format!("`{t}` ({v}) is not a finite number: a measured value is finite"),
-                ));
-            }
-            Err(_) => {
-                return Err(csv.error(
-                    &sp,
-                    column,
-                    format!(
-                        "`{t}` is not a number: give the deviation from nominal as a plain number"
-                    ),
-                ));
-            }
+        let Some((c, sp)) = first else { continue };
+        if let Some(m) = row.iter().position(Option::is_none) {
+            return Err(csv.error(
+                &sp,
+                columns[c],
+                format!(
+                    "the row gives `{}` but not `{}`: the columns of one tolerance are measured \
+                     on one part, so a row gives every one of them ({}) or none",
+                    columns[c],
+                    columns[m],
+                    columns.join(", ")
+                ),
+            ));
+        }
+        for (v, r) in values.iter_mut().zip(&row) {
+            v.extend(*r);
         }
     }
-    if values.len() < 2 {
+    if values[0].len() < 2 {
+        let (what, them) = if columns.len() == 1 {
+            (format!("column `{}` has", columns[0]), "value(s)")
+        } else {
+            (
+                format!("columns `{}` have", columns.join("`, `")),
+                "complete row(s)",
+            )
+        };
         return Err(csv.error(
             &(header.0..header.0),
-            column,
+            columns[0],
             format!(
-                "column `{column}` has {} value(s): measured data needs at least two",
-                values.len()
+                "{what} {} {them}: measured data needs at least two",
+                values[0].len()
             ),
         ));
     }

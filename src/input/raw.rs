@@ -259,8 +259,9 @@ pub(crate) struct RawTolerance {
     #[schemars(with = "Option<f64>", extend("exclusiveMinimum" = 0.0))]
     pub beta: Option<Spanned<f64>>,
     /// Measured data instead of an assumed distribution: a CSV column or a QIF results file of
-    /// deviations from nominal, or the SPC summary (mean, sigma, n); the zone stays the
-    /// drawing's, for worst case and limits.
+    /// deviations from nominal, or the SPC summary (mean, sigma, n); a position or orientation
+    /// tolerance takes CSV `columns`, one per input; the zone stays the drawing's, for worst
+    /// case and limits.
     #[schemars(with = "Option<RawData>")]
     pub data: Option<Spanned<RawData>>,
     /// The range and cost of this value for `flapstack allocate` (default: not allocated, it
@@ -543,8 +544,8 @@ pub(crate) struct RawContributor {
 }
 
 /// `data`: measured values of a tolerance, variation or contributor, as deviations from
-/// nominal: `csv` with `column`, `qif` with `characteristic`, or the SPC summary `mean`,
-/// `sigma` and `n`.
+/// nominal: `csv` with `column` (`columns`, one per input, for a position or orientation
+/// tolerance), `qif` with `characteristic`, or the SPC summary `mean`, `sigma` and `n`.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawData {
@@ -554,6 +555,11 @@ pub(crate) struct RawData {
     /// The CSV column of this input's values (blank cells are no measurement).
     #[schemars(with = "Option<String>")]
     pub column: Option<Spanned<String>>,
+    /// A position or orientation tolerance: one CSV column per input of the tolerance, in its
+    /// order (position x, y, and z for a point; orientation rx, ry), one row per measured part
+    /// (a row gives every column or none); resampled, whole rows are drawn.
+    #[schemars(with = "Option<Vec<String>>", length(min = 2, max = 3))]
+    pub columns: Option<SNames>,
     /// QIF 3.0 file (relative to this file): the characteristic actuals of its
     /// `MeasurementResults`, one value per measured part.
     #[schemars(with = "Option<String>")]

@@ -359,6 +359,7 @@ fn contributor(
         unit: Some(unit.to_string()),
         radial: false,
         span: &span,
+        per: 1.0,
     };
     let dist = super::data::law(src, &law, shape, half, level, shift, &at)?;
     let full = format!("{stack}.{cname}");

@@ -130,10 +130,15 @@ pub fn stacks_with(
     let mut sources = Vec::with_capacity(names.len());
     let mut values = nominal_values.clone();
     // The signed linearised contribution a_i s_i of each correlated input, per measure.
+    let joint = |i: usize| asm.inputs[i].dist.joint();
     let correlated: Vec<usize> = asm
         .correlations
         .iter()
         .flat_map(|c| c.inputs.iter().copied())
+        .chain(
+            (0..asm.inputs.len())
+                .filter(|&i| joint(i) || (i + 1 < asm.inputs.len() && joint(i + 1))),
+        )
         .collect();
     let mut signed: Vec<Vec<f64>> = vec![Vec::new(); asm.inputs.len()];
     for name in names {
@@ -238,6 +243,29 @@ pub fn stacks_with(
             }
         }
     }
+    // Columns of one tolerance resampled by rows: the data's own correlation (the rows of a
+    // joint input's values are aligned with those of the inputs before it in its tolerance).
+    let mut rows = false;
+    for k in 0..asm.inputs.len() {
+        let mut j = k;
+        while joint(j) && j > 0 && !signed[k].is_empty() {
+            j -= 1;
+            rows = true;
+            let (Some(a), Some(b)) = (asm.inputs[j].dist.data(), asm.inputs[k].dist.data()) else {
+                continue;
+            };
+            let r = pearson(a, b);
+            if signed[j].is_empty() {
+                continue;
+            }
+            for (m, x) in cross.iter_mut().enumerate() {
+                let t = 2.0 * r * signed[j][m] * signed[k][m];
+                if t.is_finite() {
+                    *x += t;
+                }
+            }
+        }
+    }
     let rss_sigma = (0..outputs)
         .map(|m| {
             let var = sources
@@ -245,7 +273,7 @@ pub fn stacks_with(
                 .map(|s| s.sigma[m] * s.sigma[m])
                 .filter(|v| v.is_finite())
                 .sum::<f64>();
-            if asm.correlations.is_empty() {
+            if asm.correlations.is_empty() && !rows {
                 var.sqrt()
             } else {
                 (var + cross[m]).max(0.0).sqrt()
@@ -256,5 +284,22 @@ pub fn stacks_with(
         sources,
         worst_case,
         rss_sigma,
+    }
+}
+
+/// The Pearson correlation of two equally long columns (0 when either is constant).
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len()) as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    if saa > 0.0 && sbb > 0.0 {
+        sab / (saa * sbb).sqrt()
+    } else {
+        0.0
     }
 }
