@@ -612,3 +612,45 @@ fn bad_position_data_is_refused_naming_file_line_and_field() {
         "{e}"
     );
 }
+
+#[test]
+fn the_report_tables_the_measured_inputs() {
+    let (csv, v) = data_csv();
+    let text = chain(
+        r#"{ name = "a", nominal = 10, tol = 0.2, data = { csv = "supports.csv", column = "offset", fit = "normal" } },
+{ name = "b", nominal = 1, tol = 0.1 },"#,
+        "",
+    );
+    let (_d, f) = read(&[("stack.toml", &text), ("supports.csv", &csv)]);
+    let r = study(&f.unwrap(), 4096);
+    let html = String::from_utf8(flapstack::report::html::render(&r, None)).unwrap();
+    let at = html.find("<h3>Measured inputs</h3>").expect("the table");
+    let table = &html[at..at + html[at..].find("</table>").unwrap()];
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let a2 = r.measured_inputs[0].data.anderson_darling.unwrap();
+    // One row, the data's own n, mean (4 significant digits), fit and A^2.
+    assert_eq!(table.matches("<tr>").count(), 2, "{table}");
+    for cell in [
+        "gap.a <span class=\"unit\">[mm]</span>".to_string(),
+        "supports.csv column offset".to_string(),
+        format!("<td>{}</td>", v.len()),
+        format!("<td>{}</td>", flapstack::plot::format_sig(mean, 4)),
+        "<td class=\"l\">normal</td>".to_string(),
+        format!("<td>{a2:.3}</td>"),
+    ] {
+        assert!(table.contains(&cell), "{cell} in {table}");
+    }
+    assert!(html.contains("<dt>A²</dt>"), "the glossary defines A²");
+    // Without measured data there is no table.
+    let (_d, f) = read(&[(
+        "stack.toml",
+        &chain(r#"{ name = "b", nominal = 1, tol = 0.1 },"#, ""),
+    )]);
+    let html = String::from_utf8(flapstack::report::html::render(
+        &study(&f.unwrap(), 4096),
+        None,
+    ))
+    .unwrap();
+    assert!(!html.contains("Measured inputs") && !html.contains("<dt>A²</dt>"));
+}

@@ -136,12 +136,45 @@ struct Header {
     run_time: String,
     throughput: String,
     assumptions: Vec<String>,
+    /// Inputs drawn from measured data, one row each.
+    measured: Vec<MeasuredRow>,
     /// Input warnings (to act on), shown open.
     warnings: Vec<String>,
     /// Input notes (facts about the input), collapsed.
     notes: Vec<String>,
     /// Samples left out of some outputs' statistics, and why.
     left_out: Vec<String>,
+}
+
+/// An input drawn from measured data, in the data's unit.
+#[derive(Serialize)]
+struct MeasuredRow {
+    input: String,
+    source: String,
+    unit: String,
+    n: String,
+    mean: String,
+    sigma: String,
+    fit: String,
+    anderson_darling: String,
+}
+
+impl MeasuredRow {
+    fn of(m: &crate::study::result::MeasuredInput) -> MeasuredRow {
+        let d = &m.data;
+        MeasuredRow {
+            input: m.input.clone(),
+            source: d.origin.clone(),
+            unit: d.unit.clone(),
+            n: d.n.to_string(),
+            mean: fmt::sig(d.mean, 4),
+            sigma: fmt::sig(d.sigma, 4),
+            fit: d.model.clone(),
+            anderson_darling: d
+                .anderson_darling
+                .map_or(fmt::DASH.to_string(), |a| fmt::fixed(a, 3)),
+        }
+    }
 }
 
 /// Section 2.
@@ -495,6 +528,7 @@ fn header(r: &StudyResult) -> Header {
             format!("n/a (merged from shards) · {} {threads}", t.threads)
         },
         assumptions: r.assumptions.clone(),
+        measured: r.measured_inputs.iter().map(MeasuredRow::of).collect(),
         warnings: r
             .warnings
             .iter()
