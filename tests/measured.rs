@@ -654,3 +654,54 @@ fn the_report_tables_the_measured_inputs() {
     .unwrap();
     assert!(!html.contains("Measured inputs") && !html.contains("<dt>A²</dt>"));
 }
+
+#[test]
+fn measured_rows_stay_whole_in_standard_normal_space_and_for_any_thread_count() {
+    let (csv, x, y) = positions_csv();
+    let text = plate(
+        r#", data = { csv = "holes.csv", columns = ["hx", "hy"] }"#,
+        "",
+        "",
+    );
+    let (_d, f) = read(&[("stack.toml", &text), ("holes.csv", &csv)]);
+    let f = f.unwrap();
+    let asm = f.assembly.as_ref().unwrap();
+    let kx = asm
+        .inputs
+        .iter()
+        .position(|i| i.name == "plate.hole position x")
+        .unwrap();
+    // The rare-event map: y follows x's variate (its own is ignored), so every u gives a
+    // measured row.
+    let mut scratch = asm.scratch();
+    for (ux, uy) in [
+        (-2.5, 1.0),
+        (-0.3, -3.0),
+        (0.0, 0.0),
+        (0.7, 2.0),
+        (3.1, -1.0),
+    ] {
+        let mut u = vec![0.0; asm.inputs.len()];
+        u[kx] = ux;
+        u[kx + 1] = uy;
+        asm.set_from_standard_normal(&u, &mut scratch);
+        let (vx, vy) = (scratch.values[kx] * 1e3, scratch.values[kx + 1] * 1e3);
+        assert!(
+            x.iter()
+                .zip(&y)
+                .any(|(a, b)| (a - vx).abs() < 1e-12 && (b - vy).abs() < 1e-12),
+            "({vx}, {vy}) is no measured row"
+        );
+    }
+    let study = Study::new(asm, None).unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let a = one.install(|| study.run(50_000, 5, None, None, &NoObserver).unwrap());
+    let b = study.run(50_000, 5, None, None, &NoObserver).unwrap();
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+}
