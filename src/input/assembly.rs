@@ -624,7 +624,7 @@ impl<'a> Ctx<'a> {
                 };
                 if let Some(m) = &tr.modifier
                     && tr.data.is_some()
-                    && modifier != "rfs"
+                    && matches!(modifier, "mmc" | "lmc")
                 {
                     return Err(self.src.error(
                         &m.span(),
