@@ -24,7 +24,7 @@ fn trial(
     let Some(asm) = &file.assembly else {
         return Ok(None);
     };
-    let study = super::run::study_of(file)?;
+    let study = super::common::study_of(file)?;
     let n = asm.study.samples.min(TRIAL_SAMPLES);
     let partial = study.run(
         n,
@@ -44,7 +44,7 @@ fn trial(
         &study,
         &partial,
         asm.study.confidence,
-        super::run::provenance(file),
+        super::common::provenance(file),
         timing,
     )?))
 }

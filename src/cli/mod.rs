@@ -15,8 +15,12 @@ mod allocate;
 mod args;
 mod capability;
 mod check;
+mod common;
+mod merge;
+mod progress;
 mod run;
 mod schema;
+mod shard;
 mod solve;
 mod submit;
 mod sweep;
@@ -45,7 +49,7 @@ enum Command {
     /// measures.csv.
     Run(run::RunArgs),
     /// Merge partial results of `run --shard I/N` into the single-run result.
-    Merge(run::MergeArgs),
+    Merge(merge::MergeArgs),
     /// Solve the panel forces for one track state: condensed forces, actuator force history
     /// along the stroke and the jam verdict.
     Solve(solve::SolveArgs),
@@ -83,7 +87,7 @@ pub fn run() -> Result<ExitCode> {
     match cli.command {
         Command::Check(a) => check::run(a),
         Command::Run(a) => run::run(a),
-        Command::Merge(a) => run::merge(a),
+        Command::Merge(a) => merge::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Schema(a) => schema::schema(a),

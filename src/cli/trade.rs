@@ -72,8 +72,8 @@ pub(crate) struct TradeArgs {
     /// Run only task I of N of the trade (1-based, e.g. `2/4`; `auto` in a Slurm array job)
     /// and write `trade-partial-I-of-N.json` to merge later with `--merge`. The N tasks share
     /// the grid points, each point split into ceil(N / points) shards.
-    #[arg(long, value_parser = super::submit::parse_shard_arg, value_name = "I/N|auto")]
-    pub(crate) shard: Option<super::submit::ShardArg>,
+    #[arg(long, value_parser = super::shard::parse_shard_arg, value_name = "I/N|auto")]
+    pub(crate) shard: Option<super::shard::ShardArg>,
     /// Merge the trade partials of every task (`trade-partial-I-of-N.json`) into trade.csv,
     /// trade.json and trade.svg: the same files as the one-process trade.
     #[arg(long, num_args = 1.., value_name = "PARTIAL", conflicts_with = "shard")]
@@ -339,8 +339,8 @@ fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
         elapsed_s: elapsed,
         samples_per_s: 0.0,
         threads: 1,
-        date: super::run::now_utc(),
-        peak_rss_bytes: super::run::peak_rss_bytes(),
+        date: super::common::now_utc(),
+        peak_rss_bytes: super::common::peak_rss_bytes(),
     });
     report(a, s.file, &result)
 }
@@ -370,8 +370,8 @@ fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
         elapsed_s: elapsed,
         samples_per_s: (samples as f64 * result.points.len() as f64) / elapsed.max(1e-9),
         threads,
-        date: super::run::now_utc(),
-        peak_rss_bytes: super::run::peak_rss_bytes(),
+        date: super::common::now_utc(),
+        peak_rss_bytes: super::common::peak_rss_bytes(),
     });
     report(a, s.file, &result)
 }

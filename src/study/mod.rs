@@ -6,6 +6,7 @@
 
 pub mod assumptions;
 pub mod contrib;
+pub mod event;
 pub mod rare;
 pub mod result;
 pub mod run;

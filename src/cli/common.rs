@@ -1,0 +1,95 @@
+//! What the commands that run a study share: the study of a file (its tolerances scaled),
+//! the provenance of its result, `--tolerance-scale`, and the clock and memory of the timing.
+
+use std::borrow::Cow;
+
+use anyhow::{Context, Result, anyhow};
+
+use flapstack::assembly::Assembly;
+use flapstack::input::AssemblyFile;
+use flapstack::study::assumptions::assumptions;
+use flapstack::study::run::{Provenance, Study};
+
+/// `--tolerance-scale`: a finite number above zero.
+pub(crate) fn tolerance_scale_arg(s: &str) -> Result<f64, String> {
+    let k: f64 = s.trim().parse().map_err(|_| {
+        format!("`{s}` is not a number; the tolerance scale K multiplies every tolerance spread (e.g. 0.5)")
+    })?;
+    if !(k > 0.0 && k.is_finite()) {
+        return Err(format!(
+            "{s}: the tolerance scale must be a finite number > 0 (1 keeps the file's tolerances, 0.5 halves every spread)"
+        ));
+    }
+    Ok(k)
+}
+
+pub(crate) fn study_of(file: &AssemblyFile) -> Result<Study<'_>> {
+    Ok(Study::new(assembly_of(file)?, file.coupling.as_ref())?)
+}
+
+pub(crate) fn assembly_of(file: &AssemblyFile) -> Result<&Assembly> {
+    file.assembly.as_ref().ok_or_else(|| anyhow!("{}: the file has no parts and measures to study; `flapstack sweep` or `solve` work on a mechanism alone", file.name))
+}
+
+/// The file's tolerance model with every spread multiplied by `k` (borrowed when k = 1).
+pub(crate) fn scaled_assembly(file: &AssemblyFile, k: f64) -> Result<Cow<'_, Assembly>> {
+    let asm = assembly_of(file)?;
+    if k == 1.0 {
+        return Ok(Cow::Borrowed(asm));
+    }
+    let mut scaled = asm.clone();
+    scaled
+        .scale_spreads(k)
+        .with_context(|| format!("--tolerance-scale {k}"))?;
+    Ok(Cow::Owned(scaled))
+}
+
+pub(crate) fn provenance(file: &AssemblyFile) -> Provenance<'_> {
+    provenance_scaled(file, 1.0)
+}
+
+pub(crate) fn provenance_scaled(file: &AssemblyFile, tolerance_scale: f64) -> Provenance<'_> {
+    Provenance {
+        name: &file.name,
+        description: &file.description,
+        fingerprint: &file.fingerprint,
+        warnings: file.warnings.clone(),
+        assumptions: assumptions(file),
+        tolerance_scale,
+    }
+}
+
+/// Peak resident set size of this process so far, bytes: `VmHWM` of `/proc/self/status`
+/// (Linux; `None` elsewhere or when it cannot be read).
+pub(crate) fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
+pub(crate) fn now_utc() -> String {
+    // Seconds since the epoch as a civil UTC date (proleptic Gregorian), no dependency.
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let days = (secs / 86_400) as i64;
+    let (h, mi, s) = ((secs % 86_400) / 3600, (secs % 3600) / 60, secs % 60);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+}
