@@ -8,37 +8,15 @@
 //! panics on any keyword it does not know, so a schema feature it would silently skip fails
 //! the test instead.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 use serde_json::{Value, json};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Run the binary in the crate root; (success, stdout, stderr).
-fn exec(args: &[&str]) -> (bool, String, String) {
-    let out = bin().current_dir(root()).args(args).output().unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
-
-fn run(args: &[&str]) -> String {
-    let (ok, out, err) = exec(args);
-    assert!(ok, "{args:?}: {err}");
-    out
-}
+mod cli_common;
+use cli_common::{ok, outcome, root};
 
 fn schema() -> Value {
-    serde_json::from_str(&run(&["schema"])).expect("the schema is JSON")
+    serde_json::from_str(&ok(&["schema"])).expect("the schema is JSON")
 }
 
 /// Every shipped TOML assembly as (name, JSON text) through `flapstack convert`.
@@ -52,7 +30,7 @@ fn shipped_as_json() -> Vec<(String, String)> {
     names.sort();
     for p in names {
         let rel = format!("assemblies/{}", p.file_name().unwrap().to_str().unwrap());
-        out.push((rel.clone(), run(&["convert", &rel, "--to", "json"])));
+        out.push((rel.clone(), ok(&["convert", &rel, "--to", "json"])));
     }
     assert!(out.len() >= 5, "the shipped assemblies: {out:?}");
     out
@@ -426,7 +404,7 @@ fn json_and_toml_give_bit_identical_studies() {
     let tmp = tempfile::tempdir().unwrap();
     let summary = |file: &str, dir: &str| -> Value {
         let out = tmp.path().join(dir);
-        run(&[
+        ok(&[
             "run",
             file,
             "--samples",
@@ -456,10 +434,10 @@ fn json_and_toml_give_bit_identical_studies() {
 #[test]
 fn shipped_json_is_the_converted_toml_and_checks() {
     // linear_stack.json is exactly what `convert` makes of linear_stack.toml.
-    let converted = run(&["convert", "assemblies/linear_stack.toml"]);
+    let converted = ok(&["convert", "assemblies/linear_stack.toml"]);
     let shipped = std::fs::read_to_string(root().join("assemblies/linear_stack.json")).unwrap();
     assert_eq!(converted, shipped, "regenerate with `flapstack convert`");
-    let out = run(&["check", "assemblies/linear_stack.json"]);
+    let out = ok(&["check", "assemblies/linear_stack.json"]);
     assert!(out.starts_with("linear_stack: valid"), "{out}");
     assert!(out.contains("parts: 5 (0 tools), features: 20"), "{out}");
 }
@@ -486,7 +464,7 @@ fn a_bad_value_in_json_is_reported_at_its_json_line_and_column() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("bad.json");
     std::fs::write(&path, bad).unwrap();
-    let (ok, _, err) = exec(&["check", path.to_str().unwrap()]);
+    let (ok, _, err) = outcome(&["check", path.to_str().unwrap()]);
     assert!(!ok);
     let want = format!("bad.json:{line}:{col}: part `block2`.tolerance on `top`.value:");
     assert!(err.contains(&want), "want `{want}` in: {err}");
@@ -501,12 +479,12 @@ fn a_bad_value_in_json_is_reported_at_its_json_line_and_column() {
     let key_at = bad.find("\"sead\"").unwrap();
     let line = bad[..key_at].matches('\n').count() + 1;
     std::fs::write(&path, &bad).unwrap();
-    let (ok, _, err) = exec(&["check", path.to_str().unwrap()]);
+    let (ok, _, err) = outcome(&["check", path.to_str().unwrap()]);
     assert!(!ok);
     assert!(err.contains(&format!("bad.json:{line}:5:")), "{err}");
     assert!(err.contains("unknown field `sead`"), "{err}");
     std::fs::write(&path, text.replacen("\"seed\":", "\"seed\"", 1)).unwrap();
-    let (ok, _, err) = exec(&["check", path.to_str().unwrap()]);
+    let (ok, _, err) = outcome(&["check", path.to_str().unwrap()]);
     assert!(!ok);
     assert!(err.contains(&format!("bad.json:{line}:")), "{err}");
     assert!(err.contains("invalid JSON"), "{err}");

@@ -2,32 +2,23 @@
 //! every kind of bad mechanism input giving its own clear error (file, line, field), a non-zero
 //! exit and no panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod cli_common;
+use cli_common::{bin, exec, root};
 
 #[test]
 fn table2_through_the_cli_json() {
-    let out = bin()
-        .current_dir(root())
-        .args([
-            "solve",
-            "assemblies/paper_table2.toml",
-            "--misalign",
-            "1=45deg",
-            "--stroke",
-            "0.4m",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = exec(&[
+        "solve",
+        "assemblies/paper_table2.toml",
+        "--misalign",
+        "1=45deg",
+        "--stroke",
+        "0.4m",
+        "--json",
+    ]);
     assert!(
         out.status.success(),
         "{}",
@@ -77,16 +68,12 @@ fn table2_through_the_cli_json() {
 
 #[test]
 fn table2_text_output_and_broken_pipe() {
-    let out = bin()
-        .current_dir(root())
-        .args([
-            "solve",
-            "assemblies/paper_table2.toml",
-            "--misalign",
-            "1=45deg",
-        ])
-        .output()
-        .unwrap();
+    let out = exec(&[
+        "solve",
+        "assemblies/paper_table2.toml",
+        "--misalign",
+        "1=45deg",
+    ]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("147.766"), "{text}");
@@ -430,7 +417,7 @@ fn bad_command_line_values_are_refused() {
         vec!["solve", "assemblies/no_such_file.toml"],
         vec!["sweep", "assemblies/paper_table2.toml", "--grid", "1"],
     ] {
-        let out = bin().current_dir(root()).args(&args).output().unwrap();
+        let out = exec(&args);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{args:?} accepted");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");

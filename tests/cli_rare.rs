@@ -4,31 +4,11 @@
 //! two-sided measure event is P(outside the spec) with the closed-form value.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use statrs::distribution::{ContinuousCDF, Normal};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn run(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
-
-fn summary(dir: &Path, name: &str) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join(name).join("summary.json")).unwrap();
-    serde_json::from_str(&text).unwrap()
-}
+mod cli_common;
+use cli_common::{outcome, root, summary};
 
 /// The force-only model with the actuator limit set to `limit` (text replacement).
 fn force_only(dir: &Path, limit: &str) -> PathBuf {
@@ -57,7 +37,7 @@ fn every_jam_mode_of_the_force_only_model_is_found_and_both_methods_agree() {
     let mut p = Vec::new();
     for method in ["is", "subset"] {
         let out = tmp.path().join(method);
-        let (ok, stdout, stderr) = run(&[
+        let (ok, stdout, stderr) = outcome(&[
             "run",
             file.to_str().unwrap(),
             "--samples",
@@ -122,7 +102,7 @@ fn rare_estimates_agree_with_plain_monte_carlo_where_it_sees_jams() {
     let file = force_only(tmp.path(), "1.1 kN");
     for method in ["is", "subset"] {
         let out = tmp.path().join(method);
-        let (ok, _, stderr) = run(&[
+        let (ok, _, stderr) = outcome(&[
             "run",
             file.to_str().unwrap(),
             "--samples",
@@ -199,7 +179,7 @@ fn a_two_sided_event_is_both_tails_and_one_side_is_one() {
         (format!("{measure}:below"), phi(below), "below"),
     ] {
         let out = tmp.path().join(side);
-        let (ok, _, stderr) = run(&[
+        let (ok, _, stderr) = outcome(&[
             "run",
             file.to_str().unwrap(),
             "--samples",
@@ -223,7 +203,7 @@ fn a_two_sided_event_is_both_tails_and_one_side_is_one() {
         let n = if side == "outside" { 2 } else { 1 };
         assert_eq!(ev["design_points"].as_array().unwrap().len(), n);
     }
-    let (ok, _, stderr) = run(&[
+    let (ok, _, stderr) = outcome(&[
         "run",
         file.to_str().unwrap(),
         "--samples",
@@ -241,7 +221,7 @@ fn a_two_sided_event_is_both_tails_and_one_side_is_one() {
 fn trade_with_a_rare_event_method_per_point() {
     let tmp = tempfile::tempdir().unwrap();
     let file = force_only(tmp.path(), "3 kN");
-    let (ok, stdout, stderr) = run(&[
+    let (ok, stdout, stderr) = outcome(&[
         "trade",
         file.to_str().unwrap(),
         "--vary",
@@ -304,7 +284,7 @@ fn the_slat_and_the_three_track_flap_agree_with_monte_carlo_by_both_methods() {
         let mut p = Vec::new();
         for method in ["is", "subset"] {
             let out = tmp.path().join(format!("{name}-{method}"));
-            let (ok, _, stderr) = run(&[
+            let (ok, _, stderr) = outcome(&[
                 "run",
                 file.to_str().unwrap(),
                 "--samples",
@@ -365,7 +345,7 @@ fn the_slat_beyond_monte_carlo_is_estimated_alike_by_both_methods() {
     let mut r = Vec::new();
     for method in ["is", "subset"] {
         let out = tmp.path().join(method);
-        let (ok, _, stderr) = run(&[
+        let (ok, _, stderr) = outcome(&[
             "run",
             file.to_str().unwrap(),
             "--samples",

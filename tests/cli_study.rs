@@ -2,31 +2,14 @@
 //! reproducible bit for bit across thread counts and shard splits, pinned values for a seed,
 //! and tooling / clearance / stiffness / limit moving the jam probability as the paper says.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn run(args: &[&str]) -> String {
-    let out = bin().current_dir(root()).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
+mod cli_common;
+use cli_common::{ok, root};
 
 /// summary.json without its timing block.
 fn summary(dir: &Path, name: &str) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join(name).join("summary.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut v = cli_common::summary(dir, name);
     v.as_object_mut().unwrap().remove("timing");
     v
 }
@@ -37,7 +20,7 @@ fn same_numbers_for_any_thread_count_and_shard_split() {
     let d = |s: &str| tmp.path().join(s);
     let f = "assemblies/fowler_flap.toml";
     let n = "140000";
-    run(&[
+    ok(&[
         "run",
         f,
         "--samples",
@@ -47,7 +30,7 @@ fn same_numbers_for_any_thread_count_and_shard_split() {
         "--out",
         d("t1").to_str().unwrap(),
     ]);
-    run(&[
+    ok(&[
         "run",
         f,
         "--samples",
@@ -58,7 +41,7 @@ fn same_numbers_for_any_thread_count_and_shard_split() {
         d("t2").to_str().unwrap(),
     ]);
     for i in 1..=3 {
-        run(&[
+        ok(&[
             "run",
             f,
             "--samples",
@@ -86,7 +69,7 @@ fn same_numbers_for_any_thread_count_and_shard_split() {
     args.extend(parts.iter().map(String::as_str));
     let merged_dir = d("m");
     args.extend(["--out", merged_dir.to_str().unwrap()]);
-    run(&args);
+    ok(&args);
     let a = summary(&d("t1"), "fowler_flap");
     let b = summary(&d("t2"), "fowler_flap");
     let c = summary(&d("m"), "fowler_flap");
@@ -100,7 +83,7 @@ fn pinned_values_for_a_fixed_seed() {
     // Value-stability: these exact numbers come from seed 20261213 and 20000 samples; a change
     // in sampling, geometry or statistics shows here first.
     let tmp = tempfile::tempdir().unwrap();
-    run(&[
+    ok(&[
         "run",
         "assemblies/linear_stack.toml",
         "--samples",
@@ -129,7 +112,7 @@ fn summary_json_snapshot() {
     // The whole summary.json of a fixed seed (timing aside) against the committed snapshot.
     // Regenerate deliberately with FLAPSTACK_UPDATE_SNAPSHOTS=1 when a change is intended.
     let tmp = tempfile::tempdir().unwrap();
-    run(&[
+    ok(&[
         "run",
         "assemblies/pin_hole_float.toml",
         "--samples",
@@ -159,7 +142,7 @@ const PINNED_SIGMA_BITS: u64 = 4540864307657790422; // 3.8892248902889774e-5 m
 #[test]
 fn run_reports_capability_pretension_and_jam_probability() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = run(&[
+    let text = ok(&[
         "run",
         "assemblies/fowler_flap.toml",
         "--samples",

@@ -5,19 +5,13 @@
 //! regenerates and read back to the FE model's matrix.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use flapstack::fe::shipped;
 use flapstack::input::dmig::read_matrix;
 use flapstack::input::{Source, load};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-}
+mod cli_common;
+use cli_common::{exec, root};
 
 /// Table 1 as written in the CSV: labels (after `shipped::PAPER_LABELS`) and cell texts.
 fn table1() -> (Vec<(u32, u8)>, Vec<Vec<String>>) {
@@ -235,19 +229,15 @@ fn table1_in_every_card_format_is_the_csv_matrix_to_the_bit() {
 }
 
 fn solve_json(file: &str) -> serde_json::Value {
-    let out = bin()
-        .current_dir(root())
-        .args([
-            "solve",
-            file,
-            "--misalign",
-            "1=45deg",
-            "--stroke",
-            "0.4m",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = exec(&[
+        "solve",
+        file,
+        "--misalign",
+        "1=45deg",
+        "--stroke",
+        "0.4m",
+        "--json",
+    ]);
     assert!(
         out.status.success(),
         "{}",

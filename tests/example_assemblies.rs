@@ -6,14 +6,10 @@
 //! misfits: a best fit on two points lands both rollers on the line of their tracks, so their
 //! misfit along the normal is second order (below 10 nm).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
 use nalgebra::Vector3;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod cli_common;
+use cli_common::{bin, root, summary};
 
 /// The file's text up to its `[mechanism]` header.
 fn without_mechanism(name: &str) -> String {
@@ -146,18 +142,13 @@ fn tolerance_models_reproduce_the_drawn_layout() {
     }
 }
 
-fn summary(dir: &Path, name: &str) -> serde_json::Value {
-    let p = dir.join(name).join("summary.json");
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
 #[test]
 fn small_studies_vary_every_measure() {
     let tmp = tempfile::tempdir().unwrap();
     for l in layouts() {
         let file = tmp.path().join(l.file);
         std::fs::write(&file, without_mechanism(l.file)).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
+        let out = bin()
             .args(["run", file.to_str().unwrap(), "--samples", "8192", "--out"])
             .arg(tmp.path())
             .output()

@@ -3,12 +3,8 @@
 
 mod cli_common;
 
-use cli_common::{exec, fails, ok, root};
+use cli_common::{bin, exec, fails, ok, root, s};
 use std::path::{Path, PathBuf};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A shipped file's text.
 fn shipped(name: &str) -> String {
@@ -312,9 +308,8 @@ fn a_run_that_fails_on_a_full_disk_removes_its_staging_folder() {
     let out = tmp.path().join("o");
     let file = "assemblies/gap_stack.toml";
     let run = |fault: Option<&str>| {
-        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_flapstack"));
-        c.current_dir(root())
-            .args(["run", file, "--samples", "5000", "--out", s(&out)]);
+        let mut c = bin();
+        c.args(["run", file, "--samples", "5000", "--out", s(&out)]);
         if let Some(f) = fault {
             c.env("FLAPSTACK_FAULT_POINT", f);
         }
@@ -346,8 +341,8 @@ fn a_run_that_fails_on_a_full_disk_removes_its_staging_folder() {
 fn progress_goes_to_a_log_as_plain_lines_and_quiet_turns_it_off() {
     let run = |quiet: bool| {
         let tmp = tempfile::tempdir().unwrap();
-        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_flapstack"));
-        c.current_dir(root()).args([
+        let mut c = bin();
+        c.args([
             "run",
             "assemblies/gap_stack.toml",
             "--samples",

@@ -3,28 +3,13 @@
 //! `check` and in summary.json and the report; what a user should act on stays a warning,
 //! printed before every command's output.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use flapstack::input::Severity;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn flapstack(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+mod cli_common;
+use cli_common::{root, succeeds};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -42,7 +27,7 @@ fn the_shipped_flap_prints_no_warning_and_one_line_about_its_notes() {
         "assemblies/fowler_flap.toml",
         "assemblies/fowler_flap_no_tooling.toml",
     ] {
-        let o = flapstack(&["run", file, "--samples", "4096", "--out", out]);
+        let o = succeeds(&["run", file, "--samples", "4096", "--out", out]);
         let err = stderr(&o);
         assert!(
             !err.lines().any(|l| l.starts_with("warning:")),
@@ -65,13 +50,13 @@ fn the_shipped_flap_prints_no_warning_and_one_line_about_its_notes() {
         assert!(!stdout(&o).contains("note:"));
     }
     // The sweep and solve commands load the file the same way.
-    let o = flapstack(&["sweep", "assemblies/fowler_flap.toml", "--out", out]);
+    let o = succeeds(&["sweep", "assemblies/fowler_flap.toml", "--out", out]);
     assert!(!stderr(&o).lines().any(|l| l.starts_with("warning:")));
 }
 
 #[test]
 fn check_lists_the_notes_with_their_severity() {
-    let o = flapstack(&["check", "assemblies/fowler_flap.toml"]);
+    let o = succeeds(&["check", "assemblies/fowler_flap.toml"]);
     let text = stdout(&o);
     let notes: Vec<&str> = text
         .lines()
@@ -122,7 +107,7 @@ fn a_residual_beyond_rounding_stays_a_warning() {
         residual.message.contains("999900.0000 N on v1"),
         "{residual}"
     );
-    let o = flapstack(&[
+    let o = succeeds(&[
         "run",
         file.to_str().unwrap(),
         "--samples",
@@ -150,7 +135,7 @@ fn a_residual_beyond_rounding_stays_a_warning() {
 #[test]
 fn summary_json_and_the_report_carry_each_message_with_its_severity() {
     let tmp = tempfile::tempdir().unwrap();
-    flapstack(&[
+    succeeds(&[
         "run",
         "assemblies/fowler_flap.toml",
         "--samples",

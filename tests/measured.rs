@@ -7,7 +7,10 @@ use flapstack::input::AssemblyFile;
 use flapstack::montecarlo::NoObserver;
 use flapstack::study::result::{StudyResult, Timing};
 use flapstack::study::run::{Provenance, Study, finish};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+
+mod cli_common;
+use cli_common::{fails, root, s};
 
 /// Writes `files` (name, text) into a fresh folder and reads `stack.toml` there.
 fn read(files: &[(&str, &str)]) -> (tempfile::TempDir, Result<AssemblyFile, String>) {
@@ -214,11 +217,9 @@ fn a_fitted_normal_and_the_spc_summary_give_their_parameters() {
 
 #[test]
 fn a_qif_results_file_feeds_a_study() {
-    let qif = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/data/qif/SheetMetal_QIF_Results_6_samples.QIF"),
-    )
-    .unwrap();
+    let qif =
+        std::fs::read_to_string(root().join("tests/data/qif/SheetMetal_QIF_Results_6_samples.QIF"))
+            .unwrap();
     let text = chain(
         r#"{ name = "a", nominal = 10, tol = 1.0, data = { qif = "parts.qif", characteristic = "W1RFTMRA02V" } },"#,
         "",
@@ -289,13 +290,7 @@ fn check_refuses_a_matrix_that_is_not_positive_definite_naming_the_pair() {
     let dir = tempfile::tempdir().unwrap();
     let p: PathBuf = dir.path().join("stack.toml");
     std::fs::write(&p, &text).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .arg("check")
-        .arg(&p)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = fails(&["check", s(&p)]);
     assert!(err.contains("`gap.b`, `gap.c`"), "{err}");
     let e = refused(&[(
         "stack.toml",

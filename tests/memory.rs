@@ -12,7 +12,9 @@
 //! the four-lane sampler and 14.5 s since (it was `#[ignore]`d until then).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+mod cli_common;
+use cli_common::{s, succeeds, summary};
 
 /// One fixed block whose top face has a profile tolerance; the measure is its height.
 const ONE_BLOCK: &str = r#"
@@ -49,27 +51,17 @@ usl = "20.05 mm"
 fn peak_rss(file: &Path, name: &str, samples: u64) -> Option<(u64, u64, f64)> {
     let out_dir = tempfile::tempdir().unwrap();
     let n = samples.to_string();
-    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--samples",
-            &n,
-            "--threads",
-            "2",
-        ])
-        .arg("--out")
-        .arg(out_dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(out_dir.path().join(name).join("summary.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    succeeds(&[
+        "run",
+        s(file),
+        "--samples",
+        &n,
+        "--threads",
+        "2",
+        "--out",
+        s(out_dir.path()),
+    ]);
+    let v = summary(out_dir.path(), name);
     let t = &v["timing"];
     let rss = t.get("peak_rss_bytes")?.as_u64().unwrap();
     Some((

@@ -7,16 +7,14 @@
 //! layout and a direct Schur complement of the matrix as read.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use flapstack::fe::shipped::{FLAP_STRUCTURE, punch_file};
 use flapstack::fe::{AL7050, PanelModel};
 use flapstack::input::load;
 use nalgebra::DMatrix;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod cli_common;
+use cli_common::{exec, root, s};
 
 /// A mechanism-only assembly over `pch` with the given role lists.
 fn assembly(pch: &str, along: &[&str], normal: &[&str], actuators: &[&str]) -> String {
@@ -253,11 +251,7 @@ fn an_entry_near_the_top_of_the_double_range_is_refused_by_check() {
         .unwrap();
     let big = pch.replacen(" 6.292520000D+04", " 1.00000000D+308", 1);
     let p = write(dir.path(), "t1.pch", &big, &toml);
-    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .arg("check")
-        .arg(&p)
-        .output()
-        .unwrap();
+    let out = exec(&["check", s(&p)]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "accepted: {stderr}");
     assert_ne!(out.status.code(), Some(101), "{stderr}");

@@ -2,12 +2,8 @@
 //! terminal's capability table shows is in the report's capability table, and what drives
 //! the max actuator force stands beside the jam verdict, in summary.json too.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod cli_common;
+use cli_common::{json, ok, root};
 
 /// The text runs of `html` between its tags, trimmed (entities left as they are).
 fn cells(html: &str) -> Vec<String> {
@@ -34,28 +30,17 @@ fn cells(html: &str) -> Vec<String> {
 #[test]
 fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .args([
-            "run",
-            "assemblies/fowler_flap.toml",
-            "--samples",
-            "20000",
-            "--out",
-            tmp.path().to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let text = ok(&[
+        "run",
+        "assemblies/fowler_flap.toml",
+        "--samples",
+        "20000",
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
     let dir = tmp.path().join("fowler_flap");
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = json(&dir.join("summary.json"));
 
     // The capability table of the report, as cells.
     let cap = &html[html.find("<table class=\"cap wide\">").unwrap()..];
@@ -127,8 +112,6 @@ fn terminal_and_report_show_the_same_interference_cpk_and_force_drivers() {
     assert!(verdict.contains(&format!("<td class=\"name\">{top}</td>")));
 }
 
-mod cli_common;
-
 /// `s` escaped as the report's template escapes text.
 fn escaped(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -199,7 +182,7 @@ fn verdict_of(file: &str, samples: u64) -> Option<serde_json::Value> {
         .find(|p| p.is_dir())
         .unwrap();
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-    let summary = cli_common::json(&dir.join("summary.json"));
+    let summary = json(&dir.join("summary.json"));
     let v = &summary["verdict"];
     // The terminal's verdict block: one line per part, in this order.
     let block: Vec<&str> = text

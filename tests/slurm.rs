@@ -6,37 +6,17 @@
 //! Jobs can "complete" without running anything on a misconfigured node, so every check is on
 //! the files written, not on exit codes alone.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use serde_json::Value;
 
+mod cli_common;
+use cli_common::{exec, json, ok, root};
+
 const FLAP: &str = "assemblies/fowler_flap.toml";
 /// Longest wait for one submission, seconds (the jobs take seconds on an idle node).
 const TIMEOUT_S: &str = "900";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn exec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = exec(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
 
 /// `flapstack submit ARGS` under `timeout`.
 fn submit(args: &[&str]) -> Output {
@@ -89,12 +69,6 @@ fn slurm() -> bool {
     }
     eprintln!("skipping the Slurm test: {why}");
     false
-}
-
-fn json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("{} was not written: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
 }
 
 /// The JSON without its `timing` block (elapsed time, date, memory differ between runs).

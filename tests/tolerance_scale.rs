@@ -4,12 +4,11 @@
 //! without its load case, and every trade point carries its largest roller pretension.
 
 use std::path::Path;
-use std::process::Command;
 
 use serde_json::Value;
 
 mod cli_common;
-use cli_common::{fails, json, ok, root};
+use cli_common::{bin, fails, json, ok, root, s};
 
 const FLAP: &str = "assemblies/fowler_flap.toml";
 /// Samples per flap run or trade point: 5 batches.
@@ -17,13 +16,9 @@ const N: &str = "20000";
 
 /// summary.json without its timing block.
 fn summary(dir: &Path, name: &str) -> Value {
-    let mut v = json(&dir.join(name).join("summary.json"));
+    let mut v = cli_common::summary(dir, name);
     v.as_object_mut().unwrap().remove("timing");
     v
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// (mean, sigma) of a measure of summary.json, SI.
@@ -272,8 +267,7 @@ fn submit_passes_the_scale_to_the_tasks_and_the_merge() {
     let empty = tmp.path().join("bin");
     std::fs::create_dir_all(&empty).unwrap();
     let out = tmp.path().join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
+    let o = bin()
         .env("PATH", &empty)
         .args([
             "submit",

@@ -2,30 +2,14 @@
 //! its numbers match the closed forms its comments state.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod cli_common;
+use cli_common::{json, root, s, succeeds, summary};
 
 /// `flapstack run FILE --out DIR`; the summary.json it wrote.
 fn run(file: &Path, out: &Path, name: &str) -> serde_json::Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .arg("run")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{}: {}",
-        file.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let text = std::fs::read_to_string(out.join(name).join("summary.json")).unwrap();
-    serde_json::from_str(&text).unwrap()
+    succeeds(&["run", s(file), "--out", s(out)]);
+    summary(out, name)
 }
 
 fn tutorial(step: &str) -> PathBuf {
@@ -166,19 +150,14 @@ fn step4_mechanism_reports_a_jam_probability() {
 #[test]
 fn step5_allocation_gives_the_closed_form_tolerances() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_flapstack"))
-        .current_dir(root())
-        .arg("allocate")
-        .arg(tutorial("05_allocate"))
-        .arg("--out")
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    succeeds(&[
+        "allocate",
+        s(&tutorial("05_allocate")),
+        "--out",
+        s(tmp.path()),
+    ]);
     let dir = tmp.path().join("tutorial_05_allocate");
-    let a: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("allocation.json")).unwrap())
-            .unwrap();
+    let a = json(&dir.join("allocation.json"));
     // The comment's closed form: t_i = (0.3 / 1.33) b_i^(1/3) / sqrt(sum b_j^(2/3)).
     let b = [1.0f64, 0.8, 0.3, 0.5];
     let s = b.iter().map(|b| b.powf(2.0 / 3.0)).sum::<f64>().sqrt();
