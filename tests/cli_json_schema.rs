@@ -417,6 +417,7 @@ fn json_and_toml_give_bit_identical_studies() {
         let o = v.as_object_mut().unwrap();
         assert!(o.remove("timing").is_some());
         assert!(o.remove("file_fingerprint").is_some());
+        assert!(o.remove("source_file").is_some());
         v
     };
     let t = summary("assemblies/linear_stack.toml", "t");

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 
 mod cli_common;
-use cli_common::{bin, fails, ok, s};
+use cli_common::{bin, fails, json, ok, root, s};
 
 const STACK: &str = "assemblies/linear_stack.toml";
 
@@ -506,4 +506,59 @@ fn check_runs_what_run_would_and_names_the_line() {
     let err = fails(&["run", s(&f), "--samples", "100"]);
     assert!(err.contains(&format!("{}:80:", s(&f))), "{err}");
     ok(&["check", STACK]);
+}
+
+#[test]
+fn two_files_of_one_name_do_not_replace_each_others_results() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join(STACK)).unwrap();
+    let file = |d: &str| {
+        let dir = tmp.path().join(d);
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("linear_stack.toml");
+        std::fs::write(&p, &text).unwrap();
+        p.canonicalize().unwrap()
+    };
+    let (a, b) = (file("a"), file("b"));
+    let out = tmp.path().join("out");
+    let summary = out.join("linear_stack/summary.json");
+    ok(&["run", s(&a), "--samples", "2000", "--out", s(&out)]);
+    // The file is named from the report folder, so a tree moved whole keeps its reports.
+    assert_eq!(json(&summary)["source_file"], "../../a/linear_stack.toml");
+    let before = std::fs::read(&summary).unwrap();
+    // The other file of the same name is refused before its study, naming both files.
+    let err = fails(&["run", s(&b), "--samples", "3000", "--out", s(&out)]);
+    assert!(err.contains(s(&a)) && err.contains(s(&b)), "{err}");
+    assert!(
+        err.contains("`linear_stack`") && err.contains("--out"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&summary).unwrap(), before);
+    // So is its merge: the partial of a one-shard run, merged into the same folder.
+    let elsewhere = tmp.path().join("elsewhere");
+    ok(&[
+        "run",
+        s(&b),
+        "--samples",
+        "2000",
+        "--shard",
+        "1/1",
+        "--out",
+        s(&elsewhere),
+    ]);
+    let partial = elsewhere.join("linear_stack/partial-1-of-1.json");
+    let err = fails(&["merge", s(&b), s(&partial), "--out", s(&out)]);
+    assert!(err.contains(s(&a)) && err.contains(s(&b)), "{err}");
+    assert_eq!(std::fs::read(&summary).unwrap(), before);
+    // The same file, also by another path to it, replaces its own results as before.
+    let again = tmp.path().join("a/../a/linear_stack.toml");
+    ok(&["run", s(&again), "--samples", "3000", "--out", s(&out)]);
+    assert_eq!(json(&summary)["samples"], 3000);
+    assert_eq!(json(&summary)["source_file"], "../../a/linear_stack.toml");
+    // Under another report root the other file has its own folder.
+    ok(&["merge", s(&b), s(&partial), "--out", s(&elsewhere)]);
+    assert_eq!(
+        json(&elsewhere.join("linear_stack/summary.json"))["source_file"],
+        "../../b/linear_stack.toml"
+    );
 }

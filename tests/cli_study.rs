@@ -122,6 +122,17 @@ fn summary_json_snapshot() {
     ]);
     let mut v = summary(tmp.path(), "pin_hole_float");
     v.as_object_mut().unwrap().remove("warnings");
+    // The file's path from the report folder depends on where the two are.
+    let source = v.as_object_mut().unwrap().remove("source_file");
+    let folder = tmp.path().join("pin_hole_float");
+    let file = root().join("assemblies/pin_hole_float.toml");
+    assert_eq!(
+        source
+            .as_ref()
+            .and_then(|s| s.as_str())
+            .map(|s| folder.join(s).canonicalize().unwrap()),
+        Some(file.canonicalize().unwrap())
+    );
     let path = root().join("tests/snapshots/pin_hole_float_summary.json");
     let text = serde_json::to_string_pretty(&v).unwrap() + "\n";
     if std::env::var_os("FLAPSTACK_UPDATE_SNAPSHOTS").is_some() {

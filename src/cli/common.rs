@@ -2,6 +2,7 @@
 //! the provenance of its result, `--tolerance-scale`, and the clock and memory of the timing.
 
 use std::borrow::Cow;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
 
@@ -92,4 +93,93 @@ pub(crate) fn now_utc() -> String {
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
     format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+}
+
+/// The path of the assembly file at `file` from the report folder `dir` (what its
+/// `summary.json` records), after refusing a folder that holds the study of another file: two
+/// files with the same `[assembly] name` share a folder, and one would replace the other's
+/// results. A folder with the results of the same file, or with none, is written as before.
+pub(crate) fn claim_report_dir(dir: &Path, file: &Path, name: &str) -> Result<PathBuf> {
+    let source = std::fs::canonicalize(file)
+        .with_context(|| format!("resolving the path of {}", file.display()))?;
+    let folder = canonical_folder(dir)?;
+    if let Ok(summary) = std::fs::read(dir.join("summary.json"))
+        && let Some(theirs) = flapstack::report::summary::source_of(&summary)
+    {
+        let joined = folder.join(&theirs);
+        let theirs = std::fs::canonicalize(&joined).unwrap_or_else(|_| normalized(&joined));
+        if theirs != source {
+            return Err(anyhow!(
+                "the report folder {} holds the results of {}, not of {}: both files are \
+                 named `{name}` ([assembly] name) and would replace each other's results; give \
+                 --out another report root, or rename one of the two assemblies",
+                dir.display(),
+                theirs.display(),
+                source.display()
+            ));
+        }
+    }
+    Ok(relative(&folder, &source))
+}
+
+/// The absolute path of the folder `dir` without symbolic links, where it is not yet too (its
+/// parent exists: [`super::check_out`] made it).
+fn canonical_folder(dir: &Path) -> Result<PathBuf> {
+    let resolve = |p: &Path| {
+        std::fs::canonicalize(p).with_context(|| format!("resolving the path of {}", p.display()))
+    };
+    if dir.exists() {
+        return resolve(dir);
+    }
+    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty());
+    match (parent, dir.file_name()) {
+        (Some(p), Some(n)) => Ok(resolve(p)?.join(n)),
+        (None, Some(n)) => Ok(resolve(Path::new("."))?.join(n)),
+        _ => resolve(dir),
+    }
+}
+
+/// `to` from the folder `from` (both absolute): up to their common ancestor, then down.
+fn relative(from: &Path, to: &Path) -> PathBuf {
+    let (f, t): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut p: PathBuf = f[common..].iter().map(|_| "..").collect();
+    p.extend(&t[common..]);
+    p
+}
+
+/// `p` with its `.` and `..` components resolved in the text (for a file that no longer exists).
+fn normalized(p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths_go_up_to_the_common_folder_and_down() {
+        let r = |a: &str, b: &str| relative(Path::new(a), Path::new(b));
+        assert_eq!(
+            r("/w/reports/flap", "/w/assemblies/flap.toml"),
+            Path::new("../../assemblies/flap.toml")
+        );
+        assert_eq!(r("/w/out", "/w/out/a.toml"), Path::new("a.toml"));
+        assert_eq!(r("/tmp/o/x", "/w/a.toml"), Path::new("../../../w/a.toml"));
+        assert_eq!(
+            normalized(Path::new("/w/reports/flap/../../assemblies/./flap.toml")),
+            Path::new("/w/assemblies/flap.toml")
+        );
+    }
 }

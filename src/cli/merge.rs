@@ -14,7 +14,8 @@ use flapstack::study::result::Timing;
 use flapstack::study::run::{Study, finish, parse_partial_source};
 
 use super::common::{
-    assembly_of, now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly, tolerance_scale_arg,
+    assembly_of, claim_report_dir, now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly,
+    tolerance_scale_arg,
 };
 
 #[derive(Debug, Args)]
@@ -43,6 +44,7 @@ pub(crate) fn run(a: MergeArgs) -> Result<ExitCode> {
     assembly_of(&file)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
+    let source = claim_report_dir(&dir, &a.file, &file.name)?;
     let mut parts: Vec<Partial> = Vec::new();
     let mut names = Vec::new();
     for p in &a.partials {
@@ -77,7 +79,7 @@ pub(crate) fn run(a: MergeArgs) -> Result<ExitCode> {
         timing,
     )?;
     result.timing.peak_rss_bytes = peak_rss_bytes();
-    super::run::report(&file, &result, &dir, Vec::new())
+    super::run::report(&file, &result, &source, &dir, Vec::new())
 }
 
 /// Refuses a partial that was not computed from `file` by this version of the tool, naming it.

@@ -15,7 +15,8 @@ use flapstack::study::result::{StudyResult, Timing};
 use flapstack::study::run::{Study, finish, partial_source};
 
 use super::common::{
-    now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly, tolerance_scale_arg,
+    claim_report_dir, now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly,
+    tolerance_scale_arg,
 };
 use super::progress::progress;
 use super::shard::{ShardArg, parse_shard_arg};
@@ -96,6 +97,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let (threads, pool) = super::thread_pool(a.threads)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
+    let source = claim_report_dir(&dir, &a.file, &file.name)?;
     let obs = progress(samples, a.quiet);
     let width = study.outputs().len();
     let mut csv = match &a.samples_out {
@@ -196,14 +198,15 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         estimate_checked(&study, &mut result, event, settings)?;
     }
     result.timing.peak_rss_bytes = peak_rss_bytes();
-    report(&file, &result, &dir, files)
+    report(&file, &result, &source, &dir, files)
 }
 
-/// Prints the terminal summary of `r` and writes its reports (report.html, summary.json,
-/// measures.csv) into `dir`, with `files` written before in the same set.
+/// Prints the terminal summary of `r` and writes its reports (report.html, summary.json naming
+/// the assembly file at `source`, measures.csv) into `dir`, with `files` in the same set.
 pub(crate) fn report(
     file: &AssemblyFile,
     r: &StudyResult,
+    source: &Path,
     dir: &Path,
     mut files: Vec<(PathBuf, Vec<u8>)>,
 ) -> Result<ExitCode> {
@@ -217,7 +220,7 @@ pub(crate) fn report(
     files.push((dir.join("report.html"), html));
     files.push((
         dir.join("summary.json"),
-        flapstack::report::summary::render_json(r),
+        flapstack::report::summary::render_json_of(r, source),
     ));
     files.push((
         dir.join("measures.csv"),

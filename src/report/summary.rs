@@ -1,5 +1,7 @@
 //! `summary.json` and `measures.csv` renderers.
 
+use std::path::Path;
+
 use crate::study::result::StudyResult;
 
 /// `summary.json`: every figure of the study.
@@ -8,6 +10,34 @@ pub fn render_json(r: &StudyResult) -> Vec<u8> {
         serde_json::to_string_pretty(r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
     s.push('\n');
     s.into_bytes()
+}
+
+/// `summary.json` of a study of the assembly file at `source` (its path from the report
+/// folder): every figure of the study, then `source_file`, that path, which tells the folder's
+/// results from those of another file of the same `[assembly] name` ([`source_of`]).
+pub fn render_json_of(r: &StudyResult, source: &Path) -> Vec<u8> {
+    #[derive(serde::Serialize)]
+    struct OfFile<'a> {
+        #[serde(flatten)]
+        result: &'a StudyResult,
+        source_file: String,
+    }
+    let of = OfFile {
+        result: r,
+        source_file: source.display().to_string(),
+    };
+    let mut s =
+        serde_json::to_string_pretty(&of).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    s.push('\n');
+    s.into_bytes()
+}
+
+/// The `source_file` of a `summary.json` text: the path, from its folder, of the assembly file
+/// whose study it holds (`None` for a text that is no summary, or one written before summaries
+/// named their file).
+pub fn source_of(summary_json: &[u8]) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_slice(summary_json).ok()?;
+    v.get("source_file")?.as_str().map(str::to_string)
 }
 
 /// A CSV number: the shortest text that reads back to the same f64, in plain decimals between
