@@ -307,7 +307,7 @@ impl BarChart {
 }
 
 /// `s` shortened with an ellipsis to fit `max_px` at `font_px`.
-fn truncate(s: &str, font_px: f64, max_px: f64) -> String {
+pub(crate) fn truncate(s: &str, font_px: f64, max_px: f64) -> String {
     if text_width(s, font_px) <= max_px {
         return s.to_string();
     }

@@ -8,6 +8,7 @@
 //! annotations) whatever the order they were added in; the legend keeps the order of addition.
 
 use super::axis::{Extent, Resolved, Scale};
+use super::bar::truncate;
 use super::clip::{Pt, Rect, centroid, clip_polygon, polyline_runs};
 use super::frame::{self, Patterns, TICK_PX};
 use super::layers::{
@@ -682,7 +683,9 @@ impl Chart {
             if let Some(d) = r.style.dasharray(r.width_px) {
                 t = t.raw("stroke-dasharray", &d);
             }
-            let lw = text_width(&r.label, TICK_PX);
+            // A label longer than the plot is wide is cut to fit, with an ellipsis.
+            let label = truncate(&r.label, TICK_PX, rect.right - rect.left - 8.0);
+            let lw = text_width(&label, TICK_PX);
             match r.orientation {
                 Orientation::Vertical => {
                     let Some(x) = sx
@@ -698,11 +701,16 @@ impl Chart {
                             .num("x2", x)
                             .num("y2", rect.bottom),
                     );
-                    if !r.label.is_empty() {
+                    if !label.is_empty() {
+                        // Right of the line, else left of it, else as far right as stays
+                        // inside the plot.
                         let (lx, anchor, x0) = if x + 4.0 + lw <= rect.right - 2.0 {
                             (x + 4.0, "start", x + 4.0)
-                        } else {
+                        } else if x - 4.0 - lw >= rect.left + 2.0 {
                             (x - 4.0, "end", x - 4.0 - lw)
+                        } else {
+                            let x0 = (rect.right - 2.0 - lw).max(rect.left + 2.0);
+                            (x0, "start", x0)
                         };
                         // Lowest free row: clear of earlier labels and of the legend box.
                         let mut row = 0.0;
@@ -719,7 +727,7 @@ impl Chart {
                             lx,
                             rect.top + 13.0 + 14.0 * row,
                             anchor,
-                            &r.label,
+                            &label,
                             TICK_PX,
                             r.colour,
                         );
@@ -740,7 +748,7 @@ impl Chart {
                             .num("x2", rect.right)
                             .num("y2", y),
                     );
-                    if !r.label.is_empty() {
+                    if !label.is_empty() {
                         // Above the line at the right end; below it when at the top edge; at
                         // the left end when the legend is in the way.
                         let ly = if y - 4.0 - TICK_PX >= rect.top {
@@ -769,9 +777,7 @@ impl Chart {
                             (rect.right - 4.0, "end", right)
                         };
                         obstacles.push(b);
-                        frame::backdrop_label(
-                            &mut svg, lx, ly, anchor, &r.label, TICK_PX, r.colour,
-                        );
+                        frame::backdrop_label(&mut svg, lx, ly, anchor, &label, TICK_PX, r.colour);
                     }
                     svg.close();
                 }

@@ -17,10 +17,11 @@
 //! a chart without data renders its frame and a "no data" note. Element ids (hatch patterns)
 //! carry a hash of the document, so several charts can be inlined into one HTML page.
 //!
-//! Code map: `svg.rs` writes escaped XML; `ticks.rs` chooses and formats tick values;
-//! `axis.rs` maps data to pixels; `clip.rs` cuts geometry at the plot edge; `style.rs` holds
-//! colours, dashes, hatches and ramps; `layers.rs` the validated plot data; `frame.rs` and
-//! `legend.rs` the shared drawing; `chart.rs` and `bar.rs` the two renderers.
+//! Code map: `svg.rs` writes escaped XML; `ticks.rs` chooses and formats tick values; `axis.rs`
+//! maps data to pixels; `bins.rs` reshapes histogram bins drawn from summaries; `clip.rs` cuts
+//! geometry at the plot edge; `style.rs` holds colours, dashes, hatches and ramps; `layers.rs`
+//! the validated plot data; `frame.rs` and `legend.rs` the shared drawing; `chart.rs` and
+//! `bar.rs` the two renderers.
 //!
 //! ```
 //! use flapstack::plot::{Axis, Chart, Histogram, Series};
@@ -41,6 +42,7 @@
 
 mod axis;
 mod bar;
+mod bins;
 mod chart;
 mod clip;
 mod frame;
@@ -55,6 +57,7 @@ mod tests;
 
 pub use axis::{Axis, ScaleKind};
 pub use bar::BarChart;
+pub use bins::{merge_narrow_bins, spread_sparse_tails};
 pub use chart::{Chart, LegendPosition, stack};
 pub use layers::{
     Anchor, Annotation, Band, Heatmap, Histogram, Orientation, RefLine, Region, Scatter, Series,

@@ -1077,3 +1077,123 @@ fn a_region_labelled_inside_can_stay_out_of_the_legend_and_text_can_have_a_backd
     assert_eq!(notes[0].find_all("rect")[0].attr("fill"), Some("#ffffff"));
     assert!(notes[1].find_all("rect").is_empty());
 }
+
+#[test]
+fn sparse_tails_spread_into_one_bar_and_keep_every_count() {
+    // Quanta of 5: a tail quantile alone in the first bin, an empty bin, then the body; on the
+    // right an empty bin between two one-quantum bins.
+    let edges: Vec<f64> = (0..=10).map(f64::from).collect();
+    let counts = [5.0, 0.0, 5.0, 10.0, 40.0, 60.0, 30.0, 5.0, 0.0, 5.0];
+    let (e, c) = spread_sparse_tails(&edges, &counts);
+    assert_eq!(e, [0.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0]);
+    assert_eq!(c, [5.0, 5.0, 10.0, 40.0, 60.0, 30.0, 5.0, 5.0]);
+    assert_eq!(c.iter().sum::<f64>(), counts.iter().sum::<f64>());
+    // Drawn, no bar is zero high: every bar touches the next, none stands apart.
+    let root = check(
+        &Chart::new("tails", 600.0, 360.0)
+            .unwrap()
+            .histogram(Histogram::density("samples", &e, &c).unwrap())
+            .render(),
+    );
+    let bars = root.class("histogram")[0].find_all("rect");
+    assert_eq!(bars.len(), c.len());
+    for w in bars.windows(2) {
+        assert!(num(w[0], "height") > 0.0);
+        assert!((num(w[0], "x") + num(w[0], "width") - num(w[1], "x")).abs() < 0.02);
+    }
+    // Tails without an empty bin, a body with a gap of its own (two modes) and malformed
+    // input stay as they are.
+    let two_modes = [5.0, 10.0, 40.0, 0.0, 0.0, 40.0, 10.0, 5.0];
+    let e8: Vec<f64> = (0..=8).map(f64::from).collect();
+    assert_eq!(
+        spread_sparse_tails(&e8, &two_modes),
+        (e8.clone(), two_modes.to_vec())
+    );
+    assert_eq!(spread_sparse_tails(&e8, &[1.0; 3]).1, [1.0; 3]);
+}
+
+#[test]
+fn narrow_bins_merge_until_wide_enough_and_keep_their_mass() {
+    // Widths 0.35, 0.09, 2.8, 4.3, 8.1, 0.5: the first three make one bar, the last joins
+    // the one before it.
+    let edges = [0.0, 0.35, 0.44, 3.24, 7.54, 15.64, 16.14];
+    let masses = [0.001, 0.00035, 0.00865, 0.04, 0.2, 0.1];
+    let (e, m) = merge_narrow_bins(&edges, &masses, 1.0);
+    assert_eq!(e, [0.0, 3.24, 7.54, 16.14]);
+    assert_eq!(m.len(), 3);
+    assert!((m[0] - 0.01).abs() < 1e-15 && m[1] == 0.04 && (m[2] - 0.3).abs() < 1e-15);
+    assert!(e.windows(2).all(|w| w[1] - w[0] >= 1.0));
+    // Already wide enough, or nothing to merge by: unchanged.
+    assert_eq!(merge_narrow_bins(&edges, &masses, 0.01).0, edges);
+    assert_eq!(merge_narrow_bins(&edges, &masses, 0.0).1, masses);
+    // All narrower than the width together: one bar.
+    assert_eq!(
+        merge_narrow_bins(&edges, &masses, 100.0),
+        (vec![0.0, 16.14], vec![masses.iter().sum::<f64>()])
+    );
+}
+
+/// The backdrop boxes of every reference-line label, (left, right).
+fn label_boxes(root: &Node) -> Vec<(f64, f64)> {
+    root.class("refline")
+        .iter()
+        .flat_map(|g| g.find_all("rect"))
+        .map(|r| (num(r, "x"), num(r, "x") + num(r, "width")))
+        .collect()
+}
+
+#[test]
+fn reference_line_labels_stay_inside_the_plot() {
+    // A narrow chart: "limit 5 kN" fits neither right nor left of a line in the middle, nor
+    // right of one at the right edge; a label longer than the plot is cut with an ellipsis.
+    for x in [0.5, 0.98, 1.0, 0.0, 0.02] {
+        let doc = Chart::new("narrow", 170.0, 200.0)
+            .unwrap()
+            .line(Series::new("force", &[0.0, 1.0], &[0.0, 6.0]).unwrap())
+            .legend(LegendPosition::Hidden)
+            .vline(x, "limit 5 kN")
+            .hline(5.0, "limit 5 kN")
+            .hline(3.0, "the actuator limit of every actuator, 5 kN")
+            .render();
+        let root = check(&doc);
+        let (left, _, right, _) = frame_rect(&root);
+        let boxes = label_boxes(&root);
+        assert_eq!(boxes.len(), 3, "x = {x}");
+        for (a, b) in boxes {
+            assert!(
+                a >= left - 1e-9 && b <= right + 1e-9,
+                "x = {x}: [{a}, {b}] in [{left}, {right}]"
+            );
+        }
+        let texts: Vec<String> = root
+            .class("refline")
+            .iter()
+            .flat_map(|g| g.find_all("text"))
+            .map(|t| t.deep_text())
+            .collect();
+        assert!(texts.contains(&"limit 5 kN".to_string()), "{texts:?}");
+        assert!(
+            texts
+                .iter()
+                .any(|t| t.starts_with("the actuator") && t.ends_with('…')),
+            "{texts:?}"
+        );
+    }
+    // Where the label fits, it stays beside its line: right of it, or left near the edge.
+    let root = check(
+        &Chart::new("wide", 600.0, 300.0)
+            .unwrap()
+            .line(Series::new("force", &[0.0, 1.0], &[0.0, 6.0]).unwrap())
+            .legend(LegendPosition::Hidden)
+            .vline(0.5, "limit 5 kN")
+            .vline(1.0, "limit")
+            .render(),
+    );
+    let texts: Vec<&Node> = root
+        .class("refline")
+        .iter()
+        .flat_map(|g| g.find_all("text"))
+        .collect();
+    assert_eq!(texts[0].attr("text-anchor"), Some("start"));
+    assert_eq!(texts[1].attr("text-anchor"), Some("end"));
+}

@@ -24,7 +24,7 @@ use crate::mechanism::sweep::{Boundary, BoundaryStatus, SweepResult};
 use crate::montecarlo::OutputSummary;
 use crate::plot::{
     Axis, Band, BarChart, Chart, Colour, Fill, Histogram, LegendPosition, LineStyle, Marker,
-    PlotError, RefLine, Series,
+    PlotError, RefLine, Series, merge_narrow_bins, spread_sparse_tails,
 };
 use crate::stats::{Capability, Estimate};
 use crate::study::result::{MeasureResult, MechanismResult, StudyResult};
@@ -952,6 +952,9 @@ fn histogram_chart(
         }
         _ => (edges, counts),
     };
+    // The sketch's tail quantiles fall one to a bin with empty bins between: spread into one
+    // bar, so no bar stands apart at the 0.135 % and 99.865 % lines.
+    let (edges, counts) = spread_sparse_tails(&edges, &counts);
     // Legend on the side away from the bulk of the samples.
     let legend = if normal && hi > lo && (mu - lo) / (hi - lo) > 0.6 {
         LegendPosition::TopLeft
@@ -1466,10 +1469,40 @@ fn envelope_chart(m: &MechanismResult) -> Result<String, PlotError> {
 fn distribution_chart(m: &MechanismResult, pts: &[(f64, f64)]) -> Result<String, PlotError> {
     let kn: Vec<(f64, f64)> = pts.iter().map(|&(p, x)| (p, x / 1e3)).collect();
     let (edges, heights) = quantile_density(&kn);
+    // Quantiles close together (0.1 % and 0.135 %) would stand as a spike: bins narrower than
+    // 1 % of the range join their neighbours, each bar keeping its probability.
+    let (edges, heights) = match (edges.first(), edges.last()) {
+        (Some(&a), Some(&z)) if z > a => {
+            let width = |w: &[f64]| w[1] - w[0];
+            let masses: Vec<f64> = heights
+                .iter()
+                .zip(edges.windows(2))
+                .map(|(h, w)| h * width(w))
+                .collect();
+            let (e, m) = merge_narrow_bins(&edges, &masses, 0.01 * (z - a));
+            let h = m
+                .iter()
+                .zip(e.windows(2))
+                .map(|(m, w)| m / width(w))
+                .collect();
+            (e, h)
+        }
+        _ => (edges, heights),
+    };
+    // Headroom above the tallest bar, so the legend leaves it whole.
+    let tallest = heights
+        .iter()
+        .copied()
+        .filter(|h| h.is_finite())
+        .fold(0.0f64, f64::max);
+    let mut y_axis = Axis::linear("Probability density", "1/kN");
+    if tallest > 0.0 {
+        y_axis = y_axis.range(0.0, nice_ceiling(1.25 * tallest))?;
+    }
     let mut ch = Chart::new("Max actuator force over the stroke", HIST_W, 340.0)?
         .subtitle("density between the run's quantiles (variable-width bins)")
         .x_axis(Axis::linear("Max actuator force", "kN"))
-        .y_axis(Axis::linear("Probability density", "1/kN"))
+        .y_axis(y_axis)
         .legend(LegendPosition::TopLeft)
         .histogram(Histogram::new("probability density", &edges, &heights)?.fill(Fill::grey(0.8)));
     if m.actuator_limit_n.is_finite() {
