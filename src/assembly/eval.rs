@@ -42,7 +42,7 @@ pub(crate) struct Work<const N: usize> {
     pub part: Vec<PoseL<N>>,
     part_identity: Vec<bool>,
     world: Vec<PoseL<N>>,
-    variation: Vec<L<N>>,
+    pub(super) variation: Vec<L<N>>,
     float: Vec<L<N>>,
     /// Track misalignment offsets at full stroke shared by measures
     /// ([`Derived::delta_slot`](super::model::Derived)), m.

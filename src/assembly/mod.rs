@@ -2,6 +2,7 @@
 //! (locating, best fit, drilling through tools), measures and pretension, compiled into a flat
 //! plan evaluated exactly per Monte Carlo sample (paper section 4).
 
+mod chain;
 pub mod copula;
 pub mod distribution;
 mod eval;

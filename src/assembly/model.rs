@@ -604,6 +604,15 @@ pub struct Derived {
     drawn: Vec<usize>,
     /// The dead inputs.
     fixed: Vec<usize>,
+    /// Whether the plan is a dimension chain alone: no step, no input on a feature and every
+    /// measure a sum of variation sources and earlier measures (`[[stack]]` files), evaluated
+    /// by [`Assembly::chain_rows`].
+    pub(crate) chain: bool,
+    /// A chain plan's measures in order: each a sum over its run of `chain_terms` or a
+    /// variation source's value.
+    pub(crate) chain_measures: Vec<super::chain::ChainMeasure>,
+    /// The terms of the sums: subtracted or added, and what they read.
+    pub(crate) chain_terms: Vec<(bool, StackSource)>,
 }
 
 /// The features of a twisted part made from its datum reference frame: each sample they move by
@@ -671,7 +680,7 @@ pub struct Scratch {
     /// One-sample kernel memory.
     one: Work<1>,
     /// Four-sample kernel memory (the Monte Carlo's pass).
-    four: Work<4>,
+    pub(super) four: Work<4>,
 }
 
 impl Scratch {
@@ -917,7 +926,11 @@ impl Assembly {
                 .collect(),
             fixed: (0..self.inputs.len()).filter(|&k| !live[k]).collect(),
             live,
+            chain: false,
+            chain_measures: Vec::new(),
+            chain_terms: Vec::new(),
         };
+        self.chain_plan();
     }
 
     /// Per measure, its track misalignment offset slot (see [`Derived::delta_slot`]), and the
@@ -1109,8 +1122,13 @@ impl Assembly {
     /// mean).
     pub fn draw4(&self, rng: &mut LaneRng, scratch: &mut Scratch) {
         self.draw4_independent(rng, scratch);
-        // Correlated inputs after the independent ones, as [`Assembly::draw`] does, per lane.
-        let v = &mut scratch.four.values;
+        self.draw4_correlated(rng, &mut scratch.four.values);
+    }
+
+    /// The correlated inputs of [`Assembly::draw4`], after the independent ones, as
+    /// [`Assembly::draw`] draws them, per lane.
+    #[inline]
+    pub(super) fn draw4_correlated(&self, rng: &mut LaneRng, v: &mut [L<4>]) {
         for c in &self.correlations {
             for &k in &c.inputs {
                 v[k] = L(rng.normal4());
@@ -1144,6 +1162,25 @@ impl Assembly {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn draw4_avx2(&self, rng: &mut LaneRng, values: &mut [L<4>]) {
+        let mut g = Lanes::load(rng);
+        self.draw4_avx2_with::<false>(&mut g, rng, values);
+        g.store(rng);
+    }
+
+    /// The independent inputs of one pass drawn from the generators `g`, loaded from `rng`
+    /// and left in `g` (`rng` is current only while a draw is finished through it): a run of
+    /// passes keeps the state in registers ([`Assembly::chain_rows`]). `CHAIN` changes nothing
+    /// but makes the chain's copy a function of its own, called once, which the compiler
+    /// inlines into the chain's loop (one function called from both, it did not).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn draw4_avx2_with<const CHAIN: bool>(
+        &self,
+        g: &mut Lanes,
+        rng: &mut LaneRng,
+        values: &mut [L<4>],
+    ) {
         use std::arch::x86_64::{
             _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
         };
@@ -1165,7 +1202,6 @@ impl Assembly {
         let drawn = &self.derived.drawn;
         let mut next = 0;
         while next < drawn.len() {
-            let mut g = Lanes::load(rng);
             let mut stop = None;
             for (n, &k) in drawn.iter().enumerate().skip(next) {
                 let d = &self.inputs[k].dist;
@@ -1194,14 +1230,15 @@ impl Assembly {
                 };
                 store(&mut values[k].0, v);
             }
-            g.store(rng);
             let Some((n, rejected)) = stop else { break };
+            g.store(rng);
             let k = drawn[n];
             let d = &self.inputs[k].dist;
             match rejected {
                 Some(r) => store(&mut values[k].0, scaled(d, finish_normal(rng, &r))),
                 None => values[k].0 = d.sample4(rng),
             }
+            *g = Lanes::load(rng);
             next = n + 1;
         }
     }

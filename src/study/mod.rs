@@ -277,7 +277,8 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
     /// Four samples per pass of the assembly kernel, drawn from four streams seeded from
     /// `rng` at the start of the chunk (so the rows are a function of `rng`'s state and the row
     /// count alone); a pass with a failed lane is redone one sample at a time with the same
-    /// inputs.
+    /// inputs. A dimension chain without a mechanism takes the lean pass
+    /// ([`Assembly::chain_rows`]), which gives the same rows.
     fn sample_rows(
         &self,
         rng: &mut rand::rngs::ChaCha8Rng,
@@ -287,6 +288,11 @@ impl crate::montecarlo::SampleModel for StudyModel<'_> {
         let k = self.output_count();
         let m = self.assembly.measures.len();
         let mut lanes = LaneRng::from_rng(rng);
+        if self.coupling.is_none() && self.assembly.is_chain() {
+            // A dimension chain alone: the lean pass, the same rows.
+            self.assembly.chain_rows(&mut lanes, scratch, out);
+            return;
+        }
         for group in out.chunks_mut(LANES * k) {
             self.assembly.draw4(&mut lanes, scratch);
             if self.assembly.evaluate4(scratch).is_ok() {
