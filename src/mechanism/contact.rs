@@ -687,8 +687,11 @@ impl<const N: usize> ContactProblem<N> {
     /// One stroke step with load coefficients `c` (see [`ContactProblem::affine`]), updating
     /// the contact state as needed; writes the roller positions and track reactions into `w`
     /// and `f`. Where the full state updates cycle, least-index pivots from the state reached
-    /// settle it (see [`ContactProblem::pivot`]). Returns (used the exhaustive fallback, state
-    /// iterations).
+    /// settle it (see [`ContactProblem::pivot`]). `keep_affine`: build the affine map of the
+    /// state that holds for the following steps; a caller whose next step changes the problem
+    /// or the basis (arc tracks, actuators rigged apart) passes false, which changes no result
+    /// (this step's positions and forces come from the state's direct solve either way).
+    /// Returns (used the exhaustive fallback, state iterations).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn step(
@@ -698,6 +701,7 @@ impl<const N: usize> ContactProblem<N> {
         basis: &[[f64; N]; 3],
         c: [f64; 3],
         (tol_w, tol_f): (f64, f64),
+        keep_affine: bool,
         w: &mut [f64; N],
         f: &mut [f64; N],
     ) -> (bool, u32) {
@@ -706,6 +710,9 @@ impl<const N: usize> ContactProblem<N> {
             *w = sol.w;
             *f = sol.r;
             return (sol.fallback, sol.iterations);
+        }
+        if !keep_affine {
+            *aff = None;
         }
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
         // The states visited: an update back to one of them is a cycle, which more updates
@@ -729,7 +736,7 @@ impl<const N: usize> ContactProblem<N> {
             }
             let next = self.next_state(&state, w, f, tol_w, tol_f);
             if next == state {
-                if aff.as_ref().is_none_or(|a| a.state != state) {
+                if keep_affine && aff.as_ref().is_none_or(|a| a.state != state) {
                     *aff = self.affine(warm, state, basis);
                 }
                 warm.state = state;
@@ -746,7 +753,11 @@ impl<const N: usize> ContactProblem<N> {
         if let Some((st, x, its)) = self.pivot(warm, state, &b, tol_w, tol_f) {
             *w = x;
             *f = self.panel_force(w, &b);
-            *aff = self.affine(warm, st, basis);
+            *aff = if keep_affine {
+                self.affine(warm, st, basis)
+            } else {
+                None
+            };
             warm.state = st;
             warm.w = x;
             return (false, used + its);

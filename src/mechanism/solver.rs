@@ -138,6 +138,26 @@ impl<const N: usize> TrackTurns<N> {
         t
     }
 
+    /// The turns on arc tracks at the step `a` ([`ArcStep`]): the bits of
+    /// [`TrackTurns::at_stroke`] at the step's stroke, with the step's own sines taken from
+    /// `a` and a roller whose misalignment equals an earlier roller's (the rollers of one
+    /// track) given that roller's turn.
+    #[inline]
+    pub(crate) fn at_arc_step(&mut self, x: &SampleInputs, a: &ArcStep) {
+        for i in 0..N {
+            let th = x.misalign_rad[i];
+            if th == 0.0 {
+                (self.sin[i], self.cos[i]) = (0.0, 1.0);
+                continue;
+            }
+            if let Some(j) = (0..i).find(|&j| x.misalign_rad[j] == th) {
+                (self.sin[i], self.cos[i]) = (self.sin[j], self.cos[j]);
+                continue;
+            }
+            (self.sin[i], self.cos[i]) = a.local_turn(th).sin_cos();
+        }
+    }
+
     /// The turns at stroke `s` (m).
     pub(crate) fn at_stroke(&mut self, x: &SampleInputs, track: TrackShape, s: f64) {
         for i in 0..N {
@@ -157,6 +177,45 @@ impl<const N: usize> TrackTurns<N> {
             self.q_cos[i] = q[i] * self.cos[i];
             self.q_sin[i] = q[i] * self.sin[i];
         }
+    }
+}
+
+/// What an arc track's geometry at one stroke step takes from the step alone, computed once per
+/// mechanism: the factor of [`TrackShape::arc_shift`] (`s - R sin(s / R)`, times
+/// `tan(theta)`) and the arc angle `phi = s / R` with its sine and `1 - cos(phi)` for
+/// [`TrackShape::local_turn`], each with the operations of those functions, so a sample's
+/// shifts and turns have their bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ArcStep {
+    /// `s - R sin(s / R)`, m.
+    pub(crate) shift: f64,
+    /// `s / R`, rad.
+    phi: f64,
+    sin_phi: f64,
+    one_minus_cos_phi: f64,
+}
+
+impl ArcStep {
+    /// The step at stroke `s` (m) of an arc of radius `radius_m`.
+    pub(crate) fn new(radius_m: f64, s: f64) -> ArcStep {
+        let phi = s / radius_m;
+        let (sin_phi, cos_phi) = phi.sin_cos();
+        ArcStep {
+            shift: s - radius_m * (s / radius_m).sin(),
+            phi,
+            sin_phi,
+            one_minus_cos_phi: 1.0 - cos_phi,
+        }
+    }
+
+    /// [`TrackShape::local_turn`] of a track misaligned by `theta` at this step.
+    #[inline]
+    pub(crate) fn local_turn(&self, theta: f64) -> f64 {
+        if self.phi == 0.0 {
+            return theta;
+        }
+        let (sd, cd) = (self.phi - theta).sin_cos();
+        (self.sin_phi - sd).atan2(self.one_minus_cos_phi + cd)
     }
 }
 
@@ -315,6 +374,8 @@ pub struct PanelSolver {
     fast: bool,
     /// The steps that can set the largest load magnitude (see [`scale_steps`]).
     scale_steps: Vec<StepLoad>,
+    /// On arc tracks, each step's share of the arc geometry (empty on straight tracks).
+    arc_steps: Vec<ArcStep>,
 }
 
 /// The roller contact problem of one sample of the paper's layout (see [`contact_problem_n`]),
@@ -473,6 +534,7 @@ impl PanelSolver {
             uniform: true,
             track: TrackShape::Straight,
             fast: false,
+            arc_steps: Vec::new(),
         };
         solver.update_fast();
         solver
@@ -493,6 +555,14 @@ impl PanelSolver {
     /// The same solver with another track shape.
     pub fn with_track(mut self, track: TrackShape) -> PanelSolver {
         self.track = track;
+        self.arc_steps = match track {
+            TrackShape::Straight => Vec::new(),
+            TrackShape::Arc { radius_m } => self
+                .steps
+                .iter()
+                .map(|l| ArcStep::new(radius_m, l.stroke_m))
+                .collect(),
+        };
         self.update_fast();
         self
     }
@@ -798,19 +868,33 @@ impl PanelSolver {
             contact_iterations: 0,
         };
         let arc = self.track != TrackShape::Straight;
+        // On arc tracks the step's geometry comes from `arc_steps` and each roller's tan(theta)
+        // from here: the bits of `TrackShape::arc_shift` and `local_turn`, without their
+        // per-step sines and tangents.
+        let mut tan_theta = [0.0; N];
+        if arc {
+            for (t, th) in tan_theta.iter_mut().zip(x.misalign_rad.iter()) {
+                *t = th.tan();
+            }
+        }
+        // The affine map of a state serves the following steps only when neither the problem
+        // nor the basis changes along the stroke; otherwise each step is the state's direct
+        // solve, and building the map would be wasted.
+        let keep_affine = !arc && !rigged;
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
             if arc {
                 // The track positions move along the stroke, and each misaligned track's local
                 // direction turns against the panel's: the state's affine map (built for other
                 // face positions and loads) does not carry over.
+                let a = &self.arc_steps[step];
                 for i in 0..N {
-                    let d = x.offset_m[i] + self.track.arc_shift(x.misalign_rad[i], s);
+                    let d = x.offset_m[i] + tan_theta[i] * a.shift;
                     problem.mid[i] = d;
                     problem.lo[i] = d - 0.5 * x.clearance_m[i];
                     problem.hi[i] = d + 0.5 * x.clearance_m[i];
                 }
-                turn.at_stroke(x, self.track, s);
+                turn.at_arc_step(x, a);
                 turn.shares(&self.weights);
                 load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
                 aff = None;
@@ -823,8 +907,16 @@ impl PanelSolver {
                 c[0] = 1.0;
                 aff = None;
             }
-            let (fallback, iterations) =
-                problem.step(&mut warm, &mut aff, &basis, c, tols, &mut w, &mut rw);
+            let (fallback, iterations) = problem.step(
+                &mut warm,
+                &mut aff,
+                &basis,
+                c,
+                tols,
+                keep_affine,
+                &mut w,
+                &mut rw,
+            );
             // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u the turned aero load
             // above plus rolling friction below.
             let mut act = PerActuator::zeros(m);
@@ -1707,6 +1799,43 @@ mod tests {
             }
         }
         assert!(compared >= 150, "{compared}");
+    }
+
+    #[test]
+    fn arc_steps_give_the_bits_of_the_arc_shift_and_the_local_turn() {
+        let track = TrackShape::Arc { radius_m: 1.2 };
+        let mut x = SampleInputs::aligned(4);
+        // Two tracks of two rollers (equal misalignments), an aligned roller and tiny, large
+        // and negative turns.
+        let cases = [
+            [3e-4, 3e-4, -2e-3, -2e-3],
+            [0.0, 1e-9, 0.05, -0.05],
+            [-0.3, 0.2, 0.0, 0.2],
+        ];
+        for th in cases {
+            x.misalign_rad = PerRoller::from_slice(&th);
+            for s in [0.0, 1e-6, 0.01, 0.125, 0.25, 2.0] {
+                let a = ArcStep::new(1.2, s);
+                let mut want = TrackTurns::<4>::new(&x, track);
+                want.at_stroke(&x, track, s);
+                let mut got = TrackTurns::<4>::new(&x, track);
+                got.at_arc_step(&x, &a);
+                for i in 0..4 {
+                    assert_eq!(
+                        got.sin[i].to_bits(),
+                        want.sin[i].to_bits(),
+                        "{th:?} {s} {i}"
+                    );
+                    assert_eq!(
+                        got.cos[i].to_bits(),
+                        want.cos[i].to_bits(),
+                        "{th:?} {s} {i}"
+                    );
+                    let shift = th[i].tan() * a.shift;
+                    assert_eq!(shift.to_bits(), track.arc_shift(th[i], s).to_bits());
+                }
+            }
+        }
     }
 
     #[test]
