@@ -175,18 +175,9 @@ mod tests {
     use rand::rngs::ChaCha8Rng;
 
     fn load(text: &str) -> Assembly {
-        let dir = std::env::temp_dir().join(format!("flapstack-chain-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let path = dir.join(format!("{:016x}.toml", fnv(text)));
-        std::fs::write(&path, text).expect("write");
-        let f = crate::input::load(&path).expect("valid chain");
+        let path = std::path::Path::new("chain.toml");
+        let f = crate::input::parse(path, text.to_string()).expect("valid chain");
         f.assembly.expect("tolerance model")
-    }
-
-    fn fnv(s: &str) -> u64 {
-        s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-        })
     }
 
     /// The rows of the general pass: draw4, evaluate4, lane outputs.
