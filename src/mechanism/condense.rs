@@ -10,12 +10,13 @@
 //! compiler vectorises. Small track angles use the fdlibm sine and cosine kernels directly
 //! (no argument reduction is needed below pi/4); larger ones use the standard library.
 
-use super::solver::SampleInputs;
+use super::sample::SampleInputs;
 use super::stiffness::{N_DOF, N_ROLLERS};
 
-/// The condensed panel of one sample.
+/// The condensed panel of one sample of the paper's layout (4 rollers, 2 actuators): the fast
+/// kernel's form of the general condensation (`solver::Condensed`), which the tests hold it to.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Condensed {
+pub(crate) struct Condensed4x2 {
     /// Condensed stiffness over (w1..w4, a1, a2), scaled by the sample's stiffness scale, N/m.
     pub s: [[f64; 6]; 6],
     /// `X = Kuu^-1 Kup`: row `j` is column `j` of the load transfer `G = Kpu Kuu^-1` from an
@@ -92,7 +93,7 @@ impl Chol4 {
 /// Rotate each track (eq. 3), scale and condense (eq. 5-6). `k` must be symmetric. `None` if
 /// the rotated `Kuu` is not positive definite (or not finite).
 #[inline(always)]
-pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Condensed> {
+pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Condensed4x2> {
     const R: usize = N_ROLLERS;
     // (cos, sin) per track; an aligned track is the identity exactly.
     let mut cs = [1.0; R];
@@ -166,7 +167,7 @@ pub(crate) fn condense(k: &[[f64; N_DOF]; N_DOF], x: &SampleInputs) -> Option<Co
     let x1: [f64; 6] = std::array::from_fn(|c| (y1[c] - (l21 * x2[c] + l31 * x3[c])) * i1);
     let x0: [f64; 6] =
         std::array::from_fn(|c| (y0[c] - (l10 * x1[c] + l20 * x2[c] + l30 * x3[c])) * i0);
-    Some(Condensed {
+    Some(Condensed4x2 {
         s,
         gt: [x0, x1, x2, x3],
         cs,

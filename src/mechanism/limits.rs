@@ -8,7 +8,7 @@
 //! ratio over the actuators and the stroke (above 1: jammed).
 
 use super::dims::PerActuator;
-use super::solver::SolveSummary;
+use super::sample::SolveSummary;
 
 /// The force limit of each actuator, N (positive, finite; validated with the mechanism).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -6,6 +6,7 @@ pub mod contact;
 pub mod dims;
 pub mod limits;
 pub mod model;
+pub mod sample;
 pub mod solver;
 pub mod stiffness;
 mod stroke;

@@ -40,9 +40,9 @@
 //! Newton iteration that does not converge) returns `None`, and the caller solves the whole
 //! sample with the reference.
 
-use super::condense::Condensed;
+use super::condense::Condensed4x2;
 use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
-use super::solver::{
+use super::sample::{
     SampleInputs, SolveSummary, StepLoad, StepResult, contact_problem, load_scale,
 };
 use super::stiffness::{N_ACTUATORS, N_ROLLERS};
@@ -214,7 +214,7 @@ impl Panel {
     /// magnitude (the rigid law's force tolerance is relative to it).
     #[inline(always)]
     pub(crate) fn new(
-        cd: &Condensed,
+        cd: &Condensed4x2,
         x: &SampleInputs,
         law: ContactLaw,
         mu: f64,

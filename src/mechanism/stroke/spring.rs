@@ -25,7 +25,7 @@
 
 use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
 use crate::mechanism::condense::{Chol4, sin_cos};
-use crate::mechanism::solver::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
+use crate::mechanism::sample::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
 use crate::mechanism::stiffness::N_DOF;
 
 /// Per 4-bit mask, 1.0 for each set bit (roller `i` is bit `i`).
