@@ -50,8 +50,9 @@ pub(crate) struct RunArgs {
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(RareMethod::cli_choices()), default_value = "mc")]
     pub(crate) method: String,
     /// The event for `--method`: a measure name (outside its limits, both sides when it has
-    /// two; `NAME:above` or `NAME:below` for one side) or `max_actuator_force` (above the
-    /// actuator limit, the jam).
+    /// two; `NAME:above` or `NAME:below` for one side); default the jam: `max_actuator_force`
+    /// above the actuator limit, or `max_actuator_utilisation` above 1 when the actuators have
+    /// limits of their own.
     #[arg(long)]
     event: Option<String>,
     /// Multiply every tolerance and variation spread by K about its mean (K > 0; default 1,
