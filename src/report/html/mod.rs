@@ -502,10 +502,13 @@ fn header(r: &StudyResult) -> Header {
         } else {
             format!("P({} {})", ev.output, serde_label(&ev.side))
         };
-        method.push_str(&format!(
-            ", with a {} estimate of {what}",
-            serde_label(&ev.result.method)
-        ));
+        let m = serde_label(&ev.result.method);
+        let article = if m.starts_with(['a', 'e', 'i', 'o', 'u']) {
+            "an"
+        } else {
+            "a"
+        };
+        method.push_str(&format!(", with {article} {m} estimate of {what}"));
     }
     Header {
         assembly: r.assembly.clone(),
