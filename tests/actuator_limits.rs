@@ -305,6 +305,35 @@ fn a_run_with_own_limits_says_so_in_the_terminal_summary_and_report_alike() {
     let force_words = summary["verdict"]["force"]["words"].as_str().unwrap();
     assert!(force_words.contains("its own limit"), "{force_words}");
     assert!(terminal.contains(force_words), "{terminal}");
+    // The rare-event estimate of the jam is the utilisation above 1, cross-checked by the
+    // run's own count of it.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_flapstack"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--samples",
+            "20000",
+            "--method",
+            "is",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rare: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report_dir.join("summary.json")).unwrap())
+            .unwrap();
+    let ev = &rare["rare_event"];
+    assert_eq!(ev["output"], "max_actuator_utilisation");
+    assert_eq!(ev["upper"], 1.0);
+    let checks = ev["result"]["cross_checks"]
+        .as_array()
+        .expect("cross-checks");
+    assert!(
+        checks.iter().any(|c| c["method"] == "monte_carlo"),
+        "{checks:?}"
+    );
     let html = std::fs::read_to_string(report_dir.join("report.html")).unwrap();
     assert!(html.contains("Each actuator has its own limit"));
     assert!(html.contains("limit of actuator 2"));

@@ -126,10 +126,12 @@ fn monte_carlo_check(r: &StudyResult, ev: &mut RareEvent) {
         .find(|m| m.name == ev.output)
         .map(|m| &m.mc)
         .or_else(|| {
-            r.mechanism
-                .as_ref()
-                .filter(|_| ev.output == "max_actuator_force")
-                .map(|m| &m.max_force)
+            let m = r.mechanism.as_ref()?;
+            match ev.output.as_str() {
+                "max_actuator_force" => Some(&m.max_force),
+                crate::study::UTILISATION_OUTPUT => m.utilisation.as_ref(),
+                _ => None,
+            }
         });
     let Some(c) = summary.map(|s| &s.capability) else {
         return;
