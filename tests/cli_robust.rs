@@ -562,3 +562,58 @@ fn two_files_of_one_name_do_not_replace_each_others_results() {
         "../../b/linear_stack.toml"
     );
 }
+
+#[test]
+fn sweep_and_trade_refuse_the_report_folder_of_another_file_of_one_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("assemblies/force_only_jam.toml")).unwrap();
+    let csv = root().join("assemblies/paper_table1_stiffness_kN_per_m.csv");
+    let file = |d: &str| {
+        let dir = tmp.path().join(d);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::copy(&csv, dir.join("paper_table1_stiffness_kN_per_m.csv")).unwrap();
+        let p = dir.join("force_only_jam.toml");
+        std::fs::write(&p, &text).unwrap();
+        p.canonicalize().unwrap()
+    };
+    let (a, b) = (file("a"), file("b"));
+    let out = tmp.path().join("out");
+    ok(&["run", s(&a), "--samples", "2000", "--out", s(&out)]);
+    let folder = out.join("force_only_jam");
+    let listing = || {
+        let mut v: Vec<String> = std::fs::read_dir(&folder)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let before = listing();
+    for args in [
+        vec!["sweep", s(&b), "--out", s(&out)],
+        vec![
+            "trade",
+            s(&b),
+            "--vary",
+            "limit=3kN,3.5kN",
+            "--samples",
+            "2000",
+            "--out",
+            s(&out),
+        ],
+    ] {
+        let err = fails(&args);
+        assert!(
+            err.contains(s(&a)) && err.contains(s(&b)) && err.contains("--out"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(
+            listing(),
+            before,
+            "{args:?} wrote into the other file's folder"
+        );
+    }
+    // The file whose results the folder holds sweeps into it as before.
+    ok(&["sweep", s(&a), "--out", s(&out)]);
+    assert!(listing().contains(&"sweep.svg".to_string()));
+}

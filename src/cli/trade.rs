@@ -253,6 +253,9 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
 
 /// One task of a split trade: its units, written as a trade partial.
 fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Result<ExitCode> {
+    let dir = super::report_dir(&a.out, &s.file.name);
+    super::check_out(&dir)?;
+    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
     let (_, pool) = super::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let verbose = std::io::stderr().is_terminal();
@@ -264,7 +267,6 @@ fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Resu
                 }
             })
     })?;
-    let dir = super::report_dir(&a.out, &s.file.name);
     let path = dir.join(partial_name(task.index + 1, task.count));
     let mut bytes = serde_json::to_vec(&partial)?;
     bytes.push(b'\n');
@@ -284,6 +286,9 @@ fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Resu
 
 /// The trade from the partials of every task.
 fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
+    let dir = super::report_dir(&a.out, &s.file.name);
+    super::check_out(&dir)?;
+    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
     let t0 = Instant::now();
     let mut parts: Vec<TradePartial> = Vec::new();
     for p in &a.merge {
@@ -359,7 +364,9 @@ fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
     let (samples, seed, trade) = (s.samples, s.seed, s.trade);
     let confidence = s.trade_confidence();
     let (threads, pool) = super::thread_pool(a.threads)?;
-    super::check_out(&super::report_dir(&a.out, &s.file.name))?;
+    let dir = super::report_dir(&a.out, &s.file.name);
+    super::check_out(&dir)?;
+    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
