@@ -375,3 +375,44 @@ fn the_slat_beyond_monte_carlo_is_estimated_alike_by_both_methods() {
     );
     assert!(r[0].0 > 1e-9 && r[0].0 < 1e-4, "{r:?}");
 }
+
+#[test]
+fn a_rare_event_that_cannot_run_is_refused_before_any_sample() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = force_only(tmp.path(), "3 kN");
+    let out = tmp.path().join("out");
+    let f = file.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    for (args, says) in [
+        (
+            vec![
+                "run",
+                f,
+                "--method",
+                "is",
+                "--event",
+                "no_such_output",
+                "--out",
+                o,
+            ],
+            "no output `no_such_output`",
+        ),
+        (
+            vec!["run", f, "--event", "max_actuator_force", "--out", o],
+            "give --method is or --method subset",
+        ),
+        (
+            vec!["run", f, "--method", "subset", "--shard", "1/2", "--out", o],
+            "a --shard task cannot",
+        ),
+    ] {
+        let (ok, _, stderr) = outcome(&args);
+        assert!(!ok, "{args:?} ran");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        // Refused before the study: nothing was written.
+        assert!(
+            !out.join("force_only_jam").exists(),
+            "{args:?} wrote a report"
+        );
+    }
+}

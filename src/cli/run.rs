@@ -95,6 +95,32 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
             flapstack::montecarlo::MAX_SAMPLES
         ));
     }
+    // The rare event is resolved before any sample, so a wrong `--event` or a combination that
+    // cannot run fails now, not after the Monte Carlo.
+    let rare = match RareMethod::from_name(&a.method) {
+        Some(_) if shard.is_some() => {
+            return Err(anyhow!(
+                "--method {} estimates a rare event on the whole run; a --shard task cannot \
+                 (drop --method from the shards, or run the study whole)",
+                a.method
+            ));
+        }
+        Some(method) => Some((
+            event_of(&study, a.event.as_deref())?,
+            RareSettings {
+                method,
+                seed,
+                confidence: asm.study.confidence,
+            },
+        )),
+        None if a.event.is_some() => {
+            return Err(anyhow!(
+                "--event names the event of a rare-event estimate: give --method is or \
+                 --method subset with it"
+            ));
+        }
+        None => None,
+    };
     let (threads, pool) = super::thread_pool(a.threads)?;
     let dir = super::report_dir(&a.out, &file.name);
     super::check_out(&dir)?;
@@ -189,13 +215,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         provenance_scaled(&file, k),
         timing,
     )?;
-    if let Some(method) = RareMethod::from_name(&a.method) {
-        let event = event_of(&study, a.event.as_deref())?;
-        let settings = RareSettings {
-            method,
-            seed,
-            confidence: asm.study.confidence,
-        };
+    if let Some((event, settings)) = rare {
         estimate_checked(&study, &mut result, event, settings)?;
     }
     result.timing.peak_rss_bytes = peak_rss_bytes();
