@@ -11,7 +11,14 @@
 //! (no argument reduction is needed below pi/4); larger ones use the standard library.
 
 use super::sample::SampleInputs;
-use super::stiffness::{N_DOF, N_ROLLERS};
+
+/// Number of rollers of the paper's panel, the layout of this fast path (every other layout
+/// takes the general solve).
+pub const N_ROLLERS: usize = 4;
+/// Number of actuators of the paper's panel.
+pub const N_ACTUATORS: usize = 2;
+/// Number of attachment DOFs of the paper's panel.
+pub const N_DOF: usize = 2 * N_ROLLERS + N_ACTUATORS;
 
 /// The condensed panel of one sample of the paper's layout (4 rollers, 2 actuators): the fast
 /// kernel's form of the general condensation (`solver::Condensed`), which the tests hold it to.

@@ -1,7 +1,7 @@
 //! The mechanism: panel stiffness, roller/track contact and the force solver along the
 //! deployment stroke (paper sections 2, 3 and 5).
 
-mod condense;
+pub(crate) mod condense;
 pub mod contact;
 pub mod dims;
 pub mod limits;

@@ -301,21 +301,6 @@ impl SolveSummary {
     }
 }
 
-/// The roller contact problem of one sample of the paper's layout (see [`contact_problem_n`]),
-/// from the condensed stiffness over (w1..w4, a1, a2).
-#[inline(always)]
-pub(crate) fn contact_problem(
-    s: &[[f64; 6]; 6],
-    x: &SampleInputs,
-    law: ContactLaw,
-) -> ContactProblem<4> {
-    let mut sww = [[0.0; 4]; 4];
-    for i in 0..4 {
-        sww[i].copy_from_slice(&s[i][..4]);
-    }
-    contact_problem_n(sww, x, law, 0.0)
-}
-
 /// The roller contact problem of one sample: the roller block `S_ww` of the condensed
 /// stiffness (N/m) with its regularising spring (`EPS_REL` of the block's mean diagonal, at
 /// least `eps_floor`), and each roller's two-sided slot (offset +/- half the clearance, m).

@@ -37,11 +37,12 @@
 //! pure: no I/O, and no allocation in [`PanelSolver::solve`].
 
 use super::condense;
+use super::condense::{N_ACTUATORS, N_DOF, N_ROLLERS};
 use super::contact::{ContactLaw, ContactWarm};
 use super::dims::{MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};
 pub(crate) use super::sample::{ArcStep, TrackTurns, contact_problem_n, load_scale};
 pub use super::sample::{SampleInputs, SolveSummary, StepLoad, StepResult, TrackShape};
-use super::stiffness::{N_ACTUATORS, N_DOF, N_ROLLERS, PanelStiffness};
+use super::stiffness::PanelStiffness;
 use super::stroke::{self, Panel};
 
 /// Largest number of prescribed DOFs after condensation (roller normals and actuators).

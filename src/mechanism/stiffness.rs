@@ -14,17 +14,8 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
+use super::condense::{N_ACTUATORS, N_ROLLERS};
 use super::dims::{MAX_ACTUATORS, MAX_ROLLERS};
-
-/// Number of rollers of the paper's panel (the layout of its specialised fast path).
-pub const N_ROLLERS: usize = 4;
-/// Number of actuators of the paper's panel.
-pub const N_ACTUATORS: usize = 2;
-/// Number of attachment DOFs of the paper's panel.
-pub const N_DOF: usize = 2 * N_ROLLERS + N_ACTUATORS;
-
-/// A 10 x 10 matrix in the paper's canonical DOF order.
-pub type Matrix10 = nalgebra::SMatrix<f64, N_DOF, N_DOF>;
 
 /// Relative asymmetry (of the largest entry) above which a matrix is rejected.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-6;
@@ -837,6 +828,10 @@ impl PanelStiffness {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::mechanism::condense::N_DOF;
+
+    /// A 10 x 10 matrix in the paper's canonical DOF order.
+    pub(crate) type Matrix10 = nalgebra::SMatrix<f64, N_DOF, N_DOF>;
 
     /// The paper's Table 1 in kN/m, rows/columns v1 v2 v3 v4 w1 w2 w3 w4 v7 v8.
     pub(crate) const TABLE1_KN_PER_M: [[f64; 10]; 10] = [

@@ -41,11 +41,26 @@
 //! sample with the reference.
 
 use super::condense::Condensed4x2;
+use super::condense::{N_ACTUATORS, N_ROLLERS};
 use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
 use super::sample::{
-    SampleInputs, SolveSummary, StepLoad, StepResult, contact_problem, load_scale,
+    SampleInputs, SolveSummary, StepLoad, StepResult, contact_problem_n, load_scale,
 };
-use super::stiffness::{N_ACTUATORS, N_ROLLERS};
+
+/// The roller contact problem of one sample of the paper's layout (see [`contact_problem_n`]),
+/// from the condensed stiffness over (w1..w4, a1, a2).
+#[inline(always)]
+pub(crate) fn contact_problem(
+    s: &[[f64; 6]; 6],
+    x: &SampleInputs,
+    law: ContactLaw,
+) -> ContactProblem<4> {
+    let mut sww = [[0.0; 4]; 4];
+    for i in 0..4 {
+        sww[i].copy_from_slice(&s[i][..4]);
+    }
+    contact_problem_n(sww, x, law, 0.0)
+}
 
 mod quad;
 pub(crate) mod spring;

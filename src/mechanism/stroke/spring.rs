@@ -24,9 +24,9 @@
 //! baseline the portable lanes, with the same IEEE operations in the same order.
 
 use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
+use crate::mechanism::condense::N_DOF;
 use crate::mechanism::condense::{Chol4, sin_cos};
 use crate::mechanism::sample::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
-use crate::mechanism::stiffness::N_DOF;
 
 /// Per 4-bit mask, 1.0 for each set bit (roller `i` is bit `i`).
 const BITS: [[f64; 4]; 16] = {
@@ -255,7 +255,7 @@ struct Lanes {
 impl Lanes {
     /// The lanes of condensed sample `cd` with inputs `x`, contact stiffness `k` (N/m) and
     /// rolling friction coefficient `mu`; the same quantities as the reference's contact
-    /// problem (`solver::contact_problem`).
+    /// problem (`stroke::contact_problem`).
     $(#[$attr])*
     fn new(cd: &Cond, x: &SampleInputs, k: f64, mu: f64) -> Lanes {
         let s = &cd.sww;
