@@ -746,7 +746,8 @@ impl PanelSolver {
             && (x.aero_scale + x.friction.unwrap_or(0.0)).is_finite()
     }
 
-    /// Whether every sampled input is finite (else the reference solve decides).
+    /// Whether every sampled input of the fast path's four rollers is finite (else the
+    /// reference solve decides); only the paper layout's fast path asks.
     #[inline(always)]
     fn finite_inputs(x: &SampleInputs) -> bool {
         // A NaN or infinite input makes the sum non-finite; a sum that overflows with finite
