@@ -279,7 +279,7 @@ pub(super) fn envelope_chart(m: &MechanismResult) -> Result<String, PlotError> {
         .filter(|v| v.is_finite())
         .fold(0.0f64, |a, &b| a.max(b / 1e3));
     let top = nice_ceiling(1.1 * highest);
-    let mut ch = Chart::new("Actuator force along the stroke", WIDE_W, 420.0)?
+    let ch = Chart::new("Actuator force along the stroke", WIDE_W, 420.0)?
         .subtitle(format!(
             "max |force| of {} · {} samples · {} stroke steps",
             the_actuators(m),
@@ -306,15 +306,10 @@ pub(super) fn envelope_chart(m: &MechanismResult) -> Result<String, PlotError> {
                 .style(LineStyle::Dashed)
                 .width(1.4),
         );
-    for (limit, label) in limit_lines(m) {
-        ch = ch.ref_line(
-            RefLine::horizontal(limit, format!("{label} {} kN", fmt::sig(limit, 4)))
-                .colour(Colour::BLACK)
-                .style(LineStyle::DashDot)
-                .width(1.8),
-        );
-    }
-    Ok(ch.render())
+    Ok(limit_lines(m, false)
+        .into_iter()
+        .fold(ch, Chart::ref_line)
+        .render())
 }
 
 /// The max actuator force distribution from its quantiles, with the limit.
@@ -354,45 +349,56 @@ pub(super) fn distribution_chart(
     if tallest > 0.0 {
         y_axis = y_axis.range(0.0, nice_ceiling(1.25 * tallest))?;
     }
-    let mut ch = Chart::new("Max actuator force over the stroke", HIST_W, 340.0)?
+    let ch = Chart::new("Max actuator force over the stroke", HIST_W, 340.0)?
         .subtitle("density between the run's quantiles (variable-width bins)")
         .x_axis(Axis::linear("Max actuator force", "kN"))
         .y_axis(y_axis)
         .legend(LegendPosition::TopLeft)
         .histogram(Histogram::new("probability density", &edges, &heights)?.fill(Fill::grey(0.8)));
-    for (limit, label) in limit_lines(m) {
-        ch = ch.ref_line(
-            RefLine::vertical(limit, label)
-                .colour(Colour::BLACK)
-                .style(LineStyle::DashDot)
-                .width(1.8),
-        );
-    }
-    Ok(ch.render())
+    Ok(limit_lines(m, true)
+        .into_iter()
+        .fold(ch, Chart::ref_line)
+        .render())
 }
 
-/// The limit lines of the force charts, kN, with their labels: the common limit, or one line
-/// per distinct limit of actuators with limits of their own, naming the actuators.
-pub(super) fn limit_lines(m: &MechanismResult) -> Vec<(f64, String)> {
-    if !m.own_limits() {
-        return if m.actuator_limit_n.is_finite() {
+/// The limit lines of the force charts (kN), dash-dot: the common limit, or one line per
+/// distinct limit of actuators with limits of their own, naming the actuators. `vertical`: on
+/// a force x axis, labelled by name; otherwise horizontal on a force y axis, labelled with the
+/// value too.
+pub(super) fn limit_lines(m: &MechanismResult, vertical: bool) -> Vec<RefLine> {
+    let lines: Vec<(f64, String)> = if !m.own_limits() {
+        if m.actuator_limit_n.is_finite() {
             vec![(m.actuator_limit_n / 1e3, "limit".to_string())]
         } else {
             Vec::new()
-        };
-    }
-    let mut distinct: Vec<f64> = m.actuator_limits_n.clone();
-    distinct.sort_by(f64::total_cmp);
-    distinct.dedup();
-    distinct
+        }
+    } else {
+        let mut distinct: Vec<f64> = m.actuator_limits_n.clone();
+        distinct.sort_by(f64::total_cmp);
+        distinct.dedup();
+        distinct
+            .into_iter()
+            .map(|l| {
+                let who: Vec<String> = (0..m.actuator_limits_n.len())
+                    .filter(|&a| m.limit_of(a) == l)
+                    .map(|a| (a + 1).to_string())
+                    .collect();
+                let s = if who.len() == 1 { "" } else { "s" };
+                (l / 1e3, format!("limit of actuator{s} {}", who.join(", ")))
+            })
+            .collect()
+    };
+    lines
         .into_iter()
-        .map(|l| {
-            let who: Vec<String> = (0..m.actuator_limits_n.len())
-                .filter(|&a| m.limit_of(a) == l)
-                .map(|a| (a + 1).to_string())
-                .collect();
-            let s = if who.len() == 1 { "" } else { "s" };
-            (l / 1e3, format!("limit of actuator{s} {}", who.join(", ")))
+        .map(|(limit, label)| {
+            let line = if vertical {
+                RefLine::vertical(limit, label)
+            } else {
+                RefLine::horizontal(limit, format!("{label} {} kN", fmt::sig(limit, 4)))
+            };
+            line.colour(Colour::BLACK)
+                .style(LineStyle::DashDot)
+                .width(1.8)
         })
         .collect()
 }
@@ -464,13 +470,8 @@ pub(super) fn exceedance_chart(
             );
         }
     }
-    for (limit, label) in limit_lines(m) {
-        ch = ch.ref_line(
-            RefLine::vertical(limit, label)
-                .colour(Colour::BLACK)
-                .style(LineStyle::DashDot)
-                .width(1.8),
-        );
-    }
-    Ok(ch.render())
+    Ok(limit_lines(m, true)
+        .into_iter()
+        .fold(ch, Chart::ref_line)
+        .render())
 }
