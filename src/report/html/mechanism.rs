@@ -179,14 +179,8 @@ pub(super) fn force_drivers(m: &MechanismResult) -> ContribBlock {
         share_chart("Max actuator force: share of variance", &f.contributors, &d);
     let mut note = if all == 0 {
         "No source moves the max actuator force at nominal.".to_string()
-    } else if all > shown {
-        format!(
-            "{} further sources contribute {} of the variance together.",
-            all - shown,
-            fmt::share(rest)
-        )
     } else {
-        format!("All {all} contributing sources shown.")
+        sources_shown(all, shown, rest)
     };
     note.push_str(&format!(
         " Each source at its low end, median and high end, every other input at nominal, \

@@ -872,14 +872,10 @@ fn histogram_caption(m: &MeasureResult) -> String {
     s
 }
 
-fn contributors(m: &MeasureResult) -> ContribBlock {
-    let d = Disp::of(m);
-    let (svg, rows, shown, all, rest) = share_chart(
-        &format!("{}: share of variance", m.name),
-        &m.contributors,
-        &d,
-    );
-    let mut note = if all > shown {
+/// How many of a share chart's `all` sources it shows (`shown`), and the variance share `rest`
+/// of the others.
+fn sources_shown(all: usize, shown: usize, rest: f64) -> String {
+    if all > shown {
         format!(
             "{} further sources contribute {} of the variance together.",
             all - shown,
@@ -887,7 +883,17 @@ fn contributors(m: &MeasureResult) -> ContribBlock {
         )
     } else {
         format!("All {all} contributing sources shown.")
-    };
+    }
+}
+
+fn contributors(m: &MeasureResult) -> ContribBlock {
+    let d = Disp::of(m);
+    let (svg, rows, shown, all, rest) = share_chart(
+        &format!("{}: share of variance", m.name),
+        &m.contributors,
+        &d,
+    );
+    let mut note = sources_shown(all, shown, rest);
     note.push_str(&format!(
         " Linearised stacks: worst case ±{} {u}, RSS σ {} {u}; Monte Carlo σ {} {u}.",
         d.v(m.worst_case_half),
