@@ -15,6 +15,8 @@ use flapstack::study::rare::{RareMethod, RareSettings, estimate};
 use flapstack::study::run::Study;
 use std::path::Path;
 
+mod common;
+
 fn parse(name: &str, text: String) -> flapstack::input::AssemblyFile {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("assemblies")
@@ -25,26 +27,7 @@ fn parse(name: &str, text: String) -> flapstack::input::AssemblyFile {
 /// The shipped three-track flap's panel, rigid contact, 24 kN of normal air load at zero
 /// deflection, track 1 turned by 5 deg, with `limit` written as given.
 fn three_track(limit: &str) -> String {
-    format!(
-        r#"[assembly]
-name = "own_limits"
-
-[mechanism]
-stiffness = {{ dmig = "three_track_flap_panel.pch", matrix = "KAAX", unit = "N/m" }}
-roller_along = ["101:1", "102:1", "103:1"]
-roller_normal = ["101:3", "102:3", "103:3"]
-actuators = ["201:1", "202:1"]
-stroke = "0.3 m"
-steps = 4
-deflection_at_full_stroke = "0 deg"
-aero_load = "24 kN"
-contact = {{ model = "rigid" }}
-clearance = "0 mm"
-friction = 0.0
-actuator_limit = {limit}
-misalign = ["5 deg", "0 deg", "0 deg"]
-"#
-    )
+    common::three_track_flap(24e3, 0.0, 5.0, limit)
 }
 
 #[test]

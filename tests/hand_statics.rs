@@ -15,6 +15,8 @@
 
 use nalgebra::{DMatrix, DVector, Matrix6, Vector3, Vector6};
 
+mod common;
+
 /// The mechanism part of an assembly file read from the `assemblies/` folder (so a punch file
 /// named there is found).
 fn mechanism(toml: &str) -> flapstack::mechanism::Mechanism {
@@ -27,28 +29,10 @@ fn mechanism(toml: &str) -> flapstack::mechanism::Mechanism {
 }
 
 /// The shipped three-track flap's panel, rigid contact, no clearance, no friction; the air load
-/// `aero` (N) at full stroke with deflection `defl_deg`; track 1 turned by `theta_deg`.
+/// `aero` (N) at full stroke with deflection `defl_deg`; track 1 turned by `theta_deg`; an
+/// actuator limit far above every force.
 fn three_track(aero: f64, defl_deg: f64, theta_deg: f64) -> String {
-    format!(
-        r#"[assembly]
-name = "hand_statics"
-
-[mechanism]
-stiffness = {{ dmig = "three_track_flap_panel.pch", matrix = "KAAX", unit = "N/m" }}
-roller_along = ["101:1", "102:1", "103:1"]
-roller_normal = ["101:3", "102:3", "103:3"]
-actuators = ["201:1", "202:1"]
-stroke = "0.3 m"
-steps = 4
-deflection_at_full_stroke = "{defl_deg} deg"
-aero_load = "{aero} N"
-contact = {{ model = "rigid" }}
-clearance = "0 mm"
-friction = 0.0
-actuator_limit = "50 kN"
-misalign = ["{theta_deg} deg", "0 deg", "0 deg"]
-"#
-    )
+    common::three_track_flap(aero, defl_deg, theta_deg, "\"50 kN\"")
 }
 
 /// Rigid-body statics of the three-track flap: the forces (N) on the panel of rollers 1..3
