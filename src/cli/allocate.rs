@@ -81,9 +81,7 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
         },
         max_corrections: a.corrections,
     };
-    let dir = super::report_dir(&a.out, &file.name);
-    super::check_out(&dir)?;
-    super::common::claim_report_dir(&dir, &a.file, &file.name)?;
+    let (dir, _) = super::common::report_folder(&a.out, &a.file, &file.name)?;
     let (_, pool) = super::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let result = pool

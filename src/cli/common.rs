@@ -95,11 +95,25 @@ pub(crate) fn now_utc() -> String {
     format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
 }
 
+/// The report folder of the assembly file `file` (its `[assembly] name` `name`) under `out`:
+/// checked writable ([`super::check_out`]) and claimed for the file ([`claim_report_dir`]);
+/// the folder and the file's path from it.
+pub(crate) fn report_folder(
+    out: &Option<PathBuf>,
+    file: &Path,
+    name: &str,
+) -> Result<(PathBuf, PathBuf)> {
+    let dir = super::report_dir(out, name);
+    super::check_out(&dir)?;
+    let source = claim_report_dir(&dir, file, name)?;
+    Ok((dir, source))
+}
+
 /// The path of the assembly file at `file` from the report folder `dir` (what its
 /// `summary.json` records), after refusing a folder that holds the study of another file: two
 /// files with the same `[assembly] name` share a folder, and one would replace the other's
 /// results. A folder with the results of the same file, or with none, is written as before.
-pub(crate) fn claim_report_dir(dir: &Path, file: &Path, name: &str) -> Result<PathBuf> {
+fn claim_report_dir(dir: &Path, file: &Path, name: &str) -> Result<PathBuf> {
     let source = std::fs::canonicalize(file)
         .with_context(|| format!("resolving the path of {}", file.display()))?;
     let folder = canonical_folder(dir)?;

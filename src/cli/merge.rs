@@ -14,7 +14,7 @@ use flapstack::study::result::Timing;
 use flapstack::study::run::{Study, finish, parse_partial_source};
 
 use super::common::{
-    assembly_of, claim_report_dir, now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly,
+    assembly_of, now_utc, peak_rss_bytes, provenance_scaled, report_folder, scaled_assembly,
     tolerance_scale_arg,
 };
 
@@ -42,9 +42,7 @@ pub(crate) struct MergeArgs {
 pub(crate) fn run(a: MergeArgs) -> Result<ExitCode> {
     let file = super::load(&a.file)?;
     assembly_of(&file)?;
-    let dir = super::report_dir(&a.out, &file.name);
-    super::check_out(&dir)?;
-    let source = claim_report_dir(&dir, &a.file, &file.name)?;
+    let (dir, source) = report_folder(&a.out, &a.file, &file.name)?;
     let mut parts: Vec<Partial> = Vec::new();
     let mut names = Vec::new();
     for p in &a.partials {

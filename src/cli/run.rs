@@ -15,8 +15,7 @@ use flapstack::study::result::{StudyResult, Timing};
 use flapstack::study::run::{Study, finish, partial_source};
 
 use super::common::{
-    claim_report_dir, now_utc, peak_rss_bytes, provenance_scaled, scaled_assembly,
-    tolerance_scale_arg,
+    now_utc, peak_rss_bytes, provenance_scaled, report_folder, scaled_assembly, tolerance_scale_arg,
 };
 use super::progress::progress;
 use super::shard::{ShardArg, parse_shard_arg};
@@ -122,9 +121,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         None => None,
     };
     let (threads, pool) = super::thread_pool(a.threads)?;
-    let dir = super::report_dir(&a.out, &file.name);
-    super::check_out(&dir)?;
-    let source = claim_report_dir(&dir, &a.file, &file.name)?;
+    let (dir, source) = report_folder(&a.out, &a.file, &file.name)?;
     let obs = progress(samples, a.quiet);
     let width = study.outputs().len();
     let mut csv = match &a.samples_out {

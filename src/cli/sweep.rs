@@ -95,9 +95,7 @@ pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
         }
     }
     super::emit(&out)?;
-    let dir = super::report_dir(&a.out, &file.name);
-    super::check_out(&dir)?;
-    super::common::claim_report_dir(&dir, &a.file, &file.name)?;
+    let (dir, _) = super::common::report_folder(&a.out, &a.file, &file.name)?;
     let files = vec![
         (
             dir.join("sweep.csv"),

@@ -2,7 +2,7 @@
 //! numbers; prints the table and where the jam target is met, writes trade.csv/json/svg.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -244,18 +244,24 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
 
 pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
     let shard = a.shard.map(|s| s.resolve()).transpose()?;
-    with_trade(&a, |s| match shard {
-        Some(task) => run_task(&a, s, task),
-        None if !a.merge.is_empty() => merge(&a, s),
-        None => run_all(&a, s),
+    with_trade(&a, |s| {
+        // Every form writes into the file's report folder: claimed once, before any work.
+        let (dir, _) = super::common::report_folder(&a.out, &a.file, &s.file.name)?;
+        match shard {
+            Some(task) => run_task(&a, s, task, &dir),
+            None if !a.merge.is_empty() => merge(&a, s),
+            None => run_all(&a, s),
+        }
     })
 }
 
 /// One task of a split trade: its units, written as a trade partial.
-fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Result<ExitCode> {
-    let dir = super::report_dir(&a.out, &s.file.name);
-    super::check_out(&dir)?;
-    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
+fn run_task(
+    a: &TradeArgs,
+    s: Setup,
+    task: flapstack::montecarlo::Shard,
+    dir: &Path,
+) -> Result<ExitCode> {
     let (_, pool) = super::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let verbose = std::io::stderr().is_terminal();
@@ -286,9 +292,6 @@ fn run_task(a: &TradeArgs, s: Setup, task: flapstack::montecarlo::Shard) -> Resu
 
 /// The trade from the partials of every task.
 fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
-    let dir = super::report_dir(&a.out, &s.file.name);
-    super::check_out(&dir)?;
-    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
     let t0 = Instant::now();
     let mut parts: Vec<TradePartial> = Vec::new();
     for p in &a.merge {
@@ -364,9 +367,6 @@ fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
     let (samples, seed, trade) = (s.samples, s.seed, s.trade);
     let confidence = s.trade_confidence();
     let (threads, pool) = super::thread_pool(a.threads)?;
-    let dir = super::report_dir(&a.out, &s.file.name);
-    super::check_out(&dir)?;
-    super::common::claim_report_dir(&dir, &a.file, &s.file.name)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
