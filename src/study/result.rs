@@ -184,6 +184,17 @@ impl MechanismResult {
             .unwrap_or(self.actuator_limit_n)
     }
 
+    /// The output whose exceedance is the jam, with its limit (the result's side of
+    /// [`Coupling::jam_event`](crate::study::Coupling::jam_event)): the largest force above the
+    /// common limit, or the utilisation above 1 when the actuators have limits of their own.
+    pub fn jam_output(&self) -> (&'static str, f64) {
+        if self.own_limits() {
+            (crate::study::UTILISATION_OUTPUT, 1.0)
+        } else {
+            ("max_actuator_force", self.actuator_limit_n)
+        }
+    }
+
     /// The limits in words, as [`ActuatorLimits::words`](crate::mechanism::ActuatorLimits::words).
     pub fn limits_words(&self) -> String {
         if self.own_limits() {

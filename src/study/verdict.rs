@@ -28,9 +28,6 @@ pub use crate::study::result::{
 };
 use crate::study::result::{MeasureResult, PretensionResult, StudyResult};
 
-/// The rare-event output name of the jam (the max actuator force above its limit).
-const JAM_OUTPUT: &str = "max_actuator_force";
-
 /// Status of a probability interval (low, high) against a target: met when the upper bound is
 /// at or below it, not met when the lower bound is above it, else inconclusive.
 pub fn against_target(lower: f64, upper: f64, target: f64) -> Status {
@@ -92,13 +89,8 @@ fn percent(confidence: f64) -> String {
 fn jam(r: &StudyResult) -> Option<JamVerdict> {
     let m = r.mechanism.as_ref()?;
     let conf = percent(r.confidence);
-    // The rare-event estimate of the jam: the largest force above the common limit, or the
-    // utilisation above 1 when the actuators have limits of their own.
-    let (jam_output, jam_upper) = if m.own_limits() {
-        (crate::study::UTILISATION_OUTPUT, 1.0)
-    } else {
-        (JAM_OUTPUT, m.actuator_limit_n)
-    };
+    // The rare-event estimate of the jam, when the run made one.
+    let (jam_output, jam_upper) = m.jam_output();
     let rare = r.rare_event.as_ref().filter(|e| {
         e.output == jam_output
             && e.lower.is_none()
