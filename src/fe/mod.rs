@@ -18,4 +18,4 @@ pub mod punch;
 pub mod shipped;
 
 pub use frame::{AL7050, Material, Section};
-pub use panel::{Condensed, FeError, Fitting, PanelModel, PanelStructure, condense};
+pub use panel::{FeError, Fitting, PanelModel, PanelStructure, Retained, condense};

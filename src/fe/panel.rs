@@ -74,9 +74,9 @@ pub struct PanelModel {
     pub retained: Vec<(u32, u8)>,
 }
 
-/// The condensed stiffness over the retained DOFs (N/m for translations).
+/// The panel model's stiffness condensed onto its retained DOFs (N/m for translations).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Condensed {
+pub struct Retained {
     /// The retained DOFs, in the model's order.
     pub labels: Vec<(u32, u8)>,
     /// The dense matrix in that order (N/m, N or N m for rotation components).
@@ -393,7 +393,7 @@ fn panel_point(xs: &[f64], ys: &[f64], ny: usize, a: usize) -> [f64; 3] {
 
 /// Build the panel, check that the interior block is nonsingular and condense onto the
 /// retained DOFs: `K_red = K_rr - K_ri K_ii^-1 K_ir`.
-pub fn condense(m: &PanelModel) -> Result<Condensed, FeError> {
+pub fn condense(m: &PanelModel) -> Result<Retained, FeError> {
     validate(m)?;
     let a = assemble(m);
     let n = a.k.len();
@@ -498,7 +498,7 @@ pub fn condense(m: &PanelModel) -> Result<Condensed, FeError> {
             largest,
         });
     }
-    Ok(Condensed {
+    Ok(Retained {
         labels: m.retained.clone(),
         k,
         nodes: a.nodes,

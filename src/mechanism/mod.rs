@@ -4,13 +4,14 @@
 pub(crate) mod condense;
 pub mod contact;
 pub mod dims;
+mod fast;
 pub mod limits;
 pub mod model;
 pub mod sample;
 pub mod solver;
 pub mod stiffness;
-mod stroke;
 pub mod sweep;
+mod walk;
 
 pub use contact::ContactLaw;
 pub use dims::{Fixed, MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};

@@ -1,9 +1,9 @@
 //! One sample's solve as data: what varies from sample to sample ([`SampleInputs`]), the load
 //! and kinematics of each stroke step ([`StepLoad`], the track shape and the turn of each track
 //! against the panel), what a step and a whole stroke give ([`StepResult`], [`SolveSummary`]),
-//! and the roller contact problem every path builds from a condensed panel. The general solve
-//! (`solver.rs`) and the paper layout's fast kernel (`condense.rs`, `stroke.rs`,
-//! `stroke/spring.rs`) both read these; neither is read by them.
+//! and the roller contact problem every path builds from a condensed panel. The plain path
+//! (`condense.rs`, `walk.rs`) and the paper layout's fast kernel (`fast/`) both read these;
+//! neither is read by them.
 
 use super::contact::{ContactLaw, ContactProblem};
 use super::dims::{PerActuator, PerRoller};

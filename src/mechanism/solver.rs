@@ -21,71 +21,52 @@
 //! arc track the turn is the track's local direction against the panel at each step
 //! ([`TrackTurns`]).
 //!
-//! Two implementations of that model: [`PanelSolver::solve`], [`PanelSolver::solve_observed`]
-//! and [`PanelSolver::history`] take the fast path (`condense.rs`, `stroke.rs`: the condensation
-//! arranged for speed, and the stroke walked as a piecewise-affine function of the step loads,
-//! skipping runs of steps it can bound); [`PanelSolver::solve_reference`] is the straightforward
-//! step-by-step solve (this file's `condense` and the general solvers of `contact.rs`). The fast
-//! path falls back to the reference for a sample it cannot handle (a matrix that is not exactly
-//! symmetric, non-finite inputs, a factorisation or iteration that fails), and the tests hold it
-//! to the reference within 1e-9 of the forces. [`PanelSolver::solve`] runs an AVX2 build of
-//! the fast path where the CPU has one (chosen at run time; the same bits as the baseline build).
+//! Two implementations of that model, and this file chooses between them: the plain path for
+//! any layout, in reading order the condensation (`condense.rs`), the contact problem
+//! (`contact.rs`) and the stroke walk (`walk.rs`), which [`PanelSolver::solve_reference`] runs;
+//! and the fast kernel of the paper's 4 x 2 layout (`fast/`, a leaf: the condensation arranged
+//! for speed and the stroke walked as a piecewise-affine function of the step loads, in AVX2
+//! lanes where the CPU has them), which [`PanelSolver::solve`], [`PanelSolver::solve_observed`]
+//! and [`PanelSolver::history`] take where it applies. The kernel gives a sample it cannot
+//! handle (non-finite inputs, actuators rigged apart, a factorisation or iteration that fails)
+//! back to the plain path, and the tests below hold it to the plain path within 1e-9 of the
+//! forces, and its AVX2 build to the bits of its baseline build.
 //!
 //! Sign conventions: `v` positive in the deployment direction, so a positive actuator force pushes
 //! the flap out; `w` positive along the panel normal on the side the aerodynamic load pushes
 //! towards; the along-track component of the aerodynamic load opposes deployment. The solver is
 //! pure: no I/O, and no allocation in [`PanelSolver::solve`].
 
-use super::condense;
-use super::condense::{N_ACTUATORS, N_DOF, N_ROLLERS};
-use super::contact::{ContactLaw, ContactWarm};
-use super::dims::{MAX_ACTUATORS, MAX_ROLLERS, PerActuator, PerRoller};
-pub(crate) use super::sample::{ArcStep, TrackTurns, contact_problem_n, load_scale};
+use super::contact::ContactLaw;
+use super::dims::{MAX_ROLLERS, PerRoller};
+use super::fast::Kernel;
+use super::sample::ArcStep;
 pub use super::sample::{SampleInputs, SolveSummary, StepLoad, StepResult, TrackShape};
 use super::stiffness::PanelStiffness;
-use super::stroke::{self, Panel};
-
-/// Largest number of prescribed DOFs after condensation (roller normals and actuators).
-const MAX_P: usize = MAX_ROLLERS + MAX_ACTUATORS;
-/// Largest number of attachment DOFs (`2N + M`).
-const MAX_ATT: usize = 2 * MAX_ROLLERS + MAX_ACTUATORS;
-
-/// The per-sample condensed panel of `N` rollers (and the solver's `M` actuators).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Condensed<const N: usize> {
-    /// Condensed stiffness over (w1..wN, a1..aM) in its top-left corner, N/m.
-    pub(crate) s: [[f64; MAX_P]; MAX_P],
-    /// Load transfer `Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs.
-    pub(crate) g: [[f64; N]; MAX_P],
-}
 
 /// A mechanism prepared for fast repeated solves.
 #[derive(Debug, Clone)]
 pub struct PanelSolver {
     /// Rollers and actuators.
-    n: usize,
-    m: usize,
+    pub(super) n: usize,
+    pub(super) m: usize,
     /// The attachment matrix (extras condensed out), `2N + M` square, row-major, N/m.
-    kg: Vec<f64>,
+    pub(super) kg: Vec<f64>,
     /// Its largest absolute entry, N/m.
-    kmax: f64,
-    /// The same matrix as the 4-roller, 2-actuator fast path reads it (zero for other layouts).
-    k: [[f64; N_DOF]; N_DOF],
-    steps: Vec<StepLoad>,
-    contact: ContactLaw,
-    friction: f64,
+    pub(super) kmax: f64,
+    pub(super) steps: Vec<StepLoad>,
+    pub(super) contact: ContactLaw,
+    pub(super) friction: f64,
     /// Share of the aerodynamic load at each roller (sums to 1).
-    weights: PerRoller,
-    /// Whether every share is the same (the fast path's load split).
-    uniform: bool,
-    track: TrackShape,
-    /// Whether the specialised fast path applies: the paper's layout (4 rollers, 2 actuators),
-    /// equal load shares, straight tracks and an exactly symmetric matrix.
-    fast: bool,
-    /// The steps that can set the largest load magnitude (see [`scale_steps`]).
-    scale_steps: Vec<StepLoad>,
+    pub(super) weights: PerRoller,
+    /// Whether every share is the same (the fast kernel's load split).
+    pub(super) uniform: bool,
+    pub(super) track: TrackShape,
+    /// The fast kernel, where it applies: the paper's layout (4 rollers, 2 actuators), equal
+    /// load shares, straight tracks and an exactly symmetric matrix.
+    pub(super) fast: Option<Kernel>,
     /// On arc tracks, each step's share of the arc geometry (empty on straight tracks).
-    arc_steps: Vec<ArcStep>,
+    pub(super) arc_steps: Vec<ArcStep>,
 }
 
 /// The general solve's floor on the regularising spring, relative to the panel's largest
@@ -98,46 +79,6 @@ pub struct PanelSolver {
 /// for the shipped panels). The paper layout's fast path and its reference keep `EPS_REL`
 /// alone (their block is a well-conditioned twist stiffness).
 pub(crate) const EPS_FLOOR_REL: f64 = 1e-8;
-
-/// The steps not dominated in (|s|, |A|, |N|) by another step. The rigid law's force tolerance
-/// is relative to the largest load magnitude over the stroke, a maximum over steps of sums of
-/// nonnegative multiples of these three; rounding is monotone, so the maximum over the
-/// undominated steps is the same number. All steps if there are many undominated ones (or
-/// non-finite values).
-fn scale_steps(steps: &[StepLoad]) -> Vec<StepLoad> {
-    let key = |l: &StepLoad| {
-        [
-            l.stroke_m.abs(),
-            l.aero_along_n.abs(),
-            l.aero_normal_n.abs(),
-        ]
-    };
-    if !steps.iter().all(|l| key(l).iter().all(|v| v.is_finite())) {
-        return steps.to_vec();
-    }
-    let mut order: Vec<usize> = (0..steps.len()).collect();
-    // Lexicographically decreasing: any step that dominates another comes first.
-    order.sort_by(|&a, &b| {
-        key(&steps[b])
-            .partial_cmp(&key(&steps[a]))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    let mut kept: Vec<StepLoad> = Vec::new();
-    for i in order {
-        let k = key(&steps[i]);
-        let dominated = kept.iter().any(|q| {
-            let q = key(q);
-            q[0] >= k[0] && q[1] >= k[1] && q[2] >= k[2]
-        });
-        if !dominated {
-            kept.push(steps[i]);
-            if kept.len() > 64 {
-                return steps.to_vec();
-            }
-        }
-    }
-    kept
-}
 
 /// Calls `$f::<N>($args)` for the solver's roller count `N` (1..=8, checked when the
 /// mechanism is read).
@@ -173,29 +114,18 @@ impl PanelSolver {
         let r = stiffness.reduced();
         let d = layout.attached();
         let kg: Vec<f64> = (0..d * d).map(|i| r[(i / d, i % d)]).collect();
-        let mut k = [[0.0; N_DOF]; N_DOF];
-        let paper = layout.rollers == N_ROLLERS && layout.actuators == N_ACTUATORS;
-        if paper {
-            for (i, row) in k.iter_mut().enumerate() {
-                for (j, x) in row.iter_mut().enumerate() {
-                    *x = kg[i * d + j];
-                }
-            }
-        }
         let mut solver = PanelSolver {
             n,
             m,
             kmax: kg.iter().fold(0.0f64, |a, v| a.max(v.abs())),
             kg,
-            k,
-            scale_steps: scale_steps(&steps),
             steps,
             contact,
             friction,
             weights: PerRoller::filled(n, 1.0 / n as f64),
             uniform: true,
             track: TrackShape::Straight,
-            fast: false,
+            fast: None,
             arc_steps: Vec::new(),
         };
         solver.update_fast();
@@ -229,14 +159,13 @@ impl PanelSolver {
         self
     }
 
-    /// Whether the specialised fast path applies (see the `fast` field).
+    /// The fast kernel, where it applies (see the `fast` field).
     fn update_fast(&mut self) {
-        let d = 2 * self.n + self.m;
-        self.fast = self.n == N_ROLLERS
-            && self.m == N_ACTUATORS
-            && self.uniform
-            && self.track == TrackShape::Straight
-            && (0..d).all(|i| (0..i).all(|j| self.kg[i * d + j] == self.kg[j * d + i]));
+        self.fast = if self.uniform && self.track == TrackShape::Straight {
+            Kernel::new(&self.kg, self.n, self.m, &self.steps, self.contact)
+        } else {
+            None
+        };
     }
 
     /// The stroke steps.
@@ -264,132 +193,6 @@ impl PanelSolver {
         self.track
     }
 
-    /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled, for `N` rollers.
-    fn condense<const N: usize>(&self, x: &SampleInputs) -> Condensed<N> {
-        let m = self.m;
-        let d = 2 * N + m;
-        let mut k = [[0.0; MAX_ATT]; MAX_ATT];
-        for (r, row) in k.iter_mut().enumerate().take(d) {
-            row[..d].copy_from_slice(&self.kg[r * d..(r + 1) * d]);
-        }
-        for i in 0..N {
-            let th = x.misalign_rad[i];
-            if th == 0.0 {
-                continue;
-            }
-            let (s, c) = th.sin_cos();
-            let (vi, wi) = (i, N + i);
-            // K T: columns vi, wi.
-            for row in k.iter_mut().take(d) {
-                let kv = row[vi];
-                let kw = row[wi];
-                row[vi] = c * kv - s * kw;
-                row[wi] = s * kv + c * kw;
-            }
-            // T^t (K T): rows vi, wi.
-            let rv = k[vi];
-            let rw = k[wi];
-            for col in 0..d {
-                k[vi][col] = c * rv[col] - s * rw[col];
-                k[wi][col] = s * rv[col] + c * rw[col];
-            }
-        }
-        let sc = x.stiffness_scale;
-        let p = N + m;
-        // Cholesky of Kuu (N x N), positive definite by validation.
-        let mut l = [[0.0; N]; N];
-        for i in 0..N {
-            for j in 0..=i {
-                let mut sum = k[i][j];
-                for q in 0..j {
-                    sum -= l[i][q] * l[j][q];
-                }
-                if i == j {
-                    l[i][i] = sum.max(f64::MIN_POSITIVE).sqrt();
-                } else {
-                    l[i][j] = sum / l[j][j];
-                }
-            }
-        }
-        // X = Kuu^-1 Kup (N x P), column by column.
-        let mut xm = [[0.0; MAX_P]; N];
-        for c in 0..p {
-            let mut y = [0.0; N];
-            for i in 0..N {
-                let mut sum = k[i][N + c];
-                for q in 0..i {
-                    sum -= l[i][q] * y[q];
-                }
-                y[i] = sum / l[i][i];
-            }
-            for i in (0..N).rev() {
-                let mut sum = y[i];
-                for q in (i + 1)..N {
-                    sum -= l[q][i] * xm[q][c];
-                }
-                xm[i][c] = sum / l[i][i];
-            }
-        }
-        let mut s = [[0.0; MAX_P]; MAX_P];
-        let mut g = [[0.0; N]; MAX_P];
-        for r in 0..p {
-            for c in 0..p {
-                let mut sum = k[N + r][N + c];
-                for q in 0..N {
-                    sum -= k[N + r][q] * xm[q][c];
-                }
-                s[r][c] = sum * sc;
-            }
-            for q in 0..N {
-                // G = Kpu Kuu^-1 = X^t (Kuu symmetric); independent of the stiffness scale.
-                g[r][q] = xm[q][r];
-            }
-        }
-        Condensed { s, g }
-    }
-
-    /// `f` of the sample prepared for the fast path (`stroke.rs`): `None` if the fast path does
-    /// not apply to this solver or sample. (A callback rather than a returned `Panel`, which
-    /// would be copied.)
-    #[inline(always)]
-    fn with_fast_panel<R>(
-        &self,
-        x: &SampleInputs,
-        f: impl FnOnce(&Panel) -> Option<R>,
-    ) -> Option<R> {
-        if !self.fast || !Self::fast_inputs(x) {
-            return None;
-        }
-        let cd = condense::condense(&self.k, x)?;
-        let panel = Panel::new(&cd, x, self.contact, self.mu(x), &self.scale_steps);
-        f(&panel)
-    }
-
-    /// The fast path, every step observed.
-    fn solve_fast(
-        &self,
-        x: &SampleInputs,
-        observe: &mut impl FnMut(&StepResult),
-    ) -> Option<SolveSummary> {
-        if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
-            if !self.fast || !Self::fast_inputs(x) {
-                return None;
-            }
-            return stroke::spring::portable::solve(
-                &self.k,
-                x,
-                stiffness_n_per_m,
-                self.mu(x),
-                &self.steps,
-                observe,
-            );
-        }
-        self.with_fast_panel(x, |panel| match self.contact {
-            ContactLaw::PowerLaw { .. } => stroke::walk_power(panel, &self.steps, observe),
-            _ => stroke::walk_linear(panel, &self.steps, observe),
-        })
-    }
-
     /// Solve the force history of one sample, calling `observe` at every step; returns the peaks.
     /// Allocation-free.
     pub fn solve_observed(
@@ -399,9 +202,11 @@ impl PanelSolver {
     ) -> SolveSummary {
         // A dry run first, so that a sample the fast path gives up on mid-stroke is observed once,
         // by the reference; the fast path is deterministic, so the second run succeeds too.
-        if self.fast
-            && self.solve_fast(x, &mut |_| {}).is_some()
-            && let Some(s) = self.solve_fast(x, &mut observe)
+        if let Some(kernel) = &self.fast
+            && kernel
+                .observed(x, self.mu(x), &self.steps, &mut |_| {})
+                .is_some()
+            && let Some(s) = kernel.observed(x, self.mu(x), &self.steps, &mut observe)
         {
             return s;
         }
@@ -434,331 +239,20 @@ impl PanelSolver {
         by_rollers!(self.n, go, self, x, &mut observe)
     }
 
-    fn solve_general<const N: usize>(
-        &self,
-        x: &SampleInputs,
-        observe: &mut dyn FnMut(&StepResult),
-    ) -> SolveSummary {
-        let (n, m) = (N, self.m);
-        let cd = self.condense::<N>(x);
-        let mut sww = [[0.0; N]; N];
-        for i in 0..N {
-            sww[i].copy_from_slice(&cd.s[i][..N]);
-        }
-        let floor = if self.fast {
-            0.0
-        } else {
-            EPS_FLOOR_REL * self.kmax * x.stiffness_scale
-        };
-        let mut problem = contact_problem_n(sww, x, self.contact, floor);
-        let mut warm: ContactWarm<N> = problem.cold();
-        // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
-        // stroke s, total along-track aero load A and total normal aero load N: beta_s = S_wa 1
-        // (every actuator moves by s). The aerodynamic load acts on the panel: at roller j,
-        // -q_j A along the panel and +q_j N along its normal (shares q). At a track turned by
-        // theta_j it is transformed with the DOFs, F' = T^t F (eq. 3): along the track
-        // f_u,j = -q_j (A cos theta_j + N sin theta_j), normal to it
-        // f_w,j = q_j (N cos theta_j - A sin theta_j). The roller loads reach the prescribed DOFs
-        // as G f_u - f_w, so beta_a = -G_w (q cos) + q sin and beta_n = -G_w (q sin) - q cos.
-        let mut turn = TrackTurns::<N>::new(x, self.track);
-        let mut basis = [[0.0; N]; 3];
-        let mut ga_q = [0.0; MAX_ACTUATORS];
-        let mut gn_q = [0.0; MAX_ACTUATORS];
-        let mut sa_s = [0.0; MAX_ACTUATORS];
-        for a in 0..m {
-            let mut v = cd.s[n + a][n];
-            for b in 1..m {
-                v += cd.s[n + a][n + b];
-            }
-            sa_s[a] = v;
-        }
-        // Actuators rigged apart: actuator a sits at s + d_a, so the prescribed DOFs take the
-        // constant load S_pa d besides the stroke's; the step's stroke term is then
-        // s beta_s + S_wa d with coefficient 1, rebuilt at every step.
-        let rigged = x.rigged();
-        let mut rig_w = [0.0; N];
-        let mut rig_a = [0.0; MAX_ACTUATORS];
-        if rigged {
-            for (r, v) in rig_w.iter_mut().enumerate() {
-                *v = (0..m)
-                    .map(|b| cd.s[r][n + b] * x.actuator_offset_m[b])
-                    .sum();
-            }
-            for (a, v) in rig_a.iter_mut().enumerate().take(m) {
-                *v = (0..m)
-                    .map(|b| cd.s[n + a][n + b] * x.actuator_offset_m[b])
-                    .sum();
-            }
-        }
-        let k_aero = x.aero_scale;
-        let load_basis = |turn: &TrackTurns<N>,
-                          basis: &mut [[f64; N]; 3],
-                          ga_q: &mut [f64; MAX_ACTUATORS],
-                          gn_q: &mut [f64; MAX_ACTUATORS]| {
-            for i in 0..N {
-                let mut bs = cd.s[i][n];
-                for a in 1..m {
-                    bs += cd.s[i][n + a];
-                }
-                basis[0][i] = bs;
-                basis[1][i] = k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g[i], &turn.cos));
-                basis[2][i] = -k_aero * (self.shared_turned(&cd.g[i], &turn.sin) + turn.q_cos[i]);
-            }
-            for a in 0..m {
-                ga_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.cos);
-                gn_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.sin);
-            }
-        };
-        turn.shares(&self.weights);
-        load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
-        let tols = problem.tolerances(
-            load_scale(&basis, &self.steps) + rig_w.iter().fold(0.0f64, |m, v| m.max(v.abs())),
-        );
-        let mu = self.mu(x);
-        let stroke_basis = basis[0];
-        let mut aff = None;
-        let mut w = [0.0; N];
-        let mut rw = [0.0; N];
-        let mut summary = SolveSummary {
-            max_actuator_force_n: 0.0,
-            max_actuator: 0,
-            max_step: 0,
-            max_stroke_m: 0.0,
-            per_actuator_max_n: PerActuator::zeros(m),
-            per_roller_max_n: PerRoller::zeros(n),
-            fallback_steps: 0,
-            contact_iterations: 0,
-        };
-        let arc = self.track != TrackShape::Straight;
-        // On arc tracks the step's geometry comes from `arc_steps` and each roller's tan(theta)
-        // from here: the bits of `TrackShape::arc_shift` and `local_turn`, without their
-        // per-step sines and tangents.
-        let mut tan_theta = [0.0; N];
-        if arc {
-            for (t, th) in tan_theta.iter_mut().zip(x.misalign_rad.iter()) {
-                *t = th.tan();
-            }
-        }
-        // The affine map of a state serves the following steps only when neither the problem
-        // nor the basis changes along the stroke; otherwise each step is the state's direct
-        // solve, and building the map would be wasted.
-        let keep_affine = !arc && !rigged;
-        for (step, load) in self.steps.iter().enumerate() {
-            let s = load.stroke_m;
-            if arc {
-                // The track positions move along the stroke, and each misaligned track's local
-                // direction turns against the panel's: the state's affine map (built for other
-                // face positions and loads) does not carry over.
-                let a = &self.arc_steps[step];
-                for i in 0..N {
-                    let d = x.offset_m[i] + tan_theta[i] * a.shift;
-                    problem.mid[i] = d;
-                    problem.lo[i] = d - 0.5 * x.clearance_m[i];
-                    problem.hi[i] = d + 0.5 * x.clearance_m[i];
-                }
-                turn.at_arc_step(x, a);
-                turn.shares(&self.weights);
-                load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
-                aff = None;
-            }
-            let mut c = [s, load.aero_along_n, load.aero_normal_n];
-            if rigged {
-                for i in 0..N {
-                    basis[0][i] = stroke_basis[i] * s + rig_w[i];
-                }
-                c[0] = 1.0;
-                aff = None;
-            }
-            let (fallback, iterations) = problem.step(
-                &mut warm,
-                &mut aff,
-                &basis,
-                c,
-                tols,
-                keep_affine,
-                &mut w,
-                &mut rw,
-            );
-            // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u the turned aero load
-            // above plus rolling friction below.
-            let mut act = PerActuator::zeros(m);
-            for a in 0..m {
-                let r = n + a;
-                let mut v =
-                    sa_s[a] * s - ga_q[a] * load.aero_along_n - gn_q[a] * load.aero_normal_n
-                        + rig_a[a];
-                for i in 0..N {
-                    v += cd.s[r][i] * w[i];
-                }
-                act[a] = v;
-            }
-            if mu > 0.0 {
-                // Rolling friction from the frictionless face loads, one explicit pass: the extra
-                // along-track load reaches the actuators through G_a and changes the normal
-                // reactions through G_w (the panel's v-w coupling); its effect on the roller
-                // positions is second order and neglected.
-                let face = problem.face_loads(&w, &rw);
-                let mut df = [0.0; N];
-                for j in 0..N {
-                    df[j] = -mu * face[j];
-                }
-                for (r, row) in cd.g.iter().enumerate().take(n + m) {
-                    let mut v = 0.0;
-                    for j in 0..N {
-                        v += row[j] * df[j];
-                    }
-                    if r < n {
-                        rw[r] += v;
-                    } else {
-                        act[r - n] += v;
-                    }
-                }
-            }
-            if fallback {
-                summary.fallback_steps += 1;
-            }
-            summary.contact_iterations += iterations;
-            for (a, f) in act.iter().enumerate() {
-                let mag = f.abs();
-                if mag > summary.per_actuator_max_n[a] {
-                    summary.per_actuator_max_n[a] = mag;
-                }
-                if mag > summary.max_actuator_force_n {
-                    summary.max_actuator_force_n = mag;
-                    summary.max_actuator = a;
-                    summary.max_step = step;
-                    summary.max_stroke_m = s;
-                }
-            }
-            for i in 0..N {
-                summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(rw[i].abs());
-            }
-            observe(&StepResult {
-                step,
-                stroke_m: s,
-                deflection_rad: load.deflection_rad,
-                actuator_n: act,
-                roller_normal_n: PerRoller::from_slice(&rw),
-                roller_position_m: PerRoller::from_slice(&w),
-            });
-        }
-        summary
-    }
-
-    /// `sum_j q_j t_j row_j` for the load shares `q` and per-roller factors `t` (with equal
-    /// shares `q_0 sum_j t_j row_j`, the fast path's order of operations).
-    #[inline(always)]
-    fn shared_turned<const N: usize>(&self, row: &[f64], t: &[f64; N]) -> f64 {
-        let q = &self.weights;
-        if self.uniform {
-            let mut v = t[0] * row[0];
-            for j in 1..N {
-                v += t[j] * row[j];
-            }
-            q[0] * v
-        } else {
-            (0..N).map(|j| (q[j] * t[j]) * row[j]).sum()
-        }
-    }
-
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
     pub fn solve(&self, x: &SampleInputs) -> SolveSummary {
-        if self.fast
-            && let Some(s) = self.fast_summary(x)
+        if let Some(kernel) = &self.fast
+            && let Some(s) = kernel.summary(x, self.mu(x), &self.steps)
         {
             return s;
         }
         self.solve_reference(x, |_| {})
     }
 
-    /// The fast path's summary (`None`: the fast path gave up), compiled for AVX2 where the CPU
-    /// has it. The same IEEE operations in the same order either way (AVX2 without FMA gives
-    /// the compiler 3-operand and 4-wide instructions, not other arithmetic), so the results are
-    /// bit-identical on every machine; a test holds the two builds to that.
-    #[inline]
-    fn fast_summary(&self, x: &SampleInputs) -> Option<SolveSummary> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above), the one requirement of the
-            // `target_feature` function.
-            return unsafe { self.fast_summary_avx2(x) };
-        }
-        self.fast_summary_body(x, false)
-    }
-
-    /// [`PanelSolver::fast_summary_body`] compiled for AVX2 (the whole fast path is inlined).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn fast_summary_avx2(&self, x: &SampleInputs) -> Option<SolveSummary> {
-        self.fast_summary_body(x, true)
-    }
-
-    /// The fast path's summary, for any instruction set. (Written out rather than through
-    /// [`PanelSolver::with_fast_panel`]'s closure, which LLVM kept out of line, so that the
-    /// whole walk is compiled into the AVX2 build.)
-    /// The power law keeps the closure (inlining its Newton walk made it slower).
-    #[inline(always)]
-    fn fast_summary_body(&self, x: &SampleInputs, avx2: bool) -> Option<SolveSummary> {
-        if let ContactLaw::PowerLaw { .. } = self.contact {
-            return self.with_fast_panel(x, |panel| {
-                stroke::walk_power(panel, &self.steps, &mut |_| {})
-            });
-        }
-        if !self.fast || !Self::fast_inputs(x) {
-            return None;
-        }
-        if let ContactLaw::Linear { stiffness_n_per_m } = self.contact {
-            let (k, mu, steps) = (&self.k, self.mu(x), &self.steps[..]);
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: `avx2` is only set by the AVX2 build, which runs after the CPU was
-                // checked for AVX2.
-                return unsafe {
-                    stroke::spring::avx2::solve(k, x, stiffness_n_per_m, mu, steps, &mut |_| {})
-                };
-            }
-            return stroke::spring::portable::solve(
-                k,
-                x,
-                stiffness_n_per_m,
-                mu,
-                steps,
-                &mut |_| {},
-            );
-        }
-        let cd = condense::condense(&self.k, x)?;
-        let panel = Panel::new(&cd, x, self.contact, self.mu(x), &self.scale_steps);
-        stroke::walk_linear(&panel, &self.steps, &mut |_| {})
-    }
-
     /// The rolling friction coefficient of sample `x`.
     #[inline(always)]
-    fn mu(&self, x: &SampleInputs) -> f64 {
+    pub(super) fn mu(&self, x: &SampleInputs) -> f64 {
         x.friction.unwrap_or(self.friction)
-    }
-
-    /// Whether the fast path takes sample `x`: every input finite and the actuators rigged
-    /// together (else the reference solve decides).
-    #[inline(always)]
-    fn fast_inputs(x: &SampleInputs) -> bool {
-        Self::finite_inputs(x)
-            && !x.rigged()
-            && (x.aero_scale + x.friction.unwrap_or(0.0)).is_finite()
-    }
-
-    /// Whether every sampled input of the fast path's four rollers is finite (else the
-    /// reference solve decides); only the paper layout's fast path asks.
-    #[inline(always)]
-    fn finite_inputs(x: &SampleInputs) -> bool {
-        // A NaN or infinite input makes the sum non-finite; a sum that overflows with finite
-        // inputs (far outside any physical sample) only sends the sample to the reference.
-        let mut acc = [x.stiffness_scale, 0.0, 0.0, 0.0];
-        for v in [&x.misalign_rad, &x.offset_m, &x.clearance_m] {
-            for i in 0..4 {
-                acc[i] += v[i];
-            }
-        }
-        ((acc[0] + acc[1]) + (acc[2] + acc[3])).is_finite()
     }
 
     /// The whole force history of one sample (allocates one `Vec`).
@@ -801,7 +295,9 @@ pub fn stroke_steps(
 
 #[cfg(test)]
 mod tests {
-    use super::super::sample::EPS_REL;
+    use super::super::condense::{Condensed, condense};
+    use super::super::fast::{N_ACTUATORS, N_ROLLERS};
+    use super::super::sample::{EPS_REL, TrackTurns};
     use super::super::stiffness::tests::table1_stiffness;
     use super::*;
 
@@ -1100,7 +596,7 @@ mod tests {
 
     /// The largest load on a roller normal DOF over the stroke, N.
     fn load_scale(solver: &PanelSolver, x: &SampleInputs) -> f64 {
-        let cd = solver.condense::<4>(x);
+        let cd = condense::<4>(&solver.kg, solver.m, x);
         loads(solver, &cd, x)
             .iter()
             .flatten()
@@ -1125,7 +621,7 @@ mod tests {
         else {
             panic!("equilibrium check is for the power law");
         };
-        let cd = solver.condense::<4>(x);
+        let cd = condense::<4>(&solver.kg, solver.m, x);
         let trace: f64 = (0..4).map(|i| cd.s[i][i].abs()).sum();
         let eps = EPS_REL * trace / 4.0;
         let force = |p: f64| {
@@ -1373,19 +869,8 @@ mod tests {
         let (mut checked, mut interference) = (0, 0);
         for _ in 0..400 {
             let x = random_sample(&mut rng);
-            let portable = super::super::stroke::spring::portable::factor_table_matches(
-                &solver.k, &x, k_contact, 1e-12,
-            );
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                let avx2 = unsafe {
-                    super::super::stroke::spring::avx2::factor_table_matches(
-                        &solver.k, &x, k_contact, 1e-12,
-                    )
-                };
-                assert_eq!(avx2, portable, "{x:?}");
-            }
+            let kernel = solver.fast.as_ref().expect("the paper layout's kernel");
+            let portable = kernel.factor_tables_match(&x, k_contact, 1e-12);
             if let Some(ok) = portable {
                 assert!(ok, "{x:?}");
                 checked += 1;
@@ -1456,8 +941,12 @@ mod tests {
             for _ in 0..60 {
                 let mut x = random_sample(&mut rng);
                 x.clearance_m = x.clearance_m.map(|c| c.max(0.0));
-                let (dispatched, body) =
-                    (solver.fast_summary(&x), solver.fast_summary_body(&x, false));
+                let kernel = solver.fast.as_ref().expect("the paper layout's kernel");
+                let (mu, steps) = (solver.mu(&x), solver.steps());
+                let (dispatched, body) = (
+                    kernel.summary(&x, mu, steps),
+                    kernel.summary_body(&x, mu, steps, false),
+                );
                 assert_eq!(format!("{dispatched:?}"), format!("{body:?}"), "{x:?}");
                 compared += usize::from(body.is_some());
             }

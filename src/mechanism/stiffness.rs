@@ -14,7 +14,6 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::condense::{N_ACTUATORS, N_ROLLERS};
 use super::dims::{MAX_ACTUATORS, MAX_ROLLERS};
 
 /// Relative asymmetry (of the largest entry) above which a matrix is rejected.
@@ -58,8 +57,8 @@ pub struct Layout {
 impl Layout {
     /// The paper's panel: 4 rollers, 2 actuators, no extras.
     pub const PAPER: Layout = Layout {
-        rollers: N_ROLLERS,
-        actuators: N_ACTUATORS,
+        rollers: 4,
+        actuators: 2,
         extras: 0,
     };
 
@@ -828,7 +827,8 @@ impl PanelStiffness {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::mechanism::condense::N_DOF;
+    /// The paper panel's attachment DOFs.
+    const N_DOF: usize = 10;
 
     /// A 10 x 10 matrix in the paper's canonical DOF order.
     pub(crate) type Matrix10 = nalgebra::SMatrix<f64, N_DOF, N_DOF>;

@@ -1,9 +1,8 @@
-//! The fast solve path: the force history of one sample along the stroke, as the Monte Carlo
-//! calls it. Same model and same contact-state logic as the reference step-by-step solve
-//! (`PanelSolver::solve_reference`, `contact.rs`), arranged so that a stroke step costs a few
-//! dozen floating-point operations. The linear law (the shipped flap's) has a walk of its own
-//! in `stroke/spring.rs` (explicit 4-lane arithmetic, `stroke/quad.rs`); this file walks the
-//! rigid law and the power law.
+//! The fast kernel's stroke walks of the rigid law and the power law: the force history of one
+//! sample along the stroke, as the Monte Carlo calls it. Same model and same contact-state logic
+//! as the plain path's step-by-step walk (`mechanism/walk.rs`, `contact.rs`), arranged so that a
+//! stroke step costs a few dozen floating-point operations. The linear law (the shipped flap's)
+//! has a walk of its own in `spring.rs` (explicit 4-lane arithmetic, `quad.rs`).
 //!
 //! With rigid contact the roller problem of one contact state is linear. Within a
 //! state, the unknowns `z` that decide whether the state still holds (positions of free rollers,
@@ -33,17 +32,16 @@
 //! larger. The Hertz exponent 1.5 uses `p * sqrt(p)` instead of `powf`.
 //!
 //! Everything here is `#[inline(always)]`: the summary walk is compiled inside
-//! `PanelSolver::fast_summary`, once for the baseline instruction set and once for AVX2 (see
-//! there).
+//! `Kernel::summary`, once for the baseline instruction set and once for AVX2 (see there).
 //!
 //! Anything unusual (a factorisation that fails, an active-set iteration that does not settle, a
 //! Newton iteration that does not converge) returns `None`, and the caller solves the whole
 //! sample with the reference.
 
 use super::condense::Condensed4x2;
-use super::condense::{N_ACTUATORS, N_ROLLERS};
-use super::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
-use super::sample::{
+use super::{N_ACTUATORS, N_ROLLERS};
+use crate::mechanism::contact::{BOTH, ContactLaw, ContactProblem, FREE, LOWER, UPPER};
+use crate::mechanism::sample::{
     SampleInputs, SolveSummary, StepLoad, StepResult, contact_problem_n, load_scale,
 };
 
@@ -62,34 +60,31 @@ pub(crate) fn contact_problem(
     contact_problem_n(sww, x, law, 0.0)
 }
 
-mod quad;
-pub(crate) mod spring;
-
 /// Active-set updates per step before giving up (as the reference).
-const MAX_STATE_UPDATES: u32 = 24;
+pub(super) const MAX_STATE_UPDATES: u32 = 24;
 
 /// LDL^t factors of a symmetric positive definite 4 x 4 matrix (its lower triangle is read).
 #[derive(Debug, Clone, Copy, Default)]
-struct Ldlt4 {
-    l10: f64,
-    l20: f64,
-    l30: f64,
-    l21: f64,
-    l31: f64,
-    l32: f64,
-    inv_d: [f64; 4],
+pub(super) struct Ldlt4 {
+    pub(super) l10: f64,
+    pub(super) l20: f64,
+    pub(super) l30: f64,
+    pub(super) l21: f64,
+    pub(super) l31: f64,
+    pub(super) l32: f64,
+    pub(super) inv_d: [f64; 4],
 }
 
 impl Ldlt4 {
     /// `None` unless every pivot is positive and finite.
     #[inline(always)]
-    fn factor(m: &[[f64; 4]; 4]) -> Option<Ldlt4> {
+    pub(super) fn factor(m: &[[f64; 4]; 4]) -> Option<Ldlt4> {
         Ldlt4::factor_diag(m, &[m[0][0], m[1][1], m[2][2], m[3][3]])
     }
 
     /// [`Ldlt4::factor`] of `m` with its diagonal replaced by `diag`.
     #[inline(always)]
-    fn factor_diag<const C: usize>(m: &[[f64; C]], diag: &[f64; 4]) -> Option<Ldlt4> {
+    pub(super) fn factor_diag<const C: usize>(m: &[[f64; C]], diag: &[f64; 4]) -> Option<Ldlt4> {
         let d0 = diag[0];
         let (t10, t20, t30) = (m[1][0], m[2][0], m[3][0]);
         let i0 = 1.0 / d0;
@@ -120,7 +115,7 @@ impl Ldlt4 {
 
     /// Solve in place for `N` right-hand sides; `r[i]` is row `i` (roller `i`) of all of them.
     #[inline(always)]
-    fn solve_rows<const N: usize>(&self, r: &mut [[f64; N]; 4]) {
+    pub(super) fn solve_rows<const N: usize>(&self, r: &mut [[f64; N]; 4]) {
         let Ldlt4 {
             l10,
             l20,
@@ -154,7 +149,7 @@ impl Ldlt4 {
     }
 
     #[inline(always)]
-    fn solve(&self, b: [f64; 4]) -> [f64; 4] {
+    pub(super) fn solve(&self, b: [f64; 4]) -> [f64; 4] {
         let mut r = b.map(|v| [v]);
         self.solve_rows(&mut r);
         r.map(|v| v[0])
@@ -238,7 +233,7 @@ impl Panel {
         let s = cd.s;
         let problem = contact_problem(&s, x, law);
         // The aerodynamic load resolved into each turned track's frame (see
-        // `solver::TrackTurns`): with equal shares 1/4, along the track
+        // `sample::TrackTurns`): with equal shares 1/4, along the track
         // -(A cos theta_j + N sin theta_j) / 4, normal to it (N cos theta_j - A sin theta_j) / 4.
         let (cs, sn) = (cd.cs, cd.sn);
         let gc = |r: usize| {
@@ -660,7 +655,7 @@ impl Maps {
 }
 
 #[inline(always)]
-fn empty_summary() -> SolveSummary {
+pub(super) fn empty_summary() -> SolveSummary {
     SolveSummary {
         max_actuator_force_n: 0.0,
         max_actuator: 0,
@@ -695,7 +690,7 @@ fn record(sum: &mut SolveSummary, step: usize, stroke_m: f64, y: &[f64; 6]) {
 }
 
 #[inline(always)]
-fn coefficients(l: &StepLoad) -> [f64; 3] {
+pub(super) fn coefficients(l: &StepLoad) -> [f64; 3] {
     [l.stroke_m, l.aero_along_n, l.aero_normal_n]
 }
 
@@ -753,7 +748,7 @@ pub(crate) fn walk_linear(
 
 /// The result of step `k` with outputs `y` and roller positions `w`.
 #[inline(always)]
-fn step_result(load: &StepLoad, k: usize, y: &[f64; 6], w: [f64; 4]) -> StepResult {
+pub(super) fn step_result(load: &StepLoad, k: usize, y: &[f64; 6], w: [f64; 4]) -> StepResult {
     StepResult {
         step: k,
         stroke_m: load.stroke_m,

@@ -23,9 +23,9 @@
 //! generic over its lanes ([`Quad`]): the AVX2 build uses explicit AVX instructions, the
 //! baseline the portable lanes, with the same IEEE operations in the same order.
 
-use super::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
-use crate::mechanism::condense::N_DOF;
-use crate::mechanism::condense::{Chol4, sin_cos};
+use super::N_DOF;
+use super::condense::{Chol4, sin_cos};
+use super::walk::{Ldlt4, MAX_STATE_UPDATES, coefficients, empty_summary, step_result};
 use crate::mechanism::sample::{EPS_REL, SampleInputs, SolveSummary, StepLoad, StepResult};
 
 /// Per 4-bit mask, 1.0 for each set bit (roller `i` is bit `i`).
@@ -284,7 +284,7 @@ impl Lanes {
         ]);
         let quarter = Q::splat(-0.25);
         // The aerodynamic load on the panel resolved into each turned track's frame (see
-        // `solver::TrackTurns`): per unit A, -cos(theta_j) / 4 along track j and -sin(theta_j) / 4
+        // `sample::TrackTurns`): per unit A, -cos(theta_j) / 4 along track j and -sin(theta_j) / 4
         // normal to it; per unit N, -sin(theta_j) / 4 along and cos(theta_j) / 4 normal.
         let (cs, sn) = (cd.cs, cd.sn);
         let gsum = ((g[0].scale(Q::splat(cs[0])).add(g[1].scale(Q::splat(cs[1]))))

@@ -1,0 +1,247 @@
+//! The stroke walk of the plain path, for any layout: per sample the condensation
+//! (`condense.rs`), then per stroke step the roller contact problem (`contact.rs`) and the
+//! actuator forces and roller reactions from `r_p = S a_p + G f_u - f_p`.
+//!
+//! The load on the roller normal DOFs at a step is `b = s beta_s + A beta_a + N beta_n` for
+//! stroke `s`, total along-track aerodynamic load `A` and total normal load `N` (the load basis,
+//! see `solve_general`); on straight tracks it is built once per sample and the contact
+//! problem's affine map of a contact state carries over from step to step; on arc tracks the
+//! track positions and each track's local turn move along the stroke, and the basis is rebuilt
+//! at every step.
+
+use super::condense::condense;
+use super::contact::ContactWarm;
+use super::dims::{MAX_ACTUATORS, PerActuator, PerRoller};
+use super::sample::{SampleInputs, SolveSummary, StepResult, TrackShape, TrackTurns};
+use super::sample::{contact_problem_n, load_scale};
+use super::solver::{EPS_FLOOR_REL, PanelSolver};
+
+impl PanelSolver {
+    /// The plain path's force history of one sample of `N` rollers, every step observed.
+    pub(super) fn solve_general<const N: usize>(
+        &self,
+        x: &SampleInputs,
+        observe: &mut dyn FnMut(&StepResult),
+    ) -> SolveSummary {
+        let (n, m) = (N, self.m);
+        let cd = condense::<N>(&self.kg, self.m, x);
+        let mut sww = [[0.0; N]; N];
+        for i in 0..N {
+            sww[i].copy_from_slice(&cd.s[i][..N]);
+        }
+        let floor = if self.fast.is_some() {
+            0.0
+        } else {
+            EPS_FLOOR_REL * self.kmax * x.stiffness_scale
+        };
+        let mut problem = contact_problem_n(sww, x, self.contact, floor);
+        let mut warm: ContactWarm<N> = problem.cold();
+        // The load on the roller normal DOFs at a step is b = s beta_s + A beta_a + N beta_n for
+        // stroke s, total along-track aero load A and total normal aero load N: beta_s = S_wa 1
+        // (every actuator moves by s). The aerodynamic load acts on the panel: at roller j,
+        // -q_j A along the panel and +q_j N along its normal (shares q). At a track turned by
+        // theta_j it is transformed with the DOFs, F' = T^t F (eq. 3): along the track
+        // f_u,j = -q_j (A cos theta_j + N sin theta_j), normal to it
+        // f_w,j = q_j (N cos theta_j - A sin theta_j). The roller loads reach the prescribed DOFs
+        // as G f_u - f_w, so beta_a = -G_w (q cos) + q sin and beta_n = -G_w (q sin) - q cos.
+        let mut turn = TrackTurns::<N>::new(x, self.track);
+        let mut basis = [[0.0; N]; 3];
+        let mut ga_q = [0.0; MAX_ACTUATORS];
+        let mut gn_q = [0.0; MAX_ACTUATORS];
+        let mut sa_s = [0.0; MAX_ACTUATORS];
+        for a in 0..m {
+            let mut v = cd.s[n + a][n];
+            for b in 1..m {
+                v += cd.s[n + a][n + b];
+            }
+            sa_s[a] = v;
+        }
+        // Actuators rigged apart: actuator a sits at s + d_a, so the prescribed DOFs take the
+        // constant load S_pa d besides the stroke's; the step's stroke term is then
+        // s beta_s + S_wa d with coefficient 1, rebuilt at every step.
+        let rigged = x.rigged();
+        let mut rig_w = [0.0; N];
+        let mut rig_a = [0.0; MAX_ACTUATORS];
+        if rigged {
+            for (r, v) in rig_w.iter_mut().enumerate() {
+                *v = (0..m)
+                    .map(|b| cd.s[r][n + b] * x.actuator_offset_m[b])
+                    .sum();
+            }
+            for (a, v) in rig_a.iter_mut().enumerate().take(m) {
+                *v = (0..m)
+                    .map(|b| cd.s[n + a][n + b] * x.actuator_offset_m[b])
+                    .sum();
+            }
+        }
+        let k_aero = x.aero_scale;
+        let load_basis = |turn: &TrackTurns<N>,
+                          basis: &mut [[f64; N]; 3],
+                          ga_q: &mut [f64; MAX_ACTUATORS],
+                          gn_q: &mut [f64; MAX_ACTUATORS]| {
+            for i in 0..N {
+                let mut bs = cd.s[i][n];
+                for a in 1..m {
+                    bs += cd.s[i][n + a];
+                }
+                basis[0][i] = bs;
+                basis[1][i] = k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g[i], &turn.cos));
+                basis[2][i] = -k_aero * (self.shared_turned(&cd.g[i], &turn.sin) + turn.q_cos[i]);
+            }
+            for a in 0..m {
+                ga_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.cos);
+                gn_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.sin);
+            }
+        };
+        turn.shares(&self.weights);
+        load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
+        let tols = problem.tolerances(
+            load_scale(&basis, &self.steps) + rig_w.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        );
+        let mu = self.mu(x);
+        let stroke_basis = basis[0];
+        let mut aff = None;
+        let mut w = [0.0; N];
+        let mut rw = [0.0; N];
+        let mut summary = SolveSummary {
+            max_actuator_force_n: 0.0,
+            max_actuator: 0,
+            max_step: 0,
+            max_stroke_m: 0.0,
+            per_actuator_max_n: PerActuator::zeros(m),
+            per_roller_max_n: PerRoller::zeros(n),
+            fallback_steps: 0,
+            contact_iterations: 0,
+        };
+        let arc = self.track != TrackShape::Straight;
+        // On arc tracks the step's geometry comes from `arc_steps` and each roller's tan(theta)
+        // from here: the bits of `TrackShape::arc_shift` and `local_turn`, without their
+        // per-step sines and tangents.
+        let mut tan_theta = [0.0; N];
+        if arc {
+            for (t, th) in tan_theta.iter_mut().zip(x.misalign_rad.iter()) {
+                *t = th.tan();
+            }
+        }
+        // The affine map of a state serves the following steps only when neither the problem
+        // nor the basis changes along the stroke; otherwise each step is the state's direct
+        // solve, and building the map would be wasted.
+        let keep_affine = !arc && !rigged;
+        for (step, load) in self.steps.iter().enumerate() {
+            let s = load.stroke_m;
+            if arc {
+                // The track positions move along the stroke, and each misaligned track's local
+                // direction turns against the panel's: the state's affine map (built for other
+                // face positions and loads) does not carry over.
+                let a = &self.arc_steps[step];
+                for i in 0..N {
+                    let d = x.offset_m[i] + tan_theta[i] * a.shift;
+                    problem.mid[i] = d;
+                    problem.lo[i] = d - 0.5 * x.clearance_m[i];
+                    problem.hi[i] = d + 0.5 * x.clearance_m[i];
+                }
+                turn.at_arc_step(x, a);
+                turn.shares(&self.weights);
+                load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
+                aff = None;
+            }
+            let mut c = [s, load.aero_along_n, load.aero_normal_n];
+            if rigged {
+                for i in 0..N {
+                    basis[0][i] = stroke_basis[i] * s + rig_w[i];
+                }
+                c[0] = 1.0;
+                aff = None;
+            }
+            let (fallback, iterations) = problem.step(
+                &mut warm,
+                &mut aff,
+                &basis,
+                c,
+                tols,
+                keep_affine,
+                &mut w,
+                &mut rw,
+            );
+            // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u the turned aero load
+            // above plus rolling friction below.
+            let mut act = PerActuator::zeros(m);
+            for a in 0..m {
+                let r = n + a;
+                let mut v =
+                    sa_s[a] * s - ga_q[a] * load.aero_along_n - gn_q[a] * load.aero_normal_n
+                        + rig_a[a];
+                for i in 0..N {
+                    v += cd.s[r][i] * w[i];
+                }
+                act[a] = v;
+            }
+            if mu > 0.0 {
+                // Rolling friction from the frictionless face loads, one explicit pass: the extra
+                // along-track load reaches the actuators through G_a and changes the normal
+                // reactions through G_w (the panel's v-w coupling); its effect on the roller
+                // positions is second order and neglected.
+                let face = problem.face_loads(&w, &rw);
+                let mut df = [0.0; N];
+                for j in 0..N {
+                    df[j] = -mu * face[j];
+                }
+                for (r, row) in cd.g.iter().enumerate().take(n + m) {
+                    let mut v = 0.0;
+                    for j in 0..N {
+                        v += row[j] * df[j];
+                    }
+                    if r < n {
+                        rw[r] += v;
+                    } else {
+                        act[r - n] += v;
+                    }
+                }
+            }
+            if fallback {
+                summary.fallback_steps += 1;
+            }
+            summary.contact_iterations += iterations;
+            for (a, f) in act.iter().enumerate() {
+                let mag = f.abs();
+                if mag > summary.per_actuator_max_n[a] {
+                    summary.per_actuator_max_n[a] = mag;
+                }
+                if mag > summary.max_actuator_force_n {
+                    summary.max_actuator_force_n = mag;
+                    summary.max_actuator = a;
+                    summary.max_step = step;
+                    summary.max_stroke_m = s;
+                }
+            }
+            for i in 0..N {
+                summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(rw[i].abs());
+            }
+            observe(&StepResult {
+                step,
+                stroke_m: s,
+                deflection_rad: load.deflection_rad,
+                actuator_n: act,
+                roller_normal_n: PerRoller::from_slice(&rw),
+                roller_position_m: PerRoller::from_slice(&w),
+            });
+        }
+        summary
+    }
+
+    /// `sum_j q_j t_j row_j` for the load shares `q` and per-roller factors `t` (with equal
+    /// shares `q_0 sum_j t_j row_j`, the fast path's order of operations).
+    #[inline(always)]
+    fn shared_turned<const N: usize>(&self, row: &[f64], t: &[f64; N]) -> f64 {
+        let q = &self.weights;
+        if self.uniform {
+            let mut v = t[0] * row[0];
+            for j in 1..N {
+                v += t[j] * row[j];
+            }
+            q[0] * v
+        } else {
+            (0..N).map(|j| (q[j] * t[j]) * row[j]).sum()
+        }
+    }
+}
