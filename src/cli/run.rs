@@ -9,10 +9,10 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 
 use flapstack::input::AssemblyFile;
-use flapstack::study::event::{estimate_checked, event_of};
-use flapstack::study::rare::{RareMethod, RareSettings};
+use flapstack::study::plan::{RunPlan, RunRequest};
+use flapstack::study::rare::RareMethod;
 use flapstack::study::result::{StudyResult, Timing};
-use flapstack::study::run::{Study, finish, partial_source};
+use flapstack::study::run::{Study, partial_source};
 
 use super::common::{
     now_utc, peak_rss_bytes, provenance_scaled, report_folder, scaled_assembly, tolerance_scale_arg,
@@ -82,44 +82,18 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let k = a.tolerance_scale;
     let scaled = scaled_assembly(&file, k)?;
     let study = Study::new(&scaled, file.coupling.as_ref())?;
-    let asm = study.assembly;
-    let samples = a.samples.unwrap_or(asm.study.samples);
-    let seed = a.seed.unwrap_or(asm.study.seed);
-    if samples == 0 {
-        return Err(anyhow!("--samples must be at least 1"));
-    }
-    if samples > flapstack::montecarlo::MAX_SAMPLES {
-        return Err(anyhow!(
-            "--samples {samples}: at most 10^12 = {} samples in one run",
-            flapstack::montecarlo::MAX_SAMPLES
-        ));
-    }
-    // The rare event is resolved before any sample, so a wrong `--event` or a combination that
-    // cannot run fails now, not after the Monte Carlo.
-    let rare = match RareMethod::from_name(&a.method) {
-        Some(_) if shard.is_some() => {
-            return Err(anyhow!(
-                "--method {} estimates a rare event on the whole run; a --shard task cannot \
-                 (drop --method from the shards, or run the study whole)",
-                a.method
-            ));
-        }
-        Some(method) => Some((
-            event_of(&study, a.event.as_deref())?,
-            RareSettings {
-                method,
-                seed,
-                confidence: asm.study.confidence,
-            },
-        )),
-        None if a.event.is_some() => {
-            return Err(anyhow!(
-                "--event names the event of a rare-event estimate: give --method is or \
-                 --method subset with it"
-            ));
-        }
-        None => None,
-    };
+    // Every option is checked against the study before any sample is drawn.
+    let plan = RunPlan::new(
+        &study,
+        RunRequest {
+            samples: a.samples,
+            seed: a.seed,
+            shard,
+            method: RareMethod::from_name(&a.method),
+            event: a.event.as_deref(),
+        },
+    )?;
+    let samples = plan.samples();
     let (threads, pool) = super::thread_pool(a.threads)?;
     let (dir, source) = report_folder(&a.out, &a.file, &file.name)?;
     let obs = progress(samples, a.quiet);
@@ -160,7 +134,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         } else {
             None
         };
-        study.run(samples, seed, shard, sink, &obs)
+        plan.run(&study, sink, &obs)
     })?;
     let elapsed = t0.elapsed().as_secs_f64();
     obs.finish();
@@ -176,7 +150,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         eprintln!("wrote {}", p.display());
     }
     let mut files = Vec::new();
-    if let Some(sh) = shard {
+    if let Some(sh) = plan.shard() {
         let path = dir.join(partial_name(sh.index + 1, sh.count));
         let partial = partial.with_source(&partial_source(&file.study_fingerprint(), k));
         let mut bytes = serde_json::to_vec(&partial)?;
@@ -205,16 +179,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         date: now_utc(),
         peak_rss_bytes: None,
     };
-    let mut result = finish(
-        &study,
-        &partial,
-        asm.study.confidence,
-        provenance_scaled(&file, k),
-        timing,
-    )?;
-    if let Some((event, settings)) = rare {
-        estimate_checked(&study, &mut result, event, settings)?;
-    }
+    let mut result = plan.finish(&study, &partial, provenance_scaled(&file, k), timing)?;
     result.timing.peak_rss_bytes = peak_rss_bytes();
     report(&file, &result, &source, &dir, files)
 }

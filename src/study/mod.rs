@@ -7,6 +7,7 @@
 pub mod assumptions;
 pub mod contrib;
 pub mod event;
+pub mod plan;
 pub mod rare;
 pub mod result;
 pub mod run;
