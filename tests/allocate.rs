@@ -106,6 +106,11 @@ fn a_gap_stack_with_reciprocal_costs_gets_its_closed_form_optimum() {
         .join("tutorial_05_allocate.allocated.toml");
     let text = std::fs::read_to_string(&file).unwrap();
     assert!(text.contains("# Tutorial step 5"), "comments kept");
+    // Named apart, so that its studies have a report folder of their own.
+    assert!(
+        text.contains("name = \"tutorial_05_allocate_allocated\""),
+        "{text}"
+    );
     let run_out = out.join("run");
     let o = exec(&[
         "run",
@@ -114,7 +119,11 @@ fn a_gap_stack_with_reciprocal_costs_gets_its_closed_form_optimum() {
         run_out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = json(&run_out.join("tutorial_05_allocate").join("summary.json"));
+    let s = json(
+        &run_out
+            .join("tutorial_05_allocate_allocated")
+            .join("summary.json"),
+    );
     let cpk = s["measures"][0]["mc"]["capability"]["cpk"]["value"]
         .as_f64()
         .unwrap();

@@ -616,4 +616,25 @@ fn sweep_and_trade_refuse_the_report_folder_of_another_file_of_one_name() {
     // The file whose results the folder holds sweeps into it as before.
     ok(&["sweep", s(&a), "--out", s(&out)]);
     assert!(listing().contains(&"sweep.svg".to_string()));
+    // A folder that holds only a trade names its file too (trade.json `source_file`): the
+    // other file's run is refused there.
+    let traded = tmp.path().join("traded");
+    ok(&[
+        "trade",
+        s(&a),
+        "--vary",
+        "limit=3kN,3.5kN",
+        "--samples",
+        "2000",
+        "--out",
+        s(&traded),
+    ]);
+    let trade_json = traded.join("force_only_jam/trade.json");
+    assert_eq!(
+        json(&trade_json)["source_file"],
+        "../../a/force_only_jam.toml"
+    );
+    let err = fails(&["run", s(&b), "--samples", "2000", "--out", s(&traded)]);
+    assert!(err.contains(s(&a)) && err.contains(s(&b)), "{err}");
+    assert!(!traded.join("force_only_jam/summary.json").exists());
 }

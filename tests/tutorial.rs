@@ -176,11 +176,11 @@ fn step5_allocation_gives_the_closed_form_tolerances() {
         0.02,
         "allocated cost",
     );
-    // The written file runs as it stands and meets Cpk 1.33.
+    // The written file runs as it stands, into a report folder of its own, and meets Cpk 1.33.
     let s = run(
         &dir.join("tutorial_05_allocate.allocated.toml"),
         tmp.path(),
-        "tutorial_05_allocate",
+        "tutorial_05_allocate_allocated",
     );
     let cpk = capability(&s, "gap")["cpk"]["value"].as_f64().unwrap();
     assert!(cpk >= 1.33, "Cpk {cpk}");

@@ -88,6 +88,14 @@ pub struct Spec {
     /// The file names the text gives relative to its folder (stiffness files, the no-tooling
     /// variant): each token's span and the name, for a copy written elsewhere.
     pub paths: Vec<(Range<usize>, String)>,
+    /// The span of the `[assembly] name` token and the name: the allocated file is named
+    /// apart ([`allocated_name`]), so its studies have a report folder of their own.
+    pub name: (Range<usize>, String),
+}
+
+/// The `[assembly] name` of the allocated file of the assembly `name`: `<name>_allocated`.
+pub fn allocated_name(name: &str) -> String {
+    format!("{name}_allocated")
 }
 
 /// Settings of an allocation.

@@ -81,7 +81,7 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
         },
         max_corrections: a.corrections,
     };
-    let (dir, _) = super::common::report_folder(&a.out, &a.file, &file.name)?;
+    let (dir, source) = super::common::report_folder(&a.out, &a.file, &file.name)?;
     let (_, pool) = super::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let result = pool
@@ -105,7 +105,7 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
     let files = vec![
         (
             dir.join("allocation.json"),
-            flapstack::report::allocate::json(&result),
+            flapstack::report::allocate::json(&result, &source),
         ),
         (
             dir.join("allocation.csv"),

@@ -110,16 +110,21 @@ pub(crate) fn report_folder(
 }
 
 /// The path of the assembly file at `file` from the report folder `dir` (what its
-/// `summary.json` records), after refusing a folder that holds the study of another file: two
+/// `summary.json`, `trade.json` and `allocation.json` record), after refusing a folder that
+/// holds the results of another file: two
 /// files with the same `[assembly] name` share a folder, and one would replace the other's
 /// results. A folder with the results of the same file, or with none, is written as before.
 fn claim_report_dir(dir: &Path, file: &Path, name: &str) -> Result<PathBuf> {
     let source = std::fs::canonicalize(file)
         .with_context(|| format!("resolving the path of {}", file.display()))?;
     let folder = canonical_folder(dir)?;
-    if let Ok(summary) = std::fs::read(dir.join("summary.json"))
-        && let Some(theirs) = flapstack::report::summary::source_of(&summary)
-    {
+    for record in flapstack::report::summary::SOURCE_RECORDS {
+        let Ok(text) = std::fs::read(dir.join(record)) else {
+            continue;
+        };
+        let Some(theirs) = flapstack::report::summary::source_of(&text) else {
+            continue;
+        };
         let joined = folder.join(&theirs);
         let theirs = std::fs::canonicalize(&joined).unwrap_or_else(|_| normalized(&joined));
         if theirs != source {

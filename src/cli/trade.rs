@@ -246,11 +246,11 @@ pub(crate) fn run(a: TradeArgs) -> Result<ExitCode> {
     let shard = a.shard.map(|s| s.resolve()).transpose()?;
     with_trade(&a, |s| {
         // Every form writes into the file's report folder: claimed once, before any work.
-        let (dir, _) = super::common::report_folder(&a.out, &a.file, &s.file.name)?;
+        let (dir, source) = super::common::report_folder(&a.out, &a.file, &s.file.name)?;
         match shard {
             Some(task) => run_task(&a, s, task, &dir),
-            None if !a.merge.is_empty() => merge(&a, s),
-            None => run_all(&a, s),
+            None if !a.merge.is_empty() => merge(&a, s, (&dir, &source)),
+            None => run_all(&a, s, (&dir, &source)),
         }
     })
 }
@@ -291,7 +291,7 @@ fn run_task(
 }
 
 /// The trade from the partials of every task.
-fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
+fn merge(a: &TradeArgs, s: Setup, folder: (&Path, &Path)) -> Result<ExitCode> {
     let t0 = Instant::now();
     let mut parts: Vec<TradePartial> = Vec::new();
     for p in &a.merge {
@@ -350,7 +350,7 @@ fn merge(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
         date: super::common::now_utc(),
         peak_rss_bytes: super::common::peak_rss_bytes(),
     });
-    report(a, s.file, &result)
+    report(&result, folder)
 }
 
 impl Setup<'_> {
@@ -363,7 +363,7 @@ impl Setup<'_> {
 }
 
 /// The whole trade in this process.
-fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
+fn run_all(a: &TradeArgs, s: Setup, folder: (&Path, &Path)) -> Result<ExitCode> {
     let (samples, seed, trade) = (s.samples, s.seed, s.trade);
     let confidence = s.trade_confidence();
     let (threads, pool) = super::thread_pool(a.threads)?;
@@ -380,17 +380,13 @@ fn run_all(a: &TradeArgs, s: Setup) -> Result<ExitCode> {
         date: super::common::now_utc(),
         peak_rss_bytes: super::common::peak_rss_bytes(),
     });
-    report(a, s.file, &result)
+    report(&result, folder)
 }
 
-/// Print the table and write trade.csv, trade.json and trade.svg.
-fn report(
-    a: &TradeArgs,
-    file: &flapstack::input::AssemblyFile,
-    result: &TradeResult,
-) -> Result<ExitCode> {
+/// Print the table and write trade.csv, trade.json (naming the assembly file at `source`) and
+/// trade.svg into `dir`.
+fn report(result: &TradeResult, (dir, source): (&Path, &Path)) -> Result<ExitCode> {
     super::emit(&terminal(result))?;
-    let dir = super::report_dir(&a.out, &file.name);
     let files = vec![
         (
             dir.join("trade.csv"),
@@ -398,7 +394,7 @@ fn report(
         ),
         (
             dir.join("trade.json"),
-            flapstack::report::trade::render_json(result),
+            flapstack::report::trade::render_json(result, source),
         ),
         (
             dir.join("trade.svg"),

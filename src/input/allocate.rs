@@ -543,11 +543,13 @@ pub(crate) fn spec(
     {
         paths.push((p.span(), p.get_ref().clone()));
     }
+    let name = &raw.assembly.get_ref().name;
     Ok(Spec {
         items,
         cpk,
         text: text.to_string(),
         paths,
+        name: (name.span(), name.get_ref().clone()),
     })
 }
 

@@ -7,11 +7,10 @@
 use crate::allocate::{Allocation, Spec};
 use crate::plot::{Axis, BarChart};
 
-/// `allocation.json`.
-pub fn json(a: &Allocation) -> Vec<u8> {
-    let mut v = serde_json::to_vec_pretty(a).expect("plain data serializes");
-    v.push(b'\n');
-    v
+/// `allocation.json` of an allocation of the assembly file at `source` (its path from the
+/// report folder): the whole allocation, then `source_file`.
+pub fn json(a: &Allocation, source: &std::path::Path) -> Vec<u8> {
+    super::summary::json_of(a, source)
 }
 
 /// `allocation.csv`: one row per allocated value (`row` = tolerance, values in its unit and
@@ -240,11 +239,15 @@ fn number(v: f64) -> String {
     if s == "-0" { "0".into() } else { s }
 }
 
-/// The allocated assembly file: `spec.text` with every allocated value written in place and
-/// each relative file name of `spec.paths` replaced by `path(name)` (the name as seen from the
-/// folder the file is written to).
+/// The allocated assembly file: `spec.text` with every allocated value written in place, each
+/// relative file name of `spec.paths` replaced by `path(name)` (the name as seen from the
+/// folder the file is written to) and the `[assembly] name` by its allocated name
+/// (`<name>_allocated`: its studies write a report folder of their own).
 pub fn allocated_file(spec: &Spec, a: &Allocation, path: &dyn Fn(&str) -> String) -> String {
-    let mut edits: Vec<(std::ops::Range<usize>, String)> = Vec::new();
+    let mut edits: Vec<(std::ops::Range<usize>, String)> = vec![(
+        spec.name.0.clone(),
+        toml_string(&crate::allocate::allocated_name(&spec.name.1)),
+    )];
     for (span, name) in &spec.paths {
         let p = path(name);
         if &p != name {

@@ -4,6 +4,10 @@ use std::path::Path;
 
 use crate::study::result::StudyResult;
 
+/// The JSON files of a report folder that name the assembly file whose results they hold
+/// (`source_file`, see [`json_of`]).
+pub const SOURCE_RECORDS: [&str; 3] = ["summary.json", "trade.json", "allocation.json"];
+
 /// `summary.json`: every figure of the study.
 pub fn render_json(r: &StudyResult) -> Vec<u8> {
     let mut s =
@@ -13,17 +17,23 @@ pub fn render_json(r: &StudyResult) -> Vec<u8> {
 }
 
 /// `summary.json` of a study of the assembly file at `source` (its path from the report
-/// folder): every figure of the study, then `source_file`, that path, which tells the folder's
-/// results from those of another file of the same `[assembly] name` ([`source_of`]).
+/// folder): every figure of the study, then `source_file` ([`json_of`]).
 pub fn render_json_of(r: &StudyResult, source: &Path) -> Vec<u8> {
+    json_of(r, source)
+}
+
+/// A result of the assembly file at `source` (its path from the report folder) as pretty JSON:
+/// every field of `value`, then `source_file`, that path, which tells the folder's results from
+/// those of another file of the same `[assembly] name` ([`source_of`]).
+pub fn json_of<T: serde::Serialize>(value: &T, source: &Path) -> Vec<u8> {
     #[derive(serde::Serialize)]
-    struct OfFile<'a> {
+    struct OfFile<'a, T> {
         #[serde(flatten)]
-        result: &'a StudyResult,
+        result: &'a T,
         source_file: String,
     }
     let of = OfFile {
-        result: r,
+        result: value,
         source_file: source.display().to_string(),
     };
     let mut s =
@@ -32,9 +42,8 @@ pub fn render_json_of(r: &StudyResult, source: &Path) -> Vec<u8> {
     s.into_bytes()
 }
 
-/// The `source_file` of a `summary.json` text: the path, from its folder, of the assembly file
-/// whose study it holds (`None` for a text that is no summary, or one written before summaries
-/// named their file).
+/// The `source_file` of a result's JSON text ([`SOURCE_RECORDS`]): the path, from its folder,
+/// of the assembly file whose results it holds (`None` for a text that names none).
 pub fn source_of(summary_json: &[u8]) -> Option<String> {
     let v: serde_json::Value = serde_json::from_slice(summary_json).ok()?;
     v.get("source_file")?.as_str().map(str::to_string)

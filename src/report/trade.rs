@@ -40,12 +40,10 @@ const STYLES: [LineStyle; 4] = [
     LineStyle::Dotted,
 ];
 
-/// `trade.json`: the whole result (timing in its own block).
-pub fn render_json(r: &TradeResult) -> Vec<u8> {
-    let mut s =
-        serde_json::to_string_pretty(r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
-    s.push('\n');
-    s.into_bytes()
+/// `trade.json` of a trade of the assembly file at `source` (its path from the report folder):
+/// the whole result (timing in its own block), then `source_file`.
+pub fn render_json(r: &TradeResult, source: &std::path::Path) -> Vec<u8> {
+    super::summary::json_of(r, source)
 }
 
 /// The CSV column name of an axis: `clearance_mm`, `tooling`, `tol:flight_torsion_deg`.
