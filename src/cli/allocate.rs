@@ -21,13 +21,13 @@ pub(crate) struct AllocateArgs {
     /// Assembly file with `allocate = { min, max, cost }` on the tolerances that may change.
     pub(crate) file: PathBuf,
     /// Monte Carlo samples of every verification study (default: the file's [study] samples).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::samples_arg)]
     samples: Option<u64>,
     /// Random seed of every study (default: the file's).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::seed_arg)]
     seed: Option<u64>,
     /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
-    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::threads_arg)]
     threads: Option<usize>,
     /// Rare-event method for a jam probability far below 10 / samples: `is` (FORM +
     /// importance sampling) or `subset` (subset simulation).
@@ -58,7 +58,7 @@ fn relative(from: &Path, to: &Path) -> PathBuf {
 }
 
 pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     let asm = file.assembly.as_ref().ok_or_else(|| {
         anyhow!(
             "{}: the file has no parts or stacks, so nothing to allocate",
@@ -82,7 +82,7 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
         max_corrections: a.corrections,
     };
     let (dir, source) = super::common::report_folder(&a.out, &a.file, &file.name)?;
-    let (_, pool) = super::thread_pool(a.threads)?;
+    let (_, pool) = super::common::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let result = pool
         .install(|| allocate(&file.name, asm, file.coupling.as_ref(), spec, &settings))
@@ -121,8 +121,8 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
         ),
         (dir.join(&allocated_name), allocated.into_bytes()),
     ];
-    super::emit(&terminal(&result, elapsed, &allocated_name))?;
-    super::write_files(&files)?;
+    super::common::emit(&terminal(&result, elapsed, &allocated_name))?;
+    super::common::write_files(&files)?;
     Ok(if result.infeasible || !result.all_met {
         ExitCode::from(2)
     } else {

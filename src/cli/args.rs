@@ -87,3 +87,59 @@ pub(crate) fn range(s: &str) -> Result<(f64, f64), String> {
     }
     Ok((a, b))
 }
+
+/// Worker threads allowed per core: more only add scheduling overhead.
+pub(crate) const THREADS_PER_CORE: usize = 8;
+
+pub(crate) fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// A whole number of `what`, with a message saying what is valid (clap's own would call a
+/// negative value an unexpected argument).
+fn whole(s: &str, what: &str, min: u64) -> Result<u64, String> {
+    let t = s.trim();
+    if t.starts_with('-') && t[1..].chars().all(|c| c.is_ascii_digit()) && t.len() > 1 {
+        return Err(format!("{what} must be positive, got {t}"));
+    }
+    let v: u64 = t
+        .parse()
+        .map_err(|_| format!("`{t}` is not a whole number; {what} is a whole number >= {min}"))?;
+    if v < min {
+        return Err(format!("{what} must be at least {min}, got {v}"));
+    }
+    Ok(v)
+}
+
+/// `--samples`: 1 to [`MAX_SAMPLES`](flapstack::montecarlo::MAX_SAMPLES).
+pub(crate) fn samples_arg(s: &str) -> Result<u64, String> {
+    let v = whole(s, "the sample count", 1)?;
+    let max = flapstack::montecarlo::MAX_SAMPLES;
+    if v > max {
+        return Err(format!(
+            "{v} samples: at most 10^12 = {max} in one run (about 12 days at 10^6 samples/s)"
+        ));
+    }
+    Ok(v)
+}
+
+/// `--seed`: any non-negative whole number below 2^64.
+pub(crate) fn seed_arg(s: &str) -> Result<u64, String> {
+    whole(s, "the seed", 0)
+}
+
+/// `--threads`: 1 to 8 per core.
+pub(crate) fn threads_arg(s: &str) -> Result<usize, String> {
+    let v = whole(s, "the thread count", 1)?;
+    let max = (THREADS_PER_CORE * cores()) as u64;
+    if v > max {
+        return Err(format!(
+            "{v} threads: at most {max} ({THREADS_PER_CORE} per core on this machine's {} \
+             cores); results do not depend on the thread count",
+            cores()
+        ));
+    }
+    Ok(v as usize)
+}

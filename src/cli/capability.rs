@@ -132,9 +132,9 @@ pub(crate) fn run(a: CapabilityArgs) -> Result<ExitCode> {
     let c = values_capability(&values, a.lsl, a.usl, a.confidence)
         .map_err(|e| anyhow::anyhow!("{}: column {column}: {e}", a.file.display()))?;
     if a.json {
-        super::emit(&(serde_json::to_string_pretty(&c)? + "\n"))?;
+        super::common::emit(&(serde_json::to_string_pretty(&c)? + "\n"))?;
     } else {
-        super::emit(&table(&c, &a, &column))?;
+        super::common::emit(&table(&c, &a, &column))?;
     }
     Ok(ExitCode::SUCCESS)
 }

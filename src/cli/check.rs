@@ -50,7 +50,7 @@ fn trial(
 }
 
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
-    let file = super::load_quiet(&a.file)?;
+    let file = super::common::load_quiet(&a.file)?;
     if file.assembly.is_none() && file.mechanism.is_none() {
         return Err(anyhow::anyhow!(
             "{}: the file reads, but there is nothing to run: it has no measures for `run` \
@@ -207,6 +207,6 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode> {
             }
         );
     }
-    super::emit(&out)?;
+    super::common::emit(&out)?;
     Ok(ExitCode::SUCCESS)
 }

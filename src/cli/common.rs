@@ -1,11 +1,13 @@
-//! What the commands that run a study share: the study of a file (its tolerances scaled),
-//! the provenance of its result, `--tolerance-scale`, and the clock and memory of the timing.
+//! What the commands share: loading a file (its notes on stderr), the study of a file (its
+//! tolerances scaled), the provenance of its result, `--tolerance-scale`, the thread pool, the
+//! report folder and its files, the terminal output, and the clock and memory of the timing.
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
 
+use super::args::{THREADS_PER_CORE, cores};
 use flapstack::assembly::Assembly;
 use flapstack::input::AssemblyFile;
 use flapstack::study::assumptions::assumptions;
@@ -96,15 +98,15 @@ pub(crate) fn now_utc() -> String {
 }
 
 /// The report folder of the assembly file `file` (its `[assembly] name` `name`) under `out`:
-/// checked writable ([`super::check_out`]) and claimed for the file ([`claim_report_dir`]);
+/// checked writable ([`check_out`]) and claimed for the file ([`claim_report_dir`]);
 /// the folder and the file's path from it.
 pub(crate) fn report_folder(
     out: &Option<PathBuf>,
     file: &Path,
     name: &str,
 ) -> Result<(PathBuf, PathBuf)> {
-    let dir = super::report_dir(out, name);
-    super::check_out(&dir)?;
+    let dir = report_dir(out, name);
+    check_out(&dir)?;
     let source = claim_report_dir(&dir, file, name)?;
     Ok((dir, source))
 }
@@ -142,7 +144,7 @@ fn claim_report_dir(dir: &Path, file: &Path, name: &str) -> Result<PathBuf> {
 }
 
 /// The absolute path of the folder `dir` without symbolic links, where it is not yet too (its
-/// parent exists: [`super::check_out`] made it).
+/// parent exists: [`check_out`] made it).
 fn canonical_folder(dir: &Path) -> Result<PathBuf> {
     let resolve = |p: &Path| {
         std::fs::canonicalize(p).with_context(|| format!("resolving the path of {}", p.display()))
@@ -181,6 +183,96 @@ fn normalized(p: &Path) -> PathBuf {
         }
     }
     out
+}
+
+/// The worker pool of `--threads` (default: every core), with its size.
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool)> {
+    let threads = threads.unwrap_or_else(cores);
+    if threads == 0 {
+        return Err(anyhow::anyhow!("--threads must be at least 1"));
+    }
+    if threads > THREADS_PER_CORE * cores() {
+        return Err(anyhow::anyhow!(
+            "--threads {threads}: at most {} ({THREADS_PER_CORE} per core)",
+            THREADS_PER_CORE * cores()
+        ));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting worker threads")?;
+    Ok((threads, pool))
+}
+
+/// Load and validate an assembly file, printing on stderr its warnings (what to act on) and,
+/// when it has notes (facts about the input), one line saying how many and where to read them.
+pub(crate) fn load(path: &Path) -> Result<flapstack::input::AssemblyFile> {
+    let file = load_quiet(path)?;
+    for w in file.warnings_to_act_on() {
+        eprintln!("warning: {w}");
+    }
+    if let Some(line) = notes_line(&file, path) {
+        eprintln!("{line}");
+    }
+    Ok(file)
+}
+
+/// Load and validate an assembly file without printing anything.
+pub(crate) fn load_quiet(path: &Path) -> Result<flapstack::input::AssemblyFile> {
+    flapstack::input::load(path).map_err(anyhow::Error::new)
+}
+
+/// The line ``N notes about the input: see `flapstack check FILE` `` when the file has notes.
+fn notes_line(file: &flapstack::input::AssemblyFile, path: &Path) -> Option<String> {
+    match file.notes().count() {
+        0 => None,
+        n => Some(format!(
+            "{n} {} about the input: see `flapstack check {}`",
+            if n == 1 { "note" } else { "notes" },
+            path.display()
+        )),
+    }
+}
+
+/// The default report folder root: in the working directory, apart from the repository's
+/// shipped example reports (`reports/`, which `reports/regenerate.sh` writes with `--out`).
+pub(crate) const DEFAULT_OUT: &str = "flapstack-out";
+
+/// The report folder of an assembly: `<out>/<assembly name>/`.
+pub(crate) fn report_dir(out: &Option<PathBuf>, name: &str) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT))
+        .join(name)
+}
+
+/// Checks before the work that the report folder can be written (naming it when not).
+pub(crate) fn check_out(dir: &Path) -> Result<()> {
+    flapstack::report::fs::check_output_dir(dir).map_err(anyhow::Error::new)
+}
+
+/// Write rendered files, each folder's as one set, reporting the paths.
+pub(crate) fn write_files(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
+    flapstack::report::fs::write_sets(files, &|lock| {
+        eprintln!(
+            "another flapstack command is writing this report folder; waiting for its lock {}",
+            lock.display()
+        )
+    })
+    .context("writing the report")?;
+    for (p, _) in files {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Print a buffer on stdout; a closed pipe (`flapstack ... | head`) is not an error.
+pub(crate) fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to stdout"),
+    }
 }
 
 #[cfg(test)]

@@ -40,7 +40,7 @@ pub(crate) struct MergeArgs {
 }
 
 pub(crate) fn run(a: MergeArgs) -> Result<ExitCode> {
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     assembly_of(&file)?;
     let (dir, source) = report_folder(&a.out, &a.file, &file.name)?;
     let mut parts: Vec<Partial> = Vec::new();

@@ -25,13 +25,13 @@ pub(crate) struct RunArgs {
     /// Assembly file.
     pub(crate) file: PathBuf,
     /// Monte Carlo samples (default: the file's [study] samples; at most 10^12).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::samples_arg)]
     pub(crate) samples: Option<u64>,
     /// Random seed (default: the file's).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::seed_arg)]
     seed: Option<u64>,
     /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
-    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::threads_arg)]
     threads: Option<usize>,
     /// Run only shard I of N (1-based, e.g. `2/3`) and write a partial result to merge later;
     /// `auto` takes I and N from the Slurm array job (SLURM_ARRAY_TASK_ID and the array's
@@ -78,7 +78,7 @@ pub(crate) fn partial_name(index: u32, count: u32) -> String {
 
 pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     let shard = a.shard.map(|s| s.resolve()).transpose()?;
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     let k = a.tolerance_scale;
     let scaled = scaled_assembly(&file, k)?;
     let study = Study::new(&scaled, file.coupling.as_ref())?;
@@ -94,7 +94,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         },
     )?;
     let samples = plan.samples();
-    let (threads, pool) = super::thread_pool(a.threads)?;
+    let (threads, pool) = super::common::thread_pool(a.threads)?;
     let (dir, source) = report_folder(&a.out, &a.file, &file.name)?;
     let obs = progress(samples, a.quiet);
     let width = study.outputs().len();
@@ -156,7 +156,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         let mut bytes = serde_json::to_vec(&partial)?;
         bytes.push(b'\n');
         files.push((path, bytes));
-        super::write_files(&files)?;
+        super::common::write_files(&files)?;
         eprintln!(
             "shard {}/{}: {} samples in {:.2} s; merge all shards with `flapstack merge {}{} <partials>`",
             sh.index + 1,
@@ -193,7 +193,7 @@ pub(crate) fn report(
     dir: &Path,
     mut files: Vec<(PathBuf, Vec<u8>)>,
 ) -> Result<ExitCode> {
-    super::emit(&flapstack::report::terminal::render(r))?;
+    super::common::emit(&flapstack::report::terminal::render(r))?;
     // The design-procedure chart of the mechanism, drawn in the report (paper Fig. 6).
     let sweep = match (&file.mechanism, &file.sweep) {
         (Some(m), Some(s)) => Some(flapstack::mechanism::sweep::run(m, s)),
@@ -209,6 +209,6 @@ pub(crate) fn report(
         dir.join("measures.csv"),
         flapstack::report::summary::render_measures_csv(r),
     ));
-    super::write_files(&files)?;
+    super::common::write_files(&files)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -22,7 +22,7 @@ pub(crate) struct ConvertArgs {
 pub(crate) fn schema(_: SchemaArgs) -> Result<ExitCode> {
     let mut text = serde_json::to_string_pretty(&flapstack::input::schema())?;
     text.push('\n');
-    super::emit(&text)?;
+    super::common::emit(&text)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -34,6 +34,6 @@ pub(crate) fn convert(a: ConvertArgs) -> Result<ExitCode> {
         ));
     }
     let json = flapstack::input::to_json(&a.file)?;
-    super::emit(&json)?;
+    super::common::emit(&json)?;
     Ok(ExitCode::SUCCESS)
 }

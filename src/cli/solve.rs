@@ -35,7 +35,7 @@ pub(crate) struct SolveArgs {
 }
 
 pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     let mech = file.mechanism.as_ref().ok_or_else(|| {
         anyhow!(
             "{}: the file has no [mechanism] section to solve",
@@ -130,7 +130,7 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
             "history": hist,
             "warnings": &file.warnings,
         });
-        super::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
+        super::common::emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
         return Ok(ExitCode::SUCCESS);
     }
     let s = mech.spec();
@@ -242,6 +242,6 @@ pub(crate) fn run(a: SolveArgs) -> Result<ExitCode> {
          normal DOFs, then the actuators'); defl: the flap deflection at the step, which the \
          aerodynamic load is proportional to."
     );
-    super::emit(&out)?;
+    super::common::emit(&out)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -157,7 +157,7 @@ pub(crate) fn run(a: SubmitArgs) -> Result<ExitCode> {
     );
     let tasks_path = slurm_dir.join(format!("{}-tasks.sbatch", plan.kind));
     let merge_path = slurm_dir.join(format!("{}-merge.sbatch", plan.kind));
-    super::write_files(&[
+    super::common::write_files(&[
         (tasks_path.clone(), tasks_script.into_bytes()),
         (merge_path.clone(), merge_script.into_bytes()),
     ])?;
@@ -205,7 +205,7 @@ pub(crate) fn run(a: SubmitArgs) -> Result<ExitCode> {
         result.display(),
         if a.wait { "" } else { " (follow with squeue)" }
     );
-    super::emit(&out)?;
+    super::common::emit(&out)?;
     if !a.wait {
         return Ok(ExitCode::SUCCESS);
     }
@@ -238,7 +238,7 @@ pub(crate) fn run(a: SubmitArgs) -> Result<ExitCode> {
             slurm_dir.display()
         ));
     }
-    super::emit(&format!("done: {}\n", result.display()))?;
+    super::common::emit(&format!("done: {}\n", result.display()))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -271,7 +271,7 @@ fn plan(a: &SubmitArgs) -> Result<Plan> {
                     r.method
                 ));
             }
-            let file = super::load(&r.file)?;
+            let file = super::common::load(&r.file)?;
             let asm = file.assembly.as_ref().ok_or_else(|| {
                 anyhow!("{}: the file has no parts and measures to study", file.name)
             })?;
@@ -298,7 +298,7 @@ fn plan(a: &SubmitArgs) -> Result<Plan> {
             }
             Ok(Plan {
                 kind: "run",
-                dir: super::report_dir(&r.out, &file.name),
+                dir: super::common::report_dir(&r.out, &file.name),
                 name: file.name.clone(),
                 merge,
                 partial: super::run::partial_name,
@@ -319,7 +319,7 @@ fn plan(a: &SubmitArgs) -> Result<Plan> {
             merge.push("--merge".into());
             Ok(Plan {
                 kind: "trade",
-                dir: super::report_dir(&t.out, &name),
+                dir: super::common::report_dir(&t.out, &name),
                 name,
                 merge,
                 partial: super::trade::partial_name,

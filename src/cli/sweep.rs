@@ -35,7 +35,7 @@ pub(crate) struct SweepArgs {
 }
 
 pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     let mech = file.mechanism.as_ref().ok_or_else(|| {
         anyhow!(
             "{}: the file has no [mechanism] section to sweep",
@@ -94,7 +94,7 @@ pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
             );
         }
     }
-    super::emit(&out)?;
+    super::common::emit(&out)?;
     let (dir, _) = super::common::report_folder(&a.out, &a.file, &file.name)?;
     let files = vec![
         (
@@ -110,6 +110,6 @@ pub(crate) fn run(a: SweepArgs) -> Result<ExitCode> {
             ),
         ),
     ];
-    super::write_files(&files)?;
+    super::common::write_files(&files)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -58,13 +58,13 @@ pub(crate) struct TradeArgs {
     )]
     vary: Vec<String>,
     /// Monte Carlo samples per grid point (default: the file's [study] samples; at most 10^12).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::samples_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::samples_arg)]
     pub(crate) samples: Option<u64>,
     /// Random seed of every grid point (default: the file's).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::seed_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::seed_arg)]
     seed: Option<u64>,
     /// Worker threads (default: all cores; at most 8 per core). Results do not depend on it.
-    #[arg(long, allow_negative_numbers = true, value_parser = super::threads_arg)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::threads_arg)]
     threads: Option<usize>,
     /// Report folder root (default `flapstack-out`); files go to `<out>/<assembly name>/`.
     #[arg(long)]
@@ -173,7 +173,7 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
         .iter()
         .map(|v| AxisSpec::parse(v))
         .collect::<Result<Vec<_>, _>>()?;
-    let file = super::load(&a.file)?;
+    let file = super::common::load(&a.file)?;
     let asm = file.assembly.as_ref().ok_or_else(|| {
         anyhow!(
             "{}: the file has no parts and measures to study",
@@ -194,7 +194,7 @@ pub(crate) fn with_trade<R>(a: &TradeArgs, f: impl FnOnce(Setup) -> Result<R>) -
     // The no-tooling variant is loaded only when tooling is varied.
     let wants_tooling = specs.iter().any(|s| s.name == "tooling");
     let other = match (&file.without_tooling, wants_tooling) {
-        (Some(p), true) => Some(super::load(p).with_context(|| {
+        (Some(p), true) => Some(super::common::load(p).with_context(|| {
             format!(
                 "loading the no-tooling variant named by {} ([study] without_tooling)",
                 a.file.display()
@@ -262,7 +262,7 @@ fn run_task(
     task: flapstack::montecarlo::Shard,
     dir: &Path,
 ) -> Result<ExitCode> {
-    let (_, pool) = super::thread_pool(a.threads)?;
+    let (_, pool) = super::common::thread_pool(a.threads)?;
     let t0 = Instant::now();
     let verbose = std::io::stderr().is_terminal();
     let partial = pool.install(|| {
@@ -276,7 +276,7 @@ fn run_task(
     let path = dir.join(partial_name(task.index + 1, task.count));
     let mut bytes = serde_json::to_vec(&partial)?;
     bytes.push(b'\n');
-    super::write_files(&[(path, bytes)])?;
+    super::common::write_files(&[(path, bytes)])?;
     eprintln!(
         "task {}/{}: {} units of {} points x {} shards in {:.2} s; merge every task with `flapstack trade {} --vary ... --merge <partials>`",
         task.index + 1,
@@ -366,7 +366,7 @@ impl Setup<'_> {
 fn run_all(a: &TradeArgs, s: Setup, folder: (&Path, &Path)) -> Result<ExitCode> {
     let (samples, seed, trade) = (s.samples, s.seed, s.trade);
     let confidence = s.trade_confidence();
-    let (threads, pool) = super::thread_pool(a.threads)?;
+    let (threads, pool) = super::common::thread_pool(a.threads)?;
     let progress = Progress {
         on: std::io::stderr().is_terminal(),
     };
@@ -386,7 +386,7 @@ fn run_all(a: &TradeArgs, s: Setup, folder: (&Path, &Path)) -> Result<ExitCode> 
 /// Print the table and write trade.csv, trade.json (naming the assembly file at `source`) and
 /// trade.svg into `dir`.
 fn report(result: &TradeResult, (dir, source): (&Path, &Path)) -> Result<ExitCode> {
-    super::emit(&terminal(result))?;
+    super::common::emit(&terminal(result))?;
     let files = vec![
         (
             dir.join("trade.csv"),
@@ -401,7 +401,7 @@ fn report(result: &TradeResult, (dir, source): (&Path, &Path)) -> Result<ExitCod
             flapstack::report::trade::render_svg(result),
         ),
     ];
-    super::write_files(&files)?;
+    super::common::write_files(&files)?;
     Ok(ExitCode::SUCCESS)
 }
 

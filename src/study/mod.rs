@@ -84,8 +84,7 @@ pub fn coupled_outputs(
     v
 }
 
-/// The name of the utilisation output (actuators with limits of their own).
-pub const UTILISATION_OUTPUT: &str = "max_actuator_utilisation";
+pub use result::UTILISATION_OUTPUT;
 
 /// The coupled mechanism of a study.
 #[derive(Debug, Clone)]
@@ -155,14 +154,14 @@ impl Coupling {
     /// The jam as a rare event on the coupled output that crosses its limit where the flap
     /// jams (`measures`: the number of measures before the coupled outputs): the largest
     /// force above the common limit, or the utilisation above 1.
-    pub fn jam_event(&self, measures: usize) -> rare::EventSpec {
+    pub fn jam_event(&self, measures: usize) -> result::EventSpec {
         match self.limits.common() {
-            Some(l) => rare::EventSpec {
+            Some(l) => result::EventSpec {
                 output: measures,
                 lower: None,
                 upper: Some(l),
             },
-            None => rare::EventSpec {
+            None => result::EventSpec {
                 output: measures + self.output_count() - 2,
                 lower: None,
                 upper: Some(1.0),

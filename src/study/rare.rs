@@ -15,31 +15,8 @@ use crate::rare::{
 };
 
 pub use super::result::{
-    EventSide, InputDirection, MONTE_CARLO_ONLY, NamedDesignPoint, RareEvent, RareMethod,
+    EventSide, EventSpec, InputDirection, MONTE_CARLO_ONLY, NamedDesignPoint, RareEvent, RareMethod,
 };
-
-/// The event to estimate: output `output` beyond `lower` / `upper` (SI).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EventSpec {
-    /// Output index in [`Study::outputs`].
-    pub output: usize,
-    /// The event includes output < lower.
-    pub lower: Option<f64>,
-    /// The event includes output > upper.
-    pub upper: Option<f64>,
-}
-
-impl EventSpec {
-    /// The side(s) this event covers (`None` when it has no limit).
-    pub fn side(&self) -> Option<EventSide> {
-        match (self.lower, self.upper) {
-            (Some(_), Some(_)) => Some(EventSide::Outside),
-            (Some(_), None) => Some(EventSide::Below),
-            (None, Some(_)) => Some(EventSide::Above),
-            (None, None) => None,
-        }
-    }
-}
 
 struct EventLimitState<'s, 'a> {
     study: &'s Study<'a>,

@@ -185,11 +185,11 @@ impl MechanismResult {
     }
 
     /// The output whose exceedance is the jam, with its limit (the result's side of
-    /// [`Coupling::jam_event`](crate::study::Coupling::jam_event)): the largest force above the
+    /// `Coupling::jam_event`): the largest force above the
     /// common limit, or the utilisation above 1 when the actuators have limits of their own.
     pub fn jam_output(&self) -> (&'static str, f64) {
         if self.own_limits() {
-            (crate::study::UTILISATION_OUTPUT, 1.0)
+            (UTILISATION_OUTPUT, 1.0)
         } else {
             ("max_actuator_force", self.actuator_limit_n)
         }
@@ -564,6 +564,32 @@ pub struct ForceVerdict {
 }
 
 // A rare-event estimate as a value (the estimation is in `study::rare`).
+
+/// The event to estimate: output `output` beyond `lower` / `upper` (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventSpec {
+    /// Output index in the study's outputs (`Study::outputs`).
+    pub output: usize,
+    /// The event includes output < lower.
+    pub lower: Option<f64>,
+    /// The event includes output > upper.
+    pub upper: Option<f64>,
+}
+
+impl EventSpec {
+    /// The side(s) this event covers (`None` when it has no limit).
+    pub fn side(&self) -> Option<EventSide> {
+        match (self.lower, self.upper) {
+            (Some(_), Some(_)) => Some(EventSide::Outside),
+            (Some(_), None) => Some(EventSide::Below),
+            (None, Some(_)) => Some(EventSide::Above),
+            (None, None) => None,
+        }
+    }
+}
+
+/// The name of the utilisation output (actuators with limits of their own).
+pub const UTILISATION_OUTPUT: &str = "max_actuator_utilisation";
 
 crate::choices::choices! {
     /// A rare-event method, named as `--method` spells it.
