@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Result, anyhow};
 use clap::Args;
 
-use flapstack::allocate::{Allocation, Settings, allocate};
+use flapstack::allocate::{Settings, allocate};
 use flapstack::study::rare::RareMethod;
 
 #[derive(Debug, Args)]
@@ -121,105 +121,15 @@ pub(crate) fn run(a: AllocateArgs) -> Result<ExitCode> {
         ),
         (dir.join(&allocated_name), allocated.into_bytes()),
     ];
-    super::common::emit(&terminal(&result, elapsed, &allocated_name))?;
+    super::common::emit(&flapstack::report::allocate::render_terminal(
+        &result,
+        elapsed,
+        &allocated_name,
+    ))?;
     super::common::write_files(&files)?;
     Ok(if result.infeasible || !result.all_met {
         ExitCode::from(2)
     } else {
         ExitCode::SUCCESS
     })
-}
-
-/// The terminal summary.
-fn terminal(r: &Allocation, elapsed: f64, allocated: &str) -> String {
-    let mut out = String::new();
-    outln!(
-        out,
-        "{}: allocation of {} values, {} samples per study, seed {} ({} correction{}, {:.1} s)",
-        r.assembly,
-        r.tolerances.len(),
-        r.samples,
-        r.seed,
-        r.corrections,
-        if r.corrections == 1 { "" } else { "s" },
-        elapsed
-    );
-    outln!(
-        out,
-        "  {:<40} {:>6} {:>12} {:>12} {:>10} {:>10}",
-        "value",
-        "unit",
-        "file",
-        "allocated",
-        "cost",
-        "->"
-    );
-    for t in &r.tolerances {
-        let f = t.unit_factor;
-        outln!(
-            out,
-            "  {:<40} {:>6} {:>12.5} {:>12.5} {:>10.4} {:>10.4}{}",
-            t.name,
-            t.unit,
-            t.from_si * f,
-            t.to_si * f,
-            t.cost_from,
-            t.cost_to,
-            t.at_bound
-                .as_ref()
-                .map(|b| format!("  (at {b})"))
-                .unwrap_or_default()
-        );
-    }
-    outln!(
-        out,
-        "  total cost {:.4} -> {:.4}",
-        r.total_cost_from,
-        r.total_cost_to
-    );
-    outln!(out, "targets:");
-    for t in &r.targets {
-        let jam = t.kind == "jam_probability";
-        let v = |x: Option<f64>| match x {
-            Some(x) if jam => format!("{x:.3e}"),
-            Some(x) => format!("{x:.4}"),
-            None => "n/a".into(),
-        };
-        let verdict = if !t.feasible {
-            "INFEASIBLE"
-        } else if t.met {
-            "met"
-        } else {
-            "NOT MET"
-        };
-        outln!(
-            out,
-            "  {:<40} {} {}: before {}, after {} [{} .. {}] ({}){}  {verdict}",
-            t.name,
-            if jam { "<=" } else { ">=" },
-            if jam {
-                format!("{:.3e}", t.target)
-            } else {
-                format!("{:.3}", t.target)
-            },
-            v(t.before),
-            v(t.achieved),
-            v(t.ci_low),
-            v(t.ci_high),
-            t.estimator,
-            if t.binding {
-                format!(", binding: {:.4} {}", t.price, t.price_unit)
-            } else {
-                String::new()
-            }
-        );
-        if let Some(reason) = &t.reason {
-            outln!(out, "    cannot be met by tolerances: {reason}");
-        }
-    }
-    outln!(
-        out,
-        "allocated file: {allocated} (run it with `flapstack run`)"
-    );
-    out
 }

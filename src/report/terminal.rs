@@ -6,17 +6,6 @@ use crate::stats::Estimate;
 use crate::study::rare::RareEvent;
 use crate::study::result::{MechanismResult, StudyResult};
 
-/// `writeln!` into a `String` (writing into a `String` cannot fail).
-macro_rules! outln {
-    ($o:expr) => {
-        $o.push('\n')
-    };
-    ($o:expr, $($t:tt)*) => {{
-        use std::fmt::Write as _;
-        let _ = writeln!($o, $($t)*);
-    }};
-}
-
 /// A fixed-point number without a negative zero (`-0.0000` prints as `0.0000`).
 fn fixed(x: f64, prec: usize) -> String {
     let s = format!("{x:.prec$}");

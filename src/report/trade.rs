@@ -5,7 +5,8 @@
 //! each point's largest roller pretension.
 
 use crate::plot::{Axis, Chart, Colour, LegendPosition, LineStyle, Marker, PlotError, Series};
-use crate::study::trade::{TradePoint, TradeResult};
+use crate::study::result::RareMethod;
+use crate::study::trade::{Threshold, TradePoint, TradeResult};
 
 /// Chart width, px.
 const WIDTH_PX: f64 = 900.0;
@@ -409,6 +410,209 @@ fn label<T: serde::Serialize>(v: &T) -> String {
         Ok(serde_json::Value::String(s)) => s,
         _ => String::new(),
     }
+}
+
+/// The terminal table of a trade and its target crossings.
+pub fn render_terminal(r: &TradeResult) -> String {
+    let mut out = String::new();
+    let t = r.timing.as_ref();
+    outln!(
+        out,
+        "{}: trade over {} grid points, {} samples each, seed {} (common random numbers){}",
+        r.assembly,
+        r.points.len(),
+        r.samples,
+        r.seed,
+        t.map(|t| format!(
+            "; {:.1} s, {:.3e} samples/s on {} threads",
+            t.elapsed_s, t.samples_per_s, t.threads
+        ))
+        .unwrap_or_default()
+    );
+    let conf = format!("{:.0} % interval", r.confidence * 100.0);
+    let widths: Vec<usize> = r
+        .axes
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            r.points
+                .iter()
+                .map(|p| p.labels[k].chars().count())
+                .chain(std::iter::once(a.name.chars().count()))
+                .max()
+                .unwrap_or(8)
+        })
+        .collect();
+    let mut head = String::new();
+    for (a, w) in r.axes.iter().zip(&widths) {
+        head.push_str(&format!("{:>w$}  ", a.name, w = *w));
+    }
+    outln!(
+        out,
+        "\n{head}{:>10}  {:>23}  {:>15}  {:>14}  {:>14}  {:>15}{}",
+        "P(jam)",
+        conf,
+        "jammed",
+        "max F mean kN",
+        "max F 99.865%",
+        "pretension mm",
+        match r.points.first().and_then(|p| p.rare.as_ref()) {
+            Some(x) => format!(
+                "  {:>10}  {:>23}",
+                match x.method {
+                    RareMethod::ImportanceSampling => "P(jam) IS",
+                    RareMethod::SubsetSimulation => "P(jam) SuS",
+                },
+                conf
+            ),
+            None => String::new(),
+        }
+    );
+    for p in &r.points {
+        let mut row = String::new();
+        for (l, w) in p.labels.iter().zip(&widths) {
+            row.push_str(&format!("{l:>w$}  ", w = *w));
+        }
+        let (pv, ci) = match &p.jam.probability {
+            Some(e) => (
+                format!("{:.3e}", e.value),
+                format!("[{:.3e}, {:.3e}]", e.lower, e.upper),
+            ),
+            None => ("n/a".into(), "-".into()),
+        };
+        let rare = p
+            .rare
+            .as_ref()
+            .map(|x| {
+                format!(
+                    "  {:>10}  {:>23}  {}",
+                    format!("{:.3e}", x.probability),
+                    format!("[{:.3e}, {:.3e}]", x.ci_low, x.ci_high),
+                    if x.status == crate::rare::EstimateStatus::Converged {
+                        String::new()
+                    } else {
+                        format!(
+                            "({})",
+                            serde_json::to_value(x.status)
+                                .ok()
+                                .and_then(|v| v.as_str().map(|s| s.replace('_', " ")))
+                                .unwrap_or_default()
+                        )
+                    }
+                )
+            })
+            .unwrap_or_default();
+        let pre = p
+            .pretension
+            .as_ref()
+            .map(|x| format!("{:.4}", x.pretension_m * 1e3))
+            .unwrap_or_else(|| "-".into());
+        outln!(
+            out,
+            "{row}{pv:>10}  {ci:>23}  {:>15}  {:>14.4}  {:>14.4}  {pre:>15}{rare}",
+            format!("{}/{}", p.jam.events, p.jam.trials),
+            p.max_force.mean_n / 1e3,
+            p.max_force.q99865_n / 1e3
+        );
+    }
+    if r.points.iter().any(|p| p.pretension.is_some()) {
+        outln!(
+            out,
+            "  pretension: of the roller with the largest (paper section 4: roller minimum \
+             diameter - the diameter that always assembles; > 0 is an interference, < 0 a \
+             clearance)"
+        );
+    }
+    if let (Some(target), Some(first)) = (r.jam_target, r.axes.first()) {
+        outln!(out, "\njam target {target:e} ([study] jam_target):");
+        for c in &r.crossings {
+            let pre = if c.fixed.is_empty() {
+                String::new()
+            } else {
+                format!("[{}] ", c.fixed.join(", "))
+            };
+            let value = |i: usize| first.labels.get(i).cloned().unwrap_or_default();
+            if first.param.is_categorical() {
+                // On and off have no order: say with which settings the target is met.
+                for (what, th) in [
+                    ("P(jam) < target", &c.below),
+                    (
+                        &*format!("{:.0} % upper bound < target", r.confidence * 100.0),
+                        &c.upper_below,
+                    ),
+                ] {
+                    let met: Vec<String> = (0..first.values.len())
+                        .filter(|&i| th.holds_at(i, first.values.len()))
+                        .map(value)
+                        .collect();
+                    let met = if met.is_empty() {
+                        "neither".to_string()
+                    } else {
+                        met.join(" and ")
+                    };
+                    outln!(out, "  {pre}{what} with {}: {met}", first.name);
+                }
+                continue;
+            }
+            for (what, th) in [
+                ("P(jam) < target", &c.below),
+                (
+                    &*format!("{:.0} % upper bound < target", r.confidence * 100.0),
+                    &c.upper_below,
+                ),
+            ] {
+                let line = match th {
+                    Threshold::Nowhere => {
+                        format!("no {} in the grid has {what}", first.name)
+                    }
+                    Threshold::Everywhere => format!(
+                        "every {} in the grid has {what} (smallest {}, largest {})",
+                        first.name,
+                        value(0),
+                        value(first.values.len().saturating_sub(1))
+                    ),
+                    Threshold::From { index } => {
+                        let below = if *index > 0 {
+                            format!(" (next below: {})", value(index - 1))
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "smallest {} with {what}: {}{below}",
+                            first.name,
+                            value(*index)
+                        )
+                    }
+                    Threshold::UpTo { index } => {
+                        let above = if index + 1 < first.values.len() {
+                            format!(" (next above: {})", value(index + 1))
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "largest {} with {what}: {}{above}",
+                            first.name,
+                            value(*index)
+                        )
+                    }
+                    Threshold::Scattered { indices } => format!(
+                        "{what} at {} only (not one side of a crossing)",
+                        indices
+                            .iter()
+                            .map(|&i| value(i))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                };
+                outln!(out, "  {pre}{line}");
+            }
+        }
+    }
+    outln!(out);
+    for n in &r.notes {
+        outln!(out, "note: {n}");
+    }
+    out
 }
 
 #[cfg(test)]
