@@ -161,6 +161,10 @@ impl ImportanceOptions {
     }
 }
 
+/// Below this probability an estimate is the model's assumed tails far out (beta about 8 and
+/// more), not a rate: the notes say so.
+pub const TAIL_FLOOR: f64 = 1e-15;
+
 /// Partial sums of one batch.
 #[derive(Clone, Debug, Default)]
 struct BatchSums {
@@ -168,8 +172,11 @@ struct BatchSums {
     hits: u64,
     /// Σ 1[fail] w.
     s1: f64,
-    /// Σ 1[fail] w².
-    s2: f64,
+    /// Σ 1[fail] w / w_ref and Σ 1[fail] (w / w_ref)², with w_ref the weight at the most
+    /// probable design point: w² of a probability below about 1e-154 underflows, the scaled
+    /// squares do not.
+    s1_ref: f64,
+    s2_ref: f64,
     /// Σ 1[fail] w per design point (the one most likely to have drawn the sample).
     by_point: Vec<f64>,
 }
@@ -332,6 +339,13 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         .zip(&ln_pi)
         .map(|(c, l)| l + ln_keep - 0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
         .collect();
+    // ln w_ref = -½ β_min², about the log weight of a sample at the most probable design point:
+    // the variance sums are taken relative to it.
+    let ln_ref = centres
+        .iter()
+        .map(|c| -0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ln_ref = if ln_ref.is_finite() { ln_ref } else { 0.0 };
     let ln_alpha = if alpha > 0.0 {
         alpha.ln()
     } else {
@@ -380,13 +394,16 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
                         *t = o + u.iter().zip(&c.u).map(|(a, b)| a * b).sum::<f64>();
                     }
                     terms[k_count] = ln_alpha;
-                    let w = (-log_sum_exp(&terms)).exp();
+                    let ln_w = -log_sum_exp(&terms);
+                    let w = ln_w.exp();
+                    let w_rel = (ln_w - ln_ref).exp();
                     let best = (0..k_count)
                         .max_by(|&a, &b| terms[a].total_cmp(&terms[b]))
                         .unwrap_or(0);
                     sums.hits += 1;
                     sums.s1 += w;
-                    sums.s2 += w * w;
+                    sums.s1_ref += w_rel;
+                    sums.s2_ref += w_rel * w_rel;
                     sums.by_point[best] += w;
                 }
             }
@@ -401,7 +418,8 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         let p = p?;
         total.hits += p.hits;
         total.s1 += p.s1;
-        total.s2 += p.s2;
+        total.s1_ref += p.s1_ref;
+        total.s2_ref += p.s2_ref;
         for (t, x) in total.by_point.iter_mut().zip(&p.by_point) {
             *t += x;
         }
@@ -418,10 +436,20 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         notes.push("no importance sample failed: probability 0, CoV unknown, interval [0, 1] uninformative".into());
         (None, 0.0, 1.0)
     } else {
-        let var = ((total.s2 - nf * p * p) / (nf - 1.0)).max(0.0);
-        let cov = (var / nf).sqrt() / p;
+        // The CoV from the sums relative to w_ref (the same number where w² does not underflow).
+        let q = total.s1_ref / nf;
+        let var = ((total.s2_ref - nf * q * q) / (nf - 1.0)).max(0.0);
+        let cov = (var / nf).sqrt() / q;
         let (lo, hi) = lognormal_ci(p, cov, opts.confidence);
         notes.push(CI_NOTE.to_string());
+        if p < TAIL_FLOOR {
+            let beta = centres.iter().map(|c| c.beta).fold(f64::INFINITY, f64::min);
+            notes.push(format!(
+                "P = {p:.2e} is below {TAIL_FLOOR:.0e}: the failure needs the inputs {beta:.1} \
+                 standard deviations out, where the distributions' shapes are assumed, not \
+                 known; read it as P below {TAIL_FLOOR:.0e}, not as a rate"
+            ));
+        }
         if total.hits < 30 {
             notes.push(format!(
                 "only {} failing samples: the CoV estimate itself is unreliable",
@@ -505,6 +533,32 @@ mod tests {
         assert!(rel < 3.3 * cov, "rel {rel} cov {cov}");
         assert_eq!(r.design_points.len(), 1);
         assert!((r.design_points[0].beta - 4.75).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_plane_far_out_keeps_its_cov_and_says_the_tails_decide() {
+        // beta 30: P = Φ(-30) = 4.906e-198, whose weights' squares (about 1e-395) underflow;
+        // the CoV of the relative sums is the plane's theory, CoV² ≈ (√(2π) β / 2) / N for a
+        // large beta, 0.061 at N = 1e4 (about 0.065 with the defensive tenth).
+        let exact = ln_normal_tail(30.0).exp();
+        assert!((exact / 4.906e-198 - 1.0).abs() < 1e-3, "{exact}");
+        let opts = ImportanceOptions {
+            samples: 10_000,
+            seed: 5,
+            ..Default::default()
+        };
+        let r = importance_sampling(&plane(4, 30.0), &opts).unwrap();
+        assert_eq!(r.status, EstimateStatus::Converged);
+        let cov = r.cov.unwrap();
+        assert!((0.045..0.09).contains(&cov), "cov {cov}");
+        let rel = (r.probability / exact - 1.0).abs();
+        assert!(rel < 3.3 * cov, "p {} exact {exact}", r.probability);
+        assert!(r.ci_low < exact && exact < r.ci_high, "{r:?}");
+        assert!(
+            r.notes.iter().any(|n| n.contains("below 1e-15")),
+            "{:?}",
+            r.notes
+        );
     }
 
     #[test]
