@@ -89,6 +89,11 @@ pub(crate) struct TrackTurns<const N: usize> {
     /// The same times each roller's load share.
     pub(crate) q_cos: [f64; N],
     pub(crate) q_sin: [f64; N],
+    /// `sin(theta_j)`, `cos(theta_j)` and `1 - cos(theta_j)` of each roller's misalignment, once
+    /// per sample.
+    sin_theta: [f64; N],
+    cos_theta: [f64; N],
+    omc_theta: [f64; N],
 }
 
 impl<const N: usize> TrackTurns<N> {
@@ -99,15 +104,28 @@ impl<const N: usize> TrackTurns<N> {
             sin: [0.0; N],
             q_cos: [0.0; N],
             q_sin: [0.0; N],
+            sin_theta: [0.0; N],
+            cos_theta: [1.0; N],
+            omc_theta: [0.0; N],
         };
+        for i in 0..N {
+            let th = x.misalign_rad[i];
+            if th != 0.0 {
+                (t.sin_theta[i], t.cos_theta[i]) = th.sin_cos();
+                t.omc_theta[i] = 1.0 - t.cos_theta[i];
+            }
+        }
         t.at_stroke(x, track, 0.0);
         t
     }
 
-    /// The turns on arc tracks at the step `a` ([`ArcStep`]): the bits of
-    /// [`TrackTurns::at_stroke`] at the step's stroke, with the step's own sines taken from
-    /// `a` and a roller whose misalignment equals an earlier roller's (the rollers of one
-    /// track) given that roller's turn.
+    /// The turns on arc tracks at the step `a` ([`ArcStep`]), without a sine, cosine or arc
+    /// tangent of the step: with `sin(phi - theta)` and `cos(phi - theta)` expanded,
+    /// `tan psi = Y / X` with `Y = sin(phi) (1 - cos theta) + cos(phi) sin(theta)` and
+    /// `X = 1 - cos(phi) + cos(phi) cos(theta) + sin(phi) sin(theta)` (as accurate as the
+    /// arc tangent's form: `Y` has no cancellation), so `sin psi = Y / r`, `cos psi = X / r`,
+    /// `r = sqrt(X^2 + Y^2)`; a roller whose misalignment equals an earlier roller's (the
+    /// rollers of one track) takes that roller's turn.
     #[inline]
     pub(crate) fn at_arc_step(&mut self, x: &SampleInputs, a: &ArcStep) {
         for i in 0..N {
@@ -120,20 +138,28 @@ impl<const N: usize> TrackTurns<N> {
                 (self.sin[i], self.cos[i]) = (self.sin[j], self.cos[j]);
                 continue;
             }
-            (self.sin[i], self.cos[i]) = a.local_turn(th).sin_cos();
+            if a.phi == 0.0 {
+                (self.sin[i], self.cos[i]) = (self.sin_theta[i], self.cos_theta[i]);
+                continue;
+            }
+            let (st, ct) = (self.sin_theta[i], self.cos_theta[i]);
+            let y = a.sin_phi * self.omc_theta[i] + a.cos_phi * st;
+            let xx = a.one_minus_cos_phi + (a.cos_phi * ct + a.sin_phi * st);
+            let r = (xx * xx + y * y).sqrt();
+            (self.sin[i], self.cos[i]) = (y / r, xx / r);
         }
     }
 
-    /// The turns at stroke `s` (m).
+    /// The turns at stroke `s` (m): [`TrackTurns::at_arc_step`] on an arc, the misalignment on
+    /// a straight track.
     pub(crate) fn at_stroke(&mut self, x: &SampleInputs, track: TrackShape, s: f64) {
-        for i in 0..N {
-            let th = x.misalign_rad[i];
-            if th == 0.0 {
-                (self.sin[i], self.cos[i]) = (0.0, 1.0);
-                continue;
+        match track {
+            TrackShape::Straight => {
+                for i in 0..N {
+                    (self.sin[i], self.cos[i]) = (self.sin_theta[i], self.cos_theta[i]);
+                }
             }
-            let psi = track.local_turn(th, s);
-            (self.sin[i], self.cos[i]) = psi.sin_cos();
+            TrackShape::Arc { radius_m } => self.at_arc_step(x, &ArcStep::new(radius_m, s)),
         }
     }
 
@@ -148,9 +174,9 @@ impl<const N: usize> TrackTurns<N> {
 
 /// What an arc track's geometry at one stroke step takes from the step alone, computed once per
 /// mechanism: the factor of [`TrackShape::arc_shift`] (`s - R sin(s / R)`, times
-/// `tan(theta)`) and the arc angle `phi = s / R` with its sine and `1 - cos(phi)` for
-/// [`TrackShape::local_turn`], each with the operations of those functions, so a sample's
-/// shifts and turns have their bits.
+/// `tan(theta)`, with that function's operations, so a sample's shifts have its bits) and the
+/// arc angle `phi = s / R` with its sine, cosine and `1 - cos(phi)` for the turns
+/// ([`TrackTurns::at_arc_step`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ArcStep {
     /// `s - R sin(s / R)`, m.
@@ -158,6 +184,7 @@ pub(crate) struct ArcStep {
     /// `s / R`, rad.
     phi: f64,
     sin_phi: f64,
+    cos_phi: f64,
     one_minus_cos_phi: f64,
 }
 
@@ -170,18 +197,9 @@ impl ArcStep {
             shift: s - radius_m * (s / radius_m).sin(),
             phi,
             sin_phi,
+            cos_phi,
             one_minus_cos_phi: 1.0 - cos_phi,
         }
-    }
-
-    /// [`TrackShape::local_turn`] of a track misaligned by `theta` at this step.
-    #[inline]
-    pub(crate) fn local_turn(&self, theta: f64) -> f64 {
-        if self.phi == 0.0 {
-            return theta;
-        }
-        let (sd, cd) = (self.phi - theta).sin_cos();
-        (self.sin_phi - sd).atan2(self.one_minus_cos_phi + cd)
     }
 }
 

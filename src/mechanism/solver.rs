@@ -955,7 +955,12 @@ mod tests {
     }
 
     #[test]
-    fn arc_steps_give_the_bits_of_the_arc_shift_and_the_local_turn() {
+    fn arc_steps_give_the_arc_shift_bits_and_the_local_turn_to_rounding() {
+        // The step's turns come without a sine or arc tangent of the step (the expanded form of
+        // `TrackTurns::at_arc_step`); they are held to the angle of `TrackShape::local_turn`
+        // (an arc tangent of the closed form) within two units in the last place of 1 (4.5e-16)
+        // absolute, and the shifts to the bits
+        // of `TrackShape::arc_shift`.
         let track = TrackShape::Arc { radius_m: 1.2 };
         let mut x = SampleInputs::aligned(4);
         // Two tracks of two rollers (equal misalignments), an aligned roller and tiny, large
@@ -965,30 +970,33 @@ mod tests {
             [0.0, 1e-9, 0.05, -0.05],
             [-0.3, 0.2, 0.0, 0.2],
         ];
+        let mut worst = 0.0f64;
         for th in cases {
             x.misalign_rad = PerRoller::from_slice(&th);
             for s in [0.0, 1e-6, 0.01, 0.125, 0.25, 2.0] {
                 let a = ArcStep::new(1.2, s);
-                let mut want = TrackTurns::<4>::new(&x, track);
-                want.at_stroke(&x, track, s);
+                let mut via_stroke = TrackTurns::<4>::new(&x, track);
+                via_stroke.at_stroke(&x, track, s);
                 let mut got = TrackTurns::<4>::new(&x, track);
                 got.at_arc_step(&x, &a);
                 for i in 0..4 {
+                    let (sw, cw) = track.local_turn(th[i], s).sin_cos();
+                    let err = (got.sin[i] - sw).abs().max((got.cos[i] - cw).abs());
+                    worst = worst.max(err);
+                    assert!(err <= 4.5e-16, "{th:?} {s} {i}: {err:e}");
                     assert_eq!(
-                        got.sin[i].to_bits(),
-                        want.sin[i].to_bits(),
-                        "{th:?} {s} {i}"
+                        (got.sin[i].to_bits(), got.cos[i].to_bits()),
+                        (via_stroke.sin[i].to_bits(), via_stroke.cos[i].to_bits())
                     );
-                    assert_eq!(
-                        got.cos[i].to_bits(),
-                        want.cos[i].to_bits(),
-                        "{th:?} {s} {i}"
-                    );
+                    if th[i] == 0.0 || s == 0.0 {
+                        assert_eq!((got.sin[i], got.cos[i]), th[i].sin_cos(), "{th:?} {s}");
+                    }
                     let shift = th[i].tan() * a.shift;
                     assert_eq!(shift.to_bits(), track.arc_shift(th[i], s).to_bits());
                 }
             }
         }
+        assert!(worst > 0.0, "the two forms are different arithmetic");
     }
 
     #[test]
