@@ -3,6 +3,35 @@
 
 use super::*;
 
+/// Section 8.
+#[derive(Serialize)]
+pub(super) struct DesignView {
+    pub(super) intro: String,
+    pub(super) svg: String,
+    pub(super) caption: String,
+    pub(super) scale: String,
+    pub(super) allowable: Vec<AllowRow>,
+    pub(super) study: Vec<QuantileRow>,
+    pub(super) overlay_note: String,
+}
+
+/// Allowable misalignment for one limit.
+#[derive(Serialize)]
+pub(super) struct AllowRow {
+    pub(super) limit: String,
+    pub(super) value: String,
+}
+
+/// Quantiles of one measure.
+#[derive(Serialize)]
+pub(super) struct QuantileRow {
+    pub(super) name: String,
+    pub(super) unit: String,
+    pub(super) q00135: String,
+    pub(super) q50: String,
+    pub(super) q99865: String,
+}
+
 /// The allowable misalignment of a boundary at stiffness scale `k`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Allowable {

@@ -3,6 +3,45 @@
 
 use super::*;
 
+/// Section 7.
+#[derive(Serialize)]
+pub(super) struct MechanismView {
+    pub(super) summary: String,
+    pub(super) envelope: String,
+    pub(super) envelope_caption: String,
+    pub(super) distribution: String,
+    pub(super) distribution_caption: String,
+    pub(super) exceedance: String,
+    pub(super) exceedance_caption: String,
+    pub(super) outputs: Vec<OutputRow>,
+    pub(super) drivers: Vec<DriverRow>,
+    pub(super) drivers_note: String,
+}
+
+/// One solver output.
+#[derive(Serialize)]
+pub(super) struct OutputRow {
+    pub(super) name: String,
+    pub(super) unit: String,
+    pub(super) mean: String,
+    pub(super) sigma: String,
+    pub(super) q00135: String,
+    pub(super) q50: String,
+    pub(super) q99865: String,
+    pub(super) max: String,
+}
+
+/// One jam driver.
+#[derive(Serialize)]
+pub(super) struct DriverRow {
+    pub(super) name: String,
+    pub(super) unit: String,
+    pub(super) mean_all: String,
+    pub(super) mean_jam: String,
+    pub(super) shift: String,
+    pub(super) correlation: String,
+}
+
 pub(super) fn mechanism(r: &StudyResult, m: &MechanismResult) -> MechanismView {
     let limit_kn = m.actuator_limit_n / 1e3;
     let c = &m.max_force.capability;
