@@ -85,9 +85,8 @@ fn every_jam_mode_of_the_force_only_model_is_found_and_both_methods_agree() {
     }
     eprintln!("IS {:?}, subset {:?}", p[0], p[1]);
     // The two estimates agree as the cross-check judges (logs within 3 combined standard
-    // deviations, each s = ln(hi/lo)/(2·1.96) from its 95 % interval; subset simulation's
-    // interval is somewhat narrow at these depths), and P is of the order the jam model
-    // gives (~1e-7).
+    // deviations, each s = ln(hi/lo)/(2·1.96) from its 95 % interval), and P is of the order
+    // the jam model gives (~1e-7).
     let s = |q: (f64, f64, f64)| (q.2 / q.1).ln() / (2.0 * 1.959_964);
     let combined = (s(p[0]).powi(2) + s(p[1]).powi(2)).sqrt();
     assert!((p[0].0.ln() - p[1].0.ln()).abs() <= 3.0 * combined);

@@ -47,21 +47,53 @@
 //! between-family variance (with one chain per family this is Au & Beck's γ);
 //! γ_0 = 0 (independent samples), γ clipped at 0 from below. Au & Beck's total
 //! δ² = Σ δ_j² treats the levels as uncorrelated, which leaves the stated CoV too small
-//! (a level's seeds descend from the previous level's samples). The stated CoV is the
-//! larger of that and the *lineage* CoV, which counts the levels' correlation through
-//! common ancestry: every sample descends from one level-0 sample (its lineage);
-//! ln P̂ ≈ Σ_j (P̂_j - P_j)/P_j is a sum over lineages g of
-//! T_g = Σ_j Σ_{i in g, level j} (1[g_i <= b_{j+1}] - P_j)/(N P_j), and
-//! Var(ln P̂) ≈ Σ_g T_g², lineages taken independent. Measured over 100 seeds at
-//! N = 2000 (plane at beta 6, P ≈ 1e-9; two modes at beta 6; four modes at 5.5/5.7):
-//! 95 % intervals cover the exact value in 88, 93 and 94 runs (85, 90 and 93 with Au &
-//! Beck's CoV alone), with adaptive thresholds. With pilot thresholds (pilot 500, final run
-//! 1000 per level, four modes, 400 seeds) the stated CoV is still small where the levels are many: rms
-//! 0.36 / 0.46 / 0.56 against 0.39 / 0.51 / 0.73 observed at 1.3e-5 / 1.5e-7 / 6.4e-10,
-//! intervals covering in 91 / 91 / 89 % of the runs (2000 seeds at 6.4e-10: 86 %); sums
-//! over ancestors 1 to 3 levels back instead of level 0 were no closer. The final level's
-//! failures descend from a few level-0 samples, and a variance estimated from a few
-//! lineages is mostly too small.
+//! (a level's seeds descend from the previous level's samples). The levels' correlation
+//! runs through common ancestry: every sample descends from one level-0 sample (its
+//! lineage); ln P̂ ≈ Σ_j (P̂_j - P_j)/P_j is a sum over lineages g of
+//! T_g = Σ_j T_gj, T_gj = Σ_{i in g, level j} (1[g_i <= b_{j+1}] - P_j)/(N P_j), lineages
+//! taken independent.
+//!
+//! Without a pilot (adaptive thresholds) the stated CoV is the larger of Au & Beck's and
+//! the *lineage* CoV, Var(ln P̂) ≈ Σ_g T_g², and the interval log-normal about the
+//! estimate. Measured over 100 seeds at N = 2000 (plane at beta 6, P ≈ 1e-9; two modes at
+//! beta 6; four modes at 5.5/5.7): 95 % intervals cover the exact value in 88, 93 and 94
+//! runs (85, 90 and 93 with Au & Beck's CoV alone).
+//!
+//! With a pilot the final run is unbiased, and its CoV and interval use that:
+//! - v = Σ_j δ_j² + Σ_g (T_g² - Σ_j T_gj²) estimates Var(ln P̂): the levels' variances
+//!   from the chain families (Au & Beck), their covariances from the lineages. The
+//!   lineages alone (Σ_g T_g², the diagonal too) put the levels' own variances on the few
+//!   level-0 samples that the final level's failures descend from (7 on average at
+//!   6.4e-10 below), and are mostly too small.
+//! - The CoV is sqrt(v/(1 - v)): p̂² v estimates the variance of P̂ and, as
+//!   E[P̂²] = Var(P̂) + P², p̂² (1 - v) estimates P². v itself (p̂² v over p̂²) is the
+//!   variance relative to the run's own estimate, which is small where p̂ is small: P̂ is
+//!   skewed, and a run below the mean also finds a smaller variance.
+//! - The interval takes ln P̂ normal with variance s² = ln(1 + CoV²) = -ln(1 - v) and, P̂
+//!   being unbiased, mean ln P - s²/2: [p̂ e^{s²/2 - t s}, p̂ e^{s²/2 + t s}], t the
+//!   Student-t quantile at Satterthwaite's degrees of freedom ν = 2v²/Var(v), Var(v)
+//!   estimated by the sum of the squared contributions of the independent units to v
+//!   (families or samples of each level, lineages). ν is small (median ≈ 9 at 6.4e-10)
+//!   where few lineages carry the covariances.
+//!
+//! Measured with `cargo run --release --example rare_bench -- seeds 400` (pilot 500, final
+//! run 1000 per level, four modes in 10 inputs, P = 1.3e-5 / 1.5e-7 / 6.4e-10): stated CoV
+//! rms 0.39 / 0.54 / 0.79 against 0.385 / 0.51 / 0.73 observed, 95 % intervals covering
+//! the exact value in 95.0 / 95.75 / 95.5 % of the runs; over 2000 seeds 0.38 / 0.53 /
+//! 0.74 against 0.38 / 0.51 / 0.74, covering in 95.6 / 95.9 / 95.0 %. The mean of p̂² v is
+//! 1.00 / 1.05 / 0.98 times the observed variance of P̂. Over 2000 seeds at default
+//! options, plane at beta 6 in 10 inputs (N = 2000), two lobes 4 - |u_0| in 4 inputs
+//! (N = 4000), chi-square sphere Σu² >= 40 in 10 inputs (N = 4000) and two modes at beta
+//! 6/6 in 6 inputs (N = 2000): intervals cover in 95.5, 94.3, 95.5 and 95.1 % of the runs,
+//! stated CoV within 4 % of the observed spread. Before (the larger of Au & Beck's and the
+//! lineage CoV as the CoV, a log-normal interval about p̂): rms 0.36 / 0.46 / 0.56,
+//! coverage 91 / 91 / 89 % (400 seeds). Tried and not kept: the same v with the normal
+//! quantile (2000 seeds: coverage 93 / 93.5 / 91.6 %, 90 to 94 % in blocks of 400 seeds at
+//! 6.4e-10); the final run as two independent runs of 500 per level (800 pairs), whose mean
+//! has a CoV of 0.56 / 0.86 against 0.51 / 0.74 for one run of 1000 at 1.5e-7 / 6.4e-10 and
+//! whose between-run CoV (rms 0.43 / 0.49) is far too small, P̂ being skewed; Lee &
+//! Whiteley's (2018) estimator over level-0 ancestors (2000 seeds), whose mean of p̂² times
+//! it is 0.73 to 0.83 of the variance (it assumes multinomial resampling of every sample).
 //!
 //! Determinism: level-0 batch b uses ChaCha8 stream (seed, subset, 0, b); chain c of
 //! level j uses (seed, subset, j, c) (aCS also shuffles its adaptation groups on
@@ -75,10 +107,11 @@ use rand::rngs::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use super::{
     CI_NOTE, EstimateStatus, LimitState, Method, RareError, RareEventResult, StreamPurpose,
-    check_confidence, eval_margin, lognormal_ci, stream_rng,
+    check_confidence, eval_margin, lognormal_ci, stream_rng, z_two_sided,
 };
 
 /// Markov-chain sampler that fills the conditional levels.
@@ -439,12 +472,14 @@ fn resample_seeds(survivors: &[usize], chains: usize, rng: &mut ChaCha8Rng) -> V
 /// γ over chain families: 1 + γ = N Var(P̂)/(P(1-P)), with Var(P̂) the between-family
 /// variance of the indicator sums, families being the chains grown from seeds of the same
 /// chain of the level before (`family[c]` of chain c), which are correlated through their
-/// common parent. With one chain per family this is Au & Beck's γ.
-fn family_gamma(ind: &[bool], lengths: &[usize], family: &[usize], p: f64) -> f64 {
+/// common parent. With one chain per family this is Au & Beck's γ. Also returns
+/// Σ_f (h_f - l_f P)⁴ over the families (h_f hits in l_f samples), the spread of that
+/// variance estimate.
+fn family_gamma(ind: &[bool], lengths: &[usize], family: &[usize], p: f64) -> (f64, f64) {
     let n = ind.len() as f64;
     let r0 = p * (1.0 - p);
     if r0 <= 0.0 {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let groups = family.iter().copied().max().map_or(0, |m| m + 1);
     let mut sums = vec![(0.0f64, 0.0f64); groups];
@@ -458,12 +493,39 @@ fn family_gamma(ind: &[bool], lengths: &[usize], family: &[usize], p: f64) -> f6
     }
     let used: Vec<&(f64, f64)> = sums.iter().filter(|e| e.1 > 0.0).collect();
     if used.len() < 2 {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let ss: f64 = used.iter().map(|(h, l)| (h - l * p).powi(2)).sum();
+    let s4: f64 = used.iter().map(|(h, l)| (h - l * p).powi(4)).sum();
     let var = ss / (n * n);
-    (var * n / r0 - 1.0).max(0.0)
+    ((var * n / r0 - 1.0).max(0.0), s4)
 }
+
+/// Interval of an unbiased estimate p taken log-normal about its mean, with v the
+/// estimate of Var(p)/p², so that ln p has variance s² = -ln(1 - v) and mean ln P - s²/2:
+/// [p e^{s²/2 - q s}, p e^{s²/2 + q s}] for the quantile q, the upper end clipped to 1.
+fn unbiased_lognormal_ci(p: f64, v: f64, q: f64) -> (f64, f64) {
+    let s2 = -(-v).ln_1p();
+    let s = s2.sqrt();
+    (
+        (p * (0.5 * s2 - q * s).exp()).max(0.0),
+        (p * (0.5 * s2 + q * s).exp()).min(1.0),
+    )
+}
+
+/// Two-sided Student-t quantile at `nu` degrees of freedom (normal when nu is infinite).
+fn t_two_sided(confidence: f64, nu: f64) -> f64 {
+    match StudentsT::new(0.0, 1.0, nu) {
+        Ok(t) if nu.is_finite() => t.inverse_cdf(0.5 + 0.5 * confidence),
+        _ => z_two_sided(confidence),
+    }
+}
+
+/// Note attached to a result with pilot thresholds about its interval.
+const UNBIASED_CI_NOTE: &str = "confidence interval is log-normal about the mean (the estimate \
+     is unbiased): ln(p) taken normal with variance s^2 = ln(1 + cov^2) and mean ln(P) - s^2/2, \
+     i.e. [p exp(s^2/2 - t s), p exp(s^2/2 + t s)], t the Student-t quantile at the \
+     Satterthwaite degrees of freedom of the variance estimate, upper end clipped to 1";
 
 /// Runs subset simulation on `ls`.
 ///
@@ -602,6 +664,10 @@ fn run_levels<L: LimitState + ?Sized>(
     let mut families: Vec<usize> = Vec::new();
     let mut lineage: Vec<usize> = (0..n).collect();
     let mut lineage_t: Vec<f64> = vec![0.0; n];
+    // Per lineage, Σ_j of the squared level-j parts of T_g (the diagonal of T_g²).
+    let mut lineage_d: Vec<f64> = vec![0.0; n];
+    // Σ of the squared unit contributions of Σ_j δ_j² (families, or samples when binomial).
+    let mut var_units = 0.0;
     let mut levels: Vec<SubsetLevel> = Vec::new();
     let mut p_prev = 1.0;
     let mut var_sum = 0.0;
@@ -624,16 +690,30 @@ fn run_levels<L: LimitState + ?Sized>(
         let ind: Vec<bool> = level.gs.iter().map(|g| *g <= thr).collect();
         let hits = ind.iter().filter(|x| **x).count();
         let pj = hits as f64 / nf;
-        let gamma = if j == 0 {
-            0.0
+        let (gamma, family_s4) = if j == 0 {
+            (0.0, 0.0)
         } else {
             family_gamma(&ind, &chain_lengths, &families, pj)
         };
         let delta = (hits > 0).then(|| ((1.0 - pj) / (nf * pj) * (1.0 + gamma)).sqrt());
         if hits > 0 {
+            let mut part = vec![0.0; n];
             for (i, &x) in ind.iter().enumerate() {
-                lineage_t[lineage[i]] += (f64::from(u8::from(x)) - pj) / (nf * pj);
+                let t = (f64::from(u8::from(x)) - pj) / (nf * pj);
+                lineage_t[lineage[i]] += t;
+                part[lineage[i]] += t;
             }
+            for (d, x) in lineage_d.iter_mut().zip(&part) {
+                *d += x * x;
+            }
+            // δ_j² is a sum of squares over units: over families, Σ_f (e_f/(N P_j))², or,
+            // binomial, over the samples, Σ_i ((1[i] - P_j)/(N P_j))².
+            let np = nf * pj;
+            var_units += if gamma > 0.0 {
+                family_s4 / np.powi(4)
+            } else {
+                (1.0 - pj) * ((1.0 - pj).powi(3) + pj.powi(3)) / np.powi(3)
+            };
         }
         levels.push(SubsetLevel {
             index: j,
@@ -646,10 +726,11 @@ fn run_levels<L: LimitState + ?Sized>(
             chains: chain_lengths.len(),
             evaluations: level.evaluations,
         });
+        let fixed = matches!(plan, Plan::Fixed { .. });
         if final_level {
             let p = p_prev * pj;
             match delta {
-                Some(dl) => {
+                Some(dl) if !fixed => {
                     // Au & Beck's levels-uncorrelated CoV, or the lineage one when larger.
                     let by_level = (var_sum + dl * dl).sqrt();
                     let by_lineage = lineage_t.iter().map(|t| t * t).sum::<f64>().sqrt();
@@ -660,6 +741,42 @@ fn run_levels<L: LimitState + ?Sized>(
                         "CoV {cov:.4}: the larger of Au & Beck's (2001) with chain-correlation factors \
                          gamma_j over chain families, levels taken uncorrelated ({by_level:.4}), and the \
                          lineage CoV, levels correlated through common level-0 ancestors ({by_lineage:.4})"
+                    ));
+                    break (EstimateStatus::Converged, p, Some(cov), lo, hi);
+                }
+                Some(dl) => {
+                    // Pilot thresholds: the estimate is unbiased. v estimates Var(ln p):
+                    // Au & Beck's levels-uncorrelated sum plus the covariances of the
+                    // levels through common level-0 ancestors, Σ_g (T_g² - Σ_j T_gj²).
+                    let (cross, cross_sq) = lineage_t
+                        .iter()
+                        .zip(&lineage_d)
+                        .map(|(t, d)| t * t - d)
+                        .fold((0.0, 0.0), |(a, b), c| (a + c, b + c * c));
+                    let by_level_sq = var_sum + dl * dl;
+                    let v = by_level_sq + cross;
+                    if !(v > 0.0 && v < 1.0) {
+                        notes.push(format!(
+                            "the estimated variance of the estimate, v p^2 with v = {v:.4} (Au & Beck's \
+                             {by_level_sq:.4} plus the levels' covariances through common level-0 \
+                             ancestors {cross:+.4}), is not in (0, p^2): no CoV, interval [0, 1]"
+                        ));
+                        break (EstimateStatus::Converged, p, None, 0.0, 1.0);
+                    }
+                    // E[p²] = Var + P²: p² v estimates the variance, p² (1 - v) estimates P².
+                    let cov = (v / (1.0 - v)).sqrt();
+                    // Satterthwaite: Var(v) ≈ Σ over the independent units of their squared
+                    // contributions; v taken as a scaled chi-square with nu degrees of freedom.
+                    let nu = 2.0 * v * v / (var_units + cross_sq);
+                    let (lo, hi) = unbiased_lognormal_ci(p, v, t_two_sided(opts.confidence, nu));
+                    notes.push(UNBIASED_CI_NOTE.to_string());
+                    notes.push(format!(
+                        "CoV {cov:.4} = sqrt(v / (1 - v)), relative to the mean of the unbiased \
+                         estimator: p^2 v estimates its variance and p^2 (1 - v) the square of its \
+                         mean; v = {v:.4} is Au & Beck's (2001) squared CoV with chain-correlation \
+                         factors gamma_j over chain families, levels taken uncorrelated \
+                         ({by_level_sq:.4}), plus the covariances of the levels through common \
+                         level-0 ancestors ({cross:+.4}); {nu:.1} degrees of freedom"
                     ));
                     break (EstimateStatus::Converged, p, Some(cov), lo, hi);
                 }
@@ -681,7 +798,6 @@ fn run_levels<L: LimitState + ?Sized>(
                 }
             }
         }
-        let fixed = matches!(plan, Plan::Fixed { .. });
         let stop = if fixed && hits == 0 {
             notes.push(format!(
                 "level {j}: no sample has margin <= the pilot's threshold {thr}; the estimate is 0"
@@ -852,12 +968,12 @@ mod tests {
         let lengths = vec![10; 20];
         let ind: Vec<bool> = (0..200).map(|i| (i / 10) % 2 == 0).collect();
         let own: Vec<usize> = (0..20).collect();
-        assert!((family_gamma(&ind, &lengths, &own, 0.5) - 9.0).abs() < 1e-12);
+        assert!((family_gamma(&ind, &lengths, &own, 0.5).0 - 9.0).abs() < 1e-12);
         // Two identical frozen chains per family act as one chain of 20: γ = 19.
         let ind: Vec<bool> = (0..200).map(|i| (i / 20) % 2 == 0).collect();
         let pairs: Vec<usize> = (0..20).map(|c| c / 2).collect();
-        assert!((family_gamma(&ind, &lengths, &pairs, 0.5) - 19.0).abs() < 1e-12);
-        assert!((family_gamma(&ind, &lengths, &own, 0.5) - 9.0).abs() < 1e-12);
+        assert!((family_gamma(&ind, &lengths, &pairs, 0.5).0 - 19.0).abs() < 1e-12);
+        assert!((family_gamma(&ind, &lengths, &own, 0.5).0 - 9.0).abs() < 1e-12);
     }
 
     #[test]
@@ -998,7 +1114,8 @@ mod tests {
     #[test]
     fn two_symmetric_regions_within_ci() {
         // margin = beta - |u0| in 4 dims: exact p = 2Φ(-beta) = 6.334e-5 for beta = 4.
-        // 99 % interval: over 100 seeds the 95 % one held the exact value 93 times.
+        // 99 % interval: over seeds 0 to 1999 at N = 4000 the 95 % one held the exact value in
+        // 94.3 % of the runs.
         let beta = 4.0;
         let exact = 2.0 * normal_cdf(-beta);
         let ls = FnLimitState::new(4, move |u: &[f64]| beta - u[0].abs());
@@ -1032,8 +1149,8 @@ mod tests {
     fn chi_square_sphere_within_ci() {
         // margin = r² - Σu², d = 10, r² = 40: exact p = 1 - F_χ²₁₀(40) = 1.6944743930e-5
         // (closed form 1 - P(5, 20), mpmath 30 digits; cross-checked with statrs below).
-        // 99 % interval: over 100 seeds the 95 % one held the exact value 91 times, and aCS
-        // showed a -5 % (± 1.7 %) bias on this sphere at N = 4000.
+        // 99 % interval: over seeds 0 to 1999 at N = 4000 the 95 % one held the exact value in
+        // 95.5 % of the runs, the mean -0.3 % (0.8 standard errors) from it.
         let ls = FnLimitState::new(10, |u: &[f64]| 40.0 - u.iter().map(|x| x * x).sum::<f64>());
         let exact = ChiSquared::new(10.0).unwrap().sf(40.0);
         assert!((exact / 1.694_474_393_006_7e-5 - 1.0).abs() < 1e-8);
