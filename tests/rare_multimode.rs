@@ -249,10 +249,10 @@ fn over_seeds(runs: &[RareEventResult], exact: f64) -> OverSeeds {
 fn subset_simulation_over_400_seeds_is_unbiased() {
     // Four modes at P = 1.3e-5, 1.5e-7 and 6.4e-10 (4 to 10 levels), 1000 samples per level,
     // 400 seeds each: the mean is within 2.5 standard errors of the exact value (thresholds
-    // chosen from a run's own samples gave +7 % at 6e-10, three standard errors). The stated
-    // CoV and the intervals are checked to the extent they hold: the stated CoV is smaller
-    // than the spread (by 5 % at 1e-5 to 25 % at 6e-10) and the 95 % intervals cover the exact
-    // value in 87-92 % of the runs (see `src/rare/subset.rs`).
+    // chosen from a run's own samples gave +7 % at 6e-10, three standard errors), the rms of
+    // the stated CoVs is within 15 % of the observed spread (measured: +1, +5 and +8 %) and the
+    // 95 % intervals cover the exact value in at least 93 % of the runs (measured: 95.0, 95.75
+    // and 95.5 %; see `src/rare/subset.rs`).
     use rayon::prelude::*;
     let seeds: u64 = 400;
     let mut failures = Vec::new();
@@ -287,9 +287,9 @@ fn subset_simulation_over_400_seeds_is_unbiased() {
             s.coverage,
         );
         if s.z.abs() > 2.5
-            || s.stated_log_sd < 0.7 * s.observed_log_sd
-            || s.stated_log_sd > 1.3 * s.observed_log_sd
-            || s.coverage < 0.84
+            || s.stated_cov < 0.85 * s.observed_cov
+            || s.stated_cov > 1.15 * s.observed_cov
+            || s.coverage < 0.93
         {
             failures.push((b1, b2));
         }
