@@ -376,6 +376,41 @@ fn the_slat_beyond_monte_carlo_is_estimated_alike_by_both_methods() {
 }
 
 #[test]
+fn an_estimate_far_out_keeps_its_cov_and_every_output_says_the_tails_decide() {
+    // The shipped three-track flap at its 7 kN limit: the design point is 32.4 standard
+    // deviations out (flight torsion), P = Phi(-32.4) ~ 1e-230. The weights' squares underflow
+    // there; the CoV must still be the plane's theory (about 6 % at 1e4 samples: CoV^2 ~
+    // 1.25 beta / N), and the terminal, summary.json and report.html say that such a figure
+    // is the assumed tails, not a rate.
+    let tmp = tempfile::tempdir().unwrap();
+    let file = root().join("assemblies/three_track_flap.toml");
+    let out = tmp.path().join("far");
+    let (ok, stdout, stderr) = outcome(&[
+        "run",
+        file.to_str().unwrap(),
+        "--samples",
+        "4000",
+        "--method",
+        "is",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let s = summary(&out, "three_track_flap");
+    let r = &s["rare_event"]["result"];
+    let p = r["probability"].as_f64().unwrap();
+    let cov = r["cov"].as_f64().unwrap();
+    assert!(p > 0.0 && p < 1e-200, "{p}");
+    assert!((0.04..0.09).contains(&cov), "CoV {cov}");
+    assert!(r["ci_low"].as_f64().unwrap() < p && p < r["ci_high"].as_f64().unwrap());
+    let said = "is below 1e-15: the failure needs the inputs 32.4 standard deviations out";
+    assert!(stdout.contains(said), "{stdout}");
+    assert!(r["notes"].to_string().contains(said), "{}", r["notes"]);
+    let html = std::fs::read_to_string(out.join("three_track_flap/report.html")).unwrap();
+    assert!(html.contains(said), "report.html");
+}
+
+#[test]
 fn a_rare_event_that_cannot_run_is_refused_before_any_sample() {
     let tmp = tempfile::tempdir().unwrap();
     let file = force_only(tmp.path(), "3 kN");

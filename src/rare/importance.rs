@@ -161,10 +161,6 @@ impl ImportanceOptions {
     }
 }
 
-/// Below this probability an estimate is the model's assumed tails far out (beta about 8 and
-/// more), not a rate: the notes say so.
-pub const TAIL_FLOOR: f64 = 1e-15;
-
 /// Partial sums of one batch.
 #[derive(Clone, Debug, Default)]
 struct BatchSums {
@@ -442,13 +438,9 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         let cov = (var / nf).sqrt() / q;
         let (lo, hi) = lognormal_ci(p, cov, opts.confidence);
         notes.push(CI_NOTE.to_string());
-        if p < TAIL_FLOOR {
-            let beta = centres.iter().map(|c| c.beta).fold(f64::INFINITY, f64::min);
-            notes.push(format!(
-                "P = {p:.2e} is below {TAIL_FLOOR:.0e}: the failure needs the inputs {beta:.1} \
-                 standard deviations out, where the distributions' shapes are assumed, not \
-                 known; read it as P below {TAIL_FLOOR:.0e}, not as a rate"
-            ));
+        let beta = centres.iter().map(|c| c.beta).fold(f64::INFINITY, f64::min);
+        if let Some(n) = super::tail_note(p, Some(beta)) {
+            notes.push(n);
         }
         if total.hits < 30 {
             notes.push(format!(

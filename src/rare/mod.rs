@@ -393,6 +393,27 @@ pub(crate) fn check_confidence(confidence: f64) -> Result<(), RareError> {
     }
 }
 
+/// Below this probability an estimate is the model's assumed tails far out (beta about 8 and
+/// more), not a rate.
+pub const TAIL_FLOOR: f64 = 1e-15;
+
+/// The sentence an estimate `p` below [`TAIL_FLOOR`] carries (`beta`: the smallest design
+/// point's reliability index, where known); `None` at or above it (or at 0).
+pub fn tail_note(p: f64, beta: Option<f64>) -> Option<String> {
+    if !(p > 0.0 && p < TAIL_FLOOR) {
+        return None;
+    }
+    let out = match beta {
+        Some(b) if b.is_finite() => format!("the inputs {b:.1} standard deviations out"),
+        _ => "inputs far out in their tails".to_string(),
+    };
+    Some(format!(
+        "P = {p:.2e} is below {TAIL_FLOOR:.0e}: the failure needs {out}, where the \
+         distributions' shapes are assumed, not known; read it as P below {TAIL_FLOOR:.0e}, not \
+         as a rate"
+    ))
+}
+
 /// Note attached to every sampled result about the interval.
 pub(crate) const CI_NOTE: &str = "confidence interval is log-normal: ln(p) taken normal with \
      variance ln(1 + cov^2), i.e. [p exp(-z s), p exp(z s)], s = sqrt(ln(1 + cov^2)), upper end clipped to 1";
