@@ -94,6 +94,9 @@ pub(crate) struct TrackTurns<const N: usize> {
     sin_theta: [f64; N],
     cos_theta: [f64; N],
     omc_theta: [f64; N],
+    /// Per roller, the first roller with the same misalignment (the rollers of one track share
+    /// their track's), whose turn it takes; itself for the first.
+    first: [usize; N],
 }
 
 impl<const N: usize> TrackTurns<N> {
@@ -107,9 +110,11 @@ impl<const N: usize> TrackTurns<N> {
             sin_theta: [0.0; N],
             cos_theta: [1.0; N],
             omc_theta: [0.0; N],
+            first: std::array::from_fn(|i| i),
         };
         for i in 0..N {
             let th = x.misalign_rad[i];
+            t.first[i] = (0..i).find(|&j| x.misalign_rad[j] == th).unwrap_or(i);
             if th != 0.0 {
                 (t.sin_theta[i], t.cos_theta[i]) = th.sin_cos();
                 t.omc_theta[i] = 1.0 - t.cos_theta[i];
@@ -134,7 +139,8 @@ impl<const N: usize> TrackTurns<N> {
                 (self.sin[i], self.cos[i]) = (0.0, 1.0);
                 continue;
             }
-            if let Some(j) = (0..i).find(|&j| x.misalign_rad[j] == th) {
+            let j = self.first[i];
+            if j != i {
                 (self.sin[i], self.cos[i]) = (self.sin[j], self.cos[j]);
                 continue;
             }
