@@ -21,6 +21,7 @@ mod progress;
 mod run;
 mod schema;
 mod shard;
+mod slurm;
 mod solve;
 mod submit;
 mod sweep;
