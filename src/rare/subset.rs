@@ -85,9 +85,9 @@
 //! options, plane at beta 6 in 10 inputs (N = 2000), two lobes 4 - |u_0| in 4 inputs
 //! (N = 4000), chi-square sphere Σu² >= 40 in 10 inputs (N = 4000) and two modes at beta
 //! 6/6 in 6 inputs (N = 2000): intervals cover in 95.5, 94.3, 95.5 and 95.1 % of the runs,
-//! stated CoV within 4 % of the observed spread. Before (the larger of Au & Beck's and the
-//! lineage CoV as the CoV, a log-normal interval about p̂): rms 0.36 / 0.46 / 0.56,
-//! coverage 91 / 91 / 89 % (400 seeds). Tried and not kept: the same v with the normal
+//! stated CoV within 4 % of the observed spread. The no-pilot form on the same final runs
+//! (the larger of Au & Beck's and the lineage CoV, a log-normal interval about p̂) states
+//! rms 0.36 / 0.46 / 0.56, covering in 91 / 91 / 89 % (400 seeds). Tried and not kept: the same v with the normal
 //! quantile (2000 seeds: coverage 93 / 93.5 / 91.6 %, 90 to 94 % in blocks of 400 seeds at
 //! 6.4e-10); the final run as two independent runs of 500 per level (800 pairs), whose mean
 //! has a CoV of 0.56 / 0.86 against 0.51 / 0.74 for one run of 1000 at 1.5e-7 / 6.4e-10 and
