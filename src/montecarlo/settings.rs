@@ -62,6 +62,13 @@ impl RunSettings {
             event_output: None,
         }
     }
+
+    /// Checks the sample count, the batch layout and `shard` (the whole run when `None`) as
+    /// [`run`](super::run) does, so that a caller can refuse them before any work.
+    pub fn check(&self, shard: Option<Shard>) -> Result<(), McError> {
+        Layout::new(self)?.shard_groups(shard.unwrap_or(Shard { index: 0, count: 1 }))?;
+        Ok(())
+    }
 }
 
 /// Shard `index` (0-based) of `count`: the groups [⌊index·G/count⌋, ⌊(index+1)·G/count⌋) of a

@@ -1,5 +1,5 @@
 //! The plan of one run of a study: the samples, the seed, the shard and the rare event, checked
-//! against the study before any sample is drawn. A [`RunPlan`] cannot be invalid: its fields
+//! against the study (and the shard against the run's groups) before any sample is drawn. A [`RunPlan`] cannot be invalid: its fields
 //! are private and [`RunPlan::new`] is the only way to one, so a wrong event name or a
 //! combination that cannot run fails at once, not after the Monte Carlo. The command line
 //! parses its arguments into a [`RunRequest`]; the plan runs the study ([`RunPlan::run`]) and
@@ -10,7 +10,7 @@ use super::event::{EventError, estimate_checked, event_of};
 use super::rare::{EventSpec, RareMethod, RareSettings};
 use super::result::{StudyResult, Timing};
 use super::run::{Provenance, Study, StudyError, finish};
-use crate::montecarlo::{MAX_SAMPLES, Observer, Partial, Shard, Sink};
+use crate::montecarlo::{McError, Observer, Partial, Shard, Sink};
 use crate::rare::RareError;
 
 /// What a run asks for, as parsed: every field optional but the method.
@@ -31,12 +31,9 @@ pub struct RunRequest<'a> {
 /// Why a run cannot be planned; the words are those of the command line's options.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    /// A sample count outside 1..=MAX_SAMPLES.
-    #[error(
-        "--samples {0}: a run takes 1 to 10^12 = {MAX_SAMPLES} samples (about 12 days at 10^6 \
-         samples/s)"
-    )]
-    Samples(u64),
+    /// Samples, batch layout or shard that the Monte Carlo refuses.
+    #[error(transparent)]
+    MonteCarlo(#[from] McError),
     /// A rare-event method on a shard.
     #[error(
         "--method {0} estimates a rare event on the whole run; a --shard task cannot (drop \
@@ -88,9 +85,8 @@ impl RunPlan {
         let asm = study.assembly;
         let samples = request.samples.unwrap_or(asm.study.samples);
         let seed = request.seed.unwrap_or(asm.study.seed);
-        if samples == 0 || samples > MAX_SAMPLES {
-            return Err(PlanError::Samples(samples));
-        }
+        // The Monte Carlo's own checks of the sample count and the shard, before any sample.
+        study.settings(samples, seed).check(request.shard)?;
         let rare = match request.method {
             Some(method) if request.shard.is_some() => {
                 return Err(PlanError::RareOnShard(method.name()));
@@ -155,5 +151,95 @@ impl RunPlan {
             estimate_checked(study, &mut result, r.event, r.settings)?;
         }
         Ok(result)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped force-only jam model (its `[study]` samples and seed).
+    fn file() -> crate::input::AssemblyFile {
+        let p =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assemblies/force_only_jam.toml");
+        crate::input::load(&p).expect("the shipped file")
+    }
+
+    #[test]
+    fn a_plan_is_refused_for_what_the_run_would_refuse() {
+        let f = file();
+        let asm = f.assembly.as_ref().unwrap();
+        let study = Study::new(asm, f.coupling.as_ref()).unwrap();
+        let plan = |r: RunRequest| RunPlan::new(&study, r);
+        // The file's defaults where the request gives none.
+        let p = plan(RunRequest::default()).unwrap();
+        assert_eq!((p.samples(), p.seed()), (asm.study.samples, asm.study.seed));
+        assert_eq!(p.shard(), None);
+        let too_many = crate::montecarlo::MAX_SAMPLES + 1;
+        for (r, want) in [
+            (
+                RunRequest {
+                    samples: Some(0),
+                    ..RunRequest::default()
+                },
+                PlanError::MonteCarlo(McError::NoSamples),
+            ),
+            (
+                RunRequest {
+                    samples: Some(too_many),
+                    ..RunRequest::default()
+                },
+                PlanError::MonteCarlo(McError::TooManySamples(too_many)),
+            ),
+            // 1000 samples are one group of 65536: it makes one shard, not two.
+            (
+                RunRequest {
+                    samples: Some(1000),
+                    shard: Some(Shard { index: 0, count: 2 }),
+                    ..RunRequest::default()
+                },
+                PlanError::MonteCarlo(McError::TooManyShards {
+                    count: 2,
+                    groups: 1,
+                    group_samples: 65536,
+                }),
+            ),
+            (
+                RunRequest {
+                    shard: Some(Shard { index: 0, count: 1 }),
+                    method: Some(RareMethod::SubsetSimulation),
+                    ..RunRequest::default()
+                },
+                PlanError::RareOnShard("subset"),
+            ),
+            (
+                RunRequest {
+                    event: Some("max_actuator_force"),
+                    ..RunRequest::default()
+                },
+                PlanError::EventWithoutMethod,
+            ),
+        ] {
+            assert_eq!(plan(r).unwrap_err(), want);
+        }
+        // An unknown event is refused with the event's own error.
+        let e = plan(RunRequest {
+            method: Some(RareMethod::ImportanceSampling),
+            event: Some("no_such_output"),
+            ..RunRequest::default()
+        })
+        .unwrap_err();
+        assert!(
+            matches!(e, PlanError::Event(EventError::NoOutput { .. })),
+            "{e}"
+        );
+        // A shard the run makes is planned.
+        let p = plan(RunRequest {
+            samples: Some(200_000),
+            shard: Some(Shard { index: 3, count: 4 }),
+            ..RunRequest::default()
+        })
+        .unwrap();
+        assert_eq!(p.shard(), Some(Shard { index: 3, count: 4 }));
     }
 }
