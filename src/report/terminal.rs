@@ -272,11 +272,6 @@ fn force_drivers(out: &mut String, mech: &MechanismResult) {
     );
 }
 
-/// The smallest reliability index of the event's design points (`None` without any).
-pub(crate) fn min_beta(ev: &RareEvent) -> Option<f64> {
-    ev.design_points.iter().map(|p| p.beta).reduce(f64::min)
-}
-
 /// The rare-event lines of the terminal summary: the estimate, its design points and checks,
 /// the event's limits in the units of the rest of the output.
 fn rare_terminal(out: &mut String, r: &StudyResult, ev: &RareEvent) {
@@ -337,7 +332,7 @@ fn rare_terminal(out: &mut String, r: &StudyResult, ev: &RareEvent) {
             dir.join(", ")
         );
     }
-    if let Some(n) = crate::rare::tail_note(x.probability, min_beta(ev)) {
+    if let Some(n) = ev.tail_note() {
         outln!(out, "  note: {n}");
     }
     for c in &x.cross_checks {

@@ -679,3 +679,12 @@ pub struct RareEvent {
     /// The estimate with its CoV, interval, cross-checks and raw design points.
     pub result: RareEventResult,
 }
+
+impl RareEvent {
+    /// The sentence an estimate below [`crate::rare::TAIL_FLOOR`] carries, with the reliability
+    /// index of its most probable design point (`None` above the floor).
+    pub fn tail_note(&self) -> Option<String> {
+        let beta = self.design_points.iter().map(|p| p.beta).reduce(f64::min);
+        crate::rare::tail_note(self.result.probability, beta)
+    }
+}

@@ -192,8 +192,7 @@ pub(super) fn rare_details(e: &crate::study::rare::RareEvent) -> Vec<String> {
             )
         })
         .collect();
-    let beta = crate::report::terminal::min_beta(e);
-    if let Some(n) = crate::rare::tail_note(e.result.probability, beta) {
+    if let Some(n) = e.tail_note() {
         v.push(format!("Note: {n}."));
     }
     for c in e.result.cross_checks.iter().filter(|c| !c.agrees) {
