@@ -8,14 +8,6 @@ use crate::study::result::StudyResult;
 /// (`source_file`, see [`json_of`]).
 pub const SOURCE_RECORDS: [&str; 3] = ["summary.json", "trade.json", "allocation.json"];
 
-/// `summary.json`: every figure of the study.
-pub fn render_json(r: &StudyResult) -> Vec<u8> {
-    let mut s =
-        serde_json::to_string_pretty(r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
-    s.push('\n');
-    s.into_bytes()
-}
-
 /// `summary.json` of a study of the assembly file at `source` (its path from the report
 /// folder): every figure of the study, then `source_file` ([`json_of`]).
 pub fn render_json_of(r: &StudyResult, source: &Path) -> Vec<u8> {
