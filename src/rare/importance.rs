@@ -329,18 +329,20 @@ pub fn importance_sampling_at<L: LimitState + ?Sized>(
         acc += p;
         cumulative.push(acc);
     }
-    // ln((1-α)π_k) - ½|μ_k|², the constant part of each mixture term of ln(q/φ).
-    let offsets: Vec<f64> = centres
+    // ½|μ_k|² per design point.
+    let half_sq: Vec<f64> = centres
         .iter()
-        .zip(&ln_pi)
-        .map(|(c, l)| l + ln_keep - 0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
+        .map(|c| 0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
+        .collect();
+    // ln((1-α)π_k) - ½|μ_k|², the constant part of each mixture term of ln(q/φ).
+    let offsets: Vec<f64> = ln_pi
+        .iter()
+        .zip(&half_sq)
+        .map(|(l, h)| l + ln_keep - h)
         .collect();
     // ln w_ref = -½ β_min², about the log weight of a sample at the most probable design point:
     // the variance sums are taken relative to it.
-    let ln_ref = centres
-        .iter()
-        .map(|c| -0.5 * c.u.iter().map(|x| x * x).sum::<f64>())
-        .fold(f64::NEG_INFINITY, f64::max);
+    let ln_ref = half_sq.iter().map(|h| -h).fold(f64::NEG_INFINITY, f64::max);
     let ln_ref = if ln_ref.is_finite() { ln_ref } else { 0.0 };
     let ln_alpha = if alpha > 0.0 {
         alpha.ln()
