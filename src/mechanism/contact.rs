@@ -188,6 +188,63 @@ impl<const N: usize> Lu<N> {
     }
 }
 
+/// The factors of one contact state's system, kept while the state is solved: its LU factors
+/// and, from its second direct solve on, its inverse. A state solved at step after step (arc
+/// tracks move the faces and the loads, so no affine map carries over) then costs `N^2`
+/// independent products per step instead of the back substitution's chain of divisions; a
+/// state only tested once pays no inverse.
+#[derive(Debug, Clone, Copy)]
+struct StateFactors<const N: usize> {
+    state: [u8; N],
+    lu: Lu<N>,
+    /// Direct solves of this state so far (saturating).
+    solves: u8,
+    /// `A^-1`, built at the second direct solve (`None` before, or if not finite).
+    inverse: Option<[[f64; N]; N]>,
+}
+
+impl<const N: usize> StateFactors<N> {
+    /// The solution of the state's system for right-hand side `r`.
+    #[inline]
+    fn solve(&mut self, r: &[f64; N]) -> [f64; N] {
+        if self.inverse.is_none() && self.solves == 1 {
+            self.inverse = self.invert();
+        }
+        self.solves = self.solves.saturating_add(1);
+        match &self.inverse {
+            Some(m) => {
+                let mut x = [0.0; N];
+                for i in 0..N {
+                    let mut v = m[i][0] * r[0];
+                    for j in 1..N {
+                        v += m[i][j] * r[j];
+                    }
+                    x[i] = v;
+                }
+                x
+            }
+            None => self.lu.solve(r),
+        }
+    }
+
+    /// `A^-1` from the LU factors, one solve per unit vector; `None` if not finite.
+    fn invert(&self) -> Option<[[f64; N]; N]> {
+        let mut m = [[0.0; N]; N];
+        for k in 0..N {
+            let mut e = [0.0; N];
+            e[k] = 1.0;
+            let col = self.lu.solve(&e);
+            for i in 0..N {
+                if !col[i].is_finite() {
+                    return None;
+                }
+                m[i][k] = col[i];
+            }
+        }
+        Some(m)
+    }
+}
+
 /// The normal-contact problem of one sample: condensed normal stiffness and the bands.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ContactProblem<const N: usize> {
@@ -211,7 +268,8 @@ pub(crate) struct ContactWarm<const N: usize> {
     state: [u8; N],
     /// Roller normal positions of the last step, m.
     pub w: [f64; N],
-    cached: Option<([u8; N], Lu<N>)>,
+    /// The last state solved and its system's factors.
+    cached: Option<StateFactors<N>>,
     /// Whether `w` is a converged solution of an earlier step (power-law warm start).
     started: bool,
 }
@@ -320,21 +378,33 @@ impl<const N: usize> ContactProblem<N> {
         r
     }
 
+    /// The factors of `state`'s system, from the cache or built (and cached); `None` if the
+    /// system is singular.
+    #[inline]
+    fn state_factors<'w>(
+        &self,
+        warm: &'w mut ContactWarm<N>,
+        state: [u8; N],
+    ) -> Option<&'w mut StateFactors<N>> {
+        if warm.cached.as_ref().is_none_or(|c| c.state != state) {
+            warm.cached = Some(StateFactors {
+                state,
+                lu: Lu::factor(self.system(&state))?,
+                solves: 0,
+                inverse: None,
+            });
+        }
+        warm.cached.as_mut()
+    }
+
     fn solve_state(
         &self,
         warm: &mut ContactWarm<N>,
         state: [u8; N],
         b: &[f64; N],
     ) -> Option<[f64; N]> {
-        let lu = match warm.cached {
-            Some((s, lu)) if s == state => lu,
-            _ => {
-                let lu = Lu::factor(self.system(&state))?;
-                warm.cached = Some((state, lu));
-                lu
-            }
-        };
-        Some(lu.solve(&self.rhs(&state, b)))
+        let r = self.rhs(&state, b);
+        Some(self.state_factors(warm, state)?.solve(&r))
     }
 
     /// The state implied by positions `w` and panel forces `f` (one active-set update).
@@ -634,14 +704,7 @@ impl<const N: usize> ContactProblem<N> {
         state: [u8; N],
         basis: &[[f64; N]; 3],
     ) -> Option<Affine<N>> {
-        let lu = match warm.cached {
-            Some((s, lu)) if s == state => lu,
-            _ => {
-                let lu = Lu::factor(self.system(&state))?;
-                warm.cached = Some((state, lu));
-                lu
-            }
-        };
+        let lu = self.state_factors(warm, state)?.lu;
         let zero = [0.0; N];
         let r0 = self.rhs(&state, &zero);
         let w0 = lu.solve(&r0);
@@ -716,8 +779,9 @@ impl<const N: usize> ContactProblem<N> {
         }
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
         // The states visited: an update back to one of them is a cycle, which more updates
-        // would only repeat (the general solve below takes over at once).
-        let mut seen = [[0u8; N]; 24];
+        // would only repeat (the general solve below takes over at once). Filled from the
+        // first state that does not hold (most steps keep their state and never need it).
+        let mut seen: Option<[[u8; N]; 24]> = None;
         let mut used = 0;
         for it in 0..24u32 {
             used = it + 1;
@@ -742,6 +806,7 @@ impl<const N: usize> ContactProblem<N> {
                 warm.state = state;
                 return (false, it);
             }
+            let seen = seen.get_or_insert([[0u8; N]; 24]);
             seen[it as usize] = state;
             if seen[..=it as usize].contains(&next) {
                 break;
