@@ -234,9 +234,18 @@ impl PanelSolver {
             x: &SampleInputs,
             o: &mut dyn FnMut(&StepResult),
         ) -> SolveSummary {
-            s.solve_general::<N>(x, o)
+            s.solve_general::<N>(x, Some(o))
         }
         by_rollers!(self.n, go, self, x, &mut observe)
+    }
+
+    /// [`PanelSolver::solve_reference`] with no step observed: the steps' results are not
+    /// built.
+    fn solve_reference_peaks(&self, x: &SampleInputs) -> SolveSummary {
+        fn go<const N: usize>(s: &PanelSolver, x: &SampleInputs) -> SolveSummary {
+            s.solve_general::<N>(x, None)
+        }
+        by_rollers!(self.n, go, self, x)
     }
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
@@ -246,7 +255,7 @@ impl PanelSolver {
         {
             return s;
         }
-        self.solve_reference(x, |_| {})
+        self.solve_reference_peaks(x)
     }
 
     /// The rolling friction coefficient of sample `x`.

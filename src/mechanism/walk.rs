@@ -17,11 +17,12 @@ use super::sample::{contact_problem_n, load_scale};
 use super::solver::{EPS_FLOOR_REL, PanelSolver};
 
 impl PanelSolver {
-    /// The plain path's force history of one sample of `N` rollers, every step observed.
+    /// The plain path's force history of one sample of `N` rollers, every step observed by
+    /// `observe` if given.
     pub(super) fn solve_general<const N: usize>(
         &self,
         x: &SampleInputs,
-        observe: &mut dyn FnMut(&StepResult),
+        mut observe: Option<&mut dyn FnMut(&StepResult)>,
     ) -> SolveSummary {
         let (n, m) = (N, self.m);
         let cd = condense::<N>(&self.kg, self.m, x);
@@ -74,17 +75,20 @@ impl PanelSolver {
                     .sum();
             }
         }
+        for i in 0..N {
+            let mut bs = cd.s[i][n];
+            for a in 1..m {
+                bs += cd.s[i][n + a];
+            }
+            basis[0][i] = bs;
+        }
+        // The aerodynamic rows of the basis, which turn with the tracks.
         let k_aero = x.aero_scale;
         let load_basis = |turn: &TrackTurns<N>,
                           basis: &mut [[f64; N]; 3],
                           ga_q: &mut [f64; MAX_ACTUATORS],
                           gn_q: &mut [f64; MAX_ACTUATORS]| {
             for i in 0..N {
-                let mut bs = cd.s[i][n];
-                for a in 1..m {
-                    bs += cd.s[i][n + a];
-                }
-                basis[0][i] = bs;
                 basis[1][i] = k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g[i], &turn.cos));
                 basis[2][i] = -k_aero * (self.shared_turned(&cd.g[i], &turn.sin) + turn.q_cos[i]);
             }
@@ -127,6 +131,10 @@ impl PanelSolver {
         // nor the basis changes along the stroke; otherwise each step is the state's direct
         // solve, and building the map would be wasted.
         let keep_affine = !arc && !rigged;
+        // On arc tracks the step's load, as the first row of a basis taken with coefficients
+        // (1, 0, 0), and the actuators' share of the aerodynamic load.
+        let mut arc_load = [[0.0; N]; 3];
+        let mut aero_act = [0.0; MAX_ACTUATORS];
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
             if arc {
@@ -141,12 +149,38 @@ impl PanelSolver {
                     problem.hi[i] = d + 0.5 * x.clearance_m[i];
                 }
                 turn.at_arc_step(x, a);
-                turn.shares(&self.weights);
-                load_basis(&turn, &mut basis, &mut ga_q, &mut gn_q);
+                // The step's load straight from the turns, without the basis: with
+                // u_j = q_j (A cos_j + N sin_j), the roller load is
+                // b_i = s beta_s,i + S_wa,i d + k (q_i (A sin_i - N cos_i) - G_i u) and the
+                // actuators take -k G_a u (the basis rows times A and N, regrouped).
+                let (along, normal) = (load.aero_along_n, load.aero_normal_n);
+                let mut u = [0.0; N];
+                for j in 0..N {
+                    u[j] = self.weights[j] * (along * turn.cos[j] + normal * turn.sin[j]);
+                }
+                for i in 0..N {
+                    let row = &cd.g[i];
+                    let mut gu = row[0] * u[0];
+                    for j in 1..N {
+                        gu += row[j] * u[j];
+                    }
+                    let v = self.weights[i] * (along * turn.sin[i] - normal * turn.cos[i]);
+                    arc_load[0][i] = stroke_basis[i] * s + rig_w[i] + k_aero * (v - gu);
+                }
+                for a in 0..m {
+                    let row = &cd.g[n + a];
+                    let mut gu = row[0] * u[0];
+                    for j in 1..N {
+                        gu += row[j] * u[j];
+                    }
+                    aero_act[a] = -k_aero * gu;
+                }
                 aff = None;
             }
             let mut c = [s, load.aero_along_n, load.aero_normal_n];
-            if rigged {
+            if arc {
+                c = [1.0, 0.0, 0.0];
+            } else if rigged {
                 for i in 0..N {
                     basis[0][i] = stroke_basis[i] * s + rig_w[i];
                 }
@@ -156,7 +190,7 @@ impl PanelSolver {
             let (fallback, iterations) = problem.step(
                 &mut warm,
                 &mut aff,
-                &basis,
+                if arc { &arc_load } else { &basis },
                 c,
                 tols,
                 keep_affine,
@@ -165,12 +199,15 @@ impl PanelSolver {
             );
             // Actuator forces: r_a = S_aw w + S_aa 1 s + G_a f_u, with f_u the turned aero load
             // above plus rolling friction below.
-            let mut act = PerActuator::zeros(m);
+            let mut act = [0.0; MAX_ACTUATORS];
             for a in 0..m {
                 let r = n + a;
-                let mut v =
+                let mut v = if arc {
+                    sa_s[a] * s + aero_act[a] + rig_a[a]
+                } else {
                     sa_s[a] * s - ga_q[a] * load.aero_along_n - gn_q[a] * load.aero_normal_n
-                        + rig_a[a];
+                        + rig_a[a]
+                };
                 for i in 0..N {
                     v += cd.s[r][i] * w[i];
                 }
@@ -202,7 +239,7 @@ impl PanelSolver {
                 summary.fallback_steps += 1;
             }
             summary.contact_iterations += iterations;
-            for (a, f) in act.iter().enumerate() {
+            for (a, f) in act[..m].iter().enumerate() {
                 let mag = f.abs();
                 if mag > summary.per_actuator_max_n[a] {
                     summary.per_actuator_max_n[a] = mag;
@@ -217,14 +254,16 @@ impl PanelSolver {
             for i in 0..N {
                 summary.per_roller_max_n[i] = summary.per_roller_max_n[i].max(rw[i].abs());
             }
-            observe(&StepResult {
-                step,
-                stroke_m: s,
-                deflection_rad: load.deflection_rad,
-                actuator_n: act,
-                roller_normal_n: PerRoller::from_slice(&rw),
-                roller_position_m: PerRoller::from_slice(&w),
-            });
+            if let Some(observe) = observe.as_mut() {
+                observe(&StepResult {
+                    step,
+                    stroke_m: s,
+                    deflection_rad: load.deflection_rad,
+                    actuator_n: PerActuator::from_slice(&act[..m]),
+                    roller_normal_n: PerRoller::from_slice(&rw),
+                    roller_position_m: PerRoller::from_slice(&w),
+                });
+            }
         }
         summary
     }
