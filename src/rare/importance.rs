@@ -263,6 +263,26 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
     } else {
         importance_sampling_at(ls, &fr.design_points, prior, opts)?
     };
+    // No design point, and the pilot reached no failure either: the pilot's upper estimate
+    // (the probability of its last level's event, at most) bounds the estimate, where the
+    // estimate alone would say only [0, 1].
+    if let Some(p) = pilot.as_ref().filter(|p| {
+        fr.design_points.is_empty()
+            && matches!(
+                p.status,
+                EstimateStatus::NoFailureFound | EstimateStatus::MaxLevelsReached
+            )
+            && p.ci_high.is_finite()
+            && p.ci_high < r.ci_high
+    }) {
+        r.ci_high = p.ci_high;
+        notes.push(format!(
+            "the interval's upper end {:.3e} is the pilot subset simulation's upper estimate \
+             (no pilot sample failed: the probability of its last level's event, {} levels)",
+            p.ci_high,
+            p.levels.len()
+        ));
+    }
     notes.append(&mut r.notes);
     r.notes = notes;
     if let Some(p) = pilot.filter(|p| p.status == EstimateStatus::Converged) {
@@ -611,6 +631,33 @@ mod tests {
         assert_eq!(r.status, EstimateStatus::NoFailureFound);
         assert_eq!(r.probability, 0.0);
         assert_eq!(r.cov, None);
+    }
+
+    /// A plane 40 standard deviations out (P = Φ(-40), about 4e-350): beyond FORM's reach
+    /// and beyond the pilot's levels. The estimate is 0 with the pilot subset simulation's
+    /// upper estimate as the interval's upper end (the same bits as that pilot run alone),
+    /// not the uninformative 1.
+    #[test]
+    fn no_design_point_takes_the_pilots_upper_estimate() {
+        let ls = plane(4, 40.0);
+        let opts = ImportanceOptions {
+            samples: 1000,
+            ..Default::default()
+        };
+        let r = importance_sampling(&ls, &opts).unwrap();
+        assert_eq!(r.status, EstimateStatus::NoFailureFound);
+        assert_eq!(r.probability, 0.0);
+        let (pilot, _) = subset_core(&ls, &opts.pilot()).unwrap();
+        assert_eq!(pilot.status, EstimateStatus::MaxLevelsReached);
+        assert_eq!(r.ci_high.to_bits(), pilot.ci_high.to_bits());
+        assert!(r.ci_high > 0.0 && r.ci_high < 1e-10, "{}", r.ci_high);
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("pilot subset simulation's upper estimate")),
+            "{:?}",
+            r.notes
+        );
     }
 
     #[test]

@@ -183,8 +183,9 @@ pub enum Method {
 pub enum EstimateStatus {
     /// The estimator ran to completion; `probability`, `cov` and the CI are meaningful.
     Converged,
-    /// FORM found no point with margin <= 0 (within `beta_max`): `probability` is 0
-    /// and the interval is uninformative; see `notes` for why.
+    /// FORM found no point with margin <= 0 (within `beta_max`): `probability` is 0;
+    /// the interval's upper end is the pilot subset simulation's upper estimate when the
+    /// pilot ran and found no failure either, 1 otherwise; see `notes` for why.
     NoFailureFound,
     /// Subset simulation used `max_levels` levels without reaching margin <= 0:
     /// `ci_high` is the probability of the last intermediate event, an upper estimate.
