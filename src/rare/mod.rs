@@ -218,8 +218,9 @@ pub struct CrossCheck {
     /// Model evaluations (or Monte Carlo samples) it used.
     pub evaluations: u64,
     /// Whether it agrees with the main estimate: when both have a CoV, their logarithms
-    /// differ by at most [`CROSS_CHECK_Z`] combined standard deviations
-    /// (s² = ln(1 + CoV²) each); otherwise their intervals overlap.
+    /// differ from the difference of their means (each estimate log-normal about the common
+    /// probability, mean of the logarithm ln P - s²/2) by at most [`CROSS_CHECK_Z`] combined
+    /// standard deviations (s² = ln(1 + CoV²) each); otherwise their intervals overlap.
     pub agrees: bool,
 }
 
@@ -240,8 +241,11 @@ impl CrossCheck {
     ) -> Self {
         let agrees = match (cov, main.cov) {
             (Some(a), Some(b)) if probability > 0.0 && main.probability > 0.0 => {
-                let s2 = (1.0 + a * a).ln() + (1.0 + b * b).ln();
-                (probability.ln() - main.probability.ln()).abs() <= CROSS_CHECK_Z * s2.sqrt()
+                // Each estimate log-normal about the common P: ln p ~ N(ln P - s^2/2, s^2),
+                // so the difference of the logarithms has mean (s_b^2 - s_a^2) / 2.
+                let (sa2, sb2) = ((1.0 + a * a).ln(), (1.0 + b * b).ln());
+                let d = probability.ln() - main.probability.ln() + 0.5 * (sa2 - sb2);
+                d.abs() <= CROSS_CHECK_Z * (sa2 + sb2).sqrt()
             }
             _ => lo <= main.ci_high && main.ci_low <= hi,
         };
@@ -571,6 +575,63 @@ mod tests {
             &full,
         );
         assert!(check.agrees);
+    }
+
+    /// Two unbiased log-normal estimates of the same P with very different CoVs (a subset
+    /// simulation's 0.8 against importance sampling's 0.03): the check fails in about the
+    /// two-sided 0.27 % of pairs its z = 3 stands for (40 000 seeded pairs: binomial 3-sigma
+    /// band 0.12-0.42 %; this seed: 44 low and 49 high), and the low side and the high side
+    /// fail alike. Without the s^2/2 shift the difference of the logarithms has mean
+    /// (s_b^2 - s_a^2) / 2 = -0.247 against a standard deviation of 0.704, and the low side
+    /// would fail ten times as often as the high (0.40 % against 0.04 %).
+    #[test]
+    fn the_cross_check_fails_as_often_as_its_z_says() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let p = 1e-7f64;
+        let (ca, cb) = (0.8f64, 0.03f64);
+        let (sa2, sb2) = ((1.0 + ca * ca).ln(), (1.0 + cb * cb).ln());
+        let draw = |rng: &mut ChaCha8Rng, s2: f64| {
+            let z: f64 = StandardNormal.sample(rng);
+            (p.ln() - 0.5 * s2 + s2.sqrt() * z).exp()
+        };
+        let main = |q: f64| RareEventResult {
+            method: Method::ImportanceSampling,
+            probability: q,
+            cov: Some(cb),
+            ci_low: 0.0,
+            ci_high: 1.0,
+            confidence: 0.95,
+            evaluations: 0,
+            seed: 0,
+            status: EstimateStatus::Converged,
+            levels: Vec::new(),
+            design_points: Vec::new(),
+            mixture_weights: Vec::new(),
+            cross_checks: Vec::new(),
+            notes: Vec::new(),
+        };
+        let n = 40_000;
+        let (mut low, mut high) = (0u32, 0u32);
+        for _ in 0..n {
+            let a = draw(&mut rng, sa2);
+            let b = draw(&mut rng, sb2);
+            let check = CrossCheck::new("subset_simulation", a, (0.0, 1.0), Some(ca), 0, &main(b));
+            if !check.agrees {
+                if a < b {
+                    low += 1;
+                } else {
+                    high += 1;
+                }
+            }
+        }
+        let rate = f64::from(low + high) / f64::from(n);
+        assert!(
+            (0.0012..=0.0042).contains(&rate),
+            "{low} low, {high} high of {n}"
+        );
+        assert!(low.abs_diff(high) <= 25, "{low} low, {high} high of {n}");
     }
 
     #[test]
