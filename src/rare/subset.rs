@@ -82,10 +82,11 @@
 //! the exact value in 95.0 / 95.75 / 95.5 % of the runs; over 2000 seeds 0.38 / 0.53 /
 //! 0.74 against 0.38 / 0.51 / 0.74, covering in 95.6 / 95.9 / 95.0 %. The mean of p̂² v is
 //! 1.00 / 1.05 / 0.98 times the observed variance of P̂. Over 2000 seeds at default
-//! options, plane at beta 6 in 10 inputs (N = 2000), two lobes 4 - |u_0| in 4 inputs
-//! (N = 4000), chi-square sphere Σu² >= 40 in 10 inputs (N = 4000) and two modes at beta
-//! 6/6 in 6 inputs (N = 2000): intervals cover in 95.5, 94.3, 95.5 and 95.1 % of the runs,
-//! stated CoV within 4 % of the observed spread. The no-pilot form on the same final runs
+//! options (`cargo run --release --example rare_bench -- models`), plane at beta 6 in 10
+//! inputs (N = 2000), two lobes 4 - |u_0| in 4 inputs (N = 4000), chi-square sphere
+//! Σu² >= 40 in 10 inputs (N = 4000) and two modes at beta 6/6 in 6 inputs (N = 2000):
+//! intervals cover in 94.6, 94.3, 95.45 and 95.05 % of the runs, means within 1.3 standard
+//! errors, stated CoV within 3 % of the observed spread. The no-pilot form on the same final runs
 //! (the larger of Au & Beck's and the lineage CoV, a log-normal interval about p̂) states
 //! rms 0.36 / 0.46 / 0.56, covering in 91 / 91 / 89 % (400 seeds). Tried and not kept: the same v with the normal
 //! quantile (2000 seeds: coverage 93 / 93.5 / 91.6 %, 90 to 94 % in blocks of 400 seeds at
