@@ -386,13 +386,28 @@ impl<const N: usize> ContactProblem<N> {
         warm: &'w mut ContactWarm<N>,
         state: [u8; N],
     ) -> Option<&'w mut StateFactors<N>> {
-        if warm.cached.as_ref().is_none_or(|c| c.state != state) {
-            warm.cached = Some(StateFactors {
-                state,
-                lu: Lu::factor(self.system(&state))?,
-                solves: 0,
-                inverse: None,
-            });
+        match &mut warm.cached {
+            Some(c) if c.state == state => {}
+            // Another state's factors: overwritten field by field (the inverse's storage is
+            // left as it is, marked unused), not moved in whole.
+            Some(c) => {
+                let Some(lu) = Lu::factor(self.system(&state)) else {
+                    warm.cached = None;
+                    return None;
+                };
+                c.state = state;
+                c.lu = lu;
+                c.solves = 0;
+                c.inverse = None;
+            }
+            None => {
+                warm.cached = Some(StateFactors {
+                    state,
+                    lu: Lu::factor(self.system(&state))?,
+                    solves: 0,
+                    inverse: None,
+                });
+            }
         }
         warm.cached.as_mut()
     }
