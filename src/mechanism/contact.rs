@@ -112,6 +112,27 @@ impl<const N: usize> Affine<N> {
     }
 }
 
+/// The load of one stroke step on the roller normal DOFs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Load<'a, const N: usize> {
+    /// `sum_j c_j basis_j` for the coefficients `c`: a state's affine map in them carries over
+    /// from step to step.
+    Basis(&'a [[f64; N]; 3], [f64; 3]),
+    /// The load itself (arc tracks, actuators rigged apart: no map carries over).
+    Direct(&'a [f64; N]),
+}
+
+impl<const N: usize> Load<'_, N> {
+    /// The load vector.
+    #[inline]
+    fn vector(&self) -> [f64; N] {
+        match *self {
+            Load::Basis(basis, c) => combine(basis, c),
+            Load::Direct(b) => *b,
+        }
+    }
+}
+
 /// `sum_j c_j basis_j`.
 #[inline]
 fn combine<const N: usize>(basis: &[[f64; N]; 3], c: [f64; 3]) -> [f64; N] {
@@ -762,34 +783,37 @@ impl<const N: usize> ContactProblem<N> {
         (tol_w, tol_f)
     }
 
-    /// One stroke step with load coefficients `c` (see [`ContactProblem::affine`]), updating
+    /// One stroke step under `load` (with a basis, see [`ContactProblem::affine`]), updating
     /// the contact state as needed; writes the roller positions and track reactions into `w`
     /// and `f`. Where the full state updates cycle, least-index pivots from the state reached
     /// settle it (see [`ContactProblem::pivot`]). `keep_affine`: build the affine map of the
-    /// state that holds for the following steps; a caller whose next step changes the problem
-    /// or the basis (arc tracks, actuators rigged apart) passes false, which changes no result
-    /// (this step's positions and forces come from the state's direct solve either way).
-    /// Returns (used the exhaustive fallback, state iterations).
+    /// state that holds for the following steps (a basis load only); a caller whose next step
+    /// changes the problem or the basis (arc tracks, actuators rigged apart) passes false,
+    /// which changes no result (this step's positions and forces come from the state's direct
+    /// solve either way). Returns (used the exhaustive fallback, state iterations).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn step(
         &self,
         warm: &mut ContactWarm<N>,
         aff: &mut Option<Affine<N>>,
-        basis: &[[f64; N]; 3],
-        c: [f64; 3],
+        load: Load<'_, N>,
         (tol_w, tol_f): (f64, f64),
         keep_affine: bool,
         w: &mut [f64; N],
         f: &mut [f64; N],
     ) -> (bool, u32) {
+        let basis = match load {
+            Load::Basis(basis, _) if keep_affine => Some(basis),
+            _ => None,
+        };
         if let ContactLaw::PowerLaw { .. } = self.law {
-            let sol = self.solve(warm, &combine(basis, c));
+            let sol = self.solve(warm, &load.vector());
             *w = sol.w;
             *f = sol.r;
             return (sol.fallback, sol.iterations);
         }
-        if !keep_affine {
+        if basis.is_none() {
             *aff = None;
         }
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
@@ -800,12 +824,12 @@ impl<const N: usize> ContactProblem<N> {
         let mut used = 0;
         for it in 0..24u32 {
             used = it + 1;
-            match aff.as_ref() {
-                Some(a) if a.state == state => a.eval_into(c, w, f),
+            match (aff.as_ref(), load) {
+                (Some(a), Load::Basis(_, c)) if a.state == state => a.eval_into(c, w, f),
                 _ => {
                     // A candidate state: one direct solve to test it; the affine basis is built
                     // only for a state that holds, and then serves the following steps.
-                    let b = combine(basis, c);
+                    let b = load.vector();
                     let Some(x) = self.solve_state(warm, state, &b) else {
                         break;
                     };
@@ -815,7 +839,9 @@ impl<const N: usize> ContactProblem<N> {
             }
             let next = self.next_state(&state, w, f, tol_w, tol_f);
             if next == state {
-                if keep_affine && aff.as_ref().is_none_or(|a| a.state != state) {
+                if let Some(basis) = basis
+                    && aff.as_ref().is_none_or(|a| a.state != state)
+                {
                     *aff = self.affine(warm, state, basis);
                 }
                 warm.state = state;
@@ -829,15 +855,11 @@ impl<const N: usize> ContactProblem<N> {
             state = next;
         }
         // A cycle of full updates: least-index pivots from the state reached (see `pivot`).
-        let b = combine(basis, c);
+        let b = load.vector();
         if let Some((st, x, its)) = self.pivot(warm, state, &b, tol_w, tol_f) {
             *w = x;
             *f = self.panel_force(w, &b);
-            *aff = if keep_affine {
-                self.affine(warm, st, basis)
-            } else {
-                None
-            };
+            *aff = basis.and_then(|basis| self.affine(warm, st, basis));
             warm.state = st;
             warm.w = x;
             return (false, used + its);

@@ -10,7 +10,7 @@
 //! at every step.
 
 use super::condense::condense;
-use super::contact::ContactWarm;
+use super::contact::{ContactWarm, Load};
 use super::dims::{MAX_ACTUATORS, PerActuator, PerRoller};
 use super::sample::{SampleInputs, SolveSummary, StepResult, TrackShape, TrackTurns};
 use super::sample::{contact_problem_n, load_scale};
@@ -131,9 +131,8 @@ impl PanelSolver {
         // nor the basis changes along the stroke; otherwise each step is the state's direct
         // solve, and building the map would be wasted.
         let keep_affine = !arc && !rigged;
-        // On arc tracks the step's load, as the first row of a basis taken with coefficients
-        // (1, 0, 0), and the actuators' share of the aerodynamic load.
-        let mut arc_load = [[0.0; N]; 3];
+        // On arc tracks the step's load and the actuators' share of the aerodynamic load.
+        let mut arc_load = [0.0; N];
         let mut aero_act = [0.0; MAX_ACTUATORS];
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
@@ -165,7 +164,7 @@ impl PanelSolver {
                         gu += row[j] * u[j];
                     }
                     let v = self.weights[i] * (along * turn.sin[i] - normal * turn.cos[i]);
-                    arc_load[0][i] = stroke_basis[i] * s + rig_w[i] + k_aero * (v - gu);
+                    arc_load[i] = stroke_basis[i] * s + rig_w[i] + k_aero * (v - gu);
                 }
                 for a in 0..m {
                     let row = &cd.g[n + a];
@@ -178,9 +177,7 @@ impl PanelSolver {
                 aff = None;
             }
             let mut c = [s, load.aero_along_n, load.aero_normal_n];
-            if arc {
-                c = [1.0, 0.0, 0.0];
-            } else if rigged {
+            if rigged && !arc {
                 for i in 0..N {
                     basis[0][i] = stroke_basis[i] * s + rig_w[i];
                 }
@@ -190,8 +187,11 @@ impl PanelSolver {
             let (fallback, iterations) = problem.step(
                 &mut warm,
                 &mut aff,
-                if arc { &arc_load } else { &basis },
-                c,
+                if arc {
+                    Load::Direct(&arc_load)
+                } else {
+                    Load::Basis(&basis, c)
+                },
                 tols,
                 keep_affine,
                 &mut w,
