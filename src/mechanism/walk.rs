@@ -6,8 +6,9 @@
 //! stroke `s`, total along-track aerodynamic load `A` and total normal load `N` (the load basis,
 //! see `solve_general`); on straight tracks it is built once per sample and the contact
 //! problem's affine map of a contact state carries over from step to step; on arc tracks the
-//! track positions and each track's local turn move along the stroke, and the basis is rebuilt
-//! at every step.
+//! track positions and each track's local turn move along the stroke, and each step's load is
+//! computed from that step's turns (the basis rows regrouped, see `solve_general`) and solved
+//! directly.
 
 use super::condense::condense;
 use super::contact::{ContactWarm, Load};
