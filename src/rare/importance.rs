@@ -264,8 +264,8 @@ pub fn importance_sampling<L: LimitState + ?Sized>(
         importance_sampling_at(ls, &fr.design_points, prior, opts)?
     };
     // No design point, and the pilot reached no failure either: the pilot's upper estimate
-    // (the probability of its last level's event, at most) bounds the estimate, where the
-    // estimate alone would say only [0, 1].
+    // (the probability of its last level's event, which contains the failure event) is the
+    // interval's upper end, where the estimate alone would say only [0, 1].
     if let Some(p) = pilot.as_ref().filter(|p| {
         fr.design_points.is_empty()
             && matches!(
