@@ -538,6 +538,128 @@ impl QuantileSketch {
     }
 }
 
+impl QuantileSketch {
+    /// [`QuantileSketch::quantile`] at every probability of `ps` (any order), with the same
+    /// bits, in one sweep of the counters instead of two per probability (a histogram asks
+    /// for hundreds).
+    pub fn quantiles(&self, ps: &[f64]) -> Vec<Option<f64>> {
+        let n = self.count();
+        // Per probability: the order statistics it reads and its interpolation fraction.
+        let plan: Vec<Option<(u64, Option<u64>, f64)>> = ps
+            .iter()
+            .map(|&p| {
+                if n == 0 || !(0.0..=1.0).contains(&p) {
+                    return None;
+                }
+                let h = p * (n - 1) as f64;
+                let j0 = (h.floor() as u64).min(n - 1);
+                let frac = h - j0 as f64;
+                let j1 = (frac > 0.0 && j0 + 1 < n).then_some(j0 + 1);
+                Some((j0, j1, frac))
+            })
+            .collect();
+        let mut js: Vec<u64> = plan
+            .iter()
+            .flatten()
+            .flat_map(|&(j0, j1, _)| std::iter::once(j0).chain(j1))
+            .collect();
+        js.sort_unstable();
+        js.dedup();
+        let values = self.order_statistics(&js, n);
+        let at = |j: u64| values[js.binary_search(&j).expect("a planned order statistic")];
+        plan.iter()
+            .map(|q| {
+                q.map(|(j0, j1, frac)| {
+                    let x0 = at(j0);
+                    let q = match j1 {
+                        Some(j1) => x0 + frac * (at(j1) - x0),
+                        None => x0,
+                    };
+                    q.clamp(self.min, self.max)
+                })
+            })
+            .collect()
+    }
+
+    /// [`QuantileSketch::order_statistic`] of every index of `js` (ascending, each < `n`), in
+    /// one sweep: the negative side from its most negative bucket, the zero bucket, then the
+    /// positive side upwards.
+    fn order_statistics(&self, js: &[u64], n: u64) -> Vec<f64> {
+        let negatives = self.sides[1].total();
+        let mut out = Vec::with_capacity(js.len());
+        let neg = &self.sides[1];
+        let pos = &self.sides[0];
+        let mut neg_iter = neg.counts.iter().enumerate().rev();
+        let mut neg_at: Option<(usize, u64)> = None;
+        let mut neg_below = 0u64;
+        let mut pos_iter = pos.counts.iter().enumerate();
+        let mut pos_at: Option<(usize, u64)> = None;
+        let mut pos_below = 0u64;
+        for &j in js {
+            if j == 0 {
+                out.push(self.min);
+                continue;
+            }
+            if j + 1 == n {
+                out.push(self.max);
+                continue;
+            }
+            if j < negatives {
+                // Advance to the bucket holding j: the first (in sweep order) with
+                // j < below + c, `below` the count of the buckets before it.
+                loop {
+                    if let Some((i, c)) = neg_at
+                        && j < neg_below + c
+                    {
+                        let t = ((j - neg_below) as f64 + 0.5) / c as f64;
+                        let (lo, hi) = self.edges(u64::from(neg.lo) + i as u64);
+                        out.push(self.reference - (hi - t * (hi - lo)));
+                        break;
+                    }
+                    if let Some((_, c)) = neg_at {
+                        neg_below += c;
+                    }
+                    match neg_iter.next() {
+                        Some((i, &c)) => neg_at = Some((i, c)),
+                        None => {
+                            out.push(self.max);
+                            break;
+                        }
+                    }
+                }
+                continue;
+            }
+            let j = j - negatives;
+            if j < self.zero {
+                out.push(self.reference);
+                continue;
+            }
+            let j = j - self.zero;
+            loop {
+                if let Some((i, c)) = pos_at
+                    && j < pos_below + c
+                {
+                    let t = ((j - pos_below) as f64 + 0.5) / c as f64;
+                    let (lo, hi) = self.edges(u64::from(pos.lo) + i as u64);
+                    out.push(self.reference + (lo + t * (hi - lo)));
+                    break;
+                }
+                if let Some((_, c)) = pos_at {
+                    pos_below += c;
+                }
+                match pos_iter.next() {
+                    Some((i, &c)) => pos_at = Some((i, c)),
+                    None => {
+                        out.push(self.max);
+                        break;
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
 impl std::fmt::Debug for QuantileSketch {
     /// A summary: the counters themselves would fill a screen.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -760,6 +882,53 @@ mod tests {
         ));
         let mut other = QuantileSketch::with_sub_bucket_bits(0.1234, 6).unwrap();
         assert!(other.merge(&whole).is_err());
+    }
+
+    /// `quantiles` gives `quantile`'s bits at every probability, in any order, with repeats
+    /// and out-of-range probabilities, on sketches with both sides, the zero bucket, a single
+    /// sample and none.
+    #[test]
+    fn quantiles_in_one_sweep_equal_quantile_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut ps: Vec<f64> = (0..400).map(|k| (k as f64 + 0.5) / 400.0).collect();
+        ps.extend([
+            0.0,
+            1.0,
+            0.00135,
+            0.5,
+            0.99865,
+            0.5,
+            -0.1,
+            1.5,
+            f64::NAN,
+            0.999,
+            0.001,
+        ]);
+        ps.reverse();
+        let mut cases = Vec::new();
+        for (centre, spread) in [(0.1234, 1e-5), (0.0, 1.0), (5.0, 0.0)] {
+            let xs: Vec<f64> = (0..20_000)
+                .map(|_| centre + spread * rng.sample::<f64, _>(StandardNormal))
+                .collect();
+            cases.push(sketch_of(&xs, centre, 8));
+        }
+        // One side only, with a run of samples at the reference.
+        let mut one_sided: Vec<f64> = (0..5000).map(|_| 2.0 + rng.random::<f64>()).collect();
+        one_sided.extend(std::iter::repeat_n(2.0, 300));
+        cases.push(sketch_of(&one_sided, 2.0, 6));
+        cases.push(sketch_of(&[3.0], 1.0, 8));
+        cases.push(QuantileSketch::new(1.0).unwrap());
+        for (k, s) in cases.iter().enumerate() {
+            let batch = s.quantiles(&ps);
+            assert_eq!(batch.len(), ps.len());
+            for (&p, got) in ps.iter().zip(&batch) {
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    s.quantile(p).map(f64::to_bits),
+                    "case {k}, p {p}"
+                );
+            }
+        }
     }
 
     #[test]

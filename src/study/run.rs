@@ -166,7 +166,12 @@ fn histogram(partial: &Partial, output: usize, bins: usize) -> Histogram {
         };
     };
     let n = sk.count();
-    let (Some(lo), Some(hi)) = (sk.quantile(0.001), sk.quantile(0.999)) else {
+    // The 400 quantiles the counts are read from and the two range ends, in one sweep.
+    let q = 400;
+    let mut ps: Vec<f64> = (0..q).map(|k| (k as f64 + 0.5) / q as f64).collect();
+    ps.extend([0.001, 0.999]);
+    let values = sk.quantiles(&ps);
+    let (Some(lo), Some(hi)) = (values[q], values[q + 1]) else {
         return Histogram {
             edges: vec![],
             counts: vec![],
@@ -183,10 +188,8 @@ fn histogram(partial: &Partial, output: usize, bins: usize) -> Histogram {
     let w = (hi - lo) / bins as f64;
     let edges: Vec<f64> = (0..=bins).map(|i| lo + w * i as f64).collect();
     let mut counts = vec![0f64; bins];
-    let q = 400;
-    for k in 0..q {
-        let p = (k as f64 + 0.5) / q as f64;
-        if let Some(v) = sk.quantile(p) {
+    for value in &values[..q] {
+        if let Some(v) = *value {
             if v < lo || v > hi {
                 continue;
             }
