@@ -586,77 +586,74 @@ impl QuantileSketch {
     /// positive side upwards.
     fn order_statistics(&self, js: &[u64], n: u64) -> Vec<f64> {
         let negatives = self.sides[1].total();
+        let (neg, pos) = (&self.sides[1], &self.sides[0]);
+        let mut neg_walk = Walk::new(neg.counts.iter().copied().enumerate().rev());
+        let mut pos_walk = Walk::new(pos.counts.iter().copied().enumerate());
         let mut out = Vec::with_capacity(js.len());
-        let neg = &self.sides[1];
-        let pos = &self.sides[0];
-        let mut neg_iter = neg.counts.iter().enumerate().rev();
-        let mut neg_at: Option<(usize, u64)> = None;
-        let mut neg_below = 0u64;
-        let mut pos_iter = pos.counts.iter().enumerate();
-        let mut pos_at: Option<(usize, u64)> = None;
-        let mut pos_below = 0u64;
         for &j in js {
-            if j == 0 {
-                out.push(self.min);
-                continue;
-            }
-            if j + 1 == n {
-                out.push(self.max);
-                continue;
-            }
-            if j < negatives {
-                // Advance to the bucket holding j: the first (in sweep order) with
-                // j < below + c, `below` the count of the buckets before it.
-                loop {
-                    if let Some((i, c)) = neg_at
-                        && j < neg_below + c
-                    {
-                        let t = ((j - neg_below) as f64 + 0.5) / c as f64;
+            let x = if j == 0 {
+                self.min
+            } else if j + 1 == n {
+                self.max
+            } else if j < negatives {
+                match neg_walk.find(j) {
+                    Some((i, c, below)) => {
+                        let t = ((j - below) as f64 + 0.5) / c as f64;
                         let (lo, hi) = self.edges(u64::from(neg.lo) + i as u64);
-                        out.push(self.reference - (hi - t * (hi - lo)));
-                        break;
+                        self.reference - (hi - t * (hi - lo))
                     }
-                    if let Some((_, c)) = neg_at {
-                        neg_below += c;
+                    None => self.max,
+                }
+            } else if j - negatives < self.zero {
+                self.reference
+            } else {
+                let j = j - negatives - self.zero;
+                match pos_walk.find(j) {
+                    Some((i, c, below)) => {
+                        let t = ((j - below) as f64 + 0.5) / c as f64;
+                        let (lo, hi) = self.edges(u64::from(pos.lo) + i as u64);
+                        self.reference + (lo + t * (hi - lo))
                     }
-                    match neg_iter.next() {
-                        Some((i, &c)) => neg_at = Some((i, c)),
-                        None => {
-                            out.push(self.max);
-                            break;
-                        }
-                    }
+                    None => self.max,
                 }
-                continue;
-            }
-            let j = j - negatives;
-            if j < self.zero {
-                out.push(self.reference);
-                continue;
-            }
-            let j = j - self.zero;
-            loop {
-                if let Some((i, c)) = pos_at
-                    && j < pos_below + c
-                {
-                    let t = ((j - pos_below) as f64 + 0.5) / c as f64;
-                    let (lo, hi) = self.edges(u64::from(pos.lo) + i as u64);
-                    out.push(self.reference + (lo + t * (hi - lo)));
-                    break;
-                }
-                if let Some((_, c)) = pos_at {
-                    pos_below += c;
-                }
-                match pos_iter.next() {
-                    Some((i, &c)) => pos_at = Some((i, c)),
-                    None => {
-                        out.push(self.max);
-                        break;
-                    }
-                }
-            }
+            };
+            out.push(x);
         }
         out
+    }
+}
+
+/// A walk over one side's buckets in one order, for ranks asked in ascending order.
+struct Walk<I> {
+    buckets: I,
+    /// The current bucket (index, count).
+    at: Option<(usize, u64)>,
+    /// Samples in the buckets before the current one.
+    below: u64,
+}
+
+impl<I: Iterator<Item = (usize, u64)>> Walk<I> {
+    fn new(buckets: I) -> Self {
+        Walk {
+            buckets,
+            at: None,
+            below: 0,
+        }
+    }
+
+    /// The bucket holding rank `j` (at least every rank asked before): its index, its count
+    /// and the rank of its first sample; `None` past the last bucket.
+    fn find(&mut self, j: u64) -> Option<(usize, u64, u64)> {
+        loop {
+            if let Some((i, c)) = self.at {
+                if j < self.below + c {
+                    return Some((i, c, self.below));
+                }
+                self.below += c;
+                self.at = None;
+            }
+            self.at = Some(self.buckets.next()?);
+        }
     }
 }
 
