@@ -474,74 +474,15 @@ impl QuantileSketch {
         )
     }
 
-    /// Estimate of the 0-based order statistic `j` (< count), in the samples' unit.
-    fn order_statistic(&self, j: u64, n: u64, negatives: u64) -> f64 {
-        if j == 0 {
-            return self.min;
-        }
-        if j + 1 == n {
-            return self.max;
-        }
-        // Negative side: most negative first, i.e. from the highest bucket down.
-        if j < negatives {
-            let side = &self.sides[1];
-            let mut below = 0u64;
-            for (i, &c) in side.counts.iter().enumerate().rev() {
-                if j < below + c {
-                    let t = ((j - below) as f64 + 0.5) / c as f64;
-                    let (lo, hi) = self.edges(u64::from(side.lo) + i as u64);
-                    return self.reference - (hi - t * (hi - lo));
-                }
-                below += c;
-            }
-        }
-        let j = j - negatives;
-        if j < self.zero {
-            return self.reference;
-        }
-        let j = j - self.zero;
-        let side = &self.sides[0];
-        let mut below = 0u64;
-        for (i, &c) in side.counts.iter().enumerate() {
-            if j < below + c {
-                let t = ((j - below) as f64 + 0.5) / c as f64;
-                let (lo, hi) = self.edges(u64::from(side.lo) + i as u64);
-                return self.reference + (lo + t * (hi - lo));
-            }
-            below += c;
-        }
-        // Unreachable while j < n; the largest sample is the safe answer.
-        self.max
-    }
-
     /// Quantile at probability `p` in [0, 1], in the samples' unit (reference added back), with
     /// the accuracy bound of the module documentation; `None` when empty or `p` is outside [0, 1].
     /// p = 0 and p = 1 give the exact min and max.
     pub fn quantile(&self, p: f64) -> Option<f64> {
-        let n = self.count();
-        if n == 0 || !(0.0..=1.0).contains(&p) {
-            return None;
-        }
-        let negatives = self.sides[1].total();
-        let h = p * (n - 1) as f64;
-        let j0 = (h.floor() as u64).min(n - 1);
-        let frac = h - j0 as f64;
-        let x0 = self.order_statistic(j0, n, negatives);
-        let q = if frac > 0.0 && j0 + 1 < n {
-            let x1 = self.order_statistic(j0 + 1, n, negatives);
-            x0 + frac * (x1 - x0)
-        } else {
-            x0
-        };
-        // n > 0, so min <= max (also checked on deserialization): clamp cannot panic.
-        Some(q.clamp(self.min, self.max))
+        self.quantiles(&[p])[0]
     }
-}
 
-impl QuantileSketch {
-    /// [`QuantileSketch::quantile`] at every probability of `ps` (any order), with the same
-    /// bits, in one sweep of the counters instead of two per probability (a histogram asks
-    /// for hundreds).
+    /// [`QuantileSketch::quantile`] at every probability of `ps` (any order), in one sweep of
+    /// the counters (a histogram asks for hundreds).
     pub fn quantiles(&self, ps: &[f64]) -> Vec<Option<f64>> {
         let n = self.count();
         // Per probability: the order statistics it reads and its interpolation fraction.
@@ -575,15 +516,18 @@ impl QuantileSketch {
                         Some(j1) => x0 + frac * (at(j1) - x0),
                         None => x0,
                     };
+                    // n > 0 here, so min <= max (also checked on deserialization): clamp
+                    // cannot panic.
                     q.clamp(self.min, self.max)
                 })
             })
             .collect()
     }
 
-    /// [`QuantileSketch::order_statistic`] of every index of `js` (ascending, each < `n`), in
-    /// one sweep: the negative side from its most negative bucket, the zero bucket, then the
-    /// positive side upwards.
+    /// Estimates of the 0-based order statistics `js` (ascending, each < `n`), in the samples'
+    /// unit, in one sweep: the negative side from its most negative bucket, the zero bucket,
+    /// then the positive side upwards. Each is interpolated in rank inside the bucket that
+    /// holds it; the smallest and largest are the exact min and max.
     fn order_statistics(&self, js: &[u64], n: u64) -> Vec<f64> {
         let negatives = self.sides[1].total();
         let (neg, pos) = (&self.sides[1], &self.sides[0]);
@@ -881,9 +825,9 @@ mod tests {
         assert!(other.merge(&whole).is_err());
     }
 
-    /// `quantiles` gives `quantile`'s bits at every probability, in any order, with repeats
-    /// and out-of-range probabilities, on sketches with both sides, the zero bucket, a single
-    /// sample and none.
+    /// One sweep for many probabilities gives each the bits of a sweep for it alone
+    /// (`quantile`), in any order, with repeats and out-of-range probabilities, on sketches with
+    /// both sides, the zero bucket, a single sample and none.
     #[test]
     fn quantiles_in_one_sweep_equal_quantile_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
