@@ -158,22 +158,17 @@ impl PanelSolver {
                 for j in 0..N {
                     u[j] = self.weights[j] * (along * turn.cos[j] + normal * turn.sin[j]);
                 }
-                for i in 0..N {
-                    let row = &cd.g[i];
+                for (r, row) in cd.g.iter().enumerate().take(n + m) {
                     let mut gu = row[0] * u[0];
                     for j in 1..N {
                         gu += row[j] * u[j];
                     }
-                    let v = self.weights[i] * (along * turn.sin[i] - normal * turn.cos[i]);
-                    arc_load[i] = stroke_basis[i] * s + rig_w[i] + k_aero * (v - gu);
-                }
-                for a in 0..m {
-                    let row = &cd.g[n + a];
-                    let mut gu = row[0] * u[0];
-                    for j in 1..N {
-                        gu += row[j] * u[j];
+                    if r < n {
+                        let v = self.weights[r] * (along * turn.sin[r] - normal * turn.cos[r]);
+                        arc_load[r] = stroke_basis[r] * s + rig_w[r] + k_aero * (v - gu);
+                    } else {
+                        aero_act[r - n] = -k_aero * gu;
                     }
-                    aero_act[a] = -k_aero * gu;
                 }
                 aff = None;
             }
