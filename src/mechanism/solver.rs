@@ -224,6 +224,12 @@ impl PanelSolver {
         x: &SampleInputs,
         mut observe: impl FnMut(&StepResult),
     ) -> SolveSummary {
+        self.walk(x, Some(&mut observe))
+    }
+
+    /// The plain path's walk of `x`, every step observed by `observe` if given (with none, the
+    /// steps' results are not built).
+    fn walk(&self, x: &SampleInputs, observe: Option<&mut dyn FnMut(&StepResult)>) -> SolveSummary {
         debug_assert_eq!(
             x.rollers(),
             self.n,
@@ -232,20 +238,11 @@ impl PanelSolver {
         fn go<const N: usize>(
             s: &PanelSolver,
             x: &SampleInputs,
-            o: &mut dyn FnMut(&StepResult),
+            o: Option<&mut dyn FnMut(&StepResult)>,
         ) -> SolveSummary {
-            s.solve_general::<N>(x, Some(o))
+            s.solve_general::<N>(x, o)
         }
-        by_rollers!(self.n, go, self, x, &mut observe)
-    }
-
-    /// [`PanelSolver::solve_reference`] with no step observed: the steps' results are not
-    /// built.
-    fn solve_reference_peaks(&self, x: &SampleInputs) -> SolveSummary {
-        fn go<const N: usize>(s: &PanelSolver, x: &SampleInputs) -> SolveSummary {
-            s.solve_general::<N>(x, None)
-        }
-        by_rollers!(self.n, go, self, x)
+        by_rollers!(self.n, go, self, x, observe)
     }
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
@@ -255,7 +252,7 @@ impl PanelSolver {
         {
             return s;
         }
-        self.solve_reference_peaks(x)
+        self.walk(x, None)
     }
 
     /// The rolling friction coefficient of sample `x`.
