@@ -320,18 +320,18 @@ struct FirstPass {
 }
 
 impl FirstPass {
-    /// [`FirstPass::run`] in SSE2 (two lanes per register) on x86_64, the portable loop
-    /// elsewhere; the same bits either way (lane-wise IEEE operations).
+    /// [`FirstPass::run`] in AVX2 (the four lanes in one register) where the CPU has it,
+    /// else the portable loop; the same bits either way (lane-wise IEEE operations).
     fn run_fast<const LIMITS: bool>(xs: &[f64], shift: f64, lsl: f64, usl: f64) -> FirstPass {
-        // SAFETY: SSE2 is in every x86_64 target's baseline, so the feature is present.
         #[cfg(target_arch = "x86_64")]
-        return unsafe { sse2::first_pass::<LIMITS>(xs, shift, lsl, usl) };
-        #[cfg(not(target_arch = "x86_64"))]
-        return FirstPass::run::<LIMITS>(xs, shift, lsl, usl);
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { avx2::first_pass::<LIMITS>(xs, shift, lsl, usl) };
+        }
+        FirstPass::run::<LIMITS>(xs, shift, lsl, usl)
     }
 
     /// Runs the first pass over `xs`; `LIMITS` false skips the limit counts (both infinite).
-    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     fn run<const LIMITS: bool>(xs: &[f64], shift: f64, lsl: f64, usl: f64) -> FirstPass {
         let mut sum = [0.0f64; 4];
         let mut n = [0.0f64; 4];
@@ -385,7 +385,6 @@ impl FirstPass {
 /// Second pass of [`Moments::from_slice_with_limits`]: per lane, Σd, Σd², Σd³, Σd⁴ with
 /// d = (x - shift) - mean0 over finite x, indexed [power - 1][lane]. `MASK` false when every
 /// sample is finite; with it, a non-finite sample adds d = +0 (bit-neutral, as in [`FirstPass`]).
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 fn second_pass<const MASK: bool>(xs: &[f64], shift: f64, mean0: f64) -> [[f64; 4]; 4] {
     let mut s1 = [0.0f64; 4];
     let mut s2 = [0.0f64; 4];
@@ -427,49 +426,55 @@ fn second_pass_tail(s: &mut [[f64; 4]; 4], xs: &[f64], shift: f64, mean0: f64) {
     }
 }
 
-/// [`second_pass`] in SSE2 on x86_64, the portable loop elsewhere (same bits).
+/// [`second_pass`] in AVX2 where the CPU has it, else the portable loop (same bits).
 fn second_pass_fast<const MASK: bool>(xs: &[f64], shift: f64, mean0: f64) -> [[f64; 4]; 4] {
-    // SAFETY: SSE2 is in every x86_64 target's baseline, so the feature is present.
     #[cfg(target_arch = "x86_64")]
-    return unsafe { sse2::second_pass::<MASK>(xs, shift, mean0) };
-    #[cfg(not(target_arch = "x86_64"))]
-    return second_pass::<MASK>(xs, shift, mean0);
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { avx2::second_pass::<MASK>(xs, shift, mean0) };
+    }
+    second_pass::<MASK>(xs, shift, mean0)
 }
 
-/// The two passes with SSE2 (part of every x86_64 target, so these intrinsics are safe to
-/// call): lanes 0-1 and 2-3 of the portable loops in two registers, the same operation per lane
-/// (`minpd`/`maxpd` are exactly `if x < lo { x } else { lo }` and its mirror, and a mask
-/// AND gives the +0 of the portable selects), so the bits are the portable loops' bits.
+/// The two passes with AVX2: lanes 0-3 of the portable loops in one register, the same
+/// operation per lane (`vminpd`/`vmaxpd` are exactly `if x < lo { x } else { lo }` and its
+/// mirror, and a mask AND gives the +0 of the portable selects), so the bits are the portable
+/// loops' bits (`avx2_passes_give_the_portable_bits`).
 #[cfg(target_arch = "x86_64")]
-mod sse2 {
+mod avx2 {
     use std::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_and_pd, _mm_cmpgt_pd, _mm_cmplt_pd, _mm_cvtsd_f64, _mm_max_pd,
-        _mm_min_pd, _mm_mul_pd, _mm_set_pd, _mm_set1_pd, _mm_sub_pd, _mm_unpackhi_pd,
+        __m256d, _CMP_GT_OQ, _CMP_LT_OQ, _mm256_add_pd, _mm256_and_pd, _mm256_cmp_pd,
+        _mm256_loadu_pd, _mm256_max_pd, _mm256_min_pd, _mm256_mul_pd, _mm256_set1_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
     };
 
     use super::FirstPass;
 
-    /// The two lanes of `v` in order.
-    #[target_feature(enable = "sse2")]
-    fn lanes(v: __m128d) -> [f64; 2] {
-        [_mm_cvtsd_f64(v), _mm_cvtsd_f64(_mm_unpackhi_pd(v, v))]
+    /// The four lanes of `v` in order.
+    #[target_feature(enable = "avx2")]
+    fn four(v: __m256d) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        // SAFETY: a 32-byte store into [f64; 4].
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
     }
 
-    /// Lanes 0..4 from the two registers.
-    #[target_feature(enable = "sse2")]
-    fn four(a: __m128d, b: __m128d) -> [f64; 4] {
-        let ([a0, a1], [b0, b1]) = (lanes(a), lanes(b));
-        [a0, a1, b0, b1]
+    /// Four samples as one register.
+    #[target_feature(enable = "avx2")]
+    fn load(c: &[f64]) -> __m256d {
+        assert!(c.len() >= 4);
+        // SAFETY: a 32-byte load of the four samples just checked to be there.
+        unsafe { _mm256_loadu_pd(c.as_ptr()) }
     }
 
     /// All-ones where the lane is finite (|x| < inf; NaN compares false).
-    #[target_feature(enable = "sse2")]
-    fn finite(x: __m128d) -> __m128d {
-        let abs = _mm_and_pd(x, _mm_set1_pd(f64::from_bits(!(1u64 << 63))));
-        _mm_cmplt_pd(abs, _mm_set1_pd(f64::INFINITY))
+    #[target_feature(enable = "avx2")]
+    fn finite(x: __m256d) -> __m256d {
+        let abs = _mm256_and_pd(x, _mm256_set1_pd(f64::from_bits(!(1u64 << 63))));
+        _mm256_cmp_pd::<_CMP_LT_OQ>(abs, _mm256_set1_pd(f64::INFINITY))
     }
 
-    #[target_feature(enable = "sse2")]
+    #[target_feature(enable = "avx2")]
     pub(super) fn first_pass<const LIMITS: bool>(
         xs: &[f64],
         shift: f64,
@@ -477,71 +482,64 @@ mod sse2 {
         usl: f64,
     ) -> FirstPass {
         let (vshift, vlsl, vusl, one) = (
-            _mm_set1_pd(shift),
-            _mm_set1_pd(lsl),
-            _mm_set1_pd(usl),
-            _mm_set1_pd(1.0),
+            _mm256_set1_pd(shift),
+            _mm256_set1_pd(lsl),
+            _mm256_set1_pd(usl),
+            _mm256_set1_pd(1.0),
         );
-        let zero = _mm_set1_pd(0.0);
-        let (mut sum, mut n, mut below, mut above) = ([zero; 2], [zero; 2], [zero; 2], [zero; 2]);
-        let mut lo = [_mm_set1_pd(f64::MAX); 2];
-        let mut hi = [_mm_set1_pd(f64::MIN); 2];
+        let zero = _mm256_set1_pd(0.0);
+        let (mut sum, mut n, mut below, mut above) = (zero, zero, zero, zero);
+        let mut lo = _mm256_set1_pd(f64::MAX);
+        let mut hi = _mm256_set1_pd(f64::MIN);
         let chunks = xs.chunks_exact(4);
         let tail = chunks.remainder();
         for c in chunks {
-            for (h, x) in [_mm_set_pd(c[1], c[0]), _mm_set_pd(c[3], c[2])]
-                .into_iter()
-                .enumerate()
-            {
-                let m = finite(x);
-                sum[h] = _mm_add_pd(sum[h], _mm_and_pd(m, _mm_sub_pd(x, vshift)));
-                n[h] = _mm_add_pd(n[h], _mm_and_pd(m, one));
-                lo[h] = _mm_min_pd(x, lo[h]);
-                hi[h] = _mm_max_pd(x, hi[h]);
-                if LIMITS {
-                    below[h] = _mm_add_pd(below[h], _mm_and_pd(_mm_cmplt_pd(x, vlsl), one));
-                    above[h] = _mm_add_pd(above[h], _mm_and_pd(_mm_cmpgt_pd(x, vusl), one));
-                }
+            let x = load(c);
+            let m = finite(x);
+            sum = _mm256_add_pd(sum, _mm256_and_pd(m, _mm256_sub_pd(x, vshift)));
+            n = _mm256_add_pd(n, _mm256_and_pd(m, one));
+            lo = _mm256_min_pd(x, lo);
+            hi = _mm256_max_pd(x, hi);
+            if LIMITS {
+                let lt = _mm256_cmp_pd::<_CMP_LT_OQ>(x, vlsl);
+                let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(x, vusl);
+                below = _mm256_add_pd(below, _mm256_and_pd(lt, one));
+                above = _mm256_add_pd(above, _mm256_and_pd(gt, one));
             }
         }
         let mut p = FirstPass {
-            sum: four(sum[0], sum[1]),
-            n: four(n[0], n[1]),
-            lo: four(lo[0], lo[1]),
-            hi: four(hi[0], hi[1]),
-            below: four(below[0], below[1]),
-            above: four(above[0], above[1]),
+            sum: four(sum),
+            n: four(n),
+            lo: four(lo),
+            hi: four(hi),
+            below: four(below),
+            above: four(above),
         };
         p.add_tail(tail, shift, lsl, usl);
         p
     }
 
-    #[target_feature(enable = "sse2")]
+    #[target_feature(enable = "avx2")]
     pub(super) fn second_pass<const MASK: bool>(
         xs: &[f64],
         shift: f64,
         mean0: f64,
     ) -> [[f64; 4]; 4] {
-        let (vshift, vmean) = (_mm_set1_pd(shift), _mm_set1_pd(mean0));
-        let zero = _mm_set1_pd(0.0);
-        let mut s = [[zero; 2]; 4];
+        let (vshift, vmean) = (_mm256_set1_pd(shift), _mm256_set1_pd(mean0));
+        let mut s = [_mm256_set1_pd(0.0); 4];
         let chunks = xs.chunks_exact(4);
         let tail = chunks.remainder();
         for c in chunks {
-            for (h, x) in [_mm_set_pd(c[1], c[0]), _mm_set_pd(c[3], c[2])]
-                .into_iter()
-                .enumerate()
-            {
-                let d = _mm_sub_pd(_mm_sub_pd(x, vshift), vmean);
-                let d = if MASK { _mm_and_pd(d, finite(x)) } else { d };
-                let d2 = _mm_mul_pd(d, d);
-                s[0][h] = _mm_add_pd(s[0][h], d);
-                s[1][h] = _mm_add_pd(s[1][h], d2);
-                s[2][h] = _mm_add_pd(s[2][h], _mm_mul_pd(d2, d));
-                s[3][h] = _mm_add_pd(s[3][h], _mm_mul_pd(d2, d2));
-            }
+            let x = load(c);
+            let d = _mm256_sub_pd(_mm256_sub_pd(x, vshift), vmean);
+            let d = if MASK { _mm256_and_pd(d, finite(x)) } else { d };
+            let d2 = _mm256_mul_pd(d, d);
+            s[0] = _mm256_add_pd(s[0], d);
+            s[1] = _mm256_add_pd(s[1], d2);
+            s[2] = _mm256_add_pd(s[2], _mm256_mul_pd(d2, d));
+            s[3] = _mm256_add_pd(s[3], _mm256_mul_pd(d2, d2));
         }
-        let mut out = s.map(|[a, b]| four(a, b));
+        let mut out = s.map(|v| four(v));
         super::second_pass_tail(&mut out, tail, shift, mean0);
         out
     }
@@ -621,6 +619,69 @@ mod tests {
             m3 / m2.powf(1.5),
             m4 / (m2 * m2) - 3.0,
         )
+    }
+
+    /// The AVX2 passes against the portable loops, bit for bit: every length up to 37, normal
+    /// data with NaN, infinities, signed zeros and samples beyond either limit mixed in.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_passes_give_the_portable_bits() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let bits =
+            |p: &FirstPass| [p.sum, p.n, p.lo, p.hi, p.below, p.above].map(|l| l.map(f64::to_bits));
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            9.0,
+            -9.0,
+        ];
+        for trial in 0..400 {
+            let len = trial % 38;
+            let mut xs: Vec<f64> = (0..len)
+                .map(|_| rng.sample::<f64, _>(StandardNormal))
+                .collect();
+            for _ in 0..(trial % 5).min(len) {
+                let i = rng.random_range(0..len);
+                xs[i] = specials[rng.random_range(0..specials.len())];
+            }
+            let (shift, lsl, usl) = (0.25, -2.0, 2.5);
+            // SAFETY: the CPU has AVX2 (checked above).
+            let (fast, fast_open) = unsafe {
+                (
+                    avx2::first_pass::<true>(&xs, shift, lsl, usl),
+                    avx2::first_pass::<false>(&xs, shift, f64::NEG_INFINITY, f64::INFINITY),
+                )
+            };
+            let plain = FirstPass::run::<true>(&xs, shift, lsl, usl);
+            let open = FirstPass::run::<false>(&xs, shift, f64::NEG_INFINITY, f64::INFINITY);
+            assert_eq!(bits(&fast), bits(&plain), "trial {trial}: first pass");
+            assert_eq!(
+                bits(&fast_open),
+                bits(&open),
+                "trial {trial}: first pass, no limits"
+            );
+            // MASK false is for blocks of finite samples only.
+            let finite = xs.iter().all(|x| x.is_finite());
+            for mean0 in [0.0, -0.3] {
+                let b = |s: &[[f64; 4]; 4]| s.map(|l| l.map(f64::to_bits));
+                // SAFETY: as above.
+                let got = unsafe { avx2::second_pass::<true>(&xs, shift, mean0) };
+                let want = second_pass::<true>(&xs, shift, mean0);
+                assert_eq!(b(&got), b(&want), "trial {trial}: second pass");
+                if finite {
+                    // SAFETY: as above.
+                    let got = unsafe { avx2::second_pass::<false>(&xs, shift, mean0) };
+                    let want = second_pass::<false>(&xs, shift, mean0);
+                    assert_eq!(b(&got), b(&want), "trial {trial}: second pass, finite");
+                }
+            }
+        }
     }
 
     fn rel(a: f64, b: f64) -> f64 {
