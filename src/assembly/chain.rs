@@ -4,7 +4,9 @@
 //! each to its variation source and sums the chains. The operations are those of
 //! [`Assembly::draw4`] and of the kernel (`eval.rs`) on this plan, in the same order, so every
 //! row has the bits the general pass gives it; with AVX2 the four generators stay in registers
-//! over the whole chunk instead of one pass.
+//! over the whole chunk instead of one pass, and a chain of independent contributors (each
+//! source one input, read once, in draw order: [`ChainStream`]) is summed as its inputs are
+//! drawn, without storing them.
 
 use super::eval::Work;
 #[cfg(target_arch = "x86_64")]
@@ -41,6 +43,7 @@ impl Assembly {
                 _ => unreachable!("a chain plan has sums and variation sources only"),
             });
         }
+        self.derived.chain_stream = ChainStream::of(self);
     }
 
     fn is_chain_plan(&self) -> bool {
@@ -101,6 +104,14 @@ impl Assembly {
     fn chain_rows_avx2(&self, rng: &mut LaneRng, w: &mut Work<4>, out: &mut [f64]) {
         let k = self.measures.len();
         let mut g = Lanes::load(rng);
+        if let Some(stream) = &self.derived.chain_stream {
+            for group in out.chunks_mut(LANES * k) {
+                stream.pass(self, &mut g, rng, &mut w.out);
+                write_rows(&w.out, group, k);
+            }
+            g.store(rng);
+            return;
+        }
         for group in out.chunks_mut(LANES * k) {
             self.draw4_avx2_with::<true>(&mut g, rng, &mut w.values);
             if !self.correlations.is_empty() {
@@ -141,6 +152,138 @@ impl Assembly {
                 ChainMeasure::Source(v) => w.variation[v],
             };
         }
+    }
+}
+
+/// A chain plan whose sums read each drawn input's source once, in draw order, and no
+/// source with more than one input, no correlated or dead input and no varied source as a
+/// measure of its own (every `[[stack]]` file of independent contributors): each pass sums the
+/// chains as the draws come, in registers, with the kernel's operations in the kernel's order
+/// (a source is its nominal plus its input, a sum starts from zero and adds or subtracts its
+/// terms in order), so the rows have the general pass's bits.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ChainStream {
+    /// Per drawn input, in draw order: its source's nominal, whether its term subtracts, and
+    /// the end of the run of `ops` that comes before its term.
+    inputs: Vec<(f64, bool, usize)>,
+    /// The work between the input terms, in order.
+    ops: Vec<StreamOp>,
+}
+
+/// A step of a [`ChainStream`] other than an input's term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StreamOp {
+    /// A sum starts from zero.
+    Start,
+    /// A constant term (a source without an input): subtracted or added, its value.
+    Const(bool, f64),
+    /// A term reading an earlier measure: subtracted or added, the measure.
+    Measure(bool, usize),
+    /// The sum is measure `j`.
+    End(usize),
+    /// Measure `j` is a constant (a source without an input as a measure).
+    Set(usize, f64),
+}
+
+impl ChainStream {
+    /// The stream of a chain plan, if it has one.
+    fn of(asm: &Assembly) -> Option<ChainStream> {
+        let d = &asm.derived;
+        if !asm.correlations.is_empty() || !d.fixed.is_empty() {
+            return None;
+        }
+        // The input of each varied source; one each, and every input adds to a source.
+        let mut input_of = vec![None; d.variations.len()];
+        for &(t, i) in &d.ops.variation {
+            if input_of[t].replace(i).is_some() {
+                return None;
+            }
+        }
+        if d.ops.variation.len() != d.drawn.len() {
+            return None;
+        }
+        let mut inputs = Vec::with_capacity(d.drawn.len());
+        let mut ops = Vec::new();
+        for (j, m) in d.chain_measures.iter().enumerate() {
+            match *m {
+                ChainMeasure::Sum(start, end) => {
+                    ops.push(StreamOp::Start);
+                    for &(minus, of) in &d.chain_terms[start..end] {
+                        match of {
+                            StackSource::Measure(m) => ops.push(StreamOp::Measure(minus, m)),
+                            StackSource::Variation(v) => match input_of[v] {
+                                None => ops.push(StreamOp::Const(minus, d.variations[v])),
+                                // The next input in draw order, or no stream.
+                                Some(i) => {
+                                    if d.drawn.get(inputs.len()) != Some(&i) {
+                                        return None;
+                                    }
+                                    inputs.push((d.variations[v], minus, ops.len()));
+                                }
+                            },
+                        }
+                    }
+                    ops.push(StreamOp::End(j));
+                }
+                ChainMeasure::Source(v) => match input_of[v] {
+                    None => ops.push(StreamOp::Set(j, d.variations[v])),
+                    Some(_) => return None,
+                },
+            }
+        }
+        (inputs.len() == d.drawn.len()).then_some(ChainStream { inputs, ops })
+    }
+
+    /// One pass of four rows into `out` (one lane per row, a value per measure), drawn from
+    /// `g` as [`Assembly::draw4_avx2_with`] draws them.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn pass(&self, asm: &Assembly, g: &mut Lanes, rng: &mut LaneRng, out: &mut [L<LANES>]) {
+        use std::arch::x86_64::{
+            __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd,
+            _mm256_storeu_pd, _mm256_sub_pd,
+        };
+        let add = |sum, minus: bool, v| {
+            if minus {
+                _mm256_sub_pd(sum, v)
+            } else {
+                _mm256_add_pd(sum, v)
+            }
+        };
+        let run = |ops: &[StreamOp], sum: &mut __m256d, out: &mut [L<LANES>]| {
+            for op in ops {
+                match *op {
+                    StreamOp::Start => *sum = _mm256_setzero_pd(),
+                    StreamOp::Const(minus, c) => *sum = add(*sum, minus, _mm256_set1_pd(c)),
+                    StreamOp::Measure(minus, m) => {
+                        // SAFETY: a 32-byte load of [f64; 4].
+                        let v = unsafe { _mm256_loadu_pd(out[m].0.as_ptr()) };
+                        *sum = add(*sum, minus, v);
+                    }
+                    // SAFETY: a 32-byte store into [f64; 4].
+                    StreamOp::End(j) => unsafe { _mm256_storeu_pd(out[j].0.as_mut_ptr(), *sum) },
+                    StreamOp::Set(j, c) => out[j] = L::splat(c),
+                }
+            }
+        };
+        let mut sum: __m256d = _mm256_setzero_pd();
+        // The ops run so far.
+        let mut done = 0;
+        asm.draw4_avx2_each(
+            g,
+            rng,
+            #[inline(always)]
+            |n, _, v| {
+                let (nominal, minus, before) = self.inputs[n];
+                if before > done {
+                    run(&self.ops[done..before], &mut sum, out);
+                    done = before;
+                }
+                sum = add(sum, minus, _mm256_add_pd(_mm256_set1_pd(nominal), v));
+            },
+        );
+        run(&self.ops[done..], &mut sum, out);
     }
 }
 
@@ -235,6 +378,52 @@ mod tests {
             .expect("shipped")
             .assembly
             .expect("tolerance model");
+        // Independent contributors, each read once: the sums as the draws come.
+        assert!(asm.derived.chain_stream.is_some());
+        assert_same_rows(&asm);
+    }
+
+    #[test]
+    fn chains_of_independent_contributors_sum_as_they_draw_with_the_general_pass_bits() {
+        // Every shape, constants first, last and alone, stacks reading earlier stacks (one
+        // through a subtraction, one stack that is a constant plus another): three outputs a
+        // row, all from the stream.
+        let asm = load(
+            r#"
+[assembly]
+name = "chain_stream"
+
+[[stack]]
+name = "a"
+contributors = [
+  { name = "c0", nominal = 0.5 },
+  { name = "n", nominal = 10, tol = 0.1 },
+  { name = "u", nominal = 5, tol = 0.2, dist = "uniform", sign = -1 },
+  { name = "t", nominal = 1, tol = 0.05, dist = "triangular" },
+  { name = "c", nominal = 2, sign = -1 },
+  { name = "p", nominal = 3, plus = 0.2, minus = 0.1, dist = "truncated_normal", sigma_level = 1.5 },
+  { name = "l", nominal = 1, tol = 0.05, dist = "lognormal" },
+  { name = "c1", nominal = -0.25 },
+]
+
+[[stack]]
+name = "b"
+contributors = [
+  { name = "x", nominal = 4, tol = 0.03, sign = -1 },
+  { measure = "a", sign = -1 },
+  { name = "y", nominal = 1, tol = 0.02 },
+]
+
+[[stack]]
+name = "k"
+contributors = [
+  { name = "only", nominal = 7 },
+  { measure = "b" },
+]
+"#,
+        );
+        assert_eq!(asm.measures.len(), 3);
+        assert!(asm.derived.chain_stream.is_some());
         assert_same_rows(&asm);
     }
 
@@ -274,6 +463,8 @@ matrix = [[1.0, 0.6], [0.6, 1.0]]
         );
         assert_eq!(asm.measures.len(), 2);
         assert!(!asm.correlations.is_empty());
+        // Correlated inputs are drawn after the others: no stream, the kernel's sums.
+        assert!(asm.derived.chain_stream.is_none());
         assert_same_rows(&asm);
     }
 

@@ -601,9 +601,9 @@ pub struct Derived {
     pub(crate) frames: Vec<Pose64>,
     /// The live inputs in input order (what a sample draws; their distributions are read from
     /// `inputs`, which a trade study may edit without preparing again).
-    drawn: Vec<usize>,
+    pub(super) drawn: Vec<usize>,
     /// The dead inputs.
-    fixed: Vec<usize>,
+    pub(super) fixed: Vec<usize>,
     /// Whether the plan is a dimension chain alone: no step, no input on a feature and every
     /// measure a sum of variation sources and earlier measures (`[[stack]]` files), evaluated
     /// by [`Assembly::chain_rows`].
@@ -613,6 +613,9 @@ pub struct Derived {
     pub(crate) chain_measures: Vec<super::chain::ChainMeasure>,
     /// The terms of the sums: subtracted or added, and what they read.
     pub(crate) chain_terms: Vec<(bool, StackSource)>,
+    /// A chain plan whose sums take each drawn input once, in draw order: the sums as the
+    /// draws come (`chain.rs`).
+    pub(crate) chain_stream: Option<super::chain::ChainStream>,
 }
 
 /// The features of a twisted part made from its datum reference frame: each sample they move by
@@ -929,6 +932,7 @@ impl Assembly {
             chain: false,
             chain_measures: Vec::new(),
             chain_terms: Vec::new(),
+            chain_stream: None,
         };
         self.chain_plan();
     }
@@ -1183,8 +1187,25 @@ impl Assembly {
         rng: &mut LaneRng,
         values: &mut [L<4>],
     ) {
+        use std::arch::x86_64::_mm256_storeu_pd;
+        self.draw4_avx2_each(g, rng, |_, k, v| {
+            // SAFETY: a 32-byte store into [f64; 4].
+            unsafe { _mm256_storeu_pd(values[k].0.as_mut_ptr(), v) }
+        });
+    }
+
+    /// The draws of [`Assembly::draw4_avx2_with`], each handed to `sink` with its position
+    /// `n` in the draw order and its input `k` instead of stored: the lean pass of a chain sums
+    /// them as they come ([`Assembly::chain_rows`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn draw4_avx2_each<F>(&self, g: &mut Lanes, rng: &mut LaneRng, mut sink: F)
+    where
+        F: FnMut(usize, usize, std::arch::x86_64::__m256d),
+    {
         use std::arch::x86_64::{
-            _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
+            _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_sub_pd,
         };
         // The inner loop draws normal and uniform inputs (every input of the shipped files,
         // floats included) with the generators in registers; it stops at a rejected normal lane
@@ -1196,10 +1217,6 @@ impl Assembly {
                 _mm256_mul_pd(z, _mm256_set1_pd(d.normal_scale())),
                 _mm256_set1_pd(d.loc()),
             )
-        };
-        let store = |out: &mut [f64; 4], v| {
-            // SAFETY: a 32-byte store into [f64; 4].
-            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) }
         };
         let drawn = &self.derived.drawn;
         let mut next = 0;
@@ -1232,17 +1249,22 @@ impl Assembly {
                         break;
                     }
                 };
-                store(&mut values[k].0, v);
+                sink(n, k, v);
             }
             let Some((n, rejected)) = stop else { break };
             g.store(rng);
             let k = drawn[n];
             let d = &self.inputs[k].dist;
-            match rejected {
-                Some(r) => store(&mut values[k].0, scaled(d, finish_normal(rng, &r))),
-                None => values[k].0 = d.sample4_row(rng, &mut row),
-            }
+            let v = match rejected {
+                Some(r) => scaled(d, finish_normal(rng, &r)),
+                None => {
+                    let lanes = d.sample4_row(rng, &mut row);
+                    // SAFETY: a 32-byte load of [f64; 4].
+                    unsafe { _mm256_loadu_pd(lanes.as_ptr()) }
+                }
+            };
             *g = Lanes::load(rng);
+            sink(n, k, v);
             next = n + 1;
         }
     }
