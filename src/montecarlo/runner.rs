@@ -309,8 +309,13 @@ impl BatchAcc {
                 self.members[c].push(i);
             }
         }
-        let cols = &mut self.cols[..len * k];
-        transpose(block, k, cols);
+        // One output: the rows are its column.
+        let cols: &[f64] = if k == 1 {
+            block
+        } else {
+            transpose(block, k, &mut self.cols[..len * k]);
+            &self.cols[..len * k]
+        };
         let mut exact = plan.exact.mine();
         let exact = &mut *exact;
         for (j, column) in cols.chunks_exact(len).enumerate() {
