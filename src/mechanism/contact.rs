@@ -1063,14 +1063,11 @@ mod tests {
         worst
     }
 
-    /// Every law's solve on random problems: no exhaustive search, the optimality conditions
-    /// hold, and the positions are the exhaustive search's (for rigid and linear contact) or
-    /// meet the residual (power law). For the linear law, also from random starting states
-    /// (the least-index pivots alone, whatever state they start from).
     /// A state solved again through its inverse gives the LU solve's positions to rounding
     /// (within 1e-11 of the largest position; 4.3e-13 at worst on these random rigid and
     /// linear-law states of panels from rank 1 to full rank), and its residual `A x - r` stays
-    /// at rounding (within 1e-14 of the system's size; 1.5e-15 at worst).
+    /// at rounding (within 1e-12 of the system's size plus four times the LU solve's own
+    /// residual; 1.5e-15 of the size at worst).
     #[test]
     fn a_state_solved_again_through_its_inverse_matches_its_lu_solve() {
         fn check<const N: usize>(seed: u64) {
@@ -1129,6 +1126,10 @@ mod tests {
         check::<8>(3);
     }
 
+    /// Every law's solve on random problems: no exhaustive search, the optimality conditions
+    /// hold, and the positions are the exhaustive search's (for rigid and linear contact) or
+    /// meet the residual (power law). For the linear law, also from random starting states
+    /// (the least-index pivots alone, whatever state they start from).
     fn check_random<const N: usize>(seed: u64, cases: usize) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut pivoted = 0;
