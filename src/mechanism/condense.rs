@@ -24,11 +24,15 @@ pub(crate) struct Condensed<const N: usize> {
     pub(crate) s: [[f64; MAX_P]; MAX_P],
     /// Load transfer `Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs.
     pub(crate) g: [[f64; N]; MAX_P],
+    /// Its columns (`gt[j][r] = g[r][j]`, zero past the prescribed DOFs), for products
+    /// accumulated a column at a time.
+    pub(crate) gt: [[f64; MAX_P]; N],
 }
 
 /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled, for `N` rollers and
 /// `m` actuators of the attachment matrix `kg` (`2N + m` square, row-major, N/m; its
 /// roller block `Kuu` positive definite, as the stiffness reader checks).
+#[inline(always)]
 pub(crate) fn condense<const N: usize>(kg: &[f64], m: usize, x: &SampleInputs) -> Condensed<N> {
     let d = 2 * N + m;
     let mut k = [[0.0; MAX_ATT]; MAX_ATT];
@@ -108,5 +112,5 @@ pub(crate) fn condense<const N: usize>(kg: &[f64], m: usize, x: &SampleInputs) -
             g[r][q] = xm[q][r];
         }
     }
-    Condensed { s, g }
+    Condensed { s, g, gt: xm }
 }

@@ -163,7 +163,22 @@ struct Lu<const N: usize> {
 }
 
 impl<const N: usize> Lu<N> {
-    fn factor(mut a: [[f64; N]; N]) -> Option<Lu<N>> {
+    /// Gaussian elimination with partial pivoting (the first largest pivot of each column), or
+    /// `None` for a zero or non-finite pivot: [`Lu::factor_rows`] from six rows on (where its
+    /// whole-row updates pay), [`Lu::factor_plain`] below; the two give the same bits.
+    #[inline(always)]
+    fn factor(a: [[f64; N]; N]) -> Option<Lu<N>> {
+        if N >= 6 {
+            Lu::factor_rows(a)
+        } else {
+            Lu::factor_plain(a)
+        }
+    }
+
+    /// The plain elimination: each row's entries right of the pivot column updated, the
+    /// multipliers stored in place.
+    #[inline(always)]
+    fn factor_plain(mut a: [[f64; N]; N]) -> Option<Lu<N>> {
         let mut piv: [usize; N] = std::array::from_fn(|i| i);
         for k in 0..N {
             let mut p = k;
@@ -188,6 +203,46 @@ impl<const N: usize> Lu<N> {
         Some(Lu { lu: a, piv })
     }
 
+    /// The same elimination with the multipliers kept apart in `l` while the rows of `a` are
+    /// updated whole: the entries right of the pivot column take exactly `a_ij - f a_kj`, and
+    /// those left of it, which the elimination no longer reads, take what the whole-row update
+    /// leaves (the fixed-length rows vectorise). The strictly lower triangle then takes the
+    /// multipliers.
+    #[inline(always)]
+    fn factor_rows(mut a: [[f64; N]; N]) -> Option<Lu<N>> {
+        let mut piv: [usize; N] = std::array::from_fn(|i| i);
+        let mut l = [[0.0; N]; N];
+        for k in 0..N {
+            let mut p = k;
+            for i in (k + 1)..N {
+                if a[i][k].abs() > a[p][k].abs() {
+                    p = i;
+                }
+            }
+            if a[p][k] == 0.0 || !a[p][k].is_finite() {
+                return None;
+            }
+            if p != k {
+                a.swap(k, p);
+                l.swap(k, p);
+                piv.swap(k, p);
+            }
+            let pivot_row = a[k];
+            for i in (k + 1)..N {
+                let f = a[i][k] / pivot_row[k];
+                l[i][k] = f;
+                for j in 0..N {
+                    a[i][j] -= f * pivot_row[j];
+                }
+            }
+        }
+        for i in 1..N {
+            a[i][..i].copy_from_slice(&l[i][..i]);
+        }
+        Some(Lu { lu: a, piv })
+    }
+
+    #[inline(always)]
     fn solve(&self, b: &[f64; N]) -> [f64; N] {
         let mut y = [0.0; N];
         for i in 0..N {
@@ -220,27 +275,30 @@ struct StateFactors<const N: usize> {
     lu: Lu<N>,
     /// Direct solves of this state so far (saturating).
     solves: u8,
-    /// `A^-1`, built at the second direct solve (`None` before, or if not finite).
+    /// The columns of `A^-1`, built at the second direct solve (`None` before, or if not
+    /// finite).
     inverse: Option<[[f64; N]; N]>,
 }
 
 impl<const N: usize> StateFactors<N> {
     /// The solution of the state's system for right-hand side `r`.
-    #[inline]
+    #[inline(always)]
     fn solve(&mut self, r: &[f64; N]) -> [f64; N] {
         if self.inverse.is_none() && self.solves == 1 {
             self.inverse = self.invert();
         }
         self.solves = self.solves.saturating_add(1);
         match &self.inverse {
-            Some(m) => {
+            Some(cols) => {
+                // x_i = sum_j (A^-1)_ij r_j, j in order for every row, a column at a time.
                 let mut x = [0.0; N];
                 for i in 0..N {
-                    let mut v = m[i][0] * r[0];
-                    for j in 1..N {
-                        v += m[i][j] * r[j];
+                    x[i] = cols[0][i] * r[0];
+                }
+                for j in 1..N {
+                    for i in 0..N {
+                        x[i] += cols[j][i] * r[j];
                     }
-                    x[i] = v;
                 }
                 x
             }
@@ -248,21 +306,19 @@ impl<const N: usize> StateFactors<N> {
         }
     }
 
-    /// `A^-1` from the LU factors, one solve per unit vector; `None` if not finite.
+    /// The columns of `A^-1` from the LU factors, one solve per unit vector; `None` if not
+    /// finite.
     fn invert(&self) -> Option<[[f64; N]; N]> {
-        let mut m = [[0.0; N]; N];
-        for k in 0..N {
+        let mut cols = [[0.0; N]; N];
+        for (k, col) in cols.iter_mut().enumerate() {
             let mut e = [0.0; N];
             e[k] = 1.0;
-            let col = self.lu.solve(&e);
-            for i in 0..N {
-                if !col[i].is_finite() {
-                    return None;
-                }
-                m[i][k] = col[i];
+            *col = self.lu.solve(&e);
+            if !col.iter().all(|v| v.is_finite()) {
+                return None;
             }
         }
-        Some(m)
+        Some(cols)
     }
 }
 
@@ -271,6 +327,8 @@ impl<const N: usize> StateFactors<N> {
 pub(crate) struct ContactProblem<const N: usize> {
     /// `S_ww`, N/m.
     pub s: [[f64; N]; N],
+    /// Its columns (`st[j][i] = s[i][j]`), for products accumulated a column at a time.
+    st: [[f64; N]; N],
     /// Regularising spring to the track centre, N/m.
     pub eps: f64,
     /// Lower face position per roller, m.
@@ -310,6 +368,34 @@ pub(crate) struct ContactSolution<const N: usize> {
 }
 
 impl<const N: usize> ContactProblem<N> {
+    /// The problem of normal stiffness `s` (N/m), regularising spring `eps` (N/m), faces `lo`
+    /// and `hi` and track centres `mid` (m) under contact law `law`.
+    #[inline]
+    pub fn new(
+        s: [[f64; N]; N],
+        eps: f64,
+        lo: [f64; N],
+        hi: [f64; N],
+        mid: [f64; N],
+        law: ContactLaw,
+    ) -> ContactProblem<N> {
+        let mut st = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                st[j][i] = s[i][j];
+            }
+        }
+        ContactProblem {
+            s,
+            st,
+            eps,
+            lo,
+            hi,
+            mid,
+            law,
+        }
+    }
+
     /// A warm start with every roller centred in its band.
     pub fn cold(&self) -> ContactWarm<N> {
         let mut state = [FREE; N];
@@ -332,15 +418,18 @@ impl<const N: usize> ContactProblem<N> {
     }
 
     /// `S w + eps (w - mid) + b`: the track reaction the panel needs at positions `w`.
-    #[inline]
+    #[inline(always)]
     fn panel_force(&self, w: &[f64; N], b: &[f64; N]) -> [f64; N] {
+        // Row i's sum b_i + eps (w_i - mid_i) + sum_j S_ij w_j, in that order for every row,
+        // accumulated a column at a time (the rows' sums are independent).
         let mut f = [0.0; N];
         for i in 0..N {
-            let mut s = b[i] + self.eps * (w[i] - self.mid[i]);
-            for j in 0..N {
-                s += self.s[i][j] * w[j];
+            f[i] = b[i] + self.eps * (w[i] - self.mid[i]);
+        }
+        for j in 0..N {
+            for i in 0..N {
+                f[i] += self.st[j][i] * w[j];
             }
-            f[i] = s;
         }
         f
     }
@@ -372,20 +461,29 @@ impl<const N: usize> ContactProblem<N> {
         m
     }
 
+    /// The right-hand side of a contact state's system for load `b` (the law is matched once,
+    /// outside the per-roller loops).
+    #[inline(always)]
     fn rhs(&self, state: &[u8; N], b: &[f64; N]) -> [f64; N] {
         let mut r = [0.0; N];
         for i in 0..N {
             r[i] = -b[i] + self.eps * self.mid[i];
-            match self.law {
-                ContactLaw::Rigid => match state[i] {
-                    LOWER => r[i] = self.lo[i],
-                    UPPER => r[i] = self.hi[i],
-                    BOTH => r[i] = self.mid[i],
-                    _ => {}
-                },
-                ContactLaw::Linear {
-                    stiffness_n_per_m: k,
-                } => {
+        }
+        match self.law {
+            ContactLaw::Rigid => {
+                for i in 0..N {
+                    match state[i] {
+                        LOWER => r[i] = self.lo[i],
+                        UPPER => r[i] = self.hi[i],
+                        BOTH => r[i] = self.mid[i],
+                        _ => {}
+                    }
+                }
+            }
+            ContactLaw::Linear {
+                stiffness_n_per_m: k,
+            } => {
+                for i in 0..N {
                     if state[i] & LOWER != 0 {
                         r[i] += k * self.lo[i];
                     }
@@ -393,15 +491,15 @@ impl<const N: usize> ContactProblem<N> {
                         r[i] += k * self.hi[i];
                     }
                 }
-                ContactLaw::PowerLaw { .. } => {}
             }
+            ContactLaw::PowerLaw { .. } => {}
         }
         r
     }
 
     /// The factors of `state`'s system, from the cache or built (and cached); `None` if the
     /// system is singular.
-    #[inline]
+    #[inline(always)]
     fn state_factors<'w>(
         &self,
         warm: &'w mut ContactWarm<N>,
@@ -433,6 +531,7 @@ impl<const N: usize> ContactProblem<N> {
         warm.cached.as_mut()
     }
 
+    #[inline(always)]
     fn solve_state(
         &self,
         warm: &mut ContactWarm<N>,
@@ -444,7 +543,7 @@ impl<const N: usize> ContactProblem<N> {
     }
 
     /// The state implied by positions `w` and panel forces `f` (one active-set update).
-    #[inline]
+    #[inline(always)]
     fn next_state(
         &self,
         state: &[u8; N],
@@ -454,9 +553,9 @@ impl<const N: usize> ContactProblem<N> {
         tol_f: f64,
     ) -> [u8; N] {
         let mut next = *state;
-        for i in 0..N {
-            match self.law {
-                ContactLaw::Rigid => {
+        match self.law {
+            ContactLaw::Rigid => {
+                for i in 0..N {
                     next[i] = match state[i] {
                         BOTH => BOTH,
                         FREE if w[i] > self.hi[i] + tol_w => UPPER,
@@ -466,15 +565,11 @@ impl<const N: usize> ContactProblem<N> {
                         s => s,
                     }
                 }
-                _ => {
-                    let mut s = FREE;
-                    if w[i] < self.lo[i] {
-                        s |= LOWER;
-                    }
-                    if w[i] > self.hi[i] {
-                        s |= UPPER;
-                    }
-                    next[i] = s;
+            }
+            _ => {
+                for i in 0..N {
+                    next[i] = (u8::from(w[i] < self.lo[i]) * LOWER)
+                        | (u8::from(w[i] > self.hi[i]) * UPPER);
                 }
             }
         }
@@ -524,17 +619,27 @@ impl<const N: usize> ContactProblem<N> {
     }
 
     /// Sum of the face force magnitudes per roller (what rolling friction sees), N.
-    #[inline]
+    #[inline(always)]
     pub fn face_loads(&self, w: &[f64; N], f: &[f64; N]) -> [f64; N] {
         let mut out = [0.0; N];
-        for i in 0..N {
-            out[i] = match self.law {
-                ContactLaw::Rigid => f[i].abs(),
-                law => {
-                    law.force((self.lo[i] - w[i]).max(0.0))
-                        + law.force((w[i] - self.hi[i]).max(0.0))
+        match self.law {
+            ContactLaw::Rigid => {
+                for i in 0..N {
+                    out[i] = f[i].abs();
                 }
-            };
+            }
+            ContactLaw::Linear { stiffness_n_per_m } => {
+                for i in 0..N {
+                    out[i] = stiffness_n_per_m * (self.lo[i] - w[i]).max(0.0)
+                        + stiffness_n_per_m * (w[i] - self.hi[i]).max(0.0);
+                }
+            }
+            law => {
+                for i in 0..N {
+                    out[i] = law.force((self.lo[i] - w[i]).max(0.0))
+                        + law.force((w[i] - self.hi[i]).max(0.0));
+                }
+            }
         }
         out
     }
@@ -734,6 +839,7 @@ impl<const N: usize> ContactProblem<N> {
     /// with `b = sum_j c_j basis_j`, `w = w0 + sum_j c_j w_j` and `f = f0 + sum_j c_j f_j`.
     /// Within one state (rigid or linear contact) the problem is linear, so one factorisation
     /// serves every stroke step until the state changes.
+    #[inline(always)]
     pub fn affine(
         &self,
         warm: &mut ContactWarm<N>,
@@ -792,7 +898,7 @@ impl<const N: usize> ContactProblem<N> {
     /// which changes no result (this step's positions and forces come from the state's direct
     /// solve either way). Returns (used the exhaustive fallback, state iterations).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn step(
         &self,
         warm: &mut ContactWarm<N>,
@@ -816,6 +922,29 @@ impl<const N: usize> ContactProblem<N> {
         if basis.is_none() {
             *aff = None;
         }
+        // A direct load never has an affine map to evaluate: its instance of the loop has none.
+        if matches!(load, Load::Direct(_)) {
+            self.settle::<true>(warm, aff, load, basis, (tol_w, tol_f), w, f)
+        } else {
+            self.settle::<false>(warm, aff, load, basis, (tol_w, tol_f), w, f)
+        }
+    }
+
+    /// The state updates of [`ContactProblem::step`] from the state of the last step (or of
+    /// its affine map), then the least-index pivots where they cycle; `DIRECT`: the load is
+    /// [`Load::Direct`] (no affine map).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn settle<const DIRECT: bool>(
+        &self,
+        warm: &mut ContactWarm<N>,
+        aff: &mut Option<Affine<N>>,
+        load: Load<'_, N>,
+        basis: Option<&[[f64; N]; 3]>,
+        (tol_w, tol_f): (f64, f64),
+        w: &mut [f64; N],
+        f: &mut [f64; N],
+    ) -> (bool, u32) {
         let mut state = aff.as_ref().map(|a| a.state).unwrap_or(warm.state);
         // The states visited: an update back to one of them is a cycle, which more updates
         // would only repeat (the general solve below takes over at once). Filled from the
@@ -825,7 +954,7 @@ impl<const N: usize> ContactProblem<N> {
         for it in 0..24u32 {
             used = it + 1;
             match (aff.as_ref(), load) {
-                (Some(a), Load::Basis(_, c)) if a.state == state => a.eval_into(c, w, f),
+                (Some(a), Load::Basis(_, c)) if !DIRECT && a.state == state => a.eval_into(c, w, f),
                 _ => {
                     // A candidate state: one direct solve to test it; the affine basis is built
                     // only for a state that holds, and then serves the following steps.
@@ -1006,14 +1135,7 @@ mod tests {
         }
         let b = std::array::from_fn(|_| rng.random_range(-1.0..1.0) * k_panel * 1e-3);
         let trace: f64 = (0..N).map(|i| s[i][i]).sum();
-        let p = ContactProblem {
-            s,
-            eps: (1e-8 * trace / N as f64).max(1e-3),
-            lo,
-            hi,
-            mid,
-            law,
-        };
+        let p = ContactProblem::new(s, (1e-8 * trace / N as f64).max(1e-3), lo, hi, mid, law);
         (p, b)
     }
 
@@ -1061,6 +1183,53 @@ mod tests {
             }
         }
         worst
+    }
+
+    /// The whole-row elimination gives the plain one's factors and pivots bit for bit, on
+    /// random matrices of every size (with rows scaled apart so that the pivots move, and with
+    /// a repeated row, which is singular: both refuse it).
+    #[test]
+    fn whole_row_elimination_gives_the_plain_bits() {
+        fn check<const N: usize>(seed: u64) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            for case in 0..200 {
+                let mut a = [[0.0; N]; N];
+                for row in a.iter_mut() {
+                    let scale = 10f64.powi(rng.random_range(-3..4));
+                    for v in row.iter_mut() {
+                        *v = scale * rng.random_range(-1.0..1.0);
+                    }
+                }
+                if case % 10 == 9 && N > 1 {
+                    a[N - 1] = a[0];
+                }
+                let (plain, rows) = (Lu::factor_plain(a), Lu::factor_rows(a));
+                match (plain, rows) {
+                    (None, None) => assert!(case % 10 == 9, "N = {N}, case {case}"),
+                    (Some(p), Some(r)) => {
+                        assert_eq!(p.piv, r.piv, "N = {N}, case {case}");
+                        for i in 0..N {
+                            for j in 0..N {
+                                assert_eq!(
+                                    p.lu[i][j].to_bits(),
+                                    r.lu[i][j].to_bits(),
+                                    "N = {N}, case {case}, ({i}, {j})"
+                                );
+                            }
+                        }
+                    }
+                    _ => panic!("N = {N}, case {case}: one elimination refused the matrix"),
+                }
+            }
+        }
+        check::<1>(1);
+        check::<2>(2);
+        check::<3>(3);
+        check::<4>(4);
+        check::<5>(5);
+        check::<6>(6);
+        check::<7>(7);
+        check::<8>(8);
     }
 
     /// A state solved again through its inverse gives the LU solve's positions to rounding
@@ -1231,14 +1400,14 @@ mod tests {
     #[test]
     fn two_rollers_by_hand() {
         let k = 1e6;
-        let p = ContactProblem::<2> {
-            s: [[k, -k], [-k, k]],
-            eps: 1e-3,
-            lo: [0.0, -1e-3],
-            hi: [1e-3, 1e-3],
-            mid: [0.5e-3, 0.0],
-            law: ContactLaw::Rigid,
-        };
+        let p = ContactProblem::<2>::new(
+            [[k, -k], [-k, k]],
+            1e-3,
+            [0.0, -1e-3],
+            [1e-3, 1e-3],
+            [0.5e-3, 0.0],
+            ContactLaw::Rigid,
+        );
         let b = [100.0, 0.0];
         let mut warm = p.cold();
         let sol = p.solve(&mut warm, &b);

@@ -94,9 +94,6 @@ pub(crate) struct TrackTurns<const N: usize> {
     sin_theta: [f64; N],
     cos_theta: [f64; N],
     omc_theta: [f64; N],
-    /// Per roller, the first roller with the same misalignment (the rollers of one track share
-    /// their track's), whose turn it takes; itself for the first.
-    first: [usize; N],
 }
 
 impl<const N: usize> TrackTurns<N> {
@@ -110,11 +107,9 @@ impl<const N: usize> TrackTurns<N> {
             sin_theta: [0.0; N],
             cos_theta: [1.0; N],
             omc_theta: [0.0; N],
-            first: std::array::from_fn(|i| i),
         };
         for i in 0..N {
             let th = x.misalign_rad[i];
-            t.first[i] = (0..i).find(|&j| x.misalign_rad[j] == th).unwrap_or(i);
             if th != 0.0 {
                 (t.sin_theta[i], t.cos_theta[i]) = th.sin_cos();
                 t.omc_theta[i] = 1.0 - t.cos_theta[i];
@@ -129,30 +124,37 @@ impl<const N: usize> TrackTurns<N> {
     /// `tan psi = Y / X` with `Y = sin(phi) (1 - cos theta) + cos(phi) sin(theta)` and
     /// `X = 1 - cos(phi) + cos(phi) cos(theta) + sin(phi) sin(theta)` (as accurate as the
     /// arc tangent's form: `Y` has no cancellation), so `sin psi = Y / r`, `cos psi = X / r`,
-    /// `r = sqrt(X^2 + Y^2)`; a roller whose misalignment equals an earlier roller's (the
-    /// rollers of one track) takes that roller's turn.
-    #[inline]
+    /// `r = sqrt(X^2 + Y^2)`. An aligned track is the identity exactly, and at `phi = 0` the
+    /// turn is the misalignment itself. Every roller is computed alike, without a branch (the
+    /// rollers of one track, whose misalignments are equal, get equal turns).
+    #[inline(always)]
     pub(crate) fn at_arc_step(&mut self, x: &SampleInputs, a: &ArcStep) {
+        if a.phi == 0.0 {
+            // `sin_theta`, `cos_theta` are (0, 1) on an aligned track.
+            self.sin = self.sin_theta;
+            self.cos = self.cos_theta;
+            return;
+        }
+        // An array at a time, so that the rollers' sums, roots and quotients go in lanes.
+        let (st, ct) = (&self.sin_theta, &self.cos_theta);
+        let mut y = [0.0; N];
+        let mut xx = [0.0; N];
         for i in 0..N {
-            let th = x.misalign_rad[i];
-            if th == 0.0 {
+            y[i] = a.sin_phi * self.omc_theta[i] + a.cos_phi * st[i];
+            xx[i] = a.one_minus_cos_phi + (a.cos_phi * ct[i] + a.sin_phi * st[i]);
+        }
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = (xx[i] * xx[i] + y[i] * y[i]).sqrt();
+        }
+        for i in 0..N {
+            self.sin[i] = y[i] / r[i];
+            self.cos[i] = xx[i] / r[i];
+        }
+        for i in 0..N {
+            if x.misalign_rad[i] == 0.0 {
                 (self.sin[i], self.cos[i]) = (0.0, 1.0);
-                continue;
             }
-            let j = self.first[i];
-            if j != i {
-                (self.sin[i], self.cos[i]) = (self.sin[j], self.cos[j]);
-                continue;
-            }
-            if a.phi == 0.0 {
-                (self.sin[i], self.cos[i]) = (self.sin_theta[i], self.cos_theta[i]);
-                continue;
-            }
-            let (st, ct) = (self.sin_theta[i], self.cos_theta[i]);
-            let y = a.sin_phi * self.omc_theta[i] + a.cos_phi * st;
-            let xx = a.one_minus_cos_phi + (a.cos_phi * ct + a.sin_phi * st);
-            let r = (xx * xx + y * y).sqrt();
-            (self.sin[i], self.cos[i]) = (y / r, xx / r);
         }
     }
 
@@ -345,14 +347,14 @@ pub(crate) fn contact_problem_n<const N: usize>(
         hi[i] = x.offset_m[i] + 0.5 * x.clearance_m[i];
         mid[i] = x.offset_m[i];
     }
-    ContactProblem {
-        s: sww,
-        eps: (EPS_REL * trace.max(1e-300) / N as f64).max(eps_floor),
+    ContactProblem::new(
+        sww,
+        (EPS_REL * trace.max(1e-300) / N as f64).max(eps_floor),
         lo,
         hi,
         mid,
         law,
-    }
+    )
 }
 
 /// Relative size of the regularising spring (of the twist stiffness).

@@ -240,9 +240,25 @@ impl PanelSolver {
             x: &SampleInputs,
             o: Option<&mut dyn FnMut(&StepResult)>,
         ) -> SolveSummary {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above), the one requirement of the
+                // `target_feature` function.
+                return unsafe { s.solve_general_avx2::<N>(x, o) };
+            }
             s.solve_general::<N>(x, o)
         }
         by_rollers!(self.n, go, self, x, observe)
+    }
+
+    /// [`PanelSolver::walk`] in the baseline build whatever the CPU (the oracle of the AVX2
+    /// build's bits).
+    #[cfg(test)]
+    fn walk_baseline(&self, x: &SampleInputs) -> SolveSummary {
+        fn go<const N: usize>(s: &PanelSolver, x: &SampleInputs) -> SolveSummary {
+            s.solve_general::<N>(x, None)
+        }
+        by_rollers!(self.n, go, self, x)
     }
 
     /// Peak figures of one sample. Allocation-free: this is the Monte Carlo's per-sample call.
@@ -958,6 +974,98 @@ mod tests {
             }
         }
         assert!(compared >= 150, "{compared}");
+    }
+
+    #[test]
+    fn plain_walk_gives_the_same_bits_with_and_without_avx2() {
+        // `solve` takes the plain walk's AVX2 build where the CPU has it; `walk_baseline` the
+        // baseline build. Arc tracks (the slat), straight tracks of three rollers on two
+        // actuators and six on three (an FE panel), every contact law, friction, actuators
+        // rigged apart.
+        use super::super::stiffness::Layout;
+        use crate::fe::{condense as fe_condense, shipped::four_track_six_rollers};
+        use rand::{RngExt, SeedableRng};
+        let shipped = |file: &str| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assemblies")
+                .join(file);
+            let mech = crate::input::load(&path)
+                .expect("shipped assembly")
+                .mechanism
+                .expect("a mechanism");
+            mech.solver()
+        };
+        let six = {
+            let model = four_track_six_rollers(&[
+                [0.25, 0.75, -0.15],
+                [0.25, 1.8, -0.15],
+                [0.25, 2.85, -0.15],
+            ]);
+            let c = fe_condense(&model).expect("a deformable panel");
+            let n = c.labels.len();
+            let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
+            let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
+            let layout = Layout {
+                rollers: 6,
+                actuators: 3,
+                extras: n - 15,
+            };
+            let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
+            PanelSolver::new(
+                &stiffness,
+                stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
+                ContactLaw::Linear {
+                    stiffness_n_per_m: 2e8,
+                },
+                0.005,
+            )
+        };
+        let laws = [
+            None,
+            Some(ContactLaw::Rigid),
+            Some(ContactLaw::PowerLaw {
+                coefficient: 1e13,
+                exponent: 1.5,
+            }),
+        ];
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(11);
+        let mut compared = 0;
+        for base in [
+            shipped("slat_two_track.toml"),
+            shipped("three_track_flap.toml"),
+            six,
+        ] {
+            assert!(base.fast.is_none(), "the plain walk's layouts");
+            for law in laws {
+                let mut solver = base.clone();
+                if let Some(law) = law {
+                    solver.contact = law;
+                }
+                for case in 0..12 {
+                    let mut x = SampleInputs::aligned(solver.n);
+                    for i in 0..solver.n {
+                        x.misalign_rad[i] = rng.random_range(-2.0f64..2.0).to_radians();
+                        x.offset_m[i] = rng.random_range(-0.3e-3..0.3e-3);
+                        x.clearance_m[i] = rng.random_range(0.0..0.4e-3);
+                    }
+                    x.stiffness_scale = rng.random_range(0.8..1.2);
+                    if case % 3 == 2 {
+                        let d: Vec<f64> = (0..solver.m)
+                            .map(|_| rng.random_range(-0.2e-3..0.2e-3))
+                            .collect();
+                        x.actuator_offset_m = super::super::dims::PerActuator::from_slice(&d);
+                    }
+                    let (dispatched, baseline) = (solver.solve(&x), solver.walk_baseline(&x));
+                    assert_eq!(
+                        format!("{dispatched:?}"),
+                        format!("{baseline:?}"),
+                        "{law:?} {x:?}"
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 108);
     }
 
     #[test]

@@ -18,8 +18,22 @@ use super::sample::{contact_problem_n, load_scale};
 use super::solver::{EPS_FLOOR_REL, PanelSolver};
 
 impl PanelSolver {
+    /// [`PanelSolver::solve_general`] compiled for AVX2 (the walk and its contact steps are
+    /// inlined). No FMA and no reassociation, so the same IEEE operations in the same order:
+    /// the baseline build's bits, which a test holds it to.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn solve_general_avx2<const N: usize>(
+        &self,
+        x: &SampleInputs,
+        observe: Option<&mut dyn FnMut(&StepResult)>,
+    ) -> SolveSummary {
+        self.solve_general::<N>(x, observe)
+    }
+
     /// The plain path's force history of one sample of `N` rollers, every step observed by
     /// `observe` if given.
+    #[inline(always)]
     pub(super) fn solve_general<const N: usize>(
         &self,
         x: &SampleInputs,
@@ -158,17 +172,28 @@ impl PanelSolver {
                 for j in 0..N {
                     u[j] = self.weights[j] * (along * turn.cos[j] + normal * turn.sin[j]);
                 }
-                for (r, row) in cd.g.iter().enumerate().take(n + m) {
+                // gu_r = sum_j G_rj u_j, j in order: for the roller rows a column at a time,
+                // for the actuators row by row.
+                let mut gu = [0.0; N];
+                for r in 0..N {
+                    gu[r] = cd.gt[0][r] * u[0];
+                }
+                for j in 1..N {
+                    for r in 0..N {
+                        gu[r] += cd.gt[j][r] * u[j];
+                    }
+                }
+                for r in 0..N {
+                    let v = self.weights[r] * (along * turn.sin[r] - normal * turn.cos[r]);
+                    arc_load[r] = stroke_basis[r] * s + rig_w[r] + k_aero * (v - gu[r]);
+                }
+                for a in 0..m {
+                    let row = &cd.g[n + a];
                     let mut gu = row[0] * u[0];
                     for j in 1..N {
                         gu += row[j] * u[j];
                     }
-                    if r < n {
-                        let v = self.weights[r] * (along * turn.sin[r] - normal * turn.cos[r]);
-                        arc_load[r] = stroke_basis[r] * s + rig_w[r] + k_aero * (v - gu);
-                    } else {
-                        aero_act[r - n] = -k_aero * gu;
-                    }
+                    aero_act[a] = -k_aero * gu;
                 }
                 aff = None;
             }
@@ -219,16 +244,24 @@ impl PanelSolver {
                 for j in 0..N {
                     df[j] = -mu * face[j];
                 }
-                for (r, row) in cd.g.iter().enumerate().take(n + m) {
+                // (G df)_r = 0 + sum_j G_rj df_j, j in order: for the roller rows a column at
+                // a time, for the actuators row by row.
+                let mut g_df = [0.0; N];
+                for j in 0..N {
+                    for r in 0..N {
+                        g_df[r] += cd.gt[j][r] * df[j];
+                    }
+                }
+                for r in 0..N {
+                    rw[r] += g_df[r];
+                }
+                for a in 0..m {
+                    let row = &cd.g[n + a];
                     let mut v = 0.0;
                     for j in 0..N {
                         v += row[j] * df[j];
                     }
-                    if r < n {
-                        rw[r] += v;
-                    } else {
-                        act[r - n] += v;
-                    }
+                    act[a] += v;
                 }
             }
             if fallback {
