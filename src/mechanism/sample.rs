@@ -129,18 +129,35 @@ impl<const N: usize> TrackTurns<N> {
     /// rollers of one track, whose misalignments are equal, get equal turns).
     #[inline(always)]
     pub(crate) fn at_arc_step(&mut self, x: &SampleInputs, a: &ArcStep) {
+        let (mut sin, mut cos) = ([0.0; N], [0.0; N]);
+        self.arc_turns(x, a, &mut sin, &mut cos);
+        (self.sin, self.cos) = (sin, cos);
+    }
+
+    /// [`TrackTurns::at_arc_step`]'s turns written to `sin` and `cos` (`self` unchanged): the
+    /// turns of several steps computed together overlap their roots and quotients.
+    #[inline(always)]
+    pub(crate) fn arc_turns(
+        &self,
+        x: &SampleInputs,
+        a: &ArcStep,
+        sin: &mut [f64; N],
+        cos: &mut [f64; N],
+    ) {
         if a.phi == 0.0 {
             // `sin_theta`, `cos_theta` are (0, 1) on an aligned track.
-            self.sin = self.sin_theta;
-            self.cos = self.cos_theta;
+            *sin = self.sin_theta;
+            *cos = self.cos_theta;
             return;
         }
         // An array at a time, so that the rollers' sums, roots and quotients go in lanes.
         let (st, ct) = (&self.sin_theta, &self.cos_theta);
         let mut y = [0.0; N];
-        let mut xx = [0.0; N];
         for i in 0..N {
             y[i] = a.sin_phi * self.omc_theta[i] + a.cos_phi * st[i];
+        }
+        let mut xx = [0.0; N];
+        for i in 0..N {
             xx[i] = a.one_minus_cos_phi + (a.cos_phi * ct[i] + a.sin_phi * st[i]);
         }
         let mut r = [0.0; N];
@@ -148,12 +165,12 @@ impl<const N: usize> TrackTurns<N> {
             r[i] = (xx[i] * xx[i] + y[i] * y[i]).sqrt();
         }
         for i in 0..N {
-            self.sin[i] = y[i] / r[i];
-            self.cos[i] = xx[i] / r[i];
+            sin[i] = y[i] / r[i];
+            cos[i] = xx[i] / r[i];
         }
         for i in 0..N {
             if x.misalign_rad[i] == 0.0 {
-                (self.sin[i], self.cos[i]) = (0.0, 1.0);
+                (sin[i], cos[i]) = (0.0, 1.0);
             }
         }
     }
@@ -216,17 +233,19 @@ impl ArcStep {
 /// and normal aerodynamic load), the scale of the rigid-contact tolerances.
 #[inline]
 pub(crate) fn load_scale<const N: usize>(basis: &[[f64; N]; 3], steps: &[StepLoad]) -> f64 {
-    steps.iter().fold(0.0f64, |m, l| {
-        let mut v = 0.0f64;
+    // Per roller the largest sum over the steps, then the largest roller: the same maximum in
+    // any order (every sum is at least +0, and `max` passes over a NaN either way), with the
+    // rollers in lanes.
+    let mut per_roller = [0.0f64; N];
+    for l in steps {
         for i in 0..N {
-            v = v.max(
-                (basis[0][i] * l.stroke_m).abs()
-                    + (basis[1][i] * l.aero_along_n).abs()
-                    + (basis[2][i] * l.aero_normal_n).abs(),
-            );
+            let v = (basis[0][i] * l.stroke_m).abs()
+                + (basis[1][i] * l.aero_along_n).abs()
+                + (basis[2][i] * l.aero_normal_n).abs();
+            per_roller[i] = per_roller[i].max(v);
         }
-        m.max(v)
-    })
+    }
+    per_roller.iter().fold(0.0f64, |m, v| m.max(*v))
 }
 
 /// What varies from one Monte Carlo sample to the next: one value per roller (track) for the

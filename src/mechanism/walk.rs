@@ -17,6 +17,9 @@ use super::sample::{SampleInputs, SolveSummary, StepResult, TrackShape, TrackTur
 use super::sample::{contact_problem_n, load_scale};
 use super::solver::{EPS_FLOOR_REL, PanelSolver};
 
+/// Arc-track steps whose turns are computed together.
+const ARC_TURN_BATCH: usize = 8;
+
 impl PanelSolver {
     /// [`PanelSolver::solve_general`] compiled for AVX2 (the walk and its contact steps are
     /// inlined). No FMA and no reassociation, so the same IEEE operations in the same order:
@@ -149,6 +152,8 @@ impl PanelSolver {
         // On arc tracks the step's load and the actuators' share of the aerodynamic load.
         let mut arc_load = [0.0; N];
         let mut aero_act = [0.0; MAX_ACTUATORS];
+        let mut batch_sin = [[0.0; N]; ARC_TURN_BATCH];
+        let mut batch_cos = [[0.0; N]; ARC_TURN_BATCH];
         for (step, load) in self.steps.iter().enumerate() {
             let s = load.stroke_m;
             if arc {
@@ -162,7 +167,19 @@ impl PanelSolver {
                     problem.lo[i] = d - 0.5 * x.clearance_m[i];
                     problem.hi[i] = d + 0.5 * x.clearance_m[i];
                 }
-                turn.at_arc_step(x, a);
+                // The turns of the next few steps at once (independent of the contact state,
+                // so their roots and quotients overlap), then this step's.
+                let slot = step % ARC_TURN_BATCH;
+                if slot == 0 {
+                    for (k, a) in self.arc_steps[step..]
+                        .iter()
+                        .take(ARC_TURN_BATCH)
+                        .enumerate()
+                    {
+                        turn.arc_turns(x, a, &mut batch_sin[k], &mut batch_cos[k]);
+                    }
+                }
+                (turn.sin, turn.cos) = (batch_sin[slot], batch_cos[slot]);
                 // The step's load straight from the turns, without the basis: with
                 // u_j = q_j (A cos_j + N sin_j), the roller load is
                 // b_i = s beta_s,i + S_wa,i d + k (q_i (A sin_i - N cos_i) - G_i u) and the
