@@ -12,9 +12,7 @@
 //! law; `FLAPSTACK_SAMPLES=fixed` repeats the criterion sample instead of a Monte Carlo cloud).
 
 use criterion::{Criterion, Throughput, criterion_group};
-use flapstack::mechanism::{
-    ContactLaw, Layout, Mechanism, PanelSolver, PanelStiffness, SampleInputs, stroke_steps,
-};
+use flapstack::mechanism::{ContactLaw, Mechanism, PanelSolver, SampleInputs};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, Uniform};
@@ -97,26 +95,9 @@ fn general_3x2() -> (&'static str, PanelSolver, SampleInputs) {
 /// A four-track flap with two rollers on each outer track (6 rollers, 3 actuators) from the
 /// panel FE model, with the shipped flap's stroke, aero load, contact law and friction.
 fn general_6x3() -> (&'static str, PanelSolver, SampleInputs) {
-    use flapstack::fe::{condense, shipped::four_track_six_rollers};
+    use flapstack::fe::shipped::{benchmark_solver, four_track_six_rollers};
     let m = four_track_six_rollers(&[[0.25, 0.75, -0.15], [0.25, 1.8, -0.15], [0.25, 2.85, -0.15]]);
-    let c = condense(&m).expect("a deformable panel");
-    let n = c.labels.len();
-    let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
-    let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
-    let layout = Layout {
-        rollers: 6,
-        actuators: 3,
-        extras: 0,
-    };
-    let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
-    let solver = PanelSolver::new(
-        &stiffness,
-        stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
-        ContactLaw::Linear {
-            stiffness_n_per_m: 2e8,
-        },
-        0.005,
-    );
+    let solver = benchmark_solver(&m, 6, 3);
     let mut x = SampleInputs::aligned(6);
     x.clearance_m = flapstack::mechanism::PerRoller::filled(6, 0.27e-3);
     ("four_track_flap_6x3_linear_cloud", solver, x)

@@ -14,38 +14,13 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-use flapstack::fe::shipped::four_track_six_rollers;
-use flapstack::fe::{PanelModel, condense};
-use flapstack::mechanism::{
-    ContactLaw, Layout, PanelSolver, PanelStiffness, SampleInputs, stroke_steps,
-};
+use flapstack::fe::PanelModel;
+use flapstack::fe::shipped::{benchmark_solver, four_track_six_rollers};
+use flapstack::mechanism::{PanelSolver, SampleInputs};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
-
-/// A solver from an FE panel with the shipped flap's stroke, aero load, contact law and
-/// friction.
-fn fe_solver(m: &PanelModel, rollers: usize, actuators: usize) -> PanelSolver {
-    let c = condense(m).expect("a deformable panel");
-    let n = c.labels.len();
-    let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
-    let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
-    let layout = Layout {
-        rollers,
-        actuators,
-        extras: n - 2 * rollers - actuators,
-    };
-    let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
-    PanelSolver::new(
-        &stiffness,
-        stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
-        ContactLaw::Linear {
-            stiffness_n_per_m: 2e8,
-        },
-        0.005,
-    )
-}
 
 fn shipped(path: &str) -> (PanelSolver, SampleInputs) {
     let file = flapstack::input::load(Path::new(path)).expect("shipped assembly");
@@ -116,11 +91,11 @@ fn main() {
         ),
         (
             "FE flap 6x3",
-            (fe_solver(&six, 6, 3), SampleInputs::aligned(6)),
+            (benchmark_solver(&six, 6, 3), SampleInputs::aligned(6)),
         ),
         (
             "FE flap 8x4",
-            (fe_solver(&eight, 8, 4), SampleInputs::aligned(8)),
+            (benchmark_solver(&eight, 8, 4), SampleInputs::aligned(8)),
         ),
     ];
     for (name, (solver, nominal)) in panels.iter().filter(|(name, _)| name.contains(&only)) {

@@ -102,6 +102,37 @@ pub fn four_track_six_rollers(actuators: &[[f64; 3]]) -> PanelModel {
         )
 }
 
+/// The solver of an FE panel of `rollers` rollers and `actuators` actuators (its retained DOFs
+/// in canonical order, any others condensed out) with the shipped flap's stroke (0.4 m in 21
+/// steps to 22 deg, 20 kN of aerodynamic load at full deflection), linear contact of 2e8 N/m
+/// and rolling friction 0.005: the benchmarks' larger panels. Panics on a model that is not
+/// a valid panel (a benchmark's fixed input).
+pub fn benchmark_solver(
+    model: &PanelModel,
+    rollers: usize,
+    actuators: usize,
+) -> crate::mechanism::PanelSolver {
+    use crate::mechanism::{ContactLaw, Layout, PanelSolver, PanelStiffness, stroke_steps};
+    let c = condense(model).expect("a deformable panel");
+    let n = c.labels.len();
+    let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
+    let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
+    let layout = Layout {
+        rollers,
+        actuators,
+        extras: n - 2 * rollers - actuators,
+    };
+    let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
+    PanelSolver::new(
+        &stiffness,
+        stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
+        ContactLaw::Linear {
+            stiffness_n_per_m: 2e8,
+        },
+        0.005,
+    )
+}
+
 /// Entries below this fraction of the largest diagonal are round-off of exact zeros and are
 /// not punched.
 pub const DROP_BELOW: f64 = 1e-12;

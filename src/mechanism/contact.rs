@@ -175,21 +175,26 @@ impl<const N: usize> Lu<N> {
         }
     }
 
+    /// The row at or below `k` with the first largest magnitude in column `k`, or `None` if
+    /// that pivot is zero or not finite.
+    #[inline(always)]
+    fn pivot_row(a: &[[f64; N]; N], k: usize) -> Option<usize> {
+        let mut p = k;
+        for i in (k + 1)..N {
+            if a[i][k].abs() > a[p][k].abs() {
+                p = i;
+            }
+        }
+        (a[p][k] != 0.0 && a[p][k].is_finite()).then_some(p)
+    }
+
     /// The plain elimination: each row's entries right of the pivot column updated, the
     /// multipliers stored in place.
     #[inline(always)]
     fn factor_plain(mut a: [[f64; N]; N]) -> Option<Lu<N>> {
         let mut piv: [usize; N] = std::array::from_fn(|i| i);
         for k in 0..N {
-            let mut p = k;
-            for i in (k + 1)..N {
-                if a[i][k].abs() > a[p][k].abs() {
-                    p = i;
-                }
-            }
-            if a[p][k] == 0.0 || !a[p][k].is_finite() {
-                return None;
-            }
+            let p = Lu::pivot_row(&a, k)?;
             a.swap(k, p);
             piv.swap(k, p);
             for i in (k + 1)..N {
@@ -213,15 +218,7 @@ impl<const N: usize> Lu<N> {
         let mut piv: [usize; N] = std::array::from_fn(|i| i);
         let mut l = [[0.0; N]; N];
         for k in 0..N {
-            let mut p = k;
-            for i in (k + 1)..N {
-                if a[i][k].abs() > a[p][k].abs() {
-                    p = i;
-                }
-            }
-            if a[p][k] == 0.0 || !a[p][k].is_finite() {
-                return None;
-            }
+            let p = Lu::pivot_row(&a, k)?;
             if p != k {
                 a.swap(k, p);
                 l.swap(k, p);

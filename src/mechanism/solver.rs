@@ -982,8 +982,7 @@ mod tests {
         // baseline build. Arc tracks (the slat), straight tracks of three rollers on two
         // actuators and six on three (an FE panel), every contact law, friction, actuators
         // rigged apart.
-        use super::super::stiffness::Layout;
-        use crate::fe::{condense as fe_condense, shipped::four_track_six_rollers};
+        use crate::fe::shipped::{benchmark_solver, four_track_six_rollers};
         use rand::{RngExt, SeedableRng};
         let shipped = |file: &str| {
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -995,31 +994,15 @@ mod tests {
                 .expect("a mechanism");
             mech.solver()
         };
-        let six = {
-            let model = four_track_six_rollers(&[
+        let six = benchmark_solver(
+            &four_track_six_rollers(&[
                 [0.25, 0.75, -0.15],
                 [0.25, 1.8, -0.15],
                 [0.25, 2.85, -0.15],
-            ]);
-            let c = fe_condense(&model).expect("a deformable panel");
-            let n = c.labels.len();
-            let k = nalgebra::DMatrix::from_fn(n, n, |r, q| c.k[r][q]);
-            let names = c.labels.iter().map(|(g, d)| format!("{g}:{d}")).collect();
-            let layout = Layout {
-                rollers: 6,
-                actuators: 3,
-                extras: n - 15,
-            };
-            let (stiffness, _) = PanelStiffness::new(k, names, layout).expect("valid panel");
-            PanelSolver::new(
-                &stiffness,
-                stroke_steps(0.4, 21, 22f64.to_radians(), 20e3),
-                ContactLaw::Linear {
-                    stiffness_n_per_m: 2e8,
-                },
-                0.005,
-            )
-        };
+            ]),
+            6,
+            3,
+        );
         let laws = [
             None,
             Some(ContactLaw::Rigid),
