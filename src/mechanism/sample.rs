@@ -125,8 +125,9 @@ impl<const N: usize> TrackTurns<N> {
     /// `X = 1 - cos(phi) + cos(phi) cos(theta) + sin(phi) sin(theta)` (as accurate as the
     /// arc tangent's form: `Y` has no cancellation), so `sin psi = Y / r`, `cos psi = X / r`,
     /// `r = sqrt(X^2 + Y^2)`. An aligned track is the identity exactly, and at `phi = 0` the
-    /// turn is the misalignment itself. Every roller is computed alike, without a branch (the
-    /// rollers of one track, whose misalignments are equal, get equal turns).
+    /// turn is the misalignment itself. Every roller is computed alike, in lanes (the rollers
+    /// of one track, whose misalignments are equal, get equal turns), and an aligned one is
+    /// then set to the identity.
     #[inline(always)]
     pub(crate) fn at_arc_step(&mut self, x: &SampleInputs, a: &ArcStep) {
         let (mut sin, mut cos) = ([0.0; N], [0.0; N]);
