@@ -103,7 +103,8 @@ fn main() {
         let t = Instant::now();
         let mut fallback = 0u64;
         let mut iterations = 0u64;
-        // A digest of every result's bits, to tell two builds' results apart.
+        // A digest of the bits of every solve's peaks (the largest actuator force and its
+        // stroke, each roller's largest reaction), to tell two builds' results apart.
         let mut digest = 0u64;
         for x in &xs {
             let s = black_box(solver.solve(black_box(x)));
