@@ -625,12 +625,6 @@ impl<const N: usize> ContactProblem<N> {
                     out[i] = f[i].abs();
                 }
             }
-            ContactLaw::Linear { stiffness_n_per_m } => {
-                for i in 0..N {
-                    out[i] = stiffness_n_per_m * (self.lo[i] - w[i]).max(0.0)
-                        + stiffness_n_per_m * (w[i] - self.hi[i]).max(0.0);
-                }
-            }
             law => {
                 for i in 0..N {
                     out[i] = law.force((self.lo[i] - w[i]).max(0.0))
