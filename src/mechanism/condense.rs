@@ -22,11 +22,18 @@ const MAX_ATT: usize = 2 * MAX_ROLLERS + MAX_ACTUATORS;
 pub(crate) struct Condensed<const N: usize> {
     /// Condensed stiffness over (w1..wN, a1..aM) in its top-left corner, N/m.
     pub(crate) s: [[f64; MAX_P]; MAX_P],
-    /// Load transfer `Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs.
-    pub(crate) g: [[f64; N]; MAX_P],
-    /// Its columns (`gt[j][r] = g[r][j]`, zero past the prescribed DOFs), for products
-    /// accumulated a column at a time.
+    /// The load transfer `G = Kpu Kuu^-1` from along-track roller loads to the prescribed DOFs
+    /// by columns (`gt[j][r] = G_rj`, zero past the prescribed DOFs), for products accumulated
+    /// a column at a time; [`Condensed::g_row`] gives a row.
     pub(crate) gt: [[f64; MAX_P]; N],
+}
+
+impl<const N: usize> Condensed<N> {
+    /// Row `r` of `G` (prescribed DOF `r`'s load per unit along-track roller load).
+    #[inline(always)]
+    pub(crate) fn g_row(&self, r: usize) -> [f64; N] {
+        std::array::from_fn(|j| self.gt[j][r])
+    }
 }
 
 /// Eq. 3 (rotation of each track) and eq. 5-6 (condensation), scaled, for `N` rollers and
@@ -98,7 +105,6 @@ pub(crate) fn condense<const N: usize>(kg: &[f64], m: usize, x: &SampleInputs) -
         }
     }
     let mut s = [[0.0; MAX_P]; MAX_P];
-    let mut g = [[0.0; N]; MAX_P];
     for r in 0..p {
         for c in 0..p {
             let mut sum = k[N + r][N + c];
@@ -107,10 +113,8 @@ pub(crate) fn condense<const N: usize>(kg: &[f64], m: usize, x: &SampleInputs) -
             }
             s[r][c] = sum * sc;
         }
-        for q in 0..N {
-            // G = Kpu Kuu^-1 = X^t (Kuu symmetric); independent of the stiffness scale.
-            g[r][q] = xm[q][r];
-        }
     }
-    Condensed { s, g, gt: xm }
+    // G = Kpu Kuu^-1 = X^t (Kuu symmetric), so X's rows are G's columns; independent of the
+    // stiffness scale.
+    Condensed { s, gt: xm }
 }

@@ -595,7 +595,7 @@ mod tests {
             .map(|load| {
                 let (fu, fw) = turned_aero(x, load);
                 std::array::from_fn(|i| {
-                    let g: f64 = (0..4).map(|j| cd.g[i][j] * fu[j]).sum();
+                    let g: f64 = (0..4).map(|j| cd.gt[j][i] * fu[j]).sum();
                     (cd.s[i][4] + cd.s[i][5]) * load.stroke_m + g - fw[i]
                 })
             })
@@ -693,14 +693,14 @@ mod tests {
             }
             for r in 0..6 {
                 let friction: f64 = (0..4)
-                    .map(|j| cd.g[r][j] * -solver.friction * face[j])
+                    .map(|j| cd.gt[j][r] * -solver.friction * face[j])
                     .sum();
                 let (model, got) = if r < 4 {
                     (react[r] + friction, h.roller_normal_n[r])
                 } else {
                     let a = r - 4;
                     let (fu, _) = turned_aero(x, load);
-                    let g: f64 = (0..4).map(|j| cd.g[r][j] * fu[j]).sum();
+                    let g: f64 = (0..4).map(|j| cd.gt[j][r] * fu[j]).sum();
                     let v = (cd.s[r][4] + cd.s[r][5]) * load.stroke_m
                         + g
                         + (0..4).map(|i| cd.s[r][i] * w[i]).sum::<f64>();

@@ -107,12 +107,14 @@ impl PanelSolver {
                           ga_q: &mut [f64; MAX_ACTUATORS],
                           gn_q: &mut [f64; MAX_ACTUATORS]| {
             for i in 0..N {
-                basis[1][i] = k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g[i], &turn.cos));
-                basis[2][i] = -k_aero * (self.shared_turned(&cd.g[i], &turn.sin) + turn.q_cos[i]);
+                basis[1][i] =
+                    k_aero * (turn.q_sin[i] - self.shared_turned(&cd.g_row(i), &turn.cos));
+                basis[2][i] =
+                    -k_aero * (self.shared_turned(&cd.g_row(i), &turn.sin) + turn.q_cos[i]);
             }
             for a in 0..m {
-                ga_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.cos);
-                gn_q[a] = k_aero * self.shared_turned(&cd.g[n + a], &turn.sin);
+                ga_q[a] = k_aero * self.shared_turned(&cd.g_row(n + a), &turn.cos);
+                gn_q[a] = k_aero * self.shared_turned(&cd.g_row(n + a), &turn.sin);
             }
         };
         turn.shares(&self.weights);
@@ -205,7 +207,7 @@ impl PanelSolver {
                     arc_load[r] = stroke_basis[r] * s + rig_w[r] + k_aero * (v - gu[r]);
                 }
                 for a in 0..m {
-                    let row = &cd.g[n + a];
+                    let row = cd.g_row(n + a);
                     let mut gu = row[0] * u[0];
                     for j in 1..N {
                         gu += row[j] * u[j];
@@ -273,7 +275,7 @@ impl PanelSolver {
                     rw[r] += g_df[r];
                 }
                 for a in 0..m {
-                    let row = &cd.g[n + a];
+                    let row = cd.g_row(n + a);
                     let mut v = 0.0;
                     for j in 0..N {
                         v += row[j] * df[j];
